@@ -86,7 +86,8 @@ fn one(
         // would be instead of running a million of them.
         let model = s.build_model();
         let mut sys = System::new(&model, Damping::default()).map_err(|e| e.to_string())?;
-        let w = sys.omega_max(&vec![0.0; model.n_free()], 80).map_err(|e| e.to_string())?;
+        let zero = vec![0.0; model.n_free()];
+        let w = sys.omega_max(&zero, &zero, 80).ok_or("the highest frequency could not be estimated")?;
         let dt = 0.8 * 2.0 / w;
         return Err(format!("not run: explicit step {dt:.2e} s, {:.1e} steps for 1 s", 1.0 / dt));
     }

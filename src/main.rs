@@ -44,6 +44,10 @@ enum Command {
         /// Print every solver iteration.
         #[arg(long, short)]
         verbose: bool,
+        /// Worker threads (default: RAYON_NUM_THREADS, else one per core);
+        /// the results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Wall times of B1 and B3 for every formulation and integrator.
     Bench {
@@ -203,12 +207,12 @@ fn main() -> ExitCode {
             println!("{}: ok", scenario.display());
             println!("{}", describe(&s));
         }),
-        Command::Run { scenario, formulation, elements, dt, t_end, out, integrator, verbose } => {
+        Command::Run { scenario, formulation, elements, dt, t_end, out, integrator, verbose, threads } => {
             let overrides = Overrides { formulation, elements, dt, t_end, out, integrator };
             load(scenario.as_ref(), &overrides).and_then(|(s, name)| {
                 println!("{}", describe(&s));
                 let mut bar = Bar::new();
-                let summary = run(&s, &RunOptions { verbose }, &mut bar).map_err(|e| e.to_string())?;
+                let summary = run(&s, &RunOptions { verbose, threads }, &mut bar).map_err(|e| e.to_string())?;
                 println!("finished in {:.3} s; results in {}", summary.wall_time_s, s.output.dir.display());
                 if let (Some(steps), Some(dt)) = (summary.steps, summary.dt) {
                     let its = summary.newton_iterations.unwrap_or(0);

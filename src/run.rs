@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Progress of a long run, for a progress bar or periodic lines.
-pub trait Progress {
+pub trait Progress: Send {
     /// The run starts; it will end at simulated time `t_end` [s].
     fn start(&mut self, _t_end: f64) {}
     /// Simulated time `t` reached after `steps` steps; return `false` to
@@ -60,6 +60,10 @@ pub enum RunError {
 pub struct RunOptions {
     /// Print solver iterations.
     pub verbose: bool,
+    /// Worker threads of the element loops; `None`: rayon's default (the
+    /// `RAYON_NUM_THREADS` variable, else one per core). Results have the
+    /// same bits for any number.
+    pub threads: Option<usize>,
 }
 
 /// Readings of `sensors` at full displacement `u`.
@@ -83,6 +87,16 @@ fn all_finite(r: &SensorReadings) -> bool {
 
 /// Run `scenario`, writing its outputs into `scenario.output.dir`.
 pub fn run(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) -> Result<Summary, RunError> {
+    // The whole run executes on the pool, so that its element loops start
+    // from a worker thread and a one-thread pool runs them in place.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| RunError::Unsupported(format!("cannot start the worker threads: {e}")))?;
+    pool.install(|| run_on_pool(scenario, opts, progress))
+}
+
+fn run_on_pool(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) -> Result<Summary, RunError> {
     let dir = scenario.output.dir.clone();
     std::fs::create_dir_all(&dir).map_err(|source| RunError::Io { path: dir.clone(), source })?;
     let summary_path = dir.join("summary.json");

@@ -367,3 +367,25 @@ fn b1_formulations_differ_because_the_strains_are_large() {
     println!("largest membrane strain (Green-Lagrange, continuum): {:.1} %", 100.0 * max_strain);
     assert!(max_strain > 0.1, "B1 is a large-strain case: {max_strain}");
 }
+
+#[test]
+fn results_have_the_same_bits_for_one_and_two_threads() {
+    // B1 on 12 x 12 (three element blocks), Verlet with dt = auto: the
+    // parallel element loop must not change a single bit, neither the
+    // state nor the energies nor the chosen step.
+    let case = Case::new("b1", FormulationKind::LocalCauchy, (12, 12), 0.05);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| case.run("verlet", None, Some(0.01), 0.9))
+    };
+    let (s1, t1) = run(1);
+    let (s2, t2) = run(2);
+    assert_eq!(s1, s2);
+    assert!(s1.steps > 50, "{} steps", s1.steps);
+    for (a, b) in t1.pos.iter().zip(&t2.pos) {
+        assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+    }
+    for (a, b) in t1.energy.iter().zip(&t2.energy) {
+        assert_eq!(a, b);
+    }
+}

@@ -220,3 +220,28 @@ fn von_karman_quadrature_order_5_is_close_to_the_exact_order_7() {
     println!("von Karman energy: order 5 {e5:.8e}, order 7 {e7:.8e}, relative {:.2e}", (e5 / e7 - 1.0).abs());
     assert!((e5 / e7 - 1.0).abs() < 1e-5);
 }
+
+#[test]
+fn batched_block_forces_equal_the_element_forces() {
+    // The Cauchy block kernel (matrix-matrix products over a block) and the
+    // element-by-element path of the default method compute the same sums
+    // in another order: equal to round-off, energies too.
+    let p = placement([0.1, 0.4, -0.2]);
+    for kind in [FormulationKind::LocalCauchy, FormulationKind::LocalVonKarman] {
+        let f = formulation(kind, &p);
+        for n in [1, 7, lamina::formulation::BLOCK] {
+            let ue: Vec<[f64; NE]> = (0..n).map(|k| deformed(&p, 0.01 + 0.001 * k as f64, 0.3 * k as f64)).collect();
+            let mut fe = vec![[0.0; NE]; n];
+            let energy = f.force_block(&ue, &mut fe);
+            let mut sum = 0.0;
+            for (u, fb) in ue.iter().zip(&fe) {
+                let mut g = [0.0; NE];
+                sum += f.force(u, &mut g);
+                let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let worst = g.iter().zip(fb).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                assert!(worst <= 1e-13 * gmax, "{kind:?} block of {n}: {worst:e} of {gmax:e}");
+            }
+            assert!((energy - sum).abs() <= 1e-13 * sum.abs(), "{kind:?}: energy {energy} vs {sum}");
+        }
+    }
+}

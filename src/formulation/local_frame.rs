@@ -54,8 +54,8 @@
 //! of step with the force.
 
 use super::dual::{v3, Dual, Real};
-use super::strain::StrainModel;
-use super::{Formulation, FormulationKind, Material, NE};
+use super::strain::{BendingStiffness, MembraneStiffness, StrainModel};
+use super::{Formulation, FormulationKind, Material, BLOCK, NE};
 use crate::element::plate48::{CORNERS, SLOTS};
 use crate::element::PlateElement;
 use crate::math::{cross, dot, Vec3};
@@ -84,14 +84,41 @@ pub struct LocalFrame {
     reference: Reference,
 }
 
-/// The frame and local coordinates of one element state.
-struct Kinematics<R> {
+/// The frame of one element state.
+#[derive(Clone, Copy)]
+struct Frame<R> {
+    /// `e_x, e_y, e_z`.
     e: [[R; 3]; 3],
+    /// `e_i - e_i,ref`, formed without cancellation.
+    de: [[R; 3]; 3],
+    /// Current `d2`.
     d2: [R; 3],
+    /// `|d1|`.
     n1: R,
-    /// Current nodal vectors `v_k`.
-    v: [[R; 3]; NB],
-    q: [R; NE],
+    /// Displacement of the centroid `R_0`.
+    dr0: [R; 3],
+}
+
+/// Work arrays of [`LocalFrame::force_block`] for the Cauchy model: the
+/// frames of a block and the local coordinates and multipliers, one column
+/// per element (membrane and bending apart).
+struct CauchyScratch {
+    frames: [Frame<f64>; BLOCK],
+    qm: [f64; 2 * NB * BLOCK],
+    qb: [f64; NB * BLOCK],
+    lm: [f64; 2 * NB * BLOCK],
+    lb: [f64; NB * BLOCK],
+}
+
+thread_local! {
+    /// One per thread, made on first use: the time loop allocates nothing.
+    static SCRATCH: std::cell::RefCell<Box<CauchyScratch>> = std::cell::RefCell::new(Box::new(CauchyScratch {
+        frames: [Frame { e: [[0.0; 3]; 3], de: [[0.0; 3]; 3], d2: [0.0; 3], n1: 0.0, dr0: [0.0; 3] }; BLOCK],
+        qm: [0.0; 2 * NB * BLOCK],
+        qb: [0.0; NB * BLOCK],
+        lm: [0.0; 2 * NB * BLOCK],
+        lb: [0.0; NB * BLOCK],
+    }));
 }
 
 impl LocalFrame {
@@ -136,8 +163,8 @@ impl LocalFrame {
         Self { kind, strain, reference }
     }
 
-    /// Frame and local coordinates `q` (seed eq. 2) of displacement `ue`.
-    fn kinematics<R: Real>(&self, ue: &[R; NE]) -> Kinematics<R> {
+    /// The frame of displacement `ue`.
+    fn frame<R: Real>(&self, ue: &[R; NE]) -> Frame<R> {
         let rf = &self.reference;
         let dr = |n: usize| [ue[12 * n], ue[12 * n + 1], ue[12 * n + 2]];
         let (r1, r2, r3, r4) = (dr(0), dr(1), dr(2), dr(3));
@@ -164,39 +191,48 @@ impl LocalFrame {
         let ey = v3::add(&eyr, &dey);
         let quarter = 0.25;
         let dr0 = v3::scale(R::c(quarter), &v3::add(&v3::add(&r1, &r2), &v3::add(&r3, &r4)));
-        let d = [dex, dey, dez];
-        let e = [ex, ey, ez];
-        let zero = R::c(0.0);
-        let mut q = [zero; NE];
-        let mut v = [[zero; 3]; NB];
-        for k in 0..NB {
-            let mut dv = [ue[3 * k], ue[3 * k + 1], ue[3 * k + 2]];
-            if k % 4 == 0 {
-                dv = v3::sub(&dv, &dr0);
-            }
-            let vr: [R; 3] = v3::c(&rf.v[k]);
-            for c in 0..3 {
-                q[3 * k + c] = v3::dot(&d[c], &vr) + v3::dot(&e[c], &dv);
-            }
-            v[k] = v3::add(&vr, &dv);
-        }
         let d2 = v3::add(&d2r, &dd2);
-        Kinematics { e, d2, n1, v, q }
+        Frame { e: [ex, ey, ez], de: [dex, dey, dez], d2, n1, dr0 }
+    }
+
+    /// The nodal vector displacement `v_k - v_ref,k` of `ue` (positions
+    /// relative to the centroid).
+    fn dv<R: Real>(fr: &Frame<R>, ue: &[R; NE], k: usize) -> [R; 3] {
+        let dv = [ue[3 * k], ue[3 * k + 1], ue[3 * k + 2]];
+        if k % 4 == 0 {
+            v3::sub(&dv, &fr.dr0)
+        } else {
+            dv
+        }
+    }
+
+    /// The local coordinates `q` (seed eq. 2) of displacement `ue` in its
+    /// frame `fr`: `q_k = (T - T_ref) v_ref,k + T (v_k - v_ref,k)`.
+    fn local_q<R: Real>(&self, fr: &Frame<R>, ue: &[R; NE], q: &mut [R; NE]) {
+        for k in 0..NB {
+            let dv = Self::dv(fr, ue, k);
+            let vr: [R; 3] = v3::c(&self.reference.v[k]);
+            for c in 0..3 {
+                q[3 * k + c] = v3::dot(&fr.de[c], &vr) + v3::dot(&fr.e[c], &dv);
+            }
+        }
     }
 
     /// Elastic energy and force `F_e = (dq/dQ_e)^T lambda` of displacement
     /// `ue`, over any [`Real`].
     fn energy_force<R: Real>(&self, ue: &[R; NE], f: &mut [R; NE]) -> R {
-        let kin = self.kinematics(ue);
+        let fr = self.frame(ue);
+        let mut q = [R::c(0.0); NE];
+        self.local_q(&fr, ue, &mut q);
         let mut lambda = [R::c(0.0); NE];
-        let u = self.strain.energy_gradient(&kin.q, &mut lambda);
-        Self::transform(&kin, &lambda, f);
+        let u = self.strain.energy_gradient(&q, &mut lambda);
+        self.transform(&fr, ue, &lambda, f);
         u
     }
 
-    /// `f = (dq/dQ_e)^T lambda` at the state of `kin`.
-    fn transform<R: Real>(kin: &Kinematics<R>, lambda: &[R; NE], f: &mut [R; NE]) {
-        let [ex, ey, ez] = kin.e;
+    /// `f = (dq/dQ_e)^T lambda` at displacement `ue` with frame `fr`.
+    fn transform<R: Real>(&self, fr: &Frame<R>, ue: &[R; NE], lambda: &[R; NE], f: &mut [R; NE]) {
+        let [ex, ey, ez] = fr.e;
         let mut tau = [R::c(0.0); 3];
         let mut mean = [R::c(0.0); 3];
         for k in 0..NB {
@@ -206,12 +242,13 @@ impl LocalFrame {
             if k % 4 == 0 {
                 mean = v3::add(&mean, &g);
             }
-            tau = v3::add(&tau, &v3::cross(&g, &kin.v[k]));
+            let v = v3::add(&v3::c(&self.reference.v[k]), &Self::dv(fr, ue, k));
+            tau = v3::add(&tau, &v3::cross(&g, &v));
         }
         let (tx, ty, tz) = (v3::dot(&tau, &ex), v3::dot(&tau, &ey), v3::dot(&tau, &ez));
-        let (d2x, d2y) = (v3::dot(&kin.d2, &ex), v3::dot(&kin.d2, &ey));
+        let (d2x, d2y) = (v3::dot(&fr.d2, &ex), v3::dot(&fr.d2, &ey));
         // tau . w = a1 . delta d1 + a2 . delta d2
-        let inv1 = R::c(1.0) / kin.n1;
+        let inv1 = R::c(1.0) / fr.n1;
         let s = -(tx * d2x / d2y) - ty;
         let a1 = v3::scale(inv1, &v3::add(&v3::scale(tz, &ey), &v3::scale(s, &ez)));
         let a2 = v3::scale(tx / d2y, &ez);
@@ -225,6 +262,72 @@ impl LocalFrame {
         }
     }
 
+    /// The local Cauchy forces of a block of elements: the kinematics of
+    /// each element, then `Lambda = K Q` for the whole block as two
+    /// matrix–matrix products (membrane `32 x 32` and bending `16 x 16`
+    /// stiffness times the local coordinates of all elements, one column
+    /// per element, element-major), then the transformation of each
+    /// element's multipliers. Nothing is allocated: the block lives on the
+    /// stack.
+    fn cauchy_block(
+        &self,
+        km: &MembraneStiffness,
+        kb: &BendingStiffness,
+        ue: &[[f64; NE]],
+        fe: &mut [[f64; NE]],
+    ) -> f64 {
+        use faer::linalg::matmul::matmul;
+        use faer::{Accum, MatMut, MatRef, Par};
+        const M: usize = 2 * NB;
+        let nb = ue.len();
+        assert!(nb <= BLOCK && fe.len() == nb, "a block holds at most {BLOCK} elements");
+        SCRATCH.with_borrow_mut(|sc| {
+            let CauchyScratch { frames, qm, qb, lm, lb } = &mut **sc;
+            for (e, (fr, u)) in frames.iter_mut().zip(ue).enumerate() {
+                *fr = self.frame(u);
+                let mut q = [0.0; NE];
+                self.local_q(fr, u, &mut q);
+                for k in 0..NB {
+                    qm[M * e + 2 * k] = q[3 * k];
+                    qm[M * e + 2 * k + 1] = q[3 * k + 1];
+                    qb[NB * e + k] = q[3 * k + 2];
+                }
+            }
+            // The stiffness matrices are symmetric: row-major reads as column-major.
+            matmul(
+                MatMut::from_column_major_slice_mut(&mut lm[..M * nb], M, nb),
+                Accum::Replace,
+                MatRef::from_column_major_slice(km.as_flattened(), M, M),
+                MatRef::from_column_major_slice(&qm[..M * nb], M, nb),
+                1.0,
+                Par::Seq,
+            );
+            matmul(
+                MatMut::from_column_major_slice_mut(&mut lb[..NB * nb], NB, nb),
+                Accum::Replace,
+                MatRef::from_column_major_slice(kb.as_flattened(), NB, NB),
+                MatRef::from_column_major_slice(&qb[..NB * nb], NB, nb),
+                1.0,
+                Par::Seq,
+            );
+            let mut energy = 0.0;
+            for (e, ((fr, u), f)) in frames.iter().zip(ue).zip(fe.iter_mut()).enumerate() {
+                let mut lambda = [0.0; NE];
+                let mut twice = 0.0;
+                for k in 0..NB {
+                    let (a, b, c) = (lm[M * e + 2 * k], lm[M * e + 2 * k + 1], lb[NB * e + k]);
+                    lambda[3 * k] = a;
+                    lambda[3 * k + 1] = b;
+                    lambda[3 * k + 2] = c;
+                    twice += a * qm[M * e + 2 * k] + b * qm[M * e + 2 * k + 1] + c * qb[NB * e + k];
+                }
+                energy += 0.5 * twice;
+                self.transform(fr, u, &lambda, f);
+            }
+            energy
+        })
+    }
+
     /// The local velocities `dq/dt = (dq/dQ_e) ve` at displacement `ue`
     /// (one dual-number pass of the constraint map).
     fn local_rates(&self, ue: &[f64; NE], ve: &[f64; NE]) -> ([f64; NE], [f64; NE]) {
@@ -232,13 +335,17 @@ impl LocalFrame {
         for i in 0..NE {
             ud[i] = Dual::new(ue[i], ve[i]);
         }
-        let kin = self.kinematics(&ud);
-        (kin.q.map(|x| x.v), kin.q.map(|x| x.d))
+        let fr = self.frame(&ud);
+        let mut q = [Dual::default(); NE];
+        self.local_q(&fr, &ud, &mut q);
+        (q.map(|x| x.v), q.map(|x| x.d))
     }
 
     /// The local coordinates `q` (seed eq. 2) of element displacement `ue`.
     pub fn local_coordinates(&self, ue: &[f64; NE]) -> [f64; NE] {
-        self.kinematics(ue).q
+        let mut q = [0.0; NE];
+        self.local_q(&self.frame(ue), ue, &mut q);
+        q
     }
 
     /// The multipliers `lambda = dU/dq` of the artificial constraints at
@@ -262,8 +369,7 @@ impl Formulation for LocalFrame {
         let (q, qdot) = self.local_rates(ue, ve);
         let mut lambda = [0.0; NE];
         self.strain.rate_multipliers(&q, &qdot, &mut lambda);
-        let kin = self.kinematics(ue);
-        Self::transform(&kin, &lambda, f);
+        self.transform(&self.frame(ue), ue, &lambda, f);
     }
 
     fn energy(&self, ue: &[f64; NE]) -> f64 {
@@ -274,6 +380,13 @@ impl Formulation for LocalFrame {
 
     fn force(&self, ue: &[f64; NE], f: &mut [f64; NE]) -> f64 {
         self.energy_force(ue, f)
+    }
+
+    fn force_block(&self, ue: &[[f64; NE]], fe: &mut [[f64; NE]]) -> f64 {
+        match self.strain.cauchy_stiffness() {
+            Some((km, kb)) => self.cauchy_block(km, kb, ue, fe),
+            None => ue.iter().zip(fe.iter_mut()).map(|(u, f)| self.energy_force(u, f)).sum(),
+        }
     }
 
     fn tangent(&self, ue: &[f64; NE], f: &mut [f64; NE], k: &mut [f64; NE * NE]) -> f64 {

@@ -112,6 +112,11 @@ impl FormulationKind {
 /// Number of coordinates of the 48-coordinate element.
 pub const NE: usize = 48;
 
+/// Elements per block of the batched force evaluation
+/// ([`Formulation::force_block`]): the unit of work of the parallel element
+/// loop, fixed so that the results do not depend on the number of threads.
+pub const BLOCK: usize = 64;
+
 /// The elastic model of one element, shared by every element of the same
 /// shape.
 ///
@@ -135,4 +140,12 @@ pub trait Formulation: Send + Sync + std::fmt::Debug {
     /// damping coefficient `beta` [s] it is the damping force of strain and
     /// curvature rates; it vanishes for every rigid velocity field.
     fn rate_force(&self, ue: &[f64; NE], ve: &[f64; NE], f: &mut [f64; NE]);
+    /// Forces `fe[k] = dU/dqe` of a block of at most [`BLOCK`] elements at
+    /// displacements `ue[k]`; returns the sum of their energies, added in
+    /// element order. The default evaluates the elements one by one with
+    /// [`Formulation::force`]; the local Cauchy formulation batches the
+    /// stiffness products of the block into matrix–matrix products.
+    fn force_block(&self, ue: &[[f64; NE]], fe: &mut [[f64; NE]]) -> f64 {
+        ue.iter().zip(fe.iter_mut()).map(|(u, f)| self.force(u, f)).sum()
+    }
 }

@@ -26,6 +26,11 @@ use crate::element::{PlateElement, D_X, D_XX, D_XY, D_Y, D_YY};
 /// Scalar shape functions of the element.
 const NB: usize = NE / 3;
 
+/// Membrane stiffness over the in-plane components, index `2k + c`.
+pub type MembraneStiffness = [[f64; 2 * NB]; 2 * NB];
+/// Bending stiffness over the normal components.
+pub type BendingStiffness = [[f64; NB]; NB];
+
 /// Default Gauss order of the von Kármán membrane energy.
 pub const VON_KARMAN_DEFAULT_ORDER: usize = 5;
 
@@ -140,6 +145,17 @@ impl StrainModel {
             cm: material.plane_stress().map(|r| r.map(|v| v * h)),
             kb: bending(element, material),
         })
+    }
+
+    /// The constant stiffness of the Cauchy model: membrane `K_m` over the
+    /// in-plane components `(k, c)`, index `2k + c` (32 x 32), and bending
+    /// `K_b` over the normal components (16 x 16), both symmetric; `None`
+    /// for von Kármán.
+    pub fn cauchy_stiffness(&self) -> Option<(&MembraneStiffness, &BendingStiffness)> {
+        match &self.0 {
+            Model::Cauchy { km, kb } => Some((km, kb)),
+            Model::VonKarman { .. } => None,
+        }
     }
 
     /// Strain energy `U(q)`; writes `lambda = dU/dq` into `grad`.

@@ -63,15 +63,23 @@ pub fn scalar_mass(mesh: &Mesh, areal_density: f64) -> Vec<BTreeMap<usize, f64>>
     rows
 }
 
-/// A symmetric positive definite band matrix, factorized by Cholesky
-/// (`A = L L^T`, `L` lower with `half` sub-diagonals), for the 1-D Hermite
-/// mass matrices (half bandwidth 3).
+/// A symmetric band matrix with `half` sub-diagonals (the 1-D Hermite mass
+/// matrices have `half = 3`), with its Cholesky factor `A = L L^T`.
+///
+/// Products and solves act on many right-hand sides at once, laid out as
+/// `b[i][r]` (`n x inner`, row-major): the innermost loop runs over
+/// independent right-hand sides, so the recurrences of the banded
+/// substitution do not serialize the arithmetic.
 #[derive(Clone, Debug)]
 pub struct BandCholesky {
     n: usize,
     half: usize,
+    /// `a[i * (half + 1) + k]` = `A[i][i - half + k]` (lower band).
+    a: Vec<f64>,
     /// `l[i * (half + 1) + k]` = `L[i][i - half + k]`.
     l: Vec<f64>,
+    /// `1 / L[i][i]`.
+    inv_diag: Vec<f64>,
 }
 
 impl BandCholesky {
@@ -81,9 +89,11 @@ impl BandCholesky {
         let n = a.len();
         let w = half + 1;
         let mut l = vec![0.0; n * w];
+        let mut band = vec![0.0; n * w];
         let get = |l: &[f64], i: usize, j: usize| if i >= j && i - j <= half { l[i * w + half + j - i] } else { 0.0 };
         for i in 0..n {
             for j in i.saturating_sub(half)..=i {
+                band[i * w + half + j - i] = a[i][j];
                 let mut s = a[i][j];
                 for k in i.saturating_sub(half).max(j.saturating_sub(half))..j {
                     s -= get(&l, i, k) * get(&l, j, k);
@@ -99,53 +109,90 @@ impl BandCholesky {
                 l[i * w + half + j - i] = v;
             }
         }
-        Some(Self { n, half, l })
+        let inv_diag = (0..n).map(|i| 1.0 / l[i * w + half]).collect();
+        Some(Self { n, half, a: band, l, inv_diag })
     }
 
-    fn at(&self, i: usize, j: usize) -> f64 {
-        self.l[i * (self.half + 1) + self.half + j - i]
-    }
-
-    /// Solve `A x = b` in place for one right-hand side read with `stride`
-    /// from `offset` (so that rows and columns of a matrix can be solved
-    /// where they lie).
-    pub fn solve_strided(&self, b: &mut [f64], offset: usize, stride: usize) {
-        let idx = |i: usize| offset + i * stride;
-        for i in 0..self.n {
-            let mut s = b[idx(i)];
-            for k in i.saturating_sub(self.half)..i {
-                s -= self.at(i, k) * b[idx(k)];
+    /// `b <- A^-1 b` for the `inner` right-hand sides of `b[n][inner]`
+    /// (forward, then backward substitution, row by row).
+    pub fn solve_blocks(&self, b: &mut [f64], inner: usize) {
+        let (n, h, w) = (self.n, self.half, self.half + 1);
+        debug_assert_eq!(b.len(), n * inner);
+        for i in 0..n {
+            let (done, rest) = b.split_at_mut(i * inner);
+            let bi = &mut rest[..inner];
+            for k in i.saturating_sub(h)..i {
+                let lik = self.l[i * w + h + k - i];
+                for (x, y) in bi.iter_mut().zip(&done[k * inner..(k + 1) * inner]) {
+                    *x -= lik * y;
+                }
             }
-            b[idx(i)] = s / self.at(i, i);
+            let d = self.inv_diag[i];
+            bi.iter_mut().for_each(|x| *x *= d);
         }
-        for i in (0..self.n).rev() {
-            let mut s = b[idx(i)];
-            for k in i + 1..(i + self.half + 1).min(self.n) {
-                s -= self.at(k, i) * b[idx(k)];
+        for i in (0..n).rev() {
+            let (head, later) = b.split_at_mut((i + 1) * inner);
+            let bi = &mut head[i * inner..];
+            for k in i + 1..(i + h + 1).min(n) {
+                let lki = self.l[k * w + h + i - k];
+                let off = (k - i - 1) * inner;
+                for (x, y) in bi.iter_mut().zip(&later[off..off + inner]) {
+                    *x -= lki * y;
+                }
             }
-            b[idx(i)] = s / self.at(i, i);
+            let d = self.inv_diag[i];
+            bi.iter_mut().for_each(|x| *x *= d);
+        }
+    }
+
+    /// `y = A x` for the `inner` columns of `x[n][inner]`.
+    pub fn mul_blocks(&self, x: &[f64], y: &mut [f64], inner: usize) {
+        let (n, h, w) = (self.n, self.half, self.half + 1);
+        for i in 0..n {
+            let yi = &mut y[i * inner..(i + 1) * inner];
+            yi.fill(0.0);
+            for k in i.saturating_sub(h)..(i + h + 1).min(n) {
+                let aik = if k <= i { self.a[i * w + h + k - i] } else { self.a[k * w + h + i - k] };
+                for (z, v) in yi.iter_mut().zip(&x[k * inner..(k + 1) * inner]) {
+                    *z += aik * v;
+                }
+            }
         }
     }
 }
 
-/// `M^-1` in O(N) for a uniform structured mesh whose supports remove whole
-/// 1-D basis functions (free edges, hinged and clamped edges): then the free
-/// mass matrix is exactly `rho h (M_X[fx] (x) M_Y[fy]) (x) I3`, and
-/// `M^-1 b` is, per component, `M_X^-1 B M_Y^-1 / (rho h)` with `B` the
-/// right-hand side arranged as a `|fx| x |fy|` matrix: two sets of banded
-/// 1-D solves. [`KroneckerMass::new`] says `None` when the supports break
-/// the structure (a pinned node, chosen coordinates), and the caller falls
-/// back to the sparse factorization.
+/// `to[j][i][c] = from[i][j][c]` for `from` of `ni x nj` blocks of 3.
+fn transpose3(from: &[f64], to: &mut [f64], ni: usize, nj: usize) {
+    for i in 0..ni {
+        for j in 0..nj {
+            to[3 * (j * ni + i)..3 * (j * ni + i) + 3].copy_from_slice(&from[3 * (i * nj + j)..3 * (i * nj + j) + 3]);
+        }
+    }
+}
+
+/// The mass matrix of a uniform structured mesh whose supports remove
+/// whole 1-D basis functions (free edges, hinged and clamped edges). Then
+/// the free mass matrix is exactly `rho h (M_X[fx] (x) M_Y[fy]) (x) I3`
+/// (FORMULATION.md §2), and `M b` and `M^-1 b` are, per component,
+/// `rho h M_X B M_Y` and `M_X^-1 B M_Y^-1 / (rho h)` with `B` the vector
+/// arranged as a `|fx| x |fy|` matrix: banded 1-D products or solves along
+/// each direction, O(N) operations and memory. [`KroneckerMass::new`] says
+/// `None` when the supports break the structure (a pinned node, chosen
+/// coordinates), and the caller falls back to the sparse factorization.
 #[derive(Clone, Debug)]
 pub struct KroneckerMass {
     nx: usize,
     ny: usize,
     lx: BandCholesky,
     ly: BandCholesky,
-    scale: f64,
+    areal_density: f64,
     /// For each free coordinate: its `(row, column, component)` in the
-    /// arrangement, as `(i * ny + j) * 3 + c`.
+    /// arrangement, as `(i * ny + j) * 3 + c`...
     place: Vec<usize>,
+    /// ...and in the transposed one, `(j * nx + i) * 3 + c`.
+    place_t: Vec<usize>,
+    work: Vec<f64>,
+    work2: Vec<f64>,
 }
 
 impl KroneckerMass {
@@ -204,30 +251,54 @@ impl KroneckerMass {
                 (pos_x[i] * fy.len() + pos_y[j]) * 3 + d % 3
             })
             .collect();
-        Some(Self { nx: fx.len(), ny: fy.len(), lx, ly, scale: 1.0 / areal_density, place })
+        let place_t = dofs
+            .free
+            .iter()
+            .map(|&d| {
+                let (i, j) = basis(d);
+                (pos_y[j] * fx.len() + pos_x[i]) * 3 + d % 3
+            })
+            .collect();
+        let size = 3 * fx.len() * fy.len();
+        Some(Self {
+            nx: fx.len(),
+            ny: fy.len(),
+            lx,
+            ly,
+            areal_density,
+            place,
+            place_t,
+            work: vec![0.0; size],
+            work2: vec![0.0; size],
+        })
     }
 
-    /// `b <- M^-1 b` over the free coordinates; `work` holds `3 |fx| |fy|`
-    /// numbers.
-    pub fn solve(&self, b: &mut [f64], work: &mut Vec<f64>) {
-        work.clear();
-        work.resize(3 * self.nx * self.ny, 0.0);
+    /// `b <- M^-1 b` over the free coordinates.
+    pub fn solve(&mut self, b: &mut [f64]) {
         for (v, &p) in b.iter().zip(&self.place) {
-            work[p] = *v;
+            self.work[p] = *v;
         }
-        // Columns (along X) for every (j, c), then rows (along Y) for every (i, c).
-        for j in 0..self.ny {
-            for c in 0..3 {
-                self.lx.solve_strided(work, 3 * j + c, 3 * self.ny);
-            }
+        // Along X for every (j, c) at once, then, transposed, along Y for
+        // every (i, c) at once.
+        self.lx.solve_blocks(&mut self.work, 3 * self.ny);
+        transpose3(&self.work, &mut self.work2, self.nx, self.ny);
+        self.ly.solve_blocks(&mut self.work2, 3 * self.nx);
+        let scale = 1.0 / self.areal_density;
+        for (v, &p) in b.iter_mut().zip(&self.place_t) {
+            *v = self.work2[p] * scale;
         }
-        for i in 0..self.nx {
-            for c in 0..3 {
-                self.ly.solve_strided(work, 3 * self.ny * i + c, 3);
-            }
+    }
+
+    /// `y = M x` over the free coordinates.
+    pub fn mul(&mut self, x: &[f64], y: &mut [f64]) {
+        for (v, &p) in x.iter().zip(&self.place) {
+            self.work[p] = *v;
         }
-        for (v, &p) in b.iter_mut().zip(&self.place) {
-            *v = work[p] * self.scale;
+        self.lx.mul_blocks(&self.work, &mut self.work2, 3 * self.ny);
+        transpose3(&self.work2, &mut self.work, self.nx, self.ny);
+        self.ly.mul_blocks(&self.work, &mut self.work2, 3 * self.nx);
+        for (v, &p) in y.iter_mut().zip(&self.place_t) {
+            *v = self.work2[p] * self.areal_density;
         }
     }
 }
@@ -285,7 +356,7 @@ mod tests {
     }
 
     #[test]
-    fn kronecker_solve_matches_the_sparse_factorization() {
+    fn kronecker_solve_and_product_match_the_sparse_matrix() {
         use crate::formulation::{FormulationKind, Material};
         use crate::mesh::Edge;
         use crate::model::{Model, Support};
@@ -307,12 +378,18 @@ mod tests {
             let b: Vec<f64> = (0..model.n_free()).map(|i| ((i as f64) * 0.77).sin()).collect();
             let mut x_sparse = b.clone();
             sparse.solve(&mut x_sparse).unwrap();
-            if let Some(k) = kron {
+            if let Some(mut k) = kron {
                 let mut x = b.clone();
-                k.solve(&mut x, &mut Vec::new());
+                k.solve(&mut x);
                 let worst = x.iter().zip(&x_sparse).map(|(a, c)| (a - c).abs()).fold(0.0, f64::max);
                 let size = x_sparse.iter().fold(0.0f64, |m, v| m.max(v.abs()));
                 assert!(worst < 1e-10 * size, "{supports:?}: {worst} of {size}");
+                let (mut y, mut y_sparse) = (vec![0.0; b.len()], vec![0.0; b.len()]);
+                k.mul(&b, &mut y);
+                mass.mul_vec(&b, &mut y_sparse);
+                let worst = y.iter().zip(&y_sparse).map(|(a, c)| (a - c).abs()).fold(0.0, f64::max);
+                let size = y_sparse.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                assert!(worst < 1e-13 * size, "{supports:?}: product {worst} of {size}");
             }
         }
     }

@@ -11,8 +11,27 @@ pub use assembly::SparseTangent;
 pub use loads::{Load, LoadSet};
 pub use supports::{DofMap, Slot, Support};
 
-use crate::formulation::{Formulation, Material, NE};
+use crate::element::plate48::CORNERS;
+use crate::formulation::{Formulation, Material, BLOCK, NE};
 use crate::mesh::Mesh;
+
+/// Work arrays of the batched elastic force ([`Model::elastic_force_with`]):
+/// element displacements and forces, contiguous and element-major, and the
+/// energy of each block.
+#[derive(Clone, Debug)]
+pub struct ForceWork {
+    ue: Vec<[f64; NE]>,
+    fe: Vec<[f64; NE]>,
+    energy: Vec<f64>,
+}
+
+impl ForceWork {
+    /// Work arrays for `model`.
+    pub fn new(model: &Model) -> Self {
+        let n = model.mesh.n_elements();
+        Self { ue: vec![[0.0; NE]; n], fe: vec![[0.0; NE]; n], energy: vec![0.0; n.div_ceil(BLOCK)] }
+    }
+}
 
 /// A plate model ready to be solved.
 #[derive(Debug)]
@@ -97,20 +116,46 @@ impl Model {
     }
 
     /// Elastic force `dU/dq` at full displacement `q` (full vector, written
-    /// into `f`); returns `U`.
+    /// into `f`); returns `U`. Allocates its work arrays: in a loop, use
+    /// [`Model::elastic_force_with`].
     pub fn elastic_force(&self, q: &[f64], f: &mut [f64]) -> f64 {
-        f.fill(0.0);
-        let mut qe = [0.0; NE];
-        let mut fe = [0.0; NE];
-        let mut u = 0.0;
-        for e in 0..self.mesh.n_elements() {
-            self.mesh.gather(e, q, &mut qe);
-            u += self.formulation.force(&qe, &mut fe);
-            for (v, &d) in fe.iter().zip(self.mesh.element_dofs(e).iter()) {
-                f[d] += v;
+        self.elastic_force_with(q, f, &mut ForceWork::new(self))
+    }
+
+    /// [`Model::elastic_force`] with reused work arrays, no allocation.
+    ///
+    /// The elements are taken in fixed blocks of [`BLOCK`] (rayon runs the
+    /// blocks in parallel): each block gathers its displacements, calls
+    /// [`Formulation::force_block`] and keeps the element forces. Then every
+    /// node sums the forces of its (at most four) elements in a fixed order,
+    /// and the block energies are added in block order. No step depends on
+    /// how the blocks were spread over threads, so the result has the same
+    /// bits for any number of threads.
+    pub fn elastic_force_with(&self, q: &[f64], f: &mut [f64], work: &mut ForceWork) -> f64 {
+        use rayon::prelude::*;
+        let mesh = &self.mesh;
+        let blocks = work.ue.par_chunks_mut(BLOCK).zip(work.fe.par_chunks_mut(BLOCK)).zip(work.energy.par_iter_mut());
+        blocks.enumerate().for_each(|(b, ((ue, fe), energy))| {
+            for (k, u) in ue.iter_mut().enumerate() {
+                mesh.gather(b * BLOCK + k, q, u);
             }
-        }
-        u
+            *energy = self.formulation.force_block(ue, fe);
+        });
+        let fe = &work.fe;
+        let (nx, ny) = (mesh.nx, mesh.ny);
+        f.par_chunks_mut(12).enumerate().for_each(|(node, out)| {
+            let (i, j) = (node % (nx + 1), node / (nx + 1));
+            out.fill(0.0);
+            for (corner, &(ci, cj)) in CORNERS.iter().enumerate() {
+                if i >= ci && j >= cj && i - ci < nx && j - cj < ny {
+                    let e = mesh.element_index(i - ci, j - cj);
+                    for (o, v) in out.iter_mut().zip(&fe[e][12 * corner..12 * corner + 12]) {
+                        *o += v;
+                    }
+                }
+            }
+        });
+        work.energy.iter().sum()
     }
 
     /// Elastic force (full, into `f`) and tangent over the free coordinates

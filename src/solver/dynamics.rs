@@ -23,14 +23,19 @@
 
 use super::linear::{cholesky, Factor, LinearError};
 use crate::model::mass::KroneckerMass;
-use crate::model::{Model, SparseTangent};
+use crate::model::{ForceWork, Model, SparseTangent};
 
-/// How `M^-1` is applied.
-enum MassSolver {
-    /// Two banded 1-D solves (structured supports), O(N).
-    Kronecker(KroneckerMass, Vec<f64>),
-    /// The sparse Cholesky factor (any supports).
-    Sparse(Factor),
+/// How `M` and `M^-1` are applied.
+enum MassOperator {
+    /// Banded 1-D products and solves (structured supports), O(N).
+    Kronecker(KroneckerMass),
+    /// The sparse matrix and its Cholesky factor (any supports).
+    Sparse {
+        /// `M` over the free coordinates.
+        matrix: SparseTangent,
+        /// Its factor.
+        factor: Factor,
+    },
 }
 
 /// Damping coefficients.
@@ -176,21 +181,40 @@ pub struct System<'a> {
     pub model: &'a Model,
     /// Damping coefficients.
     pub damping: Damping,
-    /// Mass matrix over the free coordinates.
-    pub mass: SparseTangent,
-    mass_solver: MassSolver,
+    mass: MassOperator,
     u: Vec<f64>,
     v: Vec<f64>,
     f_el: Vec<f64>,
     f_ext: Vec<f64>,
     f_rate: Vec<f64>,
-    mv: Vec<f64>,
-    /// Mass matrix over all coordinates (for the rigid projection of the
-    /// mass-proportional damping), built only when that damping is on.
-    full_mass: Option<SparseTangent>,
+    work: ForceWork,
+    /// Mass matrix over all coordinates and the rigid fields (for the
+    /// projection of the mass-proportional damping), built only when that
+    /// damping is on.
+    rigid: Option<RigidProjection>,
+    /// Work arrays and warm start of the power iteration for `omega_max`.
+    power: PowerIteration,
     /// Largest `|f_el|`, `|f_ext|` over the free coordinates at the last
     /// force evaluation: the force scale of residual tests.
     pub force_scale: f64,
+}
+
+/// The full mass operator and the six rigid velocity fields, for
+/// `alpha M (v - P v)`.
+struct RigidProjection {
+    mass: KroneckerMass,
+    ones: Vec<f64>,
+    phi: [Vec<f64>; 6],
+    mphi: [Vec<f64>; 6],
+}
+
+/// Warm-started power iteration on `M^-1 K` with its work arrays.
+struct PowerIteration {
+    y: Vec<f64>,
+    r0: Vec<f64>,
+    xp: Vec<f64>,
+    ky: Vec<f64>,
+    my: Vec<f64>,
 }
 
 /// What one force evaluation returns besides the force.
@@ -205,37 +229,50 @@ pub struct ForceInfo {
 }
 
 impl<'a> System<'a> {
-    /// Assemble the mass matrix of `model` and prepare its solves: the
-    /// O(N) Kronecker solver where the supports allow it (free, hinged and
-    /// clamped edges), the sparse Cholesky factor otherwise.
+    /// Prepare the mass operator of `model`: the O(N) Kronecker form where
+    /// the supports allow it (free, hinged and clamped edges), the sparse
+    /// matrix and its Cholesky factor otherwise.
     pub fn new(model: &'a Model, damping: Damping) -> Result<Self, DynamicError> {
-        let mass = model.mass_matrix();
-        let mass_solver = match KroneckerMass::new(&model.mesh, &model.dofs, model.material.areal_density()) {
-            Some(k) => MassSolver::Kronecker(k, Vec::new()),
-            None => MassSolver::Sparse(cholesky(&mass).map_err(DynamicError::Mass)?),
+        let rho_h = model.material.areal_density();
+        let mass = match KroneckerMass::new(&model.mesh, &model.dofs, rho_h) {
+            Some(k) => MassOperator::Kronecker(k),
+            None => {
+                let matrix = model.mass_matrix();
+                let factor = cholesky(&matrix).map_err(DynamicError::Mass)?;
+                MassOperator::Sparse { matrix, factor }
+            }
         };
         let n = model.mesh.n_coords();
+        let nf = model.n_free();
         let z = || vec![0.0; n];
+        let rigid = (damping.mass > 0.0).then(|| {
+            let all = crate::model::DofMap::new(&model.mesh, &[]);
+            let mass = KroneckerMass::new(&model.mesh, &all, rho_h).expect("a free mesh keeps the Kronecker form");
+            let mut ones = z();
+            for k in 0..n / 12 {
+                ones[12 * k] = 1.0;
+            }
+            RigidProjection { mass, ones, phi: std::array::from_fn(|_| z()), mphi: std::array::from_fn(|_| z()) }
+        });
+        let zf = || vec![0.0; nf];
         Ok(Self {
             model,
             damping,
             mass,
-            mass_solver,
             u: z(),
             v: z(),
             f_el: z(),
             f_ext: z(),
             f_rate: z(),
-            mv: vec![0.0; model.n_free()],
-            full_mass: (damping.mass > 0.0).then(|| {
-                let free = crate::model::DofMap::new(&model.mesh, &[]);
-                let mut m = SparseTangent::new(&model.mesh, &free);
-                let me = crate::model::mass::element_mass(&model.mesh, model.material.areal_density());
-                for e in 0..model.mesh.n_elements() {
-                    m.add_element(e, &me, 1.0);
-                }
-                m
-            }),
+            work: ForceWork::new(model),
+            rigid,
+            power: PowerIteration {
+                y: (0..nf).map(|i| 1.0 + 0.5 * ((i as f64) * 0.618).sin()).collect(),
+                r0: zf(),
+                xp: zf(),
+                ky: zf(),
+                my: zf(),
+            },
             force_scale: 0.0,
         })
     }
@@ -250,7 +287,7 @@ impl<'a> System<'a> {
     pub fn force(&mut self, x: &[f64], v: &[f64], out: &mut [f64]) -> ForceInfo {
         let m = self.model;
         m.dofs.expand(x, &mut self.u);
-        let elastic = m.elastic_force(&self.u, &mut self.f_el);
+        let elastic = m.elastic_force_with(&self.u, &mut self.f_el, &mut self.work);
         m.external_force(&self.u, &mut self.f_ext);
         let mut info = ForceInfo { elastic, ..Default::default() };
         let mut scale = 0.0f64;
@@ -279,8 +316,8 @@ impl<'a> System<'a> {
         }
         if self.damping.mass > 0.0 {
             self.deformation_velocity();
-            let full = self.full_mass.as_ref().expect("built with mass damping");
-            full.mul_vec(&self.v, &mut self.f_rate);
+            let rigid = self.rigid.as_mut().expect("built with mass damping");
+            rigid.mass.mul(&self.v, &mut self.f_rate);
             for ((o, &d), vi) in out.iter_mut().zip(&m.dofs.free).zip(v) {
                 let fd = self.damping.mass * self.f_rate[d];
                 *o -= fd;
@@ -295,37 +332,35 @@ impl<'a> System<'a> {
     /// fields at the configuration `self.u`).
     fn deformation_velocity(&mut self) {
         let m = self.model;
-        let full = self.full_mass.as_ref().expect("built with mass damping");
+        let RigidProjection { mass, ones, phi, mphi } = self.rigid.as_mut().expect("built with mass damping");
         let n = self.u.len();
-        let q: Vec<f64> = m.q_ref.iter().zip(&self.u).map(|(a, b)| a + b).collect();
+        let q = |i: usize| m.q_ref[i] + self.u[i];
         // Centre of mass (value slots carry the positions).
         let nodes = n / 12;
         let mut c = [0.0; 3];
         let mut w = 0.0;
-        let mut ones = vec![0.0; n];
-        for k in 0..nodes {
-            ones[12 * k] = 1.0;
-        }
-        full.mul_vec(&ones, &mut self.f_rate);
+        mass.mul(ones, &mut self.f_rate);
         for k in 0..nodes {
             let mk = self.f_rate[12 * k];
             w += mk;
             for i in 0..3 {
-                c[i] += mk * q[12 * k + i];
+                c[i] += mk * q(12 * k + i);
             }
         }
         for ci in &mut c {
             *ci /= w;
         }
         // The six rigid fields.
-        let mut phi = vec![vec![0.0; n]; 6];
+        for p in phi.iter_mut() {
+            p.fill(0.0);
+        }
         for k in 0..nodes {
             for slot in 0..4 {
                 let b = 12 * k + 3 * slot;
                 let r = if slot == 0 {
-                    [q[b] - c[0], q[b + 1] - c[1], q[b + 2] - c[2]]
+                    [q(b) - c[0], q(b + 1) - c[1], q(b + 2) - c[2]]
                 } else {
-                    [q[b], q[b + 1], q[b + 2]]
+                    [q(b), q(b + 1), q(b + 2)]
                 };
                 for axis in 0..3 {
                     if slot == 0 {
@@ -338,16 +373,15 @@ impl<'a> System<'a> {
                 }
             }
         }
-        let mut mphi = vec![vec![0.0; n]; 6];
         for (p, mp) in phi.iter().zip(mphi.iter_mut()) {
-            full.mul_vec(p, mp);
+            mass.mul(p, mp);
         }
         let mut g = [[0.0; 7]; 6];
         for i in 0..6 {
             for j in 0..6 {
-                g[i][j] = phi[j].iter().zip(&mphi[i]).map(|(a, b)| a * b).sum();
+                g[i][j] = dot(&phi[j], &mphi[i]);
             }
-            g[i][6] = self.v.iter().zip(&mphi[i]).map(|(a, b)| a * b).sum();
+            g[i][6] = dot(&self.v, &mphi[i]);
         }
         let coef = solve6(g);
         for (p, ci) in phi.iter().zip(coef) {
@@ -359,28 +393,39 @@ impl<'a> System<'a> {
 
     /// `M^-1 b` in place.
     pub fn solve_mass(&mut self, b: &mut [f64]) -> Result<(), LinearError> {
-        match &mut self.mass_solver {
-            MassSolver::Kronecker(k, work) => {
-                k.solve(b, work);
+        match &mut self.mass {
+            MassOperator::Kronecker(k) => {
+                k.solve(b);
                 if b.iter().all(|v| v.is_finite()) {
                     Ok(())
                 } else {
                     Err(LinearError::NotFinite)
                 }
             }
-            MassSolver::Sparse(f) => f.solve(b),
+            MassOperator::Sparse { factor, .. } => factor.solve(b),
         }
     }
 
-    /// `true` if `M^-1` is applied by the O(N) Kronecker solver.
+    /// `y = M x` over the free coordinates.
+    pub fn mul_mass(&mut self, x: &[f64], y: &mut [f64]) {
+        match &mut self.mass {
+            MassOperator::Kronecker(k) => k.mul(x, y),
+            MassOperator::Sparse { matrix, .. } => matrix.mul_vec(x, y),
+        }
+    }
+
+    /// `true` if `M` is applied in the O(N) Kronecker form.
     pub fn kronecker_mass(&self) -> bool {
-        matches!(self.mass_solver, MassSolver::Kronecker(..))
+        matches!(self.mass, MassOperator::Kronecker(..))
     }
 
     /// Kinetic energy `1/2 v^T M v`.
     pub fn kinetic(&mut self, v: &[f64]) -> f64 {
-        self.mass.mul_vec(v, &mut self.mv);
-        0.5 * v.iter().zip(&self.mv).map(|(a, b)| a * b).sum::<f64>()
+        let mut mv = std::mem::take(&mut self.power.my);
+        self.mul_mass(v, &mut mv);
+        let k = 0.5 * dot(v, &mv);
+        self.power.my = mv;
+        k
     }
 
     /// Potential of the dead loads at `x`.
@@ -390,34 +435,59 @@ impl<'a> System<'a> {
     }
 
     /// Estimate the highest angular frequency `omega_max` [rad/s] of the
-    /// linearization at `x` by power iteration on `M^-1 K` (Rayleigh
-    /// quotients; a lower bound that converges from below).
-    pub fn omega_max(&mut self, x: &[f64], iterations: usize) -> Result<f64, LinearError> {
-        let m = self.model;
-        let mut k = m.new_tangent();
-        m.dofs.expand(x, &mut self.u);
-        m.elastic_tangent(&self.u, &mut self.f_el, &mut k);
-        let n = self.n();
-        let mut y: Vec<f64> = (0..n).map(|i| 1.0 + 0.5 * ((i as f64) * 0.618).sin()).collect();
-        let mut ky = vec![0.0; n];
-        let mut lambda = 0.0;
+    /// linearization at `(x, v)` by `iterations` steps of power iteration on
+    /// `M^-1 K`, warm-started from the previous call. The products `K y`
+    /// are directional derivatives of the force,
+    /// `K y ~ -(r(x + eps y, v) - r(x, v)) / eps`, both at the same
+    /// velocity so that damping does not count as stiffness; no matrix is
+    /// formed. Rayleigh quotients: a lower bound that converges from below.
+    /// `None` if no estimate could be made.
+    pub fn omega_max(&mut self, x: &[f64], v: &[f64], iterations: usize) -> Option<f64> {
+        let mut p = std::mem::replace(
+            &mut self.power,
+            PowerIteration { y: Vec::new(), r0: Vec::new(), xp: Vec::new(), ky: Vec::new(), my: Vec::new() },
+        );
+        let lambda = self.power_iterations(&mut p, x, v, iterations);
+        self.power = p;
+        lambda.map(|l| l.max(0.0).sqrt())
+    }
+
+    fn power_iterations(&mut self, p: &mut PowerIteration, x: &[f64], v: &[f64], iterations: usize) -> Option<f64> {
+        self.force(x, v, &mut p.r0);
+        let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-3);
+        let mut lambda = None;
         for _ in 0..iterations {
-            k.mul_vec(&y, &mut ky);
-            let num: f64 = y.iter().zip(&ky).map(|(a, b)| a * b).sum();
-            self.mass.mul_vec(&y, &mut self.mv);
-            let den: f64 = y.iter().zip(&self.mv).map(|(a, b)| a * b).sum();
-            lambda = num / den;
-            self.solve_mass(&mut ky)?;
-            let norm = ky.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            if norm == 0.0 {
+            let ymax = p.y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if !(ymax > 0.0 && ymax.is_finite()) {
                 break;
             }
-            for (yi, ki) in y.iter_mut().zip(&ky) {
+            let eps = 1e-7 * scale / ymax;
+            for ((xp, xi), yi) in p.xp.iter_mut().zip(x).zip(&p.y) {
+                *xp = xi + eps * yi;
+            }
+            self.force(&p.xp, v, &mut p.ky);
+            for (k, r) in p.ky.iter_mut().zip(&p.r0) {
+                *k = -(*k - r) / eps;
+            }
+            self.mul_mass(&p.y, &mut p.my);
+            lambda = Some(dot(&p.y, &p.ky) / dot(&p.y, &p.my));
+            if self.solve_mass(&mut p.ky).is_err() {
+                break;
+            }
+            let norm = p.ky.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if !(norm > 0.0 && norm.is_finite()) {
+                break;
+            }
+            for (yi, ki) in p.y.iter_mut().zip(&p.ky) {
                 *yi = ki / norm;
             }
         }
-        Ok(lambda.max(0.0).sqrt())
+        lambda.filter(|l| l.is_finite())
     }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// The step size and step count for `t_end`, a target step `dt` and an

@@ -88,6 +88,7 @@ struct Stepper<'s, 'm> {
     power: f64,
     load_power: f64,
     elastic: f64,
+    mass: SparseTangent,
     tangent: SparseTangent,
     iteration: SparseTangent,
     solver: SparseSolver,
@@ -117,7 +118,7 @@ impl Stepper<'_, '_> {
         let mut f = vec![0.0; u.len()];
         m.elastic_tangent(&u, &mut f, &mut self.tangent);
         let (cm, ck) = (1.0 + gp * self.sys.damping.mass, bp + gp * self.sys.damping.stiffness);
-        for ((s, mv), kv) in self.iteration.values.iter_mut().zip(&self.sys.mass.values).zip(&self.tangent.values) {
+        for ((s, mv), kv) in self.iteration.values.iter_mut().zip(&self.mass.values).zip(&self.tangent.values) {
             *s = cm * mv + ck * kv;
         }
         let symmetric = !m.loads.has_followers();
@@ -154,7 +155,7 @@ impl Stepper<'_, '_> {
                 v1[i] = self.v[i] + h * ((1.0 - c.gamma) * self.a[i] + c.gamma * a1[i]);
             }
             let info = self.sys.force(&x1, &v1, &mut r);
-            self.sys.mass.mul_vec(&acc1, &mut ma);
+            self.sys.mul_mass(&acc1, &mut ma);
             // The force scale: the largest elastic or external force, not
             // only net quantities that vanish as a damped run settles.
             let mut scale = self.sys.force_scale;
@@ -270,6 +271,7 @@ pub fn integrate(
         power,
         load_power,
         elastic,
+        mass: sys.model.mass_matrix(),
         tangent,
         iteration,
         solver: SparseSolver::new(),

@@ -19,53 +19,12 @@
 
 use super::dynamics::{DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, Observer, System};
 
+/// Power iterations of the first estimate of the highest frequency.
+const INITIAL_ITERATIONS: usize = 80;
 /// Power iterations when the frequency estimate is refreshed.
 const REFRESH_ITERATIONS: usize = 12;
 /// Most steps between two refreshes (outputs refresh too).
 const REFRESH_STEPS: usize = 100;
-
-/// Warm-started estimate of `omega_max` at `x` from directional derivatives
-/// of the force: `K y ~ -(r(x + eps y, v) - r(x, v)) / eps`, both at the same
-/// velocity so that damping does not count as stiffness.
-fn refresh_omega(sys: &mut System, x: &[f64], v: &[f64], y: &mut [f64], iterations: usize) -> Option<f64> {
-    let n = x.len();
-    let mut r0 = vec![0.0; n];
-    sys.force(x, v, &mut r0);
-    let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-3);
-    let mut xp = vec![0.0; n];
-    let mut ky = vec![0.0; n];
-    let mut my = vec![0.0; n];
-    let mut lambda = None;
-    for _ in 0..iterations {
-        let ymax = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if ymax == 0.0 {
-            return lambda;
-        }
-        let eps = 1e-7 * scale / ymax;
-        for i in 0..n {
-            xp[i] = x[i] + eps * y[i];
-        }
-        sys.force(&xp, v, &mut ky);
-        for (k, r) in ky.iter_mut().zip(&r0) {
-            *k = -(*k - r) / eps;
-        }
-        sys.mass.mul_vec(y, &mut my);
-        let num: f64 = y.iter().zip(&ky).map(|(a, b)| a * b).sum();
-        let den: f64 = y.iter().zip(&my).map(|(a, b)| a * b).sum();
-        lambda = Some((num / den).max(0.0).sqrt());
-        if sys.solve_mass(&mut ky).is_err() {
-            return lambda;
-        }
-        let norm = ky.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if !(norm > 0.0 && norm.is_finite()) {
-            return lambda;
-        }
-        for (yi, ki) in y.iter_mut().zip(&ky) {
-            *yi = ki / norm;
-        }
-    }
-    lambda
-}
 
 /// The largest step not above `limit` that divides the output interval.
 fn fit(limit: f64, every: Option<f64>) -> f64 {
@@ -87,11 +46,10 @@ pub fn integrate(
     let n = sys.n();
     let mut stats = DynamicStats::default();
     let auto = opts.dt.is_none();
-    let mut y: Vec<f64> = (0..n).map(|i| 1.0 + 0.5 * ((i as f64) * 0.618).sin()).collect();
     let mut h = match opts.dt {
         Some(dt) => fit(dt, opts.every),
         None => {
-            let w = sys.omega_max(x, 80).map_err(DynamicError::Mass)?;
+            let w = sys.omega_max(x, v, INITIAL_ITERATIONS).unwrap_or(0.0);
             if !(w.is_finite() && w > 0.0) {
                 return Err(DynamicError::Options(
                     "dt = auto: the highest frequency could not be estimated; give dt".into(),
@@ -163,7 +121,7 @@ pub fn integrate(
         let refresh = (opts.every.is_some() && output) || since_refresh >= REFRESH_STEPS;
         if auto && refresh && t < opts.t_end {
             since_refresh = 0;
-            if let Some(w) = refresh_omega(sys, x, v, &mut y, REFRESH_ITERATIONS) {
+            if let Some(w) = sys.omega_max(x, v, REFRESH_ITERATIONS) {
                 stats.omega_max = Some(stats.omega_max.unwrap_or(0.0).max(w));
                 let limit = opts.safety * 2.0 / w;
                 if limit < h {
