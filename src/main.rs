@@ -216,8 +216,9 @@ fn main() -> ExitCode {
                 println!("finished in {:.3} s; results in {}", summary.wall_time_s, s.output.dir.display());
                 if let (Some(steps), Some(dt)) = (summary.steps, summary.dt) {
                     let its = summary.newton_iterations.unwrap_or(0);
+                    let facts = summary.factorizations.unwrap_or(0);
                     println!(
-                        "{} steps of {dt:.4e} s ({}), {its} Newton iterations",
+                        "{} steps of {dt:.4e} s ({}), {its} Newton iterations, {facts} factorizations",
                         steps,
                         summary.integrator.as_deref().unwrap_or("")
                     );

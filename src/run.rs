@@ -118,6 +118,7 @@ fn run_on_pool(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progre
         t: None,
         integrator: None,
         newton_iterations: None,
+        factorizations: None,
         energy: None,
     };
     let start = Instant::now();
@@ -181,6 +182,7 @@ fn fill_dynamic(summary: &mut Summary, stats: &DynamicStats) {
     summary.dt = (stats.dt > 0.0).then_some(stats.dt);
     summary.t = Some(stats.t_reached);
     summary.newton_iterations = Some(stats.newton_iterations);
+    summary.factorizations = Some(stats.factorizations);
     summary.energy = Some(EnergySummary {
         initial: stats.energy_initial,
         r#final: stats.energy_final,

@@ -245,21 +245,27 @@ impl LocalFrame {
             let v = v3::add(&v3::c(&self.reference.v[k]), &Self::dv(fr, ue, k));
             tau = v3::add(&tau, &v3::cross(&g, &v));
         }
-        let (tx, ty, tz) = (v3::dot(&tau, &ex), v3::dot(&tau, &ey), v3::dot(&tau, &ez));
-        let (d2x, d2y) = (v3::dot(&fr.d2, &ex), v3::dot(&fr.d2, &ey));
-        // tau . w = a1 . delta d1 + a2 . delta d2
-        let inv1 = R::c(1.0) / fr.n1;
-        let s = -(tx * d2x / d2y) - ty;
-        let a1 = v3::scale(inv1, &v3::add(&v3::scale(tz, &ey), &v3::scale(s, &ez)));
-        let a2 = v3::scale(tx / d2y, &ez);
-        let corner =
-            [v3::sub(&v3::scale(R::c(-1.0), &a1), &a2), v3::sub(&a1, &a2), v3::add(&a1, &a2), v3::sub(&a2, &a1)];
+        let corner = Self::spin_terms(fr, &tau);
         let mean = v3::scale(R::c(0.25), &mean);
         for (n, cf) in corner.iter().enumerate() {
             for c in 0..3 {
                 f[12 * n + c] = f[12 * n + c] - mean[c] + cf[c];
             }
         }
+    }
+
+    /// The frame term `tau . w` of the force, distributed to the four
+    /// corner positions through `delta d1, delta d2`
+    /// (`tau . w = a1 . delta d1 + a2 . delta d2`); linear in `tau`.
+    fn spin_terms<R: Real>(fr: &Frame<R>, tau: &[R; 3]) -> [[R; 3]; 4] {
+        let [ex, ey, ez] = fr.e;
+        let (tx, ty, tz) = (v3::dot(tau, &ex), v3::dot(tau, &ey), v3::dot(tau, &ez));
+        let (d2x, d2y) = (v3::dot(&fr.d2, &ex), v3::dot(&fr.d2, &ey));
+        let inv1 = R::c(1.0) / fr.n1;
+        let s = -(tx * d2x / d2y) - ty;
+        let a1 = v3::scale(inv1, &v3::add(&v3::scale(tz, &ey), &v3::scale(s, &ez)));
+        let a2 = v3::scale(tx / d2y, &ez);
+        [v3::sub(&v3::scale(R::c(-1.0), &a1), &a2), v3::sub(&a1, &a2), v3::add(&a1, &a2), v3::sub(&a2, &a1)]
     }
 
     /// The local Cauchy forces of a block of elements: the kinematics of
@@ -328,6 +334,129 @@ impl LocalFrame {
         })
     }
 
+    /// The consistent tangent of the Cauchy model,
+    /// `K_T = (dq/dQ)^T K (dq/dQ) + sum_k lambda_k d2q_k/dQ2`, column by
+    /// column (`j` a coordinate of the element):
+    ///
+    /// - `dq/dQ_j`: for the 12 corner positions, which move the frame, by a
+    ///   forward-mode dual pass of the constraint map; for the 36 slopes and
+    ///   twists, which do not, in closed form: `dq_k/dQ_j = e_c` for the
+    ///   coordinate's own nodal vector `k` and component `c`, zero
+    ///   otherwise;
+    /// - `dlambda/dQ = K dq/dQ` for all 48 columns as two matrix–matrix
+    ///   products;
+    /// - `dF/dQ_j`: for the corner positions, a dual pass of the
+    ///   transformation with `lambda` carrying its derivative; for the
+    ///   others the frame is fixed and the transformation is linear in
+    ///   `lambda`, so the column is the transformation of `dlambda/dQ_j`
+    ///   plus the frame term of `d tau = g_k x e_c` (`tau = sum g_k x v_k`).
+    ///
+    /// Exact like the plain dual-number tangent; the tests compare it with
+    /// finite differences of the force.
+    fn cauchy_tangent(
+        &self,
+        km: &MembraneStiffness,
+        kb: &BendingStiffness,
+        ue: &[f64; NE],
+        f: &mut [f64; NE],
+        k: &mut [f64; NE * NE],
+    ) -> f64 {
+        use faer::linalg::matmul::matmul;
+        use faer::{Accum, MatMut, MatRef, Par};
+        const M: usize = 2 * NB;
+        let fr = self.frame(ue);
+        let mut q = [0.0; NE];
+        self.local_q(&fr, ue, &mut q);
+        let mut lambda = [0.0; NE];
+        let u = self.strain.energy_gradient(&q, &mut lambda);
+        self.transform(&fr, ue, &lambda, f);
+        let position = |j: usize| j % 12 < 3;
+        let mut ud = ue.map(|v| Dual::new(v, 0.0));
+        let mut jm = [0.0; M * NE];
+        let mut jb = [0.0; NB * NE];
+        let mut frames = [None; NE];
+        for j in 0..NE {
+            if position(j) {
+                ud[j].d = 1.0;
+                let frd = self.frame(&ud);
+                let mut qd = [Dual::default(); NE];
+                self.local_q(&frd, &ud, &mut qd);
+                ud[j].d = 0.0;
+                for n in 0..NB {
+                    jm[M * j + 2 * n] = qd[3 * n].d;
+                    jm[M * j + 2 * n + 1] = qd[3 * n + 1].d;
+                    jb[NB * j + n] = qd[3 * n + 2].d;
+                }
+                frames[j] = Some(frd);
+            } else {
+                let (n, c) = (j / 3, j % 3);
+                jm[M * j + 2 * n] = fr.e[0][c];
+                jm[M * j + 2 * n + 1] = fr.e[1][c];
+                jb[NB * j + n] = fr.e[2][c];
+            }
+        }
+        let mut lm = [0.0; M * NE];
+        let mut lb = [0.0; NB * NE];
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut lm, M, NE),
+            Accum::Replace,
+            MatRef::from_column_major_slice(km.as_flattened(), M, M),
+            MatRef::from_column_major_slice(&jm, M, NE),
+            1.0,
+            Par::Seq,
+        );
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut lb, NB, NE),
+            Accum::Replace,
+            MatRef::from_column_major_slice(kb.as_flattened(), NB, NB),
+            MatRef::from_column_major_slice(&jb, NB, NE),
+            1.0,
+            Par::Seq,
+        );
+        let dlambda = |j: usize, i: usize| {
+            let (n, c) = (i / 3, i % 3);
+            if c < 2 {
+                lm[M * j + 2 * n + c]
+            } else {
+                lb[NB * j + n]
+            }
+        };
+        let mut col = [0.0; NE];
+        for j in 0..NE {
+            match &frames[j] {
+                Some(frd) => {
+                    ud[j].d = 1.0;
+                    let ld: [Dual; NE] = std::array::from_fn(|i| Dual::new(lambda[i], dlambda(j, i)));
+                    let mut fd = [Dual::default(); NE];
+                    self.transform(frd, &ud, &ld, &mut fd);
+                    ud[j].d = 0.0;
+                    for (c, x) in col.iter_mut().zip(&fd) {
+                        *c = x.d;
+                    }
+                }
+                None => {
+                    let ld: [f64; NE] = std::array::from_fn(|i| dlambda(j, i));
+                    self.transform(&fr, ue, &ld, &mut col);
+                    let (n, c) = (j / 3, j % 3);
+                    let l = &lambda[3 * n..3 * n + 3];
+                    let g: [f64; 3] =
+                        std::array::from_fn(|i| l[0] * fr.e[0][i] + l[1] * fr.e[1][i] + l[2] * fr.e[2][i]);
+                    let mut unit = [0.0; 3];
+                    unit[c] = 1.0;
+                    for (node, cf) in Self::spin_terms(&fr, &cross(&g, &unit)).iter().enumerate() {
+                        for i in 0..3 {
+                            col[12 * node + i] += cf[i];
+                        }
+                    }
+                }
+            }
+            for i in 0..NE {
+                k[i * NE + j] = col[i];
+            }
+        }
+        u
+    }
+
     /// The local velocities `dq/dt = (dq/dQ_e) ve` at displacement `ue`
     /// (one dual-number pass of the constraint map).
     fn local_rates(&self, ue: &[f64; NE], ve: &[f64; NE]) -> ([f64; NE], [f64; NE]) {
@@ -390,20 +519,23 @@ impl Formulation for LocalFrame {
     }
 
     fn tangent(&self, ue: &[f64; NE], f: &mut [f64; NE], k: &mut [f64; NE * NE]) -> f64 {
-        let u = self.energy_force(ue, f);
-        let mut ud = [Dual::default(); NE];
-        let mut fd = [Dual::default(); NE];
-        for (x, &v) in ud.iter_mut().zip(ue.iter()) {
-            *x = Dual::new(v, 0.0);
-        }
-        for j in 0..NE {
-            ud[j].d = 1.0;
-            self.energy_force(&ud, &mut fd);
-            ud[j].d = 0.0;
-            for i in 0..NE {
-                k[i * NE + j] = fd[i].d;
+        let u = match self.strain.cauchy_stiffness() {
+            Some((km, kb)) => self.cauchy_tangent(km, kb, ue, f, k),
+            None => {
+                let u = self.energy_force(ue, f);
+                let mut ud = ue.map(|v| Dual::new(v, 0.0));
+                let mut fd = [Dual::default(); NE];
+                for j in 0..NE {
+                    ud[j].d = 1.0;
+                    self.energy_force(&ud, &mut fd);
+                    ud[j].d = 0.0;
+                    for i in 0..NE {
+                        k[i * NE + j] = fd[i].d;
+                    }
+                }
+                u
             }
-        }
+        };
         // Symmetrize the rounding: K_T is a Hessian.
         for i in 0..NE {
             for j in 0..i {
@@ -413,5 +545,40 @@ impl Formulation for LocalFrame {
             }
         }
         u
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::element::Plate48;
+
+    #[test]
+    fn closed_form_cauchy_tangent_equals_the_plain_dual_number_tangent() {
+        let m = Material { youngs_modulus: 2.0e5, poisson_ratio: 0.3, density: 1.0, thickness: 0.01 };
+        let el = Plate48::new(0.05, 0.04);
+        let f = LocalFrame::new(FormulationKind::LocalCauchy, &el, &m, 5, ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]));
+        // A large deformation with a large rotation: not small anywhere.
+        let ue: [f64; NE] = std::array::from_fn(|i| 0.03 * ((i as f64) * 1.37).sin() + 0.2 * ((i as f64) * 0.41).cos());
+        let (mut force, mut k) = ([0.0; NE], [0.0; NE * NE]);
+        f.tangent(&ue, &mut force, &mut k);
+        let mut ud = ue.map(|v| Dual::new(v, 0.0));
+        let mut fd = [Dual::default(); NE];
+        let mut plain = [0.0; NE * NE];
+        for j in 0..NE {
+            ud[j].d = 1.0;
+            f.energy_force(&ud, &mut fd);
+            ud[j].d = 0.0;
+            for i in 0..NE {
+                plain[i * NE + j] = fd[i].d;
+            }
+        }
+        let kmax = k.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for i in 0..NE {
+            for j in 0..NE {
+                let p = 0.5 * (plain[i * NE + j] + plain[j * NE + i]);
+                assert!((p - k[i * NE + j]).abs() <= 1e-11 * kmax, "({i}, {j}): {p} vs {}", k[i * NE + j]);
+            }
+        }
     }
 }

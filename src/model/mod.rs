@@ -15,6 +15,10 @@ use crate::element::plate48::CORNERS;
 use crate::formulation::{Formulation, Material, BLOCK, NE};
 use crate::mesh::Mesh;
 
+/// Elements whose tangents are computed together by
+/// [`Model::elastic_tangent`].
+pub const TANGENT_CHUNK: usize = 256;
+
 /// Work arrays of the batched elastic force ([`Model::elastic_force_with`]):
 /// element displacements and forces, contiguous and element-major, and the
 /// energy of each block.
@@ -160,21 +164,42 @@ impl Model {
 
     /// Elastic force (full, into `f`) and tangent over the free coordinates
     /// (into `k`, cleared first); returns `U`.
+    ///
+    /// The element tangents are computed in parallel, a chunk of
+    /// [`TANGENT_CHUNK`] elements at a time, and added to `k` in element
+    /// order: the same bits for any number of threads, and a bounded
+    /// buffer (18 kB per element of the chunk) on any mesh.
     pub fn elastic_tangent(&self, q: &[f64], f: &mut [f64], k: &mut SparseTangent) -> f64 {
+        use rayon::prelude::*;
         f.fill(0.0);
         k.clear();
-        let mut qe = [0.0; NE];
-        let mut fe = [0.0; NE];
-        let mut ke = vec![0.0; NE * NE];
+        let n = self.mesh.n_elements();
+        let chunk = TANGENT_CHUNK.min(n);
+        let mut ke = vec![0.0; chunk * NE * NE];
+        let mut fe = vec![[0.0; NE]; chunk];
+        let mut energy = vec![0.0; chunk];
         let mut u = 0.0;
-        for e in 0..self.mesh.n_elements() {
-            self.mesh.gather(e, q, &mut qe);
-            let ke: &mut [f64; NE * NE] = (&mut ke[..]).try_into().expect("48 x 48");
-            u += self.formulation.tangent(&qe, &mut fe, ke);
-            for (v, &d) in fe.iter().zip(self.mesh.element_dofs(e).iter()) {
-                f[d] += v;
+        for start in (0..n).step_by(chunk) {
+            let len = chunk.min(n - start);
+            ke[..len * NE * NE]
+                .par_chunks_mut(NE * NE)
+                .zip(fe[..len].par_iter_mut())
+                .zip(energy[..len].par_iter_mut())
+                .enumerate()
+                .for_each(|(i, ((ke, fe), energy))| {
+                    let mut qe = [0.0; NE];
+                    self.mesh.gather(start + i, q, &mut qe);
+                    let ke: &mut [f64; NE * NE] = ke.try_into().expect("48 x 48");
+                    *energy = self.formulation.tangent(&qe, fe, ke);
+                });
+            for i in 0..len {
+                let e = start + i;
+                u += energy[i];
+                for (v, &d) in fe[i].iter().zip(self.mesh.element_dofs(e).iter()) {
+                    f[d] += v;
+                }
+                k.add_element(e, &ke[i * NE * NE..(i + 1) * NE * NE], 1.0);
             }
-            k.add_element(e, ke, 1.0);
         }
         u
     }

@@ -72,6 +72,9 @@ pub struct Summary {
     /// Dynamic (implicit): Newton iterations.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub newton_iterations: Option<usize>,
+    /// Dynamic (implicit): numeric factorizations of the iteration matrix.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub factorizations: Option<usize>,
     /// Dynamic: the energy balance.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub energy: Option<EnergySummary>,

@@ -21,10 +21,20 @@
 //!
 //! **Factorization reuse.** The symbolic analysis is done once for the run.
 //! The numeric factorization of `S` is reused across iterations and steps
-//! (modified Newton) and refreshed when an iteration fails to cut the
-//! residual by [`REFRESH_RATIO`], when the step size changes, or when the
-//! step did not converge with the old one. Convergence is always judged on
-//! the true residual, so reuse changes the cost, never the answer.
+//! (modified Newton), with this rule:
+//! - a fresh factorization (tangent at the current iterate) when an
+//!   iteration fails to cut the residual by [`REFRESH_RATIO`], when the step
+//!   size changes, and after a cut-back;
+//! - when the factorization carried over from an earlier step fails at the
+//!   first iteration of a step, that iteration is undone, the step starts
+//!   again from the predictor with a fresh tangent there, and the next
+//!   [`SKIP_CARRY`] steps start with a fresh one too (stiff membranes turn
+//!   their tangent with the plate, so that a factorization from the last
+//!   step only wastes an iteration), after which carrying is tried again.
+//!
+//! Convergence is always judged on the true residual, so reuse changes the
+//! cost, never the answer. The number of factorizations is reported
+//! (`factorizations` in `summary.json`).
 //! **Convergence.** The relative residual `|M x'' - r|_inf / F`, with `F`
 //! the largest of `|M x''|`, `|r|` and the elastic and external forces
 //! falls below the tolerance (1e-8), or, once a correction of the positions
@@ -42,6 +52,9 @@ use crate::model::SparseTangent;
 /// A Newton iteration that reduces the residual by less than this factor
 /// triggers a fresh factorization.
 pub const REFRESH_RATIO: f64 = 0.2;
+/// After a step whose carried-over factorization failed, this many steps
+/// start with a fresh one before carrying is tried again.
+pub const SKIP_CARRY: usize = 8;
 /// Halvings of a step allowed before giving up.
 pub const MAX_HALVINGS: usize = 10;
 /// A Newton correction of the positions below this fraction of the plate
@@ -93,6 +106,9 @@ struct Stepper<'s, 'm> {
     iteration: SparseTangent,
     solver: SparseSolver,
     factor: Option<(Factor, f64)>,
+    /// Steps that start with a fresh factorization before one is carried
+    /// over again.
+    skip_carry: usize,
     stats: DynamicStats,
 }
 
@@ -140,19 +156,25 @@ impl Stepper<'_, '_> {
         let mut r = vec![0.0; n];
         let mut res = vec![0.0; n];
         let mut ma = vec![0.0; n];
-        let mut last = f64::INFINITY;
-        let mut tiny = false;
         let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
         let length = self.sys.model.mesh.lx.max(self.sys.model.mesh.ly);
-        if self.factor.as_ref().is_none_or(|(_, hf)| (hf - h).abs() > 1e-12 * h) {
-            self.refresh(&self.x.clone(), h)?;
-        }
-        for it in 0..=self.opts.max_iterations {
+        let usable = self.factor.as_ref().is_some_and(|(_, hf)| (hf - h).abs() <= 1e-12 * h);
+        // Try the factorization of an earlier step unless that failed lately.
+        let mut carried = usable && self.skip_carry == 0;
+        self.skip_carry = self.skip_carry.saturating_sub(1);
+        let mut last = f64::INFINITY;
+        let mut tiny = false;
+        let mut it = 0;
+        while it <= self.opts.max_iterations {
             for i in 0..n {
                 a1[i] =
                     (c.alpha_f * self.acc[i] + (1.0 - c.alpha_f) * acc1[i] - c.alpha_m * self.a[i]) / (1.0 - c.alpha_m);
                 x1[i] = self.x[i] + h * self.v[i] + h * h * ((0.5 - c.beta) * self.a[i] + c.beta * a1[i]);
                 v1[i] = self.v[i] + h * ((1.0 - c.gamma) * self.a[i] + c.gamma * a1[i]);
+            }
+            if it == 0 && !carried {
+                // A fresh tangent at the predictor.
+                self.refresh(&x1, h)?;
             }
             let info = self.sys.force(&x1, &v1, &mut r);
             self.sys.mul_mass(&acc1, &mut ma);
@@ -185,6 +207,19 @@ impl Stepper<'_, '_> {
                 break;
             }
             if it > 0 && rn > REFRESH_RATIO * last {
+                if carried && it == 1 {
+                    // The carried factorization did not help: undo its
+                    // correction and start again from the predictor with a
+                    // fresh one; carry none for the next SKIP_CARRY steps.
+                    self.stats.newton_iterations += 1;
+                    self.skip_carry = SKIP_CARRY;
+                    carried = false;
+                    acc1.copy_from_slice(&self.acc);
+                    last = f64::INFINITY;
+                    tiny = false;
+                    it = 0;
+                    continue;
+                }
                 self.refresh(&x1, h)?;
             }
             last = rn;
@@ -202,6 +237,7 @@ impl Stepper<'_, '_> {
             let dx = bp * res.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let xs = x1.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(length);
             tiny = dx <= ROUND_OFF_CORRECTION * xs;
+            it += 1;
         }
         self.stats.newton_iterations += self.opts.max_iterations;
         Err(format!("no convergence in {} Newton iterations", self.opts.max_iterations))
@@ -276,6 +312,7 @@ pub fn integrate(
         iteration,
         solver: SparseSolver::new(),
         factor: None,
+        skip_carry: 0,
         stats: DynamicStats { dt: h, ..Default::default() },
         sys,
     };
