@@ -11,10 +11,11 @@
 //! omega_max`. With `dt = auto` the highest frequency is estimated by power
 //! iteration on `M^-1 K` at the initial state and the step is
 //! `safety * 2 / omega_max`; as the plate deforms (a stretched membrane
-//! stiffens) the estimate is refreshed at every output time by a few
-//! warm-started power iterations whose products `K y` are directional
-//! derivatives of the force (and at least every 100 steps), and the
-//! step is shortened if the limit came closer. A step given by the user is kept as given. Steps always land on
+//! stiffens) the estimate is refreshed every [`REFRESH_STEPS`] steps by a
+//! few warm-started power iterations whose products `K y` are directional
+//! derivatives of the force, and the step is shortened if the limit came
+//! closer (the refresh costs [`REFRESH_ITERATIONS`] + 1 force evaluations,
+//! 6 % of the steps between two refreshes). A step given by the user is kept as given. Steps always land on
 //! the output times. Damping forces use the half-step velocity.
 
 use super::dynamics::{DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, Observer, System};
@@ -22,9 +23,9 @@ use super::dynamics::{DynamicError, DynamicOptions, DynamicStats, Energies, Ener
 /// Power iterations of the first estimate of the highest frequency.
 const INITIAL_ITERATIONS: usize = 80;
 /// Power iterations when the frequency estimate is refreshed.
-const REFRESH_ITERATIONS: usize = 12;
-/// Most steps between two refreshes (outputs refresh too).
-const REFRESH_STEPS: usize = 100;
+pub const REFRESH_ITERATIONS: usize = 12;
+/// Steps between two refreshes of the frequency estimate.
+pub const REFRESH_STEPS: usize = 200;
 
 /// The largest step not above `limit` that divides the output interval.
 fn fit(limit: f64, every: Option<f64>) -> f64 {
@@ -118,8 +119,7 @@ pub fn integrate(
             obs.output(t, x, v, &e).map_err(DynamicError::Output)?;
         }
         since_refresh += 1;
-        let refresh = (opts.every.is_some() && output) || since_refresh >= REFRESH_STEPS;
-        if auto && refresh && t < opts.t_end {
+        if auto && since_refresh >= REFRESH_STEPS && t < opts.t_end {
             since_refresh = 0;
             if let Some(w) = sys.omega_max(x, v, REFRESH_ITERATIONS) {
                 stats.omega_max = Some(stats.omega_max.unwrap_or(0.0).max(w));
