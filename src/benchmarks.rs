@@ -57,3 +57,17 @@ pub fn linear_reference(name: &str, s: &crate::scenario::Scenario) -> Option<f64
         _ => None,
     }
 }
+
+/// M1 (all edges simply supported): the six lowest `lambda = omega a^2
+/// sqrt(rho h / D) = pi^2 (m^2 + n^2)`, as tabulated in BENCHMARKS.md.
+pub const M1_LAMBDA: [f64; 6] = [19.739, 49.348, 49.348, 78.957, 98.696, 98.696];
+
+/// M2 (all edges clamped): the six lowest `lambda`, as tabulated in BENCHMARKS.md.
+pub const M2_LAMBDA: [f64; 6] = [35.985, 73.394, 73.394, 108.217, 131.581, 132.205];
+
+/// The frequency [Hz] of a square plate of side `a` with dimensionless
+/// frequency `lambda = omega a^2 sqrt(rho h / D)`:
+/// `f = lambda sqrt(D / (rho h)) / (2 pi a^2)`.
+pub fn plate_frequency_hz(lambda: f64, a: f64, m: &Material) -> f64 {
+    lambda * (m.bending_stiffness() / m.areal_density()).sqrt() / (2.0 * std::f64::consts::PI * a * a)
+}

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-/// Thin flexible plates: ANCF plate elements, static and dynamic analysis.
+/// Thin flexible plates: ANCF plate elements, static, dynamic and modal analysis.
 #[derive(Parser)]
 #[command(name = "lamina", version, about)]
 struct Cli {
@@ -225,6 +225,17 @@ fn main() -> ExitCode {
                         e.initial, e.r#final, e.dissipated, e.max_abs_drift
                     );
                     let _ = scale;
+                }
+                if let (Some(f), Some(m)) = (&summary.frequencies_hz, &summary.modal) {
+                    let list: Vec<String> = f.iter().map(|v| format!("{v:.6}")).collect();
+                    println!(
+                        "{} modes about the {} state ({}, largest residual {:.1e}): {} Hz",
+                        f.len(),
+                        m.about,
+                        m.method,
+                        m.max_residual,
+                        list.join(", ")
+                    );
                 }
                 if let Some(steps) = &summary.load_steps {
                     let its: usize = steps.iter().map(|st| st.iterations).sum();

@@ -9,9 +9,10 @@
 use crate::model::Model;
 use crate::output::csv::CsvWriter;
 use crate::output::vtk::VtkWriter;
-use crate::output::{self, EnergySummary, LoadStepSummary, SensorReadings, SensorValue, Summary};
+use crate::output::{self, EnergySummary, LoadStepSummary, ModalSummary, SensorReadings, SensorValue, Summary};
 use crate::scenario::{Analysis, Scenario, Sensor};
 use crate::solver::dynamics::{Damping, DynamicOptions, DynamicStats, Energies, Observer, System};
+use crate::solver::modal::{self, About, ModalOptions};
 use crate::solver::statics::{self, StaticOptions};
 use crate::solver::{generalized_alpha, verlet};
 use std::path::{Path, PathBuf};
@@ -105,6 +106,8 @@ pub fn run(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) 
         integrator: None,
         newton_iterations: None,
         energy: None,
+        frequencies_hz: None,
+        modal: None,
     };
     let start = Instant::now();
     let result = match &scenario.analysis {
@@ -146,11 +149,16 @@ pub fn run(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) 
             summary.sensors = r.sensors;
             r.error.map_or(Ok(()), Err)
         }
-        other => {
-            return Err(RunError::Unsupported(format!(
-                "analysis.kind = \"{}\" is not available in this version of lamina (static and dynamic analyses are)",
-                other.name()
-            )))
+        Analysis::Modal { modes, about, method, shift_hz, load_steps } => {
+            let mopts = ModalOptions {
+                modes: *modes,
+                method: *method,
+                shift: shift_hz.map(modal::shift_of_frequency),
+                verbose: opts.verbose,
+                ..Default::default()
+            };
+            let sopts = StaticOptions { load_steps: *load_steps, verbose: opts.verbose, ..Default::default() };
+            modal_run(scenario, &model, &dir, *about, &sopts, &mopts, &mut summary)
         }
     };
     summary.wall_time_s = start.elapsed().as_secs_f64();
@@ -160,6 +168,84 @@ pub fn run(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) 
     output::write_summary(&dir, &summary).map_err(|source| RunError::Io { path: summary_path, source })?;
     result.map_err(RunError::Solve)?;
     Ok(summary)
+}
+
+/// A modal run: the eigenpairs about the reference or the static state, then
+/// `frequencies.csv` and (with `vtk`) `modes.pvd` with one `mode_NNNNNN.vtu`
+/// per mode; the summary gets the frequencies.
+fn modal_run(
+    scenario: &Scenario,
+    model: &Model,
+    dir: &Path,
+    about: About,
+    sopts: &StaticOptions,
+    mopts: &ModalOptions,
+    summary: &mut Summary,
+) -> Result<(), String> {
+    // Outputs of an earlier run in the same directory would mix with this
+    // one's: remove the files this run writes (and only those).
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if (name.starts_with("mode_") && name.ends_with(".vtu")) || name == "modes.pvd" || name == "frequencies.csv"
+            {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
+    let (u, factor) = match about {
+        About::Reference => (vec![0.0; model.mesh.n_coords()], 0.0),
+        About::Static => (modal::static_state(model, sopts).map_err(|e| e.to_string())?, 1.0),
+    };
+    summary.sensors = read_sensors(model, &scenario.sensors, &u);
+    if !all_finite(&summary.sensors) {
+        return Err("the static state holds non-finite values".to_string());
+    }
+    let sol = modal::solve(model, &u, factor, mopts).map_err(|e| e.to_string())?;
+    summary.frequencies_hz = Some(sol.frequencies_hz.clone());
+    summary.modal = Some(ModalSummary {
+        about: about.name().to_string(),
+        method: sol.method.name().to_string(),
+        shift_hz: modal::frequency_hz(sol.shift),
+        eigenvalues: sol.eigenvalues.clone(),
+        cycles: sol.cycles,
+        solves: sol.solves,
+        max_residual: sol.max_residual,
+        stiffness_asymmetry: sol.stiffness_asymmetry,
+    });
+    let mut csv = String::from("mode,frequency_hz\n");
+    for (i, f) in sol.frequencies_hz.iter().enumerate() {
+        csv += &format!("{},{f:.12e}\n", i + 1);
+    }
+    let path = dir.join("frequencies.csv");
+    output::write_atomic(&path, csv.as_bytes()).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    if scenario.output.vtk {
+        let mut vtk = VtkWriter::new(&model.mesh, dir).named("modes", "mode");
+        let size = model.mesh.lx.max(model.mesh.ly);
+        let rest = vec![0.0; model.mesh.n_coords()];
+        for (i, phi) in sol.shapes.iter().enumerate() {
+            let q = model.positions(&mode_displacement(model, &u, phi, MODE_AMPLITUDE * size));
+            vtk.write(&model.mesh, i + 1, (i + 1) as f64, &q, &rest)?;
+        }
+        vtk.finish()?;
+    }
+    Ok(())
+}
+
+/// The largest nodal displacement of a mode shape in `modes.pvd`, as a
+/// fraction of the larger side of the plate.
+pub const MODE_AMPLITUDE: f64 = 0.1;
+
+/// The full displacement drawn for mode shape `phi` (free coordinates) about
+/// the state `u`: `u + s phi`, with `s` such that the largest nodal
+/// displacement `|s phi_R|` is `amplitude` [m] (`phi` itself if it moves no node).
+pub fn mode_displacement(model: &Model, u: &[f64], phi: &[f64], amplitude: f64) -> Vec<f64> {
+    let full = model.expand_velocity(phi);
+    let largest = (0..model.mesh.n_nodes())
+        .map(|n| (0..3).map(|c| full[12 * n + c].powi(2)).sum::<f64>().sqrt())
+        .fold(0.0f64, f64::max);
+    let s = if largest > 0.0 { amplitude / largest } else { 1.0 };
+    u.iter().zip(&full).map(|(a, b)| a + s * b).collect()
 }
 
 fn fill_dynamic(summary: &mut Summary, stats: &DynamicStats) {

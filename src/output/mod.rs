@@ -75,6 +75,33 @@ pub struct Summary {
     /// Dynamic: the energy balance.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub energy: Option<EnergySummary>,
+    /// Modal: the natural frequencies [Hz], ascending (rigid-body modes ~0).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frequencies_hz: Option<Vec<f64>>,
+    /// Modal: how they were computed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub modal: Option<ModalSummary>,
+}
+
+/// How a modal analysis was computed (`solver::modal`).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ModalSummary {
+    /// `"reference"` or `"static"`.
+    pub about: String,
+    /// `"dense"` or `"shift-invert"` (what `"auto"` chose).
+    pub method: String,
+    /// The shift, as a frequency `sign(sigma) sqrt(|sigma|) / (2 pi)` [Hz].
+    pub shift_hz: f64,
+    /// `omega^2` of every mode [rad^2/s^2], ascending.
+    pub eigenvalues: Vec<f64>,
+    /// Shift-invert restart cycles (0 for dense).
+    pub cycles: usize,
+    /// Shift-invert linear solves (0 for dense).
+    pub solves: usize,
+    /// Largest backward residual `||K phi - lambda M phi|| / (s ||M phi||)`.
+    pub max_residual: f64,
+    /// Relative asymmetry of the stiffness before symmetrization (follower loads).
+    pub stiffness_asymmetry: f64,
 }
 
 /// The energy balance of a dynamic run [J].

@@ -29,6 +29,9 @@ pub struct VtkWriter {
     offsets: Vec<u64>,
     n_cells: usize,
     series: Vec<(f64, String)>,
+    /// `{stem}_NNNNNN.vtu` and `{collection}.pvd` (default `plate`, `plate`).
+    stem: String,
+    collection: String,
 }
 
 impl VtkWriter {
@@ -55,7 +58,25 @@ impl VtkWriter {
                 offsets.push(connectivity.len() as u64);
             }
         }
-        Self { dir: dir.to_path_buf(), samples, reference, connectivity, offsets, n_cells: nx * ny, series: Vec::new() }
+        Self {
+            dir: dir.to_path_buf(),
+            samples,
+            reference,
+            connectivity,
+            offsets,
+            n_cells: nx * ny,
+            series: Vec::new(),
+            stem: "plate".to_string(),
+            collection: "plate".to_string(),
+        }
+    }
+
+    /// Name the files `{stem}_NNNNNN.vtu` and `{collection}.pvd` instead of
+    /// `plate_NNNNNN.vtu` and `plate.pvd` (a modal run writes `mode_*.vtu`, `modes.pvd`).
+    pub fn named(mut self, collection: &str, stem: &str) -> Self {
+        self.collection = collection.to_string();
+        self.stem = stem.to_string();
+        self
     }
 
     /// Number of sample points.
@@ -144,7 +165,7 @@ impl VtkWriter {
             data: DataSet::inline(piece),
             file_path: None,
         };
-        let name = format!("plate_{index:06}.vtu");
+        let name = format!("{}_{index:06}.vtu", self.stem);
         let tmp = self.dir.join(format!("{name}.partial.vtu"));
         vtk.export(&tmp).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
         std::fs::rename(&tmp, self.dir.join(&name)).map_err(|e| format!("cannot write {name}: {e}"))?;
@@ -152,14 +173,15 @@ impl VtkWriter {
         Ok(())
     }
 
-    /// Write `plate.pvd` listing every step written so far.
+    /// Write `plate.pvd` (or the collection named by [`Self::named`]) listing
+    /// every step written so far.
     pub fn finish(&self) -> Result<(), String> {
         let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <Collection>\n");
         for (t, name) in &self.series {
             s += &format!("    <DataSet timestep=\"{t:.9e}\" group=\"\" part=\"0\" file=\"{name}\"/>\n");
         }
         s += "  </Collection>\n</VTKFile>\n";
-        super::write_atomic(&self.dir.join("plate.pvd"), s.as_bytes())
-            .map_err(|e| format!("cannot write plate.pvd: {e}"))
+        let name = format!("{}.pvd", self.collection);
+        super::write_atomic(&self.dir.join(&name), s.as_bytes()).map_err(|e| format!("cannot write {name}: {e}"))
     }
 }

@@ -11,6 +11,7 @@ pub mod schema;
 use crate::formulation::{Continuum, FormulationKind, Material};
 use crate::mesh::{Edge, Mesh, Placement};
 use crate::model::{Load, Model, Slot, Support};
+use crate::solver::modal::{About, Method, DENSE_MAX};
 use schema::{AnalysisSpec, FileSpec, LoadSpec, SupportSpec};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -63,10 +64,19 @@ pub enum Analysis {
         /// Generalized-alpha spectral radius.
         rho_inf: f64,
     },
-    /// Natural frequencies.
+    /// Natural frequencies and mode shapes (`solver::modal`).
     Modal {
-        /// How many.
+        /// How many (the nearest the shift; default 10).
         modes: usize,
+        /// Linearized about the reference or a static equilibrium.
+        about: About,
+        /// Dense, shift-invert, or chosen by size.
+        method: Method,
+        /// Shift [Hz]: the modes with `omega^2` nearest `sign(f) (2 pi f)^2`
+        /// are found; `None`: the lowest (a shift slightly below zero).
+        shift_hz: Option<f64>,
+        /// `about = "static"`: equal load increments of the static solve.
+        load_steps: usize,
     },
 }
 
@@ -485,12 +495,36 @@ impl Scenario {
                 ));
             }
         }
-        if matches!(analysis, Analysis::Modal { .. }) {
-            return Err(ck.err(
-                Some(spec.analysis.kind.span()),
-                "analysis.kind",
-                "modal analysis is not available in this version of lamina (static and dynamic analyses are)",
-            ));
+        if let Analysis::Modal { modes, about, method, .. } = &analysis {
+            let n_free = crate::model::DofMap::new(&mesh, &supports).n_free();
+            if *modes > n_free {
+                let span = spec.analysis.modes.as_ref().map(|m| m.span()).or(Some(spec.analysis.kind.span()));
+                return Err(ck.err(
+                    span,
+                    "analysis.modes",
+                    format!(
+                        "{modes} modes asked for{}, but the model has only {n_free} free coordinates",
+                        if spec.analysis.modes.is_none() { " (the default)" } else { "" }
+                    ),
+                ));
+            }
+            if *method == Method::Dense && n_free > DENSE_MAX {
+                return Err(ck.err(
+                    spec.analysis.method.as_ref().map(|m| m.span()),
+                    "analysis.method",
+                    format!(
+                        "the dense method handles at most {DENSE_MAX} free coordinates, this model has {n_free}; \
+                         use \"shift-invert\" or \"auto\""
+                    ),
+                ));
+            }
+            if *about == About::Static && supports.is_empty() {
+                return Err(ck.err(
+                    spec.analysis.about.as_ref().map(|m| m.span()),
+                    "analysis.about",
+                    "about = \"static\" needs at least one [[support]]: an unsupported plate has no equilibrium",
+                ));
+            }
         }
         if let (Analysis::Dynamic { dt: Some(dt), .. }, Some(o)) = (&analysis, &spec.output) {
             if let Some(every) = &o.every {
@@ -744,11 +778,14 @@ fn analysis(ck: &Checker, a: &AnalysisSpec) -> Result<Analysis, ScenarioError> {
         ("rho_inf", a.rho_inf.as_ref().map(|v| v.span())),
         ("load_steps", a.load_steps.as_ref().map(|v| v.span())),
         ("modes", a.modes.as_ref().map(|v| v.span())),
+        ("about", a.about.as_ref().map(|v| v.span())),
+        ("method", a.method.as_ref().map(|v| v.span())),
+        ("shift", a.shift.as_ref().map(|v| v.span())),
     ];
     let allowed: &[&str] = match kind {
         "static" => &["load_steps"],
         "dynamic" => &["integrator", "t_end", "dt", "rho_inf"],
-        "modal" => &["modes"],
+        "modal" => &["modes", "about", "method", "shift", "load_steps"],
         other => {
             return Err(ck.err(
                 Some(a.kind.span()),
@@ -817,9 +854,58 @@ fn analysis(ck: &Checker, a: &AnalysisSpec) -> Result<Analysis, ScenarioError> {
             };
             Analysis::Dynamic { integrator, t_end, dt, rho_inf }
         }
-        _ => Analysis::Modal {
-            modes: a.modes.as_ref().map(|s| ck.count(s, "analysis.modes", 10_000)).transpose()?.unwrap_or(10),
-        },
+        _ => {
+            let about = match &a.about {
+                None => About::Reference,
+                Some(s) => About::parse(s.get_ref()).ok_or_else(|| {
+                    ck.err(
+                        Some(s.span()),
+                        "analysis.about",
+                        format!("unknown state '{}'; expected reference or static", s.get_ref()),
+                    )
+                })?,
+            };
+            let method = match &a.method {
+                None => Method::Auto,
+                Some(s) => Method::parse(s.get_ref()).ok_or_else(|| {
+                    ck.err(
+                        Some(s.span()),
+                        "analysis.method",
+                        format!("unknown method '{}'; expected one of {}", s.get_ref(), Method::NAMES.join(", ")),
+                    )
+                })?,
+            };
+            let shift_hz = match &a.shift {
+                None => None,
+                Some(s) if s.get_ref().is_finite() => Some(*s.get_ref()),
+                Some(s) => {
+                    return Err(ck.err(
+                        Some(s.span()),
+                        "analysis.shift",
+                        format!("must be a finite frequency [Hz], got {}", s.get_ref()),
+                    ))
+                }
+            };
+            if let (About::Reference, Some(s)) = (about, &a.load_steps) {
+                return Err(ck.err(
+                    Some(s.span()),
+                    "analysis.load_steps",
+                    "applies to a modal analysis only with about = \"static\" (the reference is unloaded)",
+                ));
+            }
+            Analysis::Modal {
+                modes: a.modes.as_ref().map(|s| ck.count(s, "analysis.modes", 10_000)).transpose()?.unwrap_or(10),
+                about,
+                method,
+                shift_hz,
+                load_steps: a
+                    .load_steps
+                    .as_ref()
+                    .map(|s| ck.count(s, "analysis.load_steps", 100_000))
+                    .transpose()?
+                    .unwrap_or(10),
+            }
+        }
     })
 }
 
@@ -884,4 +970,6 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("s3", include_str!("../../examples/s3.toml")),
     ("s4", include_str!("../../examples/s4.toml")),
     ("s5", include_str!("../../examples/s5.toml")),
+    ("m1", include_str!("../../examples/m1.toml")),
+    ("m2", include_str!("../../examples/m2.toml")),
 ];

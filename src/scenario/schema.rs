@@ -161,6 +161,12 @@ pub struct AnalysisSpec {
     pub load_steps: Option<Spanned<i64>>,
     /// modal
     pub modes: Option<Spanned<i64>>,
+    /// modal: `"reference" | "static"`
+    pub about: Option<Spanned<String>>,
+    /// modal: `"auto" | "dense" | "shift-invert"`
+    pub method: Option<Spanned<String>>,
+    /// modal: shift [Hz]
+    pub shift: Option<Spanned<f64>>,
 }
 
 /// One `[[sensor]]`.

@@ -5,9 +5,12 @@
 //! - [`dynamics`]: what the time integrators share (system, energies,
 //!   observer); [`verlet`] (explicit) and [`generalized_alpha`] (implicit).
 //! - [`linear`]: sparse factorizations with reused symbolic analysis.
+//! - [`modal`]: natural frequencies and mode shapes (dense, or sparse
+//!   shift-invert block Krylov), about the reference or a static equilibrium.
 
 pub mod dynamics;
 pub mod generalized_alpha;
 pub mod linear;
+pub mod modal;
 pub mod statics;
 pub mod verlet;

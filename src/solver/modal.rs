@@ -1,0 +1,733 @@
+//! Modal analysis: natural frequencies and mode shapes of the plate,
+//! linearized about the flat reference or about a static equilibrium.
+//!
+//! # The eigenproblem
+//!
+//! On the free coordinates, the linearized undamped equations of motion
+//! `M x'' + K x = 0` (FORMULATION.md §5) have the solutions `x = phi sin(omega t)` of
+//! the generalized symmetric eigenproblem
+//!
+//! ```text
+//!     K phi = omega^2 M phi,      phi_i^T M phi_j = delta_ij       (1)
+//! ```
+//!
+//! with `M` the constant mass matrix ([`Model::mass_matrix`]) and `K` the
+//! tangent stiffness ([`stiffness_about`]):
+//!
+//! - about the reference (`u = 0`, unloaded): `K = dF_el/dq (0)`, the linear
+//!   stiffness; loads are not applied and prescribed support offsets not imposed;
+//! - about a static equilibrium `u*` (`about = "static"`, solved first with
+//!   [`statics::solve`] under the scenario's loads and support offsets):
+//!   `K = dF_el/dq (u*) - d f_ext/dq (u*)` — the elastic tangent, including its
+//!   geometric (prestress) part, less the follower-load tangent. A follower load
+//!   makes `K` non-symmetric; (1) is then solved for its symmetric part
+//!   `(K + K^T)/2`, and [`ModalSolution::stiffness_asymmetry`] reports how far
+//!   from symmetric `K` was.
+//!
+//! Frequencies are `f = sign(lambda) sqrt(|lambda|) / (2 pi)` [Hz] for the
+//! eigenvalue `lambda = omega^2`, ascending. Rigid-body modes of an unsupported
+//! plate come out as `|f| ~ 0` (their `lambda` is zero up to round-off,
+//! about `1e-16 max(K_ii / M_ii)`, of either sign); the sign is kept so that a
+//! clearly negative frequency flags a truly negative `lambda` (a static state
+//! past a stability limit), never hides it.
+//!
+//! # The two methods
+//!
+//! - **dense** ([`Method::Dense`]): `M = L L^T` (dense Cholesky), `C = L^-1 K L^-T`,
+//!   `C = Y diag(lambda) Y^T` (dense self-adjoint eigendecomposition), `phi = L^-T Y`.
+//!   The scaling `S = diag(M)^-1/2` is applied first (`S K S`, `S M S`): the slope
+//!   and twist coordinates leave `M` badly scaled, and without it the round-off
+//!   of `C` swamps the low eigenvalues. Every eigenvalue, robustly; `O(n^3)` time
+//!   (1.0 s at n = 1200 on this project's machine) and about `4 n^2` doubles of
+//!   memory. `auto` uses it up to [`DENSE_AUTO_LIMIT`] free coordinates (see
+//!   [`Method::resolve`]); it refuses more than [`DENSE_MAX`].
+//! - **shift-invert** ([`Method::ShiftInvert`]): the `modes` eigenvalues nearest a
+//!   shift `sigma` are the largest `|theta|` of the operator
+//!   `A = (K - sigma M)^-1 M`, `theta = 1 / (lambda - sigma)`, self-adjoint in the `M`
+//!   inner product. `K - sigma M` is factorized once with the sparse solver
+//!   ([`SparseSolver`]: Cholesky, sparse LU when the shifted matrix is indefinite).
+//!   A restarted block Krylov (block Lanczos) iteration with full
+//!   `M`-reorthogonalization builds the `M`-orthonormal basis
+//!   `V = [X, A X, A^2 X, A^3 X]` of a block `X` of `b = modes + max(modes/2, 6)`
+//!   vectors; Rayleigh–Ritz `T = V^T M A V`, `T y = theta y` gives the Ritz pairs
+//!   `(sigma + 1/theta, V y)`; the iteration restarts from the `b` Ritz vectors
+//!   nearest `sigma` until the wanted `modes` have
+//!   `||A x - theta x||_M <= tolerance |theta|`. It never forms an `n x n` matrix:
+//!   memory is the factor plus `3 n * 4b` doubles. The block size exceeds the
+//!   multiplicity of the six rigid-body modes and of the double modes of square
+//!   plates, which a single-vector Lanczos would miss.
+//!
+//! The default shift is `sigma = -1e-9 max_i(|K_ii| / M_ii)`: slightly below
+//! zero, relative to the largest eigenvalue scale, so that rigid-body modes are
+//! found and `K - sigma M` is not singular, yet far below the lowest elastic
+//! eigenvalue of any plate this code meshes (so the modes found are the lowest).
+//! An explicit `shift` finds the modes nearest it instead.
+//!
+//! Measured against BENCHMARKS.md M1 and M2: `tests/modal.rs` and the README's
+//! "Modal analysis" section.
+
+use super::linear::{Factor, LinearError, SparseSolver};
+use super::statics::{self, StaticError, StaticOptions};
+use crate::model::{Model, SparseTangent};
+use faer::linalg::solvers::Solve;
+use faer::linalg::triangular_solve::{solve_lower_triangular_in_place, solve_upper_triangular_in_place};
+use faer::{Col, ColRef, Mat, MatRef, Par, Side};
+
+/// `method = "auto"` uses the dense method up to this many free coordinates.
+/// Measured on this project's machine (one core, M1 with 10 x 10 elements,
+/// n = 1200, ten modes): dense 1.0 s, shift-invert 0.17 s; dense costs `O(n^3)`
+/// (0.1 s at n = 500), so beyond a few hundred coordinates shift-invert wins.
+pub const DENSE_AUTO_LIMIT: usize = 500;
+
+/// The dense method refuses models with more free coordinates than this
+/// (about `4 n^2` doubles: 0.8 GB, and minutes of time, at the limit).
+pub const DENSE_MAX: usize = 5000;
+
+/// Default shift as a fraction of the eigenvalue scale `max_i |K_ii| / M_ii`
+/// (below zero): `sigma = -DEFAULT_SHIFT_FRACTION * scale`.
+pub const DEFAULT_SHIFT_FRACTION: f64 = 1e-9;
+
+/// Krylov blocks per restart cycle of the shift-invert method.
+const BLOCKS: usize = 4;
+
+/// How the eigenproblem is solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Dense up to [`DENSE_AUTO_LIMIT`] free coordinates, shift-invert beyond.
+    Auto,
+    /// Dense Cholesky and self-adjoint eigendecomposition (all eigenvalues).
+    Dense,
+    /// Sparse shift-invert block Krylov iteration (the modes nearest the shift).
+    ShiftInvert,
+}
+
+impl Method {
+    /// The scenario-file names.
+    pub const NAMES: [&'static str; 3] = ["auto", "dense", "shift-invert"];
+
+    /// Parse `"auto" | "dense" | "shift-invert"`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "auto" => Some(Self::Auto),
+            "dense" => Some(Self::Dense),
+            "shift-invert" => Some(Self::ShiftInvert),
+            _ => None,
+        }
+    }
+
+    /// The scenario-file name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Dense => "dense",
+            Self::ShiftInvert => "shift-invert",
+        }
+    }
+
+    /// The method `auto` stands for on a model with `n` free coordinates and
+    /// `modes` wanted: dense up to [`DENSE_AUTO_LIMIT`] coordinates, and up to
+    /// [`DENSE_MAX`] when the shift-invert basis would span the whole space
+    /// anyway (`modes` close to `n`); shift-invert otherwise.
+    pub fn resolve(self, n: usize, modes: usize) -> Self {
+        match self {
+            Self::Auto if n <= DENSE_AUTO_LIMIT || (n <= DENSE_MAX && BLOCKS * block_size(modes, n) >= n) => {
+                Self::Dense
+            }
+            Self::Auto => Self::ShiftInvert,
+            other => other,
+        }
+    }
+}
+
+/// The state the stiffness is linearized about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum About {
+    /// The flat, unloaded reference `u = 0`.
+    Reference,
+    /// The static equilibrium under the model's loads (and support offsets).
+    Static,
+}
+
+impl About {
+    /// Parse `"reference" | "static"`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "reference" => Some(Self::Reference),
+            "static" => Some(Self::Static),
+            _ => None,
+        }
+    }
+
+    /// The scenario-file name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Reference => "reference",
+            Self::Static => "static",
+        }
+    }
+}
+
+/// Options of a modal solve.
+#[derive(Clone, Debug)]
+pub struct ModalOptions {
+    /// How many eigenpairs (the nearest the shift), `1 <= modes <= n_free`.
+    pub modes: usize,
+    /// Dense, shift-invert, or chosen by size.
+    pub method: Method,
+    /// The shift `sigma` [rad^2/s^2] (an eigenvalue `omega^2`, not a frequency);
+    /// `None`: [`DEFAULT_SHIFT_FRACTION`] below zero.
+    pub shift: Option<f64>,
+    /// Shift-invert convergence: `||A x - theta x||_M <= tolerance |theta|`.
+    pub tolerance: f64,
+    /// Shift-invert restart cycles allowed.
+    pub max_cycles: usize,
+    /// Print every cycle to standard error.
+    pub verbose: bool,
+}
+
+impl Default for ModalOptions {
+    fn default() -> Self {
+        Self { modes: 10, method: Method::Auto, shift: None, tolerance: 1e-10, max_cycles: 200, verbose: false }
+    }
+}
+
+/// Eigenpairs of (1), ascending.
+#[derive(Clone, Debug)]
+pub struct ModalSolution {
+    /// `lambda_i = omega_i^2` [rad^2/s^2], ascending.
+    pub eigenvalues: Vec<f64>,
+    /// `sign(lambda) sqrt(|lambda|) / (2 pi)` [Hz], ascending.
+    pub frequencies_hz: Vec<f64>,
+    /// Mode shapes over the free coordinates, `M`-orthonormal
+    /// (`phi_i^T M phi_j = delta_ij`), each with its largest entry positive.
+    pub shapes: Vec<Vec<f64>>,
+    /// The method used (`Dense` or `ShiftInvert`, never `Auto`).
+    pub method: Method,
+    /// The shift used [rad^2/s^2].
+    pub shift: f64,
+    /// Shift-invert restart cycles (0 for dense).
+    pub cycles: usize,
+    /// Shift-invert linear solves (right-hand sides; 0 for dense).
+    pub solves: usize,
+    /// Largest backward residual `||K phi - lambda M phi|| / (s ||M phi||)` of the
+    /// returned pairs, `s = max_i |K_ii| / M_ii` the eigenvalue scale.
+    pub max_residual: f64,
+    /// `max |K - K^T| / max |K|` of the stiffness before symmetrization
+    /// (non-zero only with follower loads about a static state).
+    pub stiffness_asymmetry: f64,
+}
+
+/// Why a modal solve failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ModalError {
+    /// The model has no free coordinates.
+    #[error("the model has no free coordinates: the supports fix everything")]
+    NothingFree,
+    /// More modes than free coordinates (or none).
+    #[error("{modes} modes asked for, but the model has {n} free coordinates (1 to {n} modes are possible)")]
+    Modes {
+        /// Asked for.
+        modes: usize,
+        /// Free coordinates.
+        n: usize,
+    },
+    /// The dense method on a model too large for it.
+    #[error("the dense method handles at most {DENSE_MAX} free coordinates, this model has {0}; use method = \"shift-invert\"")]
+    TooLargeForDense(usize),
+    /// A factorization or eigendecomposition failed.
+    #[error("{0}")]
+    Numerical(String),
+    /// The shift-invert iteration did not converge.
+    #[error(
+        "the shift-invert iteration did not converge in {cycles} cycles: {converged} of {modes} modes converged \
+         (largest relative residual {residual:.3e}); try another shift or method = \"dense\""
+    )]
+    NoConvergence {
+        /// Cycles spent.
+        cycles: usize,
+        /// Modes converged.
+        converged: usize,
+        /// Modes wanted.
+        modes: usize,
+        /// Largest residual of the wanted modes.
+        residual: f64,
+    },
+    /// The static solve (for `about = "static"`) failed.
+    #[error("the static equilibrium for the modal analysis: {0}")]
+    Static(#[from] StaticError),
+}
+
+impl From<LinearError> for ModalError {
+    fn from(e: LinearError) -> Self {
+        Self::Numerical(format!("shift-invert: K - sigma M: {e}; if the shift is an eigenvalue, choose another"))
+    }
+}
+
+/// `f = sign(lambda) sqrt(|lambda|) / (2 pi)` [Hz] of an eigenvalue `lambda = omega^2`.
+pub fn frequency_hz(lambda: f64) -> f64 {
+    lambda.signum() * lambda.abs().sqrt() / (2.0 * std::f64::consts::PI)
+}
+
+/// The shift `sigma = sign(f) (2 pi f)^2` [rad^2/s^2] of a frequency `f` [Hz]
+/// (the inverse of [`frequency_hz`]).
+pub fn shift_of_frequency(f: f64) -> f64 {
+    let w = 2.0 * std::f64::consts::PI * f;
+    f.signum() * w * w
+}
+
+/// The stiffness of (1) about full displacement `u` under load factor
+/// `factor`: `K = dF_el/dq (u) - factor d f_ext/dq (u)` over the free
+/// coordinates (the load tangent only exists for follower loads; dead loads
+/// add none). `factor = 0` at the reference, `1` at a static equilibrium.
+pub fn stiffness_about(model: &Model, u: &[f64], factor: f64) -> SparseTangent {
+    let mut k = model.new_tangent();
+    let mut f = vec![0.0; model.mesh.n_coords()];
+    model.elastic_tangent(u, &mut f, &mut k);
+    if factor != 0.0 && model.loads.has_followers() {
+        model.subtract_load_tangent(u, factor, &mut k);
+    }
+    k
+}
+
+/// The static equilibrium (full displacement) a modal analysis with
+/// `about = "static"` linearizes about: the last load step of
+/// [`statics::solve`].
+pub fn static_state(model: &Model, opts: &StaticOptions) -> Result<Vec<f64>, ModalError> {
+    let sol = statics::solve(model, opts)?;
+    Ok(sol.steps.last().map(|s| s.u.clone()).unwrap_or_else(|| vec![0.0; model.mesh.n_coords()]))
+}
+
+/// Eigenpairs of (1) for `model` linearized about full displacement `u` at
+/// load factor `factor` (see [`stiffness_about`]).
+pub fn solve(model: &Model, u: &[f64], factor: f64, opts: &ModalOptions) -> Result<ModalSolution, ModalError> {
+    if model.n_free() == 0 {
+        return Err(ModalError::NothingFree);
+    }
+    let k = stiffness_about(model, u, factor);
+    let m = model.mass_matrix();
+    eigen(&k, &m, opts)
+}
+
+/// Eigenpairs of `K phi = lambda M phi` (1) for sparse `k` and `m` of the
+/// same pattern (`m` symmetric positive definite; `k` symmetrized first).
+pub fn eigen(k: &SparseTangent, m: &SparseTangent, opts: &ModalOptions) -> Result<ModalSolution, ModalError> {
+    let n = k.n;
+    if n == 0 {
+        return Err(ModalError::NothingFree);
+    }
+    if opts.modes == 0 || opts.modes > n {
+        return Err(ModalError::Modes { modes: opts.modes, n });
+    }
+    if m.n != n || m.col_ptr != k.col_ptr || m.row_idx != k.row_idx {
+        return Err(ModalError::Numerical("K and M must share one sparsity pattern".to_string()));
+    }
+    let stiffness_asymmetry = k.asymmetry();
+    let k = symmetric_part(k);
+    let scale = eigenvalue_scale(&k, m);
+    let sigma = opts.shift.unwrap_or(-DEFAULT_SHIFT_FRACTION * scale);
+    if !sigma.is_finite() {
+        return Err(ModalError::Numerical(format!("the shift must be finite, got {sigma}")));
+    }
+    let method = opts.method.resolve(n, opts.modes);
+    let (pairs, cycles, solves) = match method {
+        Method::Dense => {
+            if n > DENSE_MAX {
+                return Err(ModalError::TooLargeForDense(n));
+            }
+            (dense(&k, m, sigma, opts.modes)?, 0, 0)
+        }
+        _ => shift_invert(&k, m, sigma, opts)?,
+    };
+    let mut pairs = pairs;
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut max_residual = 0.0f64;
+    let (mut kx, mut mx) = (vec![0.0; n], vec![0.0; n]);
+    for (lambda, phi) in &mut pairs {
+        // Deterministic sign: the largest entry positive.
+        let big = phi.iter().fold(0.0f64, |b, v| if v.abs() > b.abs() { *v } else { b });
+        if big < 0.0 {
+            phi.iter_mut().for_each(|v| *v = -*v);
+        }
+        k.mul_vec(phi, &mut kx);
+        m.mul_vec(phi, &mut mx);
+        let r = kx.iter().zip(&mx).map(|(a, b)| (a - *lambda * b).powi(2)).sum::<f64>().sqrt();
+        let d = mx.iter().map(|v| v * v).sum::<f64>().sqrt() * scale;
+        max_residual = max_residual.max(if d > 0.0 { r / d } else { r });
+    }
+    if pairs.iter().any(|(l, p)| !l.is_finite() || p.iter().any(|v| !v.is_finite())) {
+        return Err(ModalError::Numerical("the eigenpairs hold non-finite values".to_string()));
+    }
+    let eigenvalues: Vec<f64> = pairs.iter().map(|p| p.0).collect();
+    Ok(ModalSolution {
+        frequencies_hz: eigenvalues.iter().map(|&l| frequency_hz(l)).collect(),
+        eigenvalues,
+        shapes: pairs.into_iter().map(|p| p.1).collect(),
+        method,
+        shift: sigma,
+        cycles,
+        solves,
+        max_residual,
+        stiffness_asymmetry,
+    })
+}
+
+/// `(A + A^T) / 2` of a matrix whose pattern is symmetric (the tangent's is).
+fn symmetric_part(a: &SparseTangent) -> SparseTangent {
+    let mut s = a.clone();
+    for c in 0..a.n {
+        for p in a.col_ptr[c]..a.col_ptr[c + 1] {
+            let r = a.row_idx[p];
+            let rows = &a.row_idx[a.col_ptr[r]..a.col_ptr[r + 1]];
+            if let Ok(q) = rows.binary_search(&c) {
+                s.values[p] = 0.5 * (a.values[p] + a.values[a.col_ptr[r] + q]);
+            }
+        }
+    }
+    s
+}
+
+/// `max_i |K_ii| / M_ii`: a lower estimate of the largest eigenvalue, the
+/// scale of the default shift and of the residuals.
+fn eigenvalue_scale(k: &SparseTangent, m: &SparseTangent) -> f64 {
+    let diag = |a: &SparseTangent, c: usize| {
+        let rows = &a.row_idx[a.col_ptr[c]..a.col_ptr[c + 1]];
+        rows.binary_search(&c).map(|q| a.values[a.col_ptr[c] + q]).unwrap_or(0.0)
+    };
+    let s = (0..k.n).map(|c| diag(k, c).abs() / diag(m, c)).filter(|v| v.is_finite()).fold(0.0f64, f64::max);
+    if s > 0.0 {
+        s
+    } else {
+        1.0
+    }
+}
+
+/// Eigenvalues (ascending) and orthonormal eigenvectors of the symmetric
+/// matrix `a` (its lower triangle is read): Householder tridiagonalization and
+/// the implicit QR algorithm.
+///
+/// faer's default switches to divide and conquer above 128 rows; in faer 0.24.4
+/// that path returned wrong eigenpairs on the M1 matrix `C` (10 x 10 elements,
+/// n = 1200: residuals `1e-5 ||C||`, a double eigenvalue split by 3e-4), where
+/// the QR algorithm is accurate to `1e-15 ||C||`. The QR path is forced here
+/// (about twice as slow).
+fn symmetric_eigen(a: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>), ModalError> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::evd::{self, ComputeEigenvectors, SelfAdjointEvdParams};
+    let n = a.nrows();
+    let mut params: SelfAdjointEvdParams = faer::auto!(f64);
+    params.recursion_threshold = usize::MAX;
+    let mut u = Mat::zeros(n, n);
+    let mut s = faer::diag::Diag::<f64>::zeros(n);
+    let mut mem =
+        MemBuffer::new(evd::self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, Par::Seq, params.into()));
+    evd::self_adjoint_evd(a, s.as_mut(), Some(u.as_mut()), Par::Seq, MemStack::new(&mut mem), params.into())
+        .map_err(|e| ModalError::Numerical(format!("the symmetric eigendecomposition failed ({e:?})")))?;
+    let sv = s.column_vector();
+    Ok(((0..n).map(|i| sv[i]).collect(), u))
+}
+
+fn to_dense(a: &SparseTangent) -> Mat<f64> {
+    let mut d = Mat::zeros(a.n, a.n);
+    for c in 0..a.n {
+        for p in a.col_ptr[c]..a.col_ptr[c + 1] {
+            d[(a.row_idx[p], c)] = a.values[p];
+        }
+    }
+    d
+}
+
+/// The dense method on the Jacobi-scaled pencil `S K S`, `S M S`
+/// (`S = diag(M)^-1/2`): `S M S = L L^T`, `C = L^-1 S K S L^-T = Y diag(lambda) Y^T`,
+/// `phi = S L^-T Y`; the `modes` eigenvalues nearest `sigma`.
+///
+/// The scaling changes no eigenvalue but matters: the slope and twist
+/// coordinates make `M` ill-conditioned (entries scale with powers of the element
+/// size), and without it `L^-1` amplifies the round-off of `C` far beyond
+/// `eps lambda_max` (measured on M1, 10 x 10: frequency errors of 3e-4 instead of 1e-13).
+fn dense(k: &SparseTangent, m: &SparseTangent, sigma: f64, modes: usize) -> Result<Vec<(f64, Vec<f64>)>, ModalError> {
+    let n = k.n;
+    let scale: Vec<f64> = (0..n)
+        .map(|c| {
+            let rows = &m.row_idx[m.col_ptr[c]..m.col_ptr[c + 1]];
+            let d = rows.binary_search(&c).map(|q| m.values[m.col_ptr[c] + q]).unwrap_or(0.0);
+            if d > 0.0 {
+                1.0 / d.sqrt()
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let scaled = |a: &SparseTangent| {
+        let mut d = to_dense(a);
+        for j in 0..n {
+            for i in 0..n {
+                d[(i, j)] *= scale[i] * scale[j];
+            }
+        }
+        d
+    };
+    let llt = scaled(m)
+        .llt(Side::Lower)
+        .map_err(|e| ModalError::Numerical(format!("the mass matrix is not positive definite ({e:?})")))?;
+    let l = llt.L();
+    // X = L^-1 K, then C = L^-1 X^T = L^-1 K L^-T (K symmetric).
+    let mut x = scaled(k);
+    solve_lower_triangular_in_place(l, x.as_mut(), Par::Seq);
+    let mut c = x.transpose().to_owned();
+    drop(x);
+    solve_lower_triangular_in_place(l, c.as_mut(), Par::Seq);
+    for j in 0..n {
+        for i in j + 1..n {
+            let v = 0.5 * (c[(i, j)] + c[(j, i)]);
+            c[(i, j)] = v;
+            c[(j, i)] = v;
+        }
+    }
+    let (lambda, u) = symmetric_eigen(c.as_ref())?;
+    drop(c);
+    let mut idx: Vec<usize> = (0..n).collect();
+    idx.sort_by(|&a, &b| (lambda[a] - sigma).abs().total_cmp(&(lambda[b] - sigma).abs()));
+    idx.truncate(modes);
+    let mut y = Mat::zeros(n, modes);
+    for (j, &i) in idx.iter().enumerate() {
+        y.col_mut(j).copy_from(u.col(i));
+    }
+    solve_upper_triangular_in_place(l.transpose(), y.as_mut(), Par::Seq);
+    Ok(idx
+        .iter()
+        .enumerate()
+        .map(|(j, &i)| (lambda[i], y.col_as_slice(j).iter().zip(&scale).map(|(v, s)| v * s).collect()))
+        .collect())
+}
+
+/// Shift-invert block size for `modes` wanted of `n`: `modes + max(modes/2, 6)`,
+/// at most `n` (more than the six rigid-body modes, so that a multiple
+/// eigenvalue is found with its whole eigenspace).
+fn block_size(modes: usize, n: usize) -> usize {
+    (modes + (modes / 2).max(6)).min(n)
+}
+
+/// A small deterministic generator for start vectors (xorshift64*).
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let v = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D);
+        (v >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+
+    fn fill(&mut self, v: &mut [f64]) {
+        v.iter_mut().for_each(|x| *x = self.next());
+    }
+}
+
+/// `sqrt(x^T M x)`, with `mx` as work space.
+fn m_norm(m: &SparseTangent, x: &[f64], mx: &mut [f64]) -> f64 {
+    m.mul_vec(x, mx);
+    x.iter().zip(mx.iter()).map(|(a, b)| a * b).sum::<f64>().max(0.0).sqrt()
+}
+
+/// `M`-orthonormalize column `j` of `v` against its columns `0..j` (two
+/// classical Gram–Schmidt passes); `false` if it is numerically dependent on them.
+fn orthonormalize(v: &mut Mat<f64>, j: usize, m: &SparseTangent, mx: &mut [f64]) -> bool {
+    let norm0 = m_norm(m, v.col_as_slice(j), mx);
+    if !(norm0.is_finite() && norm0 > 0.0) {
+        return false;
+    }
+    for _ in 0..2 {
+        m.mul_vec(v.col_as_slice(j), mx);
+        let basis = v.subcols(0, j);
+        let coef: Col<f64> = basis.transpose() * ColRef::from_slice(mx);
+        let proj: Col<f64> = basis * &coef;
+        for (x, p) in v.col_as_slice_mut(j).iter_mut().zip(proj.iter()) {
+            *x -= p;
+        }
+    }
+    let norm = m_norm(m, v.col_as_slice(j), mx);
+    if !(norm.is_finite() && norm > 1e-10 * norm0) {
+        return false;
+    }
+    v.col_as_slice_mut(j).iter_mut().for_each(|x| *x /= norm);
+    true
+}
+
+/// `out = (K - sigma M)^-1 M x` for the columns of `x`.
+fn apply(factor: &Factor, m: &SparseTangent, x: MatRef<'_, f64>) -> Result<Mat<f64>, ModalError> {
+    let mut out = Mat::zeros(x.nrows(), x.ncols());
+    for j in 0..x.ncols() {
+        let xj: Vec<f64> = x.col(j).iter().copied().collect();
+        m.mul_vec(&xj, out.col_as_slice_mut(j));
+    }
+    match factor {
+        Factor::Llt(f) => f.solve_in_place(out.as_mut()),
+        Factor::Lu(f) => f.solve_in_place(out.as_mut()),
+    }
+    if (0..out.ncols()).any(|j| out.col_as_slice(j).iter().any(|v| !v.is_finite())) {
+        return Err(LinearError::NotFinite.into());
+    }
+    Ok(out)
+}
+
+/// The shift-invert block Krylov iteration (module docs); the `modes`
+/// eigenpairs nearest `sigma`, the cycles and the solves spent.
+fn shift_invert(
+    k: &SparseTangent,
+    m: &SparseTangent,
+    sigma: f64,
+    opts: &ModalOptions,
+) -> Result<(Vec<(f64, Vec<f64>)>, usize, usize), ModalError> {
+    let n = k.n;
+    let nev = opts.modes;
+    let b = block_size(nev, n);
+    let kmax = (BLOCKS * b).min(n);
+    let mut shifted = k.clone();
+    for (a, mv) in shifted.values.iter_mut().zip(&m.values) {
+        *a -= sigma * mv;
+    }
+    let mut solver = SparseSolver::new();
+    let factor = solver.factor(&shifted, true)?;
+    drop(shifted);
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let mut mx = vec![0.0; n];
+    let mut solves = 0;
+    // The start block: random, M-orthonormal.
+    let mut x0 = Mat::zeros(n, b);
+    for j in 0..b {
+        let mut tries = 0;
+        loop {
+            rng.fill(x0.col_as_slice_mut(j));
+            if orthonormalize(&mut x0, j, m, &mut mx) {
+                break;
+            }
+            tries += 1;
+            if tries > 10 {
+                return Err(ModalError::Numerical("could not build an M-orthonormal start block".to_string()));
+            }
+        }
+    }
+    let mut w0 = apply(&factor, m, x0.as_ref())?;
+    solves += b;
+    let mut v = Mat::zeros(n, kmax);
+    let mut w = Mat::zeros(n, kmax);
+    let mut last_residual = f64::INFINITY;
+    let mut last_converged = 0;
+    for cycle in 1..=opts.max_cycles {
+        v.subcols_mut(0, b).copy_from(&x0);
+        w.subcols_mut(0, b).copy_from(&w0);
+        let mut filled = b;
+        // Grow the block Krylov basis: each new block is the M-orthonormalized
+        // image of the previous one.
+        while filled < kmax {
+            let blk = b.min(kmax - filled);
+            let src = filled - b;
+            let mut added = 0;
+            for t in 0..blk {
+                let col = filled + added;
+                v.col_mut(col).copy_from(w.col(src + t));
+                let mut tries = 0;
+                while !orthonormalize(&mut v, col, m, &mut mx) {
+                    // A dependent image (an invariant subspace was found):
+                    // replace it by a fresh random direction.
+                    tries += 1;
+                    if tries > 10 {
+                        break;
+                    }
+                    rng.fill(v.col_as_slice_mut(col));
+                }
+                if tries <= 10 {
+                    added += 1;
+                }
+            }
+            if added == 0 {
+                break;
+            }
+            let images = apply(&factor, m, v.subcols(filled, added))?;
+            solves += added;
+            w.subcols_mut(filled, added).copy_from(&images);
+            filled += added;
+        }
+        let basis = v.subcols(0, filled);
+        let images = w.subcols(0, filled);
+        // Rayleigh–Ritz: T = V^T M A V.
+        let mut mw = Mat::zeros(n, filled);
+        for j in 0..filled {
+            m.mul_vec(images.col(j).try_as_col_major().expect("contiguous").as_slice(), mw.col_as_slice_mut(j));
+        }
+        let mut t: Mat<f64> = basis.transpose() * &mw;
+        drop(mw);
+        for j in 0..filled {
+            for i in j + 1..filled {
+                let s = 0.5 * (t[(i, j)] + t[(j, i)]);
+                t[(i, j)] = s;
+                t[(j, i)] = s;
+            }
+        }
+        let (s, u) = symmetric_eigen(t.as_ref())?;
+        let mut order: Vec<usize> = (0..filled).collect();
+        order.sort_by(|&a, &c| s[c].abs().total_cmp(&s[a].abs()));
+        order.truncate(b);
+        let theta: Vec<f64> = order.iter().map(|&i| s[i]).collect();
+        let mut y = Mat::zeros(filled, b);
+        for (j, &i) in order.iter().enumerate() {
+            y.col_mut(j).copy_from(u.col(i));
+        }
+        let x: Mat<f64> = basis * &y;
+        let ax: Mat<f64> = images * &y;
+        // Residuals of the wanted pairs: ||A x - theta x||_M / |theta|.
+        let mut r = vec![0.0; n];
+        let mut worst = 0.0f64;
+        let mut converged = 0;
+        for j in 0..nev {
+            for ((ri, a), xi) in r.iter_mut().zip(ax.col_as_slice(j)).zip(x.col_as_slice(j)) {
+                *ri = a - theta[j] * xi;
+            }
+            let res = m_norm(m, &r, &mut mx) / theta[j].abs();
+            worst = worst.max(res);
+            if res <= opts.tolerance {
+                converged += 1;
+            }
+        }
+        if opts.verbose {
+            eprintln!(
+                "  modal cycle {cycle}: basis {filled}, {converged} of {nev} converged, largest residual {worst:.3e}"
+            );
+        }
+        if converged == nev || filled == n {
+            let pairs = (0..nev).map(|j| (sigma + 1.0 / theta[j], x.col_as_slice(j).to_vec())).collect();
+            return Ok((pairs, cycle, solves));
+        }
+        last_residual = worst;
+        last_converged = converged;
+        // Restart from the Ritz vectors, re-M-orthonormalized by Cholesky QR
+        // (X <- X R^-1, A X <- A X R^-1 keeps the images exact).
+        let mut mxb = Mat::zeros(n, b);
+        for j in 0..b {
+            m.mul_vec(x.col_as_slice(j), mxb.col_as_slice_mut(j));
+        }
+        let g: Mat<f64> = x.transpose() * &mxb;
+        match g.llt(Side::Lower) {
+            Ok(llt) => {
+                let l = llt.L();
+                let mut xt = x.transpose().to_owned();
+                solve_lower_triangular_in_place(l, xt.as_mut(), Par::Seq);
+                let mut wt = ax.transpose().to_owned();
+                solve_lower_triangular_in_place(l, wt.as_mut(), Par::Seq);
+                x0 = xt.transpose().to_owned();
+                w0 = wt.transpose().to_owned();
+            }
+            Err(_) => {
+                x0 = x;
+                w0 = ax;
+            }
+        }
+    }
+    Err(ModalError::NoConvergence {
+        cycles: opts.max_cycles,
+        converged: last_converged,
+        modes: nev,
+        residual: last_residual,
+    })
+}
