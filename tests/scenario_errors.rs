@@ -96,10 +96,9 @@ fn unknown_keys_and_wrong_types_are_rejected() {
     check(&e, 20, "model.formulation", "unknown formulation");
     // A key that belongs to another kind.
     check(&broken("load_steps = 2", "load_steps = 2\nt_end = 1.0"), 22, "analysis.t_end", "does not apply");
-    // Too few Gauss points, analyses not available, too many elements.
+    // Too few Gauss points, too many elements.
     let e = broken("[analysis]", "[model]\nquadrature = 2\n\n[analysis]");
     check(&e, 20, "model.quadrature", "from 4 to 10");
-    check(&broken("kind = \"static\"\nload_steps = 2", "kind = \"modal\""), 20, "analysis.kind", "not available");
     check(&broken("elements = [4, 4]", "elements = [300, 300]"), 4, "plate.elements", "more than");
     // A static analysis without supports.
     let e = broken("[[support]]\nkind = \"hinged\"\nedge = \"x0\"\n", "");
@@ -108,6 +107,49 @@ fn unknown_keys_and_wrong_types_are_rejected() {
     // A missing required key.
     let e = broken("thickness = 0.01\n", "");
     assert!(e.message.contains("thickness"), "{e}");
+}
+
+#[test]
+fn modal_analyses_are_accepted_and_their_bad_values_rejected() {
+    let modal = |lines: &str| broken("kind = \"static\"\nload_steps = 2", &format!("kind = \"modal\"\n{lines}"));
+    let ok = |lines: &str| {
+        let src = BASE.replacen("kind = \"static\"\nload_steps = 2", &format!("kind = \"modal\"\n{lines}"), 1);
+        Scenario::parse(&src, "case.toml").unwrap_or_else(|e| panic!("{lines}: {e}"))
+    };
+    // Accepted: the defaults, and every documented key.
+    let s = ok("");
+    assert_eq!(s.analysis.name(), "modal");
+    ok("modes = 6\nabout = \"static\"\nload_steps = 3\nmethod = \"shift-invert\"\nshift = -1.0");
+    ok("method = \"dense\"\nabout = \"reference\"\nshift = 12.5");
+    // Lines: 20 kind, 21 the first modal key, 22 the second.
+    check(&modal("modes = 0"), 21, "analysis.modes", "from 1");
+    check(&modal("modes = 100000"), 21, "analysis.modes", "from 1");
+    // 4 x 4 elements, hinged at x0: 300 - 5 x 6 = 270 free coordinates.
+    check(&modal("modes = 271"), 21, "analysis.modes", "only 270 free coordinates");
+    check(&modal("method = \"lanczos\""), 21, "analysis.method", "unknown method 'lanczos'");
+    check(&modal("about = \"deformed\""), 21, "analysis.about", "unknown state 'deformed'");
+    check(&modal("shift = nan"), 21, "analysis.shift", "finite");
+    check(&modal("shift = \"low\""), 21, "analysis.shift", "invalid type");
+    check(&modal("load_steps = 2"), 21, "analysis.load_steps", "about = \"static\"");
+    check(&modal("modes = 4\nt_end = 1.0"), 22, "analysis.t_end", "does not apply");
+    // Modal keys in other analyses.
+    check(&broken("load_steps = 2", "load_steps = 2\nmodes = 3"), 22, "analysis.modes", "does not apply");
+    check(&broken("load_steps = 2", "load_steps = 2\nmethod = \"dense\""), 22, "analysis.method", "does not apply");
+    // The dense method on a model beyond its size limit (25 x 25: 8112 - 26 x 6 free).
+    let src = BASE.replacen("elements = [4, 4]", "elements = [25, 25]", 1).replacen(
+        "kind = \"static\"\nload_steps = 2",
+        "kind = \"modal\"\nmethod = \"dense\"",
+        1,
+    );
+    check(&Scenario::parse(&src, "case.toml").unwrap_err(), 21, "analysis.method", "at most 5000");
+    // A static state needs supports; a modal analysis about the reference does not.
+    let free = BASE.replacen("[[support]]\nkind = \"hinged\"\nedge = \"x0\"\n", "", 1).replacen(
+        "kind = \"static\"\nload_steps = 2",
+        "kind = \"modal\"\nabout = \"static\"",
+        1,
+    );
+    check(&Scenario::parse(&free, "case.toml").unwrap_err(), 18, "analysis.about", "support");
+    Scenario::parse(&free.replacen("about = \"static\"", "modes = 12", 1), "case.toml").unwrap();
 }
 
 #[test]

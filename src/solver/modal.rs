@@ -90,6 +90,9 @@ pub const DEFAULT_SHIFT_FRACTION: f64 = 1e-9;
 /// Krylov blocks per restart cycle of the shift-invert method.
 const BLOCKS: usize = 4;
 
+/// Residual of the wanted Ritz pairs at which a default shift is re-placed.
+const RESHIFT_RESIDUAL: f64 = 1e-3;
+
 /// How the eigenproblem is solved.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
@@ -324,7 +327,7 @@ pub fn eigen(k: &SparseTangent, m: &SparseTangent, opts: &ModalOptions) -> Resul
     let stiffness_asymmetry = k.asymmetry();
     let k = symmetric_part(k);
     let scale = eigenvalue_scale(&k, m);
-    let sigma = opts.shift.unwrap_or(-DEFAULT_SHIFT_FRACTION * scale);
+    let mut sigma = opts.shift.unwrap_or(-DEFAULT_SHIFT_FRACTION * scale);
     if !sigma.is_finite() {
         return Err(ModalError::Numerical(format!("the shift must be finite, got {sigma}")));
     }
@@ -336,7 +339,11 @@ pub fn eigen(k: &SparseTangent, m: &SparseTangent, opts: &ModalOptions) -> Resul
             }
             (dense(&k, m, sigma, opts.modes)?, 0, 0)
         }
-        _ => shift_invert(&k, m, sigma, opts)?,
+        _ => {
+            let (pairs, sigma_used, cycles, solves) = shift_invert(&k, m, sigma, opts)?;
+            sigma = sigma_used;
+            (pairs, cycles, solves)
+        }
     };
     let mut pairs = pairs;
     pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -578,18 +585,23 @@ fn shift_invert(
     m: &SparseTangent,
     sigma: f64,
     opts: &ModalOptions,
-) -> Result<(Vec<(f64, Vec<f64>)>, usize, usize), ModalError> {
+) -> Result<(Vec<(f64, Vec<f64>)>, f64, usize, usize), ModalError> {
     let n = k.n;
     let nev = opts.modes;
     let b = block_size(nev, n);
     let kmax = (BLOCKS * b).min(n);
-    let mut shifted = k.clone();
-    for (a, mv) in shifted.values.iter_mut().zip(&m.values) {
-        *a -= sigma * mv;
-    }
     let mut solver = SparseSolver::new();
-    let factor = solver.factor(&shifted, true)?;
-    drop(shifted);
+    let mut factorize = |sigma: f64| {
+        let mut shifted = k.clone();
+        for (a, mv) in shifted.values.iter_mut().zip(&m.values) {
+            *a -= sigma * mv;
+        }
+        solver.factor(&shifted, true)
+    };
+    let mut sigma = sigma;
+    let mut factor = factorize(sigma)?;
+    // The default shift may be re-placed once, closer to the wanted spectrum.
+    let mut may_reshift = opts.shift.is_none();
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
     let mut mx = vec![0.0; n];
     let mut solves = 0;
@@ -697,10 +709,31 @@ fn shift_invert(
         }
         if converged == nev || filled == n {
             let pairs = (0..nev).map(|j| (sigma + 1.0 / theta[j], x.col_as_slice(j).to_vec())).collect();
-            return Ok((pairs, cycle, solves));
+            return Ok((pairs, sigma, cycle, solves));
         }
         last_residual = worst;
         last_converged = converged;
+        // The images are accurate to about eps max|theta| = eps / |sigma - lambda_nearest|,
+        // so relative to the farthest wanted theta the residual cannot fall below
+        // about eps |lambda_w - sigma| / |sigma|: far too high when the default shift
+        // (1e-9 of the eigenvalue scale) lies very close to zero compared with the
+        // wanted eigenvalues. Once they are known roughly, the default shift moves
+        // once to -1e-3 max |lambda_wanted| (that floor becomes about 1e3 eps).
+        if may_reshift && worst <= RESHIFT_RESIDUAL {
+            may_reshift = false;
+            let farthest = theta[..nev].iter().map(|t| (sigma + 1.0 / t).abs()).fold(0.0f64, f64::max);
+            if sigma.abs() < 1e-4 * farthest {
+                sigma = -1e-3 * farthest;
+                factor = factorize(sigma)?;
+                if opts.verbose {
+                    eprintln!("  modal: shift moved to {sigma:.6e} (1e-3 of the farthest wanted eigenvalue)");
+                }
+                x0 = x;
+                w0 = apply(&factor, m, x0.as_ref())?;
+                solves += b;
+                continue;
+            }
+        }
         // Restart from the Ritz vectors, re-M-orthonormalized by Cholesky QR
         // (X <- X R^-1, A X <- A X R^-1 keeps the images exact).
         let mut mxb = Mat::zeros(n, b);
