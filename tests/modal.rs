@@ -6,6 +6,9 @@
 //! `cargo test --release --test modal -- --nocapture` prints the measured
 //! errors quoted in the README.
 
+// Index loops mirror the index notation of the products they check.
+#![allow(clippy::needless_range_loop)]
+
 use lamina::benchmarks::{plate_frequency_hz, M1_LAMBDA, M2_LAMBDA};
 use lamina::formulation::FormulationKind;
 use lamina::model::{Model, SparseTangent};

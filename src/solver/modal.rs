@@ -53,7 +53,9 @@
 //!   `(sigma + 1/theta, V y)`; the iteration restarts from the `b` Ritz vectors
 //!   nearest `sigma` until the wanted `modes` have
 //!   `||A x - theta x||_M <= tolerance |theta|`. It never forms an `n x n` matrix:
-//!   memory is the factor plus `3 n * 4b` doubles. The block size exceeds the
+//!   memory is the sparse factor plus `3 n * 4b` doubles (the basis, its
+//!   `M`-images and its `A`-images; `4b = 64` for ten modes), and one product
+//!   with `M` per basis vector. The block size exceeds the
 //!   multiplicity of the six rigid-body modes and of the double modes of square
 //!   plates, which a single-vector Lanczos would miss.
 //!
@@ -71,7 +73,7 @@ use super::statics::{self, StaticError, StaticOptions};
 use crate::model::{Model, SparseTangent};
 use faer::linalg::solvers::Solve;
 use faer::linalg::triangular_solve::{solve_lower_triangular_in_place, solve_upper_triangular_in_place};
-use faer::{Col, ColRef, Mat, MatRef, Par, Side};
+use faer::{Col, Mat, MatRef, Par, Side};
 
 /// `method = "auto"` uses the dense method up to this many free coordinates.
 /// Measured on this project's machine (one core, M1 with 10 x 10 elements,
@@ -340,9 +342,9 @@ pub fn eigen(k: &SparseTangent, m: &SparseTangent, opts: &ModalOptions) -> Resul
             (dense(&k, m, sigma, opts.modes)?, 0, 0)
         }
         _ => {
-            let (pairs, sigma_used, cycles, solves) = shift_invert(&k, m, sigma, opts)?;
-            sigma = sigma_used;
-            (pairs, cycles, solves)
+            let r = shift_invert(&k, m, sigma, opts)?;
+            sigma = r.sigma;
+            (r.pairs, r.cycles, r.solves)
         }
     };
     let mut pairs = pairs;
@@ -451,7 +453,7 @@ fn to_dense(a: &SparseTangent) -> Mat<f64> {
 /// coordinates make `M` ill-conditioned (entries scale with powers of the element
 /// size), and without it `L^-1` amplifies the round-off of `C` far beyond
 /// `eps lambda_max` (measured on M1, 10 x 10: frequency errors of 3e-4 instead of 1e-13).
-fn dense(k: &SparseTangent, m: &SparseTangent, sigma: f64, modes: usize) -> Result<Vec<(f64, Vec<f64>)>, ModalError> {
+fn dense(k: &SparseTangent, m: &SparseTangent, sigma: f64, modes: usize) -> Result<Pairs, ModalError> {
     let n = k.n;
     let scale: Vec<f64> = (0..n)
         .map(|c| {
@@ -514,6 +516,18 @@ fn block_size(modes: usize, n: usize) -> usize {
     (modes + (modes / 2).max(6)).min(n)
 }
 
+/// Eigenpairs `(lambda, phi)` as the methods return them (unsorted).
+type Pairs = Vec<(f64, Vec<f64>)>;
+
+/// What the shift-invert iteration returns: the pairs, the shift finally
+/// used, the cycles and the solves.
+struct ShiftInvertResult {
+    pairs: Pairs,
+    sigma: f64,
+    cycles: usize,
+    solves: usize,
+}
+
 /// A small deterministic generator for start vectors (xorshift64*).
 struct Rng(u64);
 
@@ -531,69 +545,127 @@ impl Rng {
     }
 }
 
+/// A symmetric sparse matrix without its exact zeros, for fast products:
+/// the mass matrix `M = m (x) I3` fills only a third of the tangent's pattern
+/// (no coupling between the X, Y and Z components).
+struct Symmetric {
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    values: Vec<f64>,
+}
+
+impl Symmetric {
+    fn new(a: &SparseTangent) -> Self {
+        let mut col_ptr = Vec::with_capacity(a.n + 1);
+        let (mut row_idx, mut values) = (Vec::new(), Vec::new());
+        col_ptr.push(0);
+        for c in 0..a.n {
+            for p in a.col_ptr[c]..a.col_ptr[c + 1] {
+                if a.values[p] != 0.0 {
+                    row_idx.push(a.row_idx[p]);
+                    values.push(a.values[p]);
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+        Self { col_ptr, row_idx, values }
+    }
+
+    /// `y = A x`, as `y_c = sum_r A_rc x_r` (column `c` is row `c`).
+    fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        for (c, yc) in y.iter_mut().enumerate() {
+            let (a, b) = (self.col_ptr[c], self.col_ptr[c + 1]);
+            *yc = self.row_idx[a..b].iter().zip(&self.values[a..b]).map(|(r, v)| v * x[*r]).sum();
+        }
+    }
+}
+
 /// `sqrt(x^T M x)`, with `mx` as work space.
-fn m_norm(m: &SparseTangent, x: &[f64], mx: &mut [f64]) -> f64 {
+fn m_norm(m: &Symmetric, x: &[f64], mx: &mut [f64]) -> f64 {
     m.mul_vec(x, mx);
     x.iter().zip(mx.iter()).map(|(a, b)| a * b).sum::<f64>().max(0.0).sqrt()
 }
 
-/// `M`-orthonormalize column `j` of `v` against its columns `0..j` (two
-/// classical Gram–Schmidt passes); `false` if it is numerically dependent on them.
-fn orthonormalize(v: &mut Mat<f64>, j: usize, m: &SparseTangent, mx: &mut [f64]) -> bool {
-    let norm0 = m_norm(m, v.col_as_slice(j), mx);
-    if !(norm0.is_finite() && norm0 > 0.0) {
-        return false;
-    }
-    for _ in 0..2 {
-        m.mul_vec(v.col_as_slice(j), mx);
-        let basis = v.subcols(0, j);
-        let coef: Col<f64> = basis.transpose() * ColRef::from_slice(mx);
-        let proj: Col<f64> = basis * &coef;
-        for (x, p) in v.col_as_slice_mut(j).iter_mut().zip(proj.iter()) {
-            *x -= p;
-        }
-    }
-    let norm = m_norm(m, v.col_as_slice(j), mx);
-    if !(norm.is_finite() && norm > 1e-10 * norm0) {
-        return false;
-    }
-    v.col_as_slice_mut(j).iter_mut().for_each(|x| *x /= norm);
-    true
+/// A block of `M`-orthonormal vectors `V` with their `M`-images `M V` and
+/// operator images `A V`, `A = (K - sigma M)^-1 M`.
+struct Basis {
+    v: Mat<f64>,
+    mv: Mat<f64>,
+    w: Mat<f64>,
 }
 
-/// `out = (K - sigma M)^-1 M x` for the columns of `x`.
-fn apply(factor: &Factor, m: &SparseTangent, x: MatRef<'_, f64>) -> Result<Mat<f64>, ModalError> {
-    let mut out = Mat::zeros(x.nrows(), x.ncols());
-    for j in 0..x.ncols() {
-        let xj: Vec<f64> = x.col(j).iter().copied().collect();
-        m.mul_vec(&xj, out.col_as_slice_mut(j));
+impl Basis {
+    fn new(n: usize, k: usize) -> Self {
+        Self { v: Mat::zeros(n, k), mv: Mat::zeros(n, k), w: Mat::zeros(n, k) }
     }
+
+    /// `M`-orthonormalize column `j` of `v` against columns `0..j` (two
+    /// classical Gram–Schmidt passes with the stored `M V`: `c = (M V)^T v_j`,
+    /// `v_j -= V c`) and store `M v_j` (the only product with `M`); `false` if
+    /// `v_j` is numerically dependent on the earlier columns.
+    fn orthonormalize(&mut self, j: usize, m: &Symmetric) -> bool {
+        let mut removed = 0.0;
+        for _ in 0..2 {
+            let coef: Col<f64> = self.mv.subcols(0, j).transpose() * self.v.col(j);
+            let proj: Col<f64> = self.v.subcols(0, j) * &coef;
+            for (x, p) in self.v.col_as_slice_mut(j).iter_mut().zip(proj.iter()) {
+                *x -= p;
+            }
+            removed += coef.iter().map(|c| c * c).sum::<f64>();
+        }
+        let (vj, mvj) = (self.v.col_as_slice(j).to_vec(), self.mv.col_as_slice_mut(j));
+        m.mul_vec(&vj, mvj);
+        let left = vj.iter().zip(mvj.iter()).map(|(a, b)| a * b).sum::<f64>();
+        // ||v_j||_M^2 before = removed + left (Pythagoras, V M-orthonormal).
+        if !(left.is_finite() && left > 0.0 && left > 1e-20 * (removed + left)) {
+            return false;
+        }
+        let norm = left.sqrt();
+        self.v.col_as_slice_mut(j).iter_mut().for_each(|x| *x /= norm);
+        self.mv.col_as_slice_mut(j).iter_mut().for_each(|x| *x /= norm);
+        true
+    }
+
+    /// `w_j = (K - sigma M)^-1 (M v_j)` for the columns `start..start + count`.
+    fn images(&mut self, factor: &Factor, start: usize, count: usize) -> Result<(), ModalError> {
+        let mut rhs = self.mv.subcols(start, count).to_owned();
+        solve_in_place(factor, &mut rhs)?;
+        self.w.subcols_mut(start, count).copy_from(&rhs);
+        Ok(())
+    }
+}
+
+/// `rhs <- (K - sigma M)^-1 rhs` with the factorization of `K - sigma M`.
+fn solve_in_place(factor: &Factor, rhs: &mut Mat<f64>) -> Result<(), ModalError> {
     match factor {
-        Factor::Llt(f) => f.solve_in_place(out.as_mut()),
-        Factor::Lu(f) => f.solve_in_place(out.as_mut()),
+        Factor::Llt(f) => f.solve_in_place(rhs.as_mut()),
+        Factor::Lu(f) => f.solve_in_place(rhs.as_mut()),
     }
-    if (0..out.ncols()).any(|j| out.col_as_slice(j).iter().any(|v| !v.is_finite())) {
+    if (0..rhs.ncols()).any(|j| rhs.col_as_slice(j).iter().any(|v| !v.is_finite())) {
         return Err(LinearError::NotFinite.into());
     }
-    Ok(out)
+    Ok(())
 }
 
 /// The shift-invert block Krylov iteration (module docs); the `modes`
-/// eigenpairs nearest `sigma`, the cycles and the solves spent.
+/// eigenpairs nearest `sigma` (re-placed once when it is the default), the
+/// shift used, the cycles and the solves spent.
 fn shift_invert(
     k: &SparseTangent,
     m: &SparseTangent,
     sigma: f64,
     opts: &ModalOptions,
-) -> Result<(Vec<(f64, Vec<f64>)>, f64, usize, usize), ModalError> {
+) -> Result<ShiftInvertResult, ModalError> {
     let n = k.n;
     let nev = opts.modes;
     let b = block_size(nev, n);
     let kmax = (BLOCKS * b).min(n);
+    let m_full = m;
+    let m = &Symmetric::new(m_full);
     let mut solver = SparseSolver::new();
     let mut factorize = |sigma: f64| {
         let mut shifted = k.clone();
-        for (a, mv) in shifted.values.iter_mut().zip(&m.values) {
+        for (a, mv) in shifted.values.iter_mut().zip(&m_full.values) {
             *a -= sigma * mv;
         }
         solver.factor(&shifted, true)
@@ -603,15 +675,14 @@ fn shift_invert(
     // The default shift may be re-placed once, closer to the wanted spectrum.
     let mut may_reshift = opts.shift.is_none();
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
-    let mut mx = vec![0.0; n];
     let mut solves = 0;
+    let mut basis = Basis::new(n, kmax);
     // The start block: random, M-orthonormal.
-    let mut x0 = Mat::zeros(n, b);
     for j in 0..b {
         let mut tries = 0;
         loop {
-            rng.fill(x0.col_as_slice_mut(j));
-            if orthonormalize(&mut x0, j, m, &mut mx) {
+            rng.fill(basis.v.col_as_slice_mut(j));
+            if basis.orthonormalize(j, m) {
                 break;
             }
             tries += 1;
@@ -620,15 +691,12 @@ fn shift_invert(
             }
         }
     }
-    let mut w0 = apply(&factor, m, x0.as_ref())?;
+    basis.images(&factor, 0, b)?;
     solves += b;
-    let mut v = Mat::zeros(n, kmax);
-    let mut w = Mat::zeros(n, kmax);
     let mut last_residual = f64::INFINITY;
     let mut last_converged = 0;
+    let mut mx = vec![0.0; n];
     for cycle in 1..=opts.max_cycles {
-        v.subcols_mut(0, b).copy_from(&x0);
-        w.subcols_mut(0, b).copy_from(&w0);
         let mut filled = b;
         // Grow the block Krylov basis: each new block is the M-orthonormalized
         // image of the previous one.
@@ -638,16 +706,17 @@ fn shift_invert(
             let mut added = 0;
             for t in 0..blk {
                 let col = filled + added;
-                v.col_mut(col).copy_from(w.col(src + t));
+                let image = basis.w.col(src + t).to_owned();
+                basis.v.col_mut(col).copy_from(&image);
                 let mut tries = 0;
-                while !orthonormalize(&mut v, col, m, &mut mx) {
+                while !basis.orthonormalize(col, m) {
                     // A dependent image (an invariant subspace was found):
                     // replace it by a fresh random direction.
                     tries += 1;
                     if tries > 10 {
                         break;
                     }
-                    rng.fill(v.col_as_slice_mut(col));
+                    rng.fill(basis.v.col_as_slice_mut(col));
                 }
                 if tries <= 10 {
                     added += 1;
@@ -656,20 +725,15 @@ fn shift_invert(
             if added == 0 {
                 break;
             }
-            let images = apply(&factor, m, v.subcols(filled, added))?;
+            basis.images(&factor, filled, added)?;
             solves += added;
-            w.subcols_mut(filled, added).copy_from(&images);
             filled += added;
         }
-        let basis = v.subcols(0, filled);
-        let images = w.subcols(0, filled);
-        // Rayleigh–Ritz: T = V^T M A V.
-        let mut mw = Mat::zeros(n, filled);
-        for j in 0..filled {
-            m.mul_vec(images.col(j).try_as_col_major().expect("contiguous").as_slice(), mw.col_as_slice_mut(j));
-        }
-        let mut t: Mat<f64> = basis.transpose() * &mw;
-        drop(mw);
+        let v = basis.v.subcols(0, filled);
+        let mv = basis.mv.subcols(0, filled);
+        let w = basis.w.subcols(0, filled);
+        // Rayleigh–Ritz: T = V^T M A V = (M V)^T W, symmetrized.
+        let mut t: Mat<f64> = mv.transpose() * w;
         for j in 0..filled {
             for i in j + 1..filled {
                 let s = 0.5 * (t[(i, j)] + t[(j, i)]);
@@ -686,8 +750,8 @@ fn shift_invert(
         for (j, &i) in order.iter().enumerate() {
             y.col_mut(j).copy_from(u.col(i));
         }
-        let x: Mat<f64> = basis * &y;
-        let ax: Mat<f64> = images * &y;
+        let x: Mat<f64> = v * &y;
+        let ax: Mat<f64> = w * &y;
         // Residuals of the wanted pairs: ||A x - theta x||_M / |theta|.
         let mut r = vec![0.0; n];
         let mut worst = 0.0f64;
@@ -709,10 +773,26 @@ fn shift_invert(
         }
         if converged == nev || filled == n {
             let pairs = (0..nev).map(|j| (sigma + 1.0 / theta[j], x.col_as_slice(j).to_vec())).collect();
-            return Ok((pairs, sigma, cycle, solves));
+            return Ok(ShiftInvertResult { pairs, sigma, cycles: cycle, solves });
         }
         last_residual = worst;
         last_converged = converged;
+        let mut mxb: Mat<f64> = mv * &y;
+        let (mut x, mut ax) = (x, ax);
+        // Restart from the Ritz vectors, re-M-orthonormalized by Cholesky QR
+        // (X <- X R^-1, and the same for M X and A X, keeps the images exact).
+        let g: Mat<f64> = x.transpose() * &mxb;
+        if let Ok(llt) = g.llt(Side::Lower) {
+            let l = llt.L();
+            for a in [&mut x, &mut mxb, &mut ax] {
+                let mut at = a.transpose().to_owned();
+                solve_lower_triangular_in_place(l, at.as_mut(), Par::Seq);
+                *a = at.transpose().to_owned();
+            }
+        }
+        basis.v.subcols_mut(0, b).copy_from(&x);
+        basis.mv.subcols_mut(0, b).copy_from(&mxb);
+        basis.w.subcols_mut(0, b).copy_from(&ax);
         // The images are accurate to about eps max|theta| = eps / |sigma - lambda_nearest|,
         // so relative to the farthest wanted theta the residual cannot fall below
         // about eps |lambda_w - sigma| / |sigma|: far too high when the default shift
@@ -728,32 +808,8 @@ fn shift_invert(
                 if opts.verbose {
                     eprintln!("  modal: shift moved to {sigma:.6e} (1e-3 of the farthest wanted eigenvalue)");
                 }
-                x0 = x;
-                w0 = apply(&factor, m, x0.as_ref())?;
+                basis.images(&factor, 0, b)?;
                 solves += b;
-                continue;
-            }
-        }
-        // Restart from the Ritz vectors, re-M-orthonormalized by Cholesky QR
-        // (X <- X R^-1, A X <- A X R^-1 keeps the images exact).
-        let mut mxb = Mat::zeros(n, b);
-        for j in 0..b {
-            m.mul_vec(x.col_as_slice(j), mxb.col_as_slice_mut(j));
-        }
-        let g: Mat<f64> = x.transpose() * &mxb;
-        match g.llt(Side::Lower) {
-            Ok(llt) => {
-                let l = llt.L();
-                let mut xt = x.transpose().to_owned();
-                solve_lower_triangular_in_place(l, xt.as_mut(), Par::Seq);
-                let mut wt = ax.transpose().to_owned();
-                solve_lower_triangular_in_place(l, wt.as_mut(), Par::Seq);
-                x0 = xt.transpose().to_owned();
-                w0 = wt.transpose().to_owned();
-            }
-            Err(_) => {
-                x0 = x;
-                w0 = ax;
             }
         }
     }
@@ -763,4 +819,83 @@ fn shift_invert(
         modes: nev,
         residual: last_residual,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    /// The M2 plate (clamped square) on `n x n` elements with extra TOML lines.
+    fn clamped(n: usize, extra: &str) -> Model {
+        let src =
+            crate::scenario::builtin("m2").unwrap().replace("elements = [10, 10]", &format!("elements = [{n}, {n}]"));
+        Scenario::parse(&format!("{src}\n{extra}"), "m2").unwrap().build_model()
+    }
+
+    #[test]
+    fn frequencies_and_shifts_convert_both_ways() {
+        for f in [-3.0, 0.0, 1e-3, 47.98] {
+            assert!((frequency_hz(shift_of_frequency(f)) - f).abs() <= 1e-12 * f.abs());
+        }
+        assert!(frequency_hz(-4.0 * std::f64::consts::PI.powi(2)) == -1.0);
+        for name in Method::NAMES {
+            assert_eq!(Method::parse(name).unwrap().name(), name);
+        }
+        assert_eq!(Method::Auto.resolve(DENSE_AUTO_LIMIT, 10), Method::Dense);
+        assert_eq!(Method::Auto.resolve(DENSE_AUTO_LIMIT + 1, 10), Method::ShiftInvert);
+        // Modes close to n: the Krylov basis would be the whole space.
+        assert_eq!(Method::Auto.resolve(2000, 400), Method::Dense);
+        assert_eq!(Method::Dense.resolve(1_000_000, 1), Method::Dense);
+    }
+
+    #[test]
+    fn every_mode_of_a_small_model_by_both_methods() {
+        // 2 x 2 clamped: only the centre node is free (12 coordinates); all 12
+        // modes, so shift-invert's basis is the whole space.
+        let model = clamped(2, "");
+        assert_eq!(model.n_free(), 12);
+        let u = vec![0.0; model.mesh.n_coords()];
+        let opts = |method| ModalOptions { modes: 12, method, ..Default::default() };
+        let d = solve(&model, &u, 0.0, &opts(Method::Dense)).unwrap();
+        let s = solve(&model, &u, 0.0, &opts(Method::ShiftInvert)).unwrap();
+        for (a, b) in d.eigenvalues.iter().zip(&s.eigenvalues) {
+            assert!((a / b - 1.0).abs() < 1e-9, "{a} {b}");
+        }
+        assert!(d.max_residual < 1e-12 && s.max_residual < 1e-9, "{} {}", d.max_residual, s.max_residual);
+        let e = solve(&model, &u, 0.0, &ModalOptions { modes: 13, ..Default::default() }).unwrap_err();
+        assert!(e.to_string().contains("12 free coordinates"), "{e}");
+    }
+
+    #[test]
+    fn an_explicit_shift_finds_the_modes_nearest_it() {
+        let model = clamped(6, "");
+        let u = vec![0.0; model.mesh.n_coords()];
+        let low = solve(&model, &u, 0.0, &ModalOptions { modes: 10, ..Default::default() }).unwrap();
+        // Between modes 5 and 6 (0-based 4 and 5): the four nearest are 3..6.
+        let f = 0.5 * (low.frequencies_hz[4] + low.frequencies_hz[5]);
+        for method in [Method::Dense, Method::ShiftInvert] {
+            let opts = ModalOptions { modes: 4, shift: Some(shift_of_frequency(f)), method, ..Default::default() };
+            let near = solve(&model, &u, 0.0, &opts).unwrap();
+            for (a, b) in near.eigenvalues.iter().zip(&low.eigenvalues[3..7]) {
+                assert!((a / b - 1.0).abs() < 1e-9, "{method:?}: {a} {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_follower_load_about_a_static_state_is_solved_for_the_symmetric_part() {
+        // A small follower pressure on the clamped plate: the tangent is not
+        // symmetric, and the frequencies stay close to the dead-load ones.
+        let follower = clamped(4, "[[load]]\nkind = \"pressure\"\nvalue = 100.0\nfollower = true\n");
+        let dead = clamped(4, "[[load]]\nkind = \"pressure\"\nvalue = 100.0\n");
+        let sopts = StaticOptions { load_steps: 1, ..Default::default() };
+        let opts = ModalOptions { modes: 4, ..Default::default() };
+        let f = solve(&follower, &static_state(&follower, &sopts).unwrap(), 1.0, &opts).unwrap();
+        let d = solve(&dead, &static_state(&dead, &sopts).unwrap(), 1.0, &opts).unwrap();
+        assert!(f.stiffness_asymmetry > 0.0 && d.stiffness_asymmetry == 0.0, "{}", f.stiffness_asymmetry);
+        for (a, b) in f.frequencies_hz.iter().zip(&d.frequencies_hz) {
+            assert!((a / b - 1.0).abs() < 1e-3, "{a} {b}");
+        }
+    }
 }
