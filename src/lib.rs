@@ -7,7 +7,7 @@
 //! into a [`model::Model`] — a structured [`mesh`] of [`element`]s, an elastic
 //! [`formulation`] (continuum, or the seed's local frame with Cauchy or von
 //! Kármán strain), supports and loads. A [`solver`] (static Newton, explicit
-//! Verlet, implicit generalized-alpha) sees the model only through its mass,
+//! Verlet, implicit generalized-alpha, modal analysis) sees the model only through its mass,
 //! forces, tangents and energies, and its results go to [`output`] (summary,
 //! CSV, VTK, PNG). [`run`] strings the stages together for one scenario.
 //!

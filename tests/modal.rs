@@ -328,6 +328,27 @@ fn membrane_tension_raises_and_compression_lowers_the_bending_frequencies() {
             assert!(err.iter().all(|e| e.abs() < tolerance), "{label} {}: {}", kind.name(), percent(&err));
         }
     }
+    // Local Cauchy in tension, mode (1,1), on 6, 8, 10 elements: its error
+    // falls as h^2.
+    let kind = FormulationKind::LocalCauchy;
+    let m = Scenario::parse(&prestressed(kind, 4, 0.0), "n0.toml").unwrap().material;
+    let (d, rho_h, pi2) = (m.bending_stiffness(), m.areal_density(), std::f64::consts::PI.powi(2));
+    let n_x = 2.0 * pi2 * d;
+    let exact = ((d * pi2 * pi2 * 4.0 + n_x * pi2) / rho_h).sqrt() / (2.0 * std::f64::consts::PI);
+    let err: Vec<f64> = [6, 8, 10]
+        .iter()
+        .map(|&n| {
+            let model = Scenario::parse(&prestressed(kind, n, n_x), "prestress.toml").unwrap().build_model();
+            let u = modal::static_state(&model, &StaticOptions { load_steps: 1, ..Default::default() }).unwrap();
+            let sol = modal::solve(&model, &u, 1.0, &ModalOptions { modes: 1, ..Default::default() }).unwrap();
+            sol.frequencies_hz[0] / exact - 1.0
+        })
+        .collect();
+    println!("prestress tension local-cauchy, mode (1,1), 6 / 8 / 10 elements: errors [%] {}", percent(&err));
+    let order = |a: f64, b: f64, ha: f64, hb: f64| (a / b).ln() / (ha / hb).ln();
+    let (p1, p2) = (order(err[0], err[1], 8.0, 6.0), order(err[1], err[2], 10.0, 8.0));
+    println!("  observed order {p1:.2}, {p2:.2}");
+    assert!(err.iter().all(|e| *e < 0.0) && (p1 - 2.0).abs() < 0.3 && (p2 - 2.0).abs() < 0.3, "{p1} {p2}");
 }
 
 fn read_f64(a: &Attribute) -> (String, Vec<f64>) {

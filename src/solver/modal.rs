@@ -26,10 +26,11 @@
 //!
 //! Frequencies are `f = sign(lambda) sqrt(|lambda|) / (2 pi)` [Hz] for the
 //! eigenvalue `lambda = omega^2`, ascending. Rigid-body modes of an unsupported
-//! plate come out as `|f| ~ 0` (their `lambda` is zero up to round-off,
-//! about `1e-16 max(K_ii / M_ii)`, of either sign); the sign is kept so that a
-//! clearly negative frequency flags a truly negative `lambda` (a static state
-//! past a stability limit), never hides it.
+//! plate come out as `|f| ~ 0`: their `lambda` is zero up to round-off, of
+//! either sign (measured on a free plate, 6 x 6: `|lambda| < 2e-10` of the first
+//! elastic one, `|f| < 5e-4 Hz` against 32.7 Hz). The sign is kept, not clamped,
+//! so that a clearly negative frequency flags a truly negative `lambda` (a static
+//! state past a stability limit) instead of hiding it.
 //!
 //! # The two methods
 //!
@@ -59,14 +60,36 @@
 //!   multiplicity of the six rigid-body modes and of the double modes of square
 //!   plates, which a single-vector Lanczos would miss.
 //!
-//! The default shift is `sigma = -1e-9 max_i(|K_ii| / M_ii)`: slightly below
-//! zero, relative to the largest eigenvalue scale, so that rigid-body modes are
-//! found and `K - sigma M` is not singular, yet far below the lowest elastic
-//! eigenvalue of any plate this code meshes (so the modes found are the lowest).
-//! An explicit `shift` finds the modes nearest it instead.
+//! The default shift starts at `sigma = -1e-9 max_i(|K_ii| / M_ii)`: slightly
+//! below zero relative to the largest eigenvalue scale, so that rigid-body modes
+//! are found and `K - sigma M` is not singular. The images `A x` are only accurate
+//! to about `eps / |sigma|`, though, which relative to the wanted `theta` limits the
+//! residual to about `eps |lambda_wanted / sigma|`. So once the wanted pairs are
+//! known to a residual of `1e-3`, a default shift moves once to
+//! `-1e-3 max |lambda_wanted|` (one more factorization); the modes found are the
+//! `modes` nearest zero, i.e. the lowest. An explicit `shift` (an eigenvalue
+//! `omega^2`; the scenario gives it in Hz) is kept, and the modes nearest it are found.
 //!
-//! Measured against BENCHMARKS.md M1 and M2: `tests/modal.rs` and the README's
-//! "Modal analysis" section.
+//! # Limits and measured accuracy
+//!
+//! - dense: at most [`DENSE_MAX`] = 5000 free coordinates (about 0.8 GB and
+//!   minutes there); `auto` only below [`DENSE_AUTO_LIMIT`] = 500.
+//! - shift-invert: any size the sparse factorization handles; M1 (ten modes,
+//!   four cycles, about 220 solves) took 0.09 s on 10 x 10 (1200 free
+//!   coordinates), 0.86 s on 25 x 25 (7500) and 3.5 s on 50 x 50 (30 000, 0.43 GB)
+//!   on this project's machine. It finds the modes nearest the shift; a mode far
+//!   from it, or a shift on an eigenvalue (singular `K - sigma M`), is the user's
+//!   choice to avoid.
+//! - `tests/modal.rs`: M1 and M2 (BENCHMARKS.md) on 10 x 10 within 0.044 % and
+//!   0.093 % for the first six frequencies with every formulation (identical
+//!   numbers: about the unstressed flat plate they share the linear stiffness);
+//!   dense and shift-invert agree to 4e-11 (eigenvalues, rigid-body modes
+//!   included) and 1e-14 (mode subspaces); `Phi^T M Phi = I` to 6e-15; in-plane
+//!   tension raises and compression lowers the bending frequencies as plate
+//!   theory says (within 0.02 % for continuum and von Kármán on 8 x 8; local
+//!   Cauchy carries the membrane-bending coupling only through its element
+//!   rotations and is within 0.75 %, its frequency shift 2.5 to 6.5 % short, O(h^2)).
+//!   The README's "Modal analysis" section has the tables.
 
 use super::linear::{Factor, LinearError, SparseSolver};
 use super::statics::{self, StaticError, StaticOptions};
