@@ -1,8 +1,10 @@
 //! Cost of the elastic force per element and per 25 x 25 mesh, for each
 //! formulation (the seed's efficiency claim). Run with
-//! `cargo bench --bench elastic_force`; docs/PERFORMANCE.md quotes it.
+//! `cargo bench --bench elastic_force` (`lamina bench` measures the same
+//! quantities for docs/PERFORMANCE.md).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use lamina::bench::deformed_state;
 use lamina::formulation::{FormulationKind, Material, NE};
 use lamina::mesh::{Edge, Mesh, Placement};
 use lamina::model::{Model, Support};
@@ -16,25 +18,11 @@ fn model(kind: FormulationKind, n: usize) -> Model {
     Model::new(mesh, m, f, vec![Support::Hinged(Edge::X0)], &[])
 }
 
-/// A large-deformation state: the plate swung down about its hinge and bent.
-fn state(model: &Model) -> Vec<f64> {
-    let mut u = vec![0.0; model.q_ref.len()];
-    for n in 0..model.mesh.n_nodes() {
-        let (x, y) = model.mesh.node_material(n);
-        let angle = 1.2 * x / 0.3;
-        u[12 * n] = 0.3 * (angle.sin() / 1.2) * (x / 0.3) - x + 0.01 * y;
-        u[12 * n + 2] = -0.2 * x * angle.sin();
-        u[12 * n + 3] = angle.cos() - 1.0;
-        u[12 * n + 5] = -angle.sin();
-    }
-    u
-}
-
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("element");
     for kind in FormulationKind::ALL {
         let m = model(kind, 25);
-        let u = state(&m);
+        let u = deformed_state(&m);
         let mut ue = [0.0; NE];
         m.mesh.gather(300, &u, &mut ue);
         let mut f = [0.0; NE];
@@ -51,7 +39,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("mesh-25x25");
     for kind in FormulationKind::ALL {
         let m = model(kind, 25);
-        let u = state(&m);
+        let u = deformed_state(&m);
         let mut f = vec![0.0; u.len()];
         g.bench_function(BenchmarkId::new("force", kind.name()), |b| b.iter(|| m.elastic_force(black_box(&u), &mut f)));
     }

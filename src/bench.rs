@@ -1,35 +1,162 @@
-//! Wall times of the dynamic benchmarks B1 and B3 (BENCHMARKS.md) for every
-//! formulation and integrator: `lamina bench` prints the table that the
-//! README quotes. Each case runs the shipped scenario with its outputs
-//! reduced to the sensors and the energy (no VTK, no plots), so the time is
-//! the solver's.
+//! `lamina bench`: the performance table (issue 5; docs/PERFORMANCE.md is
+//! its output). Everything is measured in one run on the machine at hand:
+//!
+//! - the elastic force of each formulation per element and per 25 x 25
+//!   evaluation (1 and 2 threads), and the tangent per element;
+//! - the mass solve against the explicit step it belongs to;
+//! - B1 (25 x 25, 1 s) with Verlet and `dt = auto`, each formulation, 1 and
+//!   2 threads;
+//! - B1 and B3 with generalized-alpha at `dt = 1e-3`, each formulation,
+//!   with Newton iterations, factorizations and where the time went;
+//! - the explicit cost per element-step and the peak memory on 25², 50²,
+//!   100², 200² (each in a child process of its own, so that the peak is
+//!   that mesh's), 1 and 2 threads;
+//! - the targets of issue 5, met or missed by how much.
+//!
+//! Times are medians of repeated measurements (element costs) or single
+//! wall times (whole runs). Runs use the shipped scenarios with VTK and
+//! plots off, so the time is the solver's.
 
 use crate::formulation::FormulationKind;
+use crate::model::{ForceWork, Model};
 use crate::run::{run, Progress, RunOptions};
 use crate::scenario::{builtin, Overrides, Scenario};
-use crate::solver::dynamics::{Damping, System};
+use crate::solver::dynamics::{Damping, DynamicOptions, Energies, Observer, System, Timings};
+use serde::Serialize;
 use std::path::Path;
-
-/// One timed case.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Case {
-    /// `"B1"` or `"B3"`.
-    pub benchmark: &'static str,
-    /// Formulation.
-    pub formulation: FormulationKind,
-    /// `"verlet"` or `"generalized-alpha"`.
-    pub integrator: &'static str,
-    /// What happened: `Ok((wall s, steps, dt, newton iterations, corner))`
-    /// or why it was not run.
-    pub result: Result<(f64, usize, f64, usize, [f64; 3]), String>,
-}
+use std::time::Instant;
 
 /// Time step of the implicit runs [s].
 pub const IMPLICIT_DT: f64 = 1e-3;
+/// Meshes of the scaling study (elements per side).
+pub const SCALING: [usize; 4] = [25, 50, 100, 200];
+/// Thread counts compared.
+pub const THREADS: [usize; 2] = [1, 2];
+
+/// The whole report.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    /// The machine.
+    pub machine: Machine,
+    /// Simulated time of the whole runs [s].
+    pub t_end: f64,
+    /// Wall-time budget of each whole run [s].
+    pub budget_s: f64,
+    /// Element costs per formulation.
+    pub element: Vec<ElementCost>,
+    /// The mass solve.
+    pub mass: MassCost,
+    /// B1 with Verlet.
+    pub explicit: Vec<RunCase>,
+    /// B1 and B3 with generalized-alpha.
+    pub implicit: Vec<RunCase>,
+    /// Mesh scaling of the explicit step.
+    pub scaling: Vec<ScalingCase>,
+    /// The targets of issue 5.
+    pub targets: Vec<Target>,
+}
+
+/// What the numbers were measured on.
+#[derive(Clone, Debug, Serialize)]
+pub struct Machine {
+    /// CPU model (`/proc/cpuinfo`).
+    pub cpu: String,
+    /// Logical cores available.
+    pub cores: usize,
+    /// Operating system and architecture.
+    pub os: String,
+}
+
+/// Elastic force and tangent cost of one formulation on the B1 plate.
+#[derive(Clone, Debug, Serialize)]
+pub struct ElementCost {
+    /// Formulation.
+    pub formulation: String,
+    /// Force per element, 1 thread [ns] (25 x 25 evaluation / 625).
+    pub force_ns_per_element: f64,
+    /// One 25 x 25 force evaluation, 1 thread [us].
+    pub force_25_us_1_thread: f64,
+    /// One 25 x 25 force evaluation, 2 threads [us].
+    pub force_25_us_2_threads: f64,
+    /// Force and tangent per element, assembly included, 1 thread [us].
+    pub tangent_us_per_element: f64,
+}
+
+/// The mass solve `M^-1 b` on B1 (25 x 25).
+#[derive(Clone, Debug, Serialize)]
+pub struct MassCost {
+    /// O(N) Kronecker solve (hinged edge) [us].
+    pub kronecker_us: f64,
+    /// Sparse Cholesky solve of the same matrix, for comparison [us].
+    pub sparse_us: f64,
+    /// B1 local-cauchy explicit step with 2 threads [us] (wall / steps).
+    pub explicit_step_us: f64,
+    /// `kronecker_us / explicit_step_us`.
+    pub fraction_of_step: f64,
+}
+
+/// One whole run.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunCase {
+    /// `"B1"` or `"B3"`.
+    pub benchmark: String,
+    /// Formulation.
+    pub formulation: String,
+    /// `"verlet"` or `"generalized-alpha"`.
+    pub integrator: String,
+    /// Worker threads.
+    pub threads: usize,
+    /// `"ok"`, or why the run stopped.
+    pub status: String,
+    /// Wall time [s].
+    pub wall_s: f64,
+    /// Time reached [s].
+    pub t_reached: f64,
+    /// Steps.
+    pub steps: usize,
+    /// Time step [s].
+    pub dt: f64,
+    /// Newton iterations (implicit).
+    pub newton_iterations: usize,
+    /// Numeric factorizations (implicit).
+    pub factorizations: usize,
+    /// Where the time went (implicit).
+    pub timings: Option<Timings>,
+}
+
+/// Explicit step cost on one mesh.
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
+pub struct ScalingCase {
+    /// Elements per side.
+    pub n: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// Steps timed.
+    pub steps: usize,
+    /// Wall time per element and step [ns].
+    pub ns_per_element_step: f64,
+    /// Peak resident memory of the process [MiB] (`VmHWM`).
+    pub peak_mib: f64,
+}
+
+/// One target of issue 5.
+#[derive(Clone, Debug, Serialize)]
+pub struct Target {
+    /// What is measured.
+    pub what: String,
+    /// The measured value.
+    pub value: f64,
+    /// The limit.
+    pub limit: f64,
+    /// `<=` or `>=`.
+    pub sense: String,
+    /// Whether it is met.
+    pub met: bool,
+}
 
 /// Stops a run that exceeds a wall-time budget.
 struct Budget {
-    start: std::time::Instant,
+    start: Instant,
     limit: f64,
 }
 
@@ -39,99 +166,451 @@ impl Progress for Budget {
     }
 }
 
-/// Run every case, simulating `t_end` seconds of each (1 s in the
-/// benchmarks), with scratch outputs under `scratch`; a case that takes
-/// longer than `budget` seconds of wall time is stopped and reported so.
-pub fn cases(t_end: f64, budget: f64, scratch: &Path) -> Vec<Case> {
-    let mut out = Vec::new();
-    for bench in ["B1", "B3"] {
-        for integrator in ["verlet", "generalized-alpha"] {
-            for f in FormulationKind::ALL {
-                out.push(Case {
-                    benchmark: bench,
-                    formulation: f,
-                    integrator,
-                    result: one(bench, f, integrator, t_end, budget, scratch),
-                });
-            }
-        }
-    }
-    out
+/// The B1 scenario (or `name`) with VTK and plots off, outputs under `dir`.
+fn scenario(name: &str, overrides: Overrides) -> Result<Scenario, String> {
+    let mut s = Scenario::parse_with(builtin(name).expect("built in"), name, &overrides).map_err(|e| e.to_string())?;
+    s.output.vtk = false;
+    s.output.plots = false;
+    Ok(s)
 }
 
-fn one(
+/// A large-deformation state of the B1 plate: swung down about its hinge
+/// and bent (the state at which element costs are measured).
+pub fn deformed_state(model: &Model) -> Vec<f64> {
+    let mut u = vec![0.0; model.q_ref.len()];
+    let l = model.mesh.lx;
+    for n in 0..model.mesh.n_nodes() {
+        let (x, y) = model.mesh.node_material(n);
+        let angle = 1.2 * x / l;
+        u[12 * n] = l * (angle.sin() / 1.2) * (x / l) - x + 0.01 * y;
+        u[12 * n + 2] = -0.2 * x * angle.sin();
+        u[12 * n + 3] = angle.cos() - 1.0;
+        u[12 * n + 5] = -angle.sin();
+    }
+    u
+}
+
+/// Median wall time [s] of `f` over `samples` batches of `reps` calls.
+fn median_time(samples: usize, reps: usize, mut f: impl FnMut()) -> f64 {
+    f();
+    let mut t: Vec<f64> = (0..samples)
+        .map(|_| {
+            let c = Instant::now();
+            for _ in 0..reps {
+                f();
+            }
+            c.elapsed().as_secs_f64() / reps as f64
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool")
+}
+
+/// Element costs of every formulation on the B1 plate, 25 x 25.
+pub fn element_costs() -> Result<Vec<ElementCost>, String> {
+    let mut out = Vec::new();
+    for kind in FormulationKind::ALL {
+        let s = scenario("b1", Overrides { formulation: Some(kind.name().into()), ..Default::default() })?;
+        let model = s.build_model();
+        let u = deformed_state(&model);
+        let mut f = vec![0.0; u.len()];
+        let mut work = ForceWork::new(&model);
+        let n = model.mesh.n_elements() as f64;
+        let force = |threads: usize, f: &mut Vec<f64>, work: &mut ForceWork| {
+            pool(threads).install(|| {
+                median_time(15, 20, || {
+                    std::hint::black_box(model.elastic_force_with(&u, f, work));
+                })
+            })
+        };
+        let t1 = force(1, &mut f, &mut work);
+        let t2 = force(2, &mut f, &mut work);
+        let mut k = model.new_tangent();
+        let tk = pool(1).install(|| {
+            median_time(5, 1, || {
+                model.elastic_tangent(&u, &mut f, &mut k);
+            })
+        });
+        out.push(ElementCost {
+            formulation: kind.name().into(),
+            force_ns_per_element: t1 / n * 1e9,
+            force_25_us_1_thread: t1 * 1e6,
+            force_25_us_2_threads: t2 * 1e6,
+            tangent_us_per_element: tk / n * 1e6,
+        });
+    }
+    Ok(out)
+}
+
+/// The Kronecker and sparse mass solves on B1 (25 x 25) [us].
+pub fn mass_solves() -> Result<(f64, f64), String> {
+    let s = scenario("b1", Overrides::default())?;
+    let model = s.build_model();
+    let mut sys = System::new(&model, Damping::default()).map_err(|e| e.to_string())?;
+    assert!(sys.kronecker_mass(), "B1's hinged edge keeps the Kronecker form");
+    let b: Vec<f64> = (0..model.n_free()).map(|i| ((i as f64) * 0.37).sin()).collect();
+    let mut x = b.clone();
+    let kron = median_time(15, 50, || {
+        x.copy_from_slice(&b);
+        sys.solve_mass(&mut x).expect("positive definite");
+    });
+    let sparse = crate::solver::linear::cholesky(&model.mass_matrix()).map_err(|e| e.to_string())?;
+    let chol = median_time(15, 10, || {
+        x.copy_from_slice(&b);
+        sparse.solve(&mut x).expect("positive definite");
+    });
+    Ok((kron * 1e6, chol * 1e6))
+}
+
+/// One whole run of a shipped benchmark.
+pub fn whole_run(
     bench: &str,
-    f: FormulationKind,
+    kind: FormulationKind,
     integrator: &str,
+    threads: usize,
     t_end: f64,
     budget: f64,
     scratch: &Path,
-) -> Result<(f64, usize, f64, usize, [f64; 3]), String> {
+) -> RunCase {
     let name = bench.to_lowercase();
-    let dir = scratch.join(format!("{name}-{}-{integrator}", f.name()));
+    let dir = scratch.join(format!("{name}-{}-{integrator}-{threads}", kind.name()));
     let overrides = Overrides {
-        formulation: Some(f.name().into()),
+        formulation: Some(kind.name().into()),
         integrator: Some(integrator.into()),
         t_end: Some(t_end),
         dt: (integrator == "generalized-alpha").then_some(IMPLICIT_DT),
         out: Some(dir),
         ..Default::default()
     };
-    let mut s =
-        Scenario::parse_with(builtin(&name).expect("built in"), &name, &overrides).map_err(|e| e.to_string())?;
-    s.output.vtk = false;
-    s.output.plots = false;
-    if bench == "B3" && integrator == "verlet" {
-        // The stiff membrane of the real sheet: say what the explicit step
-        // would be instead of running a million of them.
-        let model = s.build_model();
-        let mut sys = System::new(&model, Damping::default()).map_err(|e| e.to_string())?;
-        let zero = vec![0.0; model.n_free()];
-        let w = sys.omega_max(&zero, &zero, 80).ok_or("the highest frequency could not be estimated")?;
-        let dt = 0.8 * 2.0 / w;
-        return Err(format!("not run: explicit step {dt:.2e} s, {:.1e} steps for 1 s", 1.0 / dt));
-    }
-    let start = std::time::Instant::now();
-    let summary = run(&s, &RunOptions::default(), &mut Budget { start, limit: budget }).map_err(|e| {
-        let e = e.to_string();
-        if e.starts_with("stopped") {
-            format!("{e} after the {budget:.0} s budget of wall time")
-        } else {
-            e
+    let mut case = RunCase {
+        benchmark: bench.into(),
+        formulation: kind.name().into(),
+        integrator: integrator.into(),
+        threads,
+        status: "ok".into(),
+        wall_s: 0.0,
+        t_reached: 0.0,
+        steps: 0,
+        dt: 0.0,
+        newton_iterations: 0,
+        factorizations: 0,
+        timings: None,
+    };
+    let s = match scenario(&name, overrides) {
+        Ok(s) => s,
+        Err(e) => {
+            case.status = e;
+            return case;
         }
-    })?;
-    let corner = summary.sensors.get("corner").map(|v| v.position).unwrap_or([f64::NAN; 3]);
-    Ok((
-        summary.wall_time_s,
-        summary.steps.unwrap_or(0),
-        summary.dt.unwrap_or(0.0),
-        summary.newton_iterations.unwrap_or(0),
-        corner,
-    ))
+    };
+    let start = Instant::now();
+    let opts = RunOptions { threads: Some(threads), ..Default::default() };
+    match run(&s, &opts, &mut Budget { start, limit: budget }) {
+        Ok(summary) => {
+            case.wall_s = summary.wall_time_s;
+            case.t_reached = summary.t.unwrap_or(0.0);
+            case.steps = summary.steps.unwrap_or(0);
+            case.dt = summary.dt.unwrap_or(0.0);
+            case.newton_iterations = summary.newton_iterations.unwrap_or(0);
+            case.factorizations = summary.factorizations.unwrap_or(0);
+            case.timings = summary.timings;
+        }
+        Err(e) => {
+            case.wall_s = start.elapsed().as_secs_f64();
+            // The run's own summary says how far it got.
+            let path = s.output.dir.join("summary.json");
+            if let Some(v) =
+                std::fs::read_to_string(path).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            {
+                case.t_reached = v["t"].as_f64().unwrap_or(0.0);
+                case.steps = v["steps"].as_u64().unwrap_or(0) as usize;
+            }
+            let e = e.to_string();
+            case.status = if e.starts_with("stopped") { format!("stopped by the {budget:.0} s budget") } else { e };
+        }
+    }
+    case
 }
 
-/// The table as Markdown.
-pub fn markdown(cases: &[Case], t_end: f64) -> String {
-    let mut s = format!(
-        "| benchmark | formulation | integrator | wall time [s] | steps | dt [s] | Newton iterations | corner at t = {t_end} s [m] |\n|---|---|---|---:|---:|---:|---:|---|\n"
+/// Ignores the integrator's outputs.
+struct Quiet;
+
+impl Observer for Quiet {
+    fn output(&mut self, _t: f64, _x: &[f64], _v: &[f64], _e: &Energies) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// The explicit step cost on B1 with `n x n` local-cauchy elements and
+/// `threads` threads, in this process: `steps` Verlet steps at half the
+/// stability limit, timed without setup and outputs.
+pub fn scaling_case(n: usize, threads: usize) -> Result<ScalingCase, String> {
+    let elements = n * n;
+    let steps = (2_500_000 / elements).max(40);
+    let s = scenario("b1", Overrides { elements: Some((n as i64, n as i64)), ..Default::default() })?;
+    let model = s.build_model();
+    pool(threads).install(|| {
+        let mut sys = System::new(&model, Damping::default()).map_err(|e| e.to_string())?;
+        let nf = model.n_free();
+        let (mut x, mut v) = (vec![0.0; nf], vec![0.0; nf]);
+        let w = sys.omega_max(&x, &v, 40).ok_or("the highest frequency could not be estimated")?;
+        let dt = 0.5 * 2.0 / w;
+        let t_end = steps as f64 * dt;
+        let opts = DynamicOptions { t_end, dt: Some(dt), every: Some(t_end), ..Default::default() };
+        let clock = Instant::now();
+        let stats =
+            crate::solver::verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut Quiet).map_err(|e| e.to_string())?;
+        let wall = clock.elapsed().as_secs_f64();
+        Ok(ScalingCase {
+            n,
+            threads,
+            steps: stats.steps,
+            ns_per_element_step: wall / (stats.steps as f64 * elements as f64) * 1e9,
+            peak_mib: peak_memory_mib(),
+        })
+    })
+}
+
+/// Peak resident memory of this process [MiB] (`VmHWM` of
+/// `/proc/self/status`; 0 where that is not available).
+pub fn peak_memory_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
+        .map_or(0.0, |kib| kib / 1024.0)
+}
+
+/// Run one scaling case in a child process (`lamina bench --scaling N
+/// --threads T`), so that its memory peak is its own.
+fn scaling_child(exe: &Path, n: usize, threads: usize) -> Result<ScalingCase, String> {
+    let out = std::process::Command::new(exe)
+        .args(["bench", "--scaling", &n.to_string(), "--threads", &threads.to_string()])
+        .output()
+        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+    if !out.status.success() {
+        return Err(String::from_utf8_lossy(&out.stderr).trim().to_string());
+    }
+    serde_json::from_slice(&out.stdout).map_err(|e| format!("scaling case {n}: {e}"))
+}
+
+/// Measure everything; `exe` is the `lamina` binary (for the scaling
+/// children), `scratch` a directory for the runs' outputs. `log` receives
+/// one line per finished measurement.
+pub fn measure(
+    t_end: f64,
+    budget: f64,
+    exe: &Path,
+    scratch: &Path,
+    log: &mut dyn FnMut(&str),
+) -> Result<Report, String> {
+    let machine = Machine {
+        cpu: std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|s| {
+                s.lines()
+                    .find(|l| l.starts_with("model name"))
+                    .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+            })
+            .unwrap_or_else(|| "unknown".into()),
+        cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        os: format!("{} {}", std::env::consts::OS, std::env::consts::ARCH),
+    };
+    let element = element_costs()?;
+    log("element costs");
+    let (kronecker_us, sparse_us) = mass_solves()?;
+    log("mass solves");
+    let mut explicit = Vec::new();
+    for kind in FormulationKind::ALL {
+        for threads in THREADS {
+            explicit.push(whole_run("B1", kind, "verlet", threads, t_end, budget, scratch));
+            log(&format!("B1 verlet {} {threads} thread(s)", kind.name()));
+        }
+    }
+    let mut implicit = Vec::new();
+    for bench in ["B1", "B3"] {
+        for kind in FormulationKind::ALL {
+            implicit.push(whole_run(bench, kind, "generalized-alpha", 2, t_end, budget, scratch));
+            log(&format!("{bench} generalized-alpha {}", kind.name()));
+        }
+    }
+    let mut scaling = Vec::new();
+    for n in SCALING {
+        for threads in THREADS {
+            scaling.push(scaling_child(exe, n, threads)?);
+            log(&format!("scaling {n} x {n}, {threads} thread(s)"));
+        }
+    }
+    let step = explicit
+        .iter()
+        .find(|c| c.formulation == "local-cauchy" && c.threads == 2 && c.steps > 0)
+        .map_or(f64::NAN, |c| c.wall_s / c.steps as f64 * 1e6);
+    let mass = MassCost { kronecker_us, sparse_us, explicit_step_us: step, fraction_of_step: kronecker_us / step };
+    let mut report =
+        Report { machine, t_end, budget_s: budget, element, mass, explicit, implicit, scaling, targets: Vec::new() };
+    report.targets = targets(&report);
+    Ok(report)
+}
+
+/// The targets of issue 5 against the report.
+pub fn targets(r: &Report) -> Vec<Target> {
+    let mut out = Vec::new();
+    let mut push = |what: String, value: f64, limit: f64, at_most: bool| {
+        let met = if at_most { value <= limit } else { value >= limit };
+        out.push(Target { what, value, limit, sense: if at_most { "<=" } else { ">=" }.into(), met });
+    };
+    let full = |c: &RunCase| if c.status == "ok" { c.wall_s } else { f64::INFINITY };
+    for threads in THREADS {
+        if let Some(c) = r.explicit.iter().find(|c| c.formulation == "local-cauchy" && c.threads == threads) {
+            let limit = if threads == 2 { 2.0 } else { 4.0 };
+            push(format!("B1 explicit, local-cauchy, {threads} thread(s): wall time [s]"), full(c), limit, true);
+        }
+    }
+    let cost = |f: &str| r.element.iter().find(|e| e.formulation == f).map_or(f64::NAN, |e| e.force_ns_per_element);
+    push(
+        "elastic force per element, continuum / local-cauchy".into(),
+        cost("continuum") / cost("local-cauchy"),
+        10.0,
+        false,
+    );
+    push("mass solve / explicit step on 25 x 25 (2 threads)".into(), r.mass.fraction_of_step, 0.05, true);
+    for threads in THREADS {
+        let at = |n: usize| {
+            r.scaling.iter().find(|c| c.n == n && c.threads == threads).map_or(f64::NAN, |c| c.ns_per_element_step)
+        };
+        push(format!("explicit cost per element-step, 200² / 25², {threads} thread(s)"), at(200) / at(25), 1.5, true);
+    }
+    let peak = r.scaling.iter().filter(|c| c.n == 200).map(|c| c.peak_mib).fold(0.0, f64::max);
+    push("peak memory on 200 x 200 [MiB]".into(), peak, 1024.0, true);
+    for bench in ["B1", "B3"] {
+        if let Some(c) = r.implicit.iter().find(|c| c.benchmark == bench && c.formulation == "local-cauchy") {
+            push(
+                format!("{bench} implicit (generalized-alpha, dt = 1e-3), local-cauchy: wall time [s]"),
+                full(c),
+                30.0,
+                true,
+            );
+        }
+    }
+    out
+}
+
+fn run_rows(cases: &[RunCase]) -> String {
+    let mut s = String::from(
+        "| benchmark | formulation | integrator | threads | wall time [s] | t reached [s] | steps | dt [s] | Newton iterations | factorizations | status |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|\n",
     );
     for c in cases {
-        match &c.result {
-            Ok((wall, steps, dt, its, p)) => {
-                s += &format!(
-                    "| {} | {} | {} | {wall:.2} | {steps} | {dt:.3e} | {its} | ({:.4}, {:.4}, {:.4}) |\n",
-                    c.benchmark,
-                    c.formulation.name(),
-                    c.integrator,
-                    p[0],
-                    p[1],
-                    p[2]
-                )
-            }
-            Err(why) => {
-                s += &format!("| {} | {} | {} | {why} | | | | |\n", c.benchmark, c.formulation.name(), c.integrator)
-            }
-        }
+        s += &format!(
+            "| {} | {} | {} | {} | {:.2} | {:.3} | {} | {:.3e} | {} | {} | {} |\n",
+            c.benchmark,
+            c.formulation,
+            c.integrator,
+            c.threads,
+            c.wall_s,
+            c.t_reached,
+            c.steps,
+            c.dt,
+            c.newton_iterations,
+            c.factorizations,
+            c.status
+        );
     }
     s
 }
+
+/// The report as Markdown (docs/PERFORMANCE.md).
+pub fn markdown(r: &Report) -> String {
+    let mut s = String::from("# Performance\n\n");
+    s += "Generated by `cargo run --release -- bench --out docs/PERFORMANCE.md --json docs/performance.json`; every number below comes from that one run.\n\n";
+    s += &format!(
+        "Machine: {} ({} logical cores, {}). Whole runs: {} s of simulated time, {:.0} s wall-time budget each. Element costs are medians of 15 batches.\n\n",
+        r.machine.cpu, r.machine.cores, r.machine.os, r.t_end, r.budget_s
+    );
+    s += "## Targets (issue 5)\n\n| target | measured | limit | met |\n|---|---:|---:|---|\n";
+    for t in &r.targets {
+        s += &format!(
+            "| {} | {:.3} | {} {} | {} |\n",
+            t.what,
+            t.value,
+            t.sense,
+            t.limit,
+            if t.met { "yes" } else { "**no**" }
+        );
+    }
+    s += "\n## Elastic force and tangent on the B1 plate (25 x 25, large deformation)\n\n";
+    s += "| formulation | force per element [ns] | 25² force, 1 thread [us] | 25² force, 2 threads [us] | force + tangent per element, assembled [us] |\n|---|---:|---:|---:|---:|\n";
+    for e in &r.element {
+        s += &format!(
+            "| {} | {:.0} | {:.1} | {:.1} | {:.2} |\n",
+            e.formulation,
+            e.force_ns_per_element,
+            e.force_25_us_1_thread,
+            e.force_25_us_2_threads,
+            e.tangent_us_per_element
+        );
+    }
+    s += &format!(
+        "\n## Mass solve (B1, 25 x 25)\n\nKronecker (two banded 1-D solves): {:.1} us; sparse Cholesky of the same matrix: {:.1} us; B1 explicit step (local-cauchy, 2 threads): {:.1} us, of which the mass solve is {:.1} %.\n",
+        r.mass.kronecker_us,
+        r.mass.sparse_us,
+        r.mass.explicit_step_us,
+        100.0 * r.mass.fraction_of_step
+    );
+    s += "\n## B1, explicit (Verlet, dt = auto)\n\n";
+    s += &run_rows(&r.explicit);
+    s += "\n## B1 and B3, implicit (generalized-alpha, dt = 1e-3, 2 threads)\n\n";
+    s += &run_rows(&r.implicit);
+    s += "\nWhere the implicit wall time went [s]:\n\n| benchmark | formulation | tangents | factorizations | solves | forces |\n|---|---|---:|---:|---:|---:|\n";
+    for c in &r.implicit {
+        if let Some(t) = &c.timings {
+            s += &format!(
+                "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+                c.benchmark, c.formulation, t.tangent_s, t.factorization_s, t.solve_s, t.force_s
+            );
+        }
+    }
+    s += "\n## Mesh scaling of the explicit step (B1 plate, local-cauchy)\n\n| mesh | threads | steps timed | cost per element-step [ns] | peak memory [MiB] |\n|---|---:|---:|---:|---:|\n";
+    for c in &r.scaling {
+        s += &format!(
+            "| {0} x {0} | {1} | {2} | {3:.1} | {4:.0} |\n",
+            c.n, c.threads, c.steps, c.ns_per_element_step, c.peak_mib
+        );
+    }
+    s += READING;
+    s
+}
+
+/// How to read the tables (no numbers: those are in the tables).
+const READING: &str = "
+## Reading
+
+- **Explicit path.** A step is one elastic force evaluation, one mass
+  solve and a few vector updates. The local Cauchy force of a block of 64
+  elements is two matrix–matrix products (membrane 32 x 32 and bending
+  16 x 16 stiffness times the local coordinates of the block, one column per
+  element) between the frame kinematics and the transformation back to the
+  global coordinates; rayon runs the blocks in parallel and every node sums
+  the forces of its elements in a fixed order, so that 1 and 2 threads give
+  the same bits (tested). The mass matrix is applied and inverted in its
+  Kronecker form, O(N); no sparse matrix is built for an explicit run with
+  structured supports, which is what keeps the 200 x 200 run small.
+- **What limits it.** Per element, the frame kinematics and the
+  transformation (including the frame-spin term of the seed's method) cost
+  about as much as the stiffness products; the serial remainder of a step
+  (mass solve, vector updates, the stability estimate refreshed every 200
+  steps) is what keeps 2 threads from halving the time.
+- **Implicit path.** Generalized-alpha keeps the symbolic factorization for
+  the run and reuses numeric factorizations while Newton converges (rule in
+  `solver::generalized_alpha`). B1's soft plate carries factorizations over
+  many steps; B3's stiff membrane turns its tangent with the plate, so it
+  needs about one fresh tangent and factorization per step, and those two
+  dominate its time (table above). The continuum formulation's tangent is a
+  Gauss-point Hessian and is the slowest.
+- To profile a case yourself: `perf record -g target/release/lamina run
+  examples/b3.toml` and `perf report`.
+";

@@ -55,11 +55,21 @@ enum Command {
         #[arg(long = "t-end", default_value_t = 1.0)]
         t_end: f64,
         /// Wall-time budget of each run [s]; a longer run is stopped and reported.
-        #[arg(long, default_value_t = 300.0)]
+        #[arg(long, default_value_t = 150.0)]
         budget: f64,
-        /// Also write the table to this file.
+        /// Also write the Markdown report to this file (docs/PERFORMANCE.md).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also write the measurements as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Internal: measure one mesh of the scaling study (elements per
+        /// side) in this process and print it as JSON.
+        #[arg(long, hide = true)]
+        scaling: Option<usize>,
+        /// Threads of the `--scaling` case.
+        #[arg(long, hide = true, default_value_t = 1)]
+        threads: usize,
     },
     /// Mesh convergence of benchmarks S4 and S5 for every formulation
     /// (the table of docs/CONVERGENCE.md).
@@ -182,17 +192,31 @@ fn describe(s: &Scenario) -> String {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Bench { t_end, budget, out } => {
+        Command::Bench { scaling: Some(n), threads, .. } => lamina::bench::scaling_case(n, threads).map(|case| {
+            println!("{}", serde_json::to_string(&case).expect("plain data"));
+        }),
+        Command::Bench { t_end, budget, out, json, .. } => {
             let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
-            let cases = lamina::bench::cases(t_end, budget, &scratch);
+            let exe = std::env::current_exe().map_err(|e| format!("cannot find the lamina binary: {e}"));
+            let report = exe.and_then(|exe| {
+                lamina::bench::measure(t_end, budget, &exe, &scratch, &mut |line| eprintln!("bench: {line} done"))
+            });
             let _ = std::fs::remove_dir_all(&scratch);
-            let table = lamina::bench::markdown(&cases, t_end);
-            print!("{table}");
-            match out {
-                Some(path) => lamina::output::write_atomic(&path, table.as_bytes())
-                    .map_err(|e| format!("cannot write {}: {e}", path.display())),
-                None => Ok(()),
-            }
+            report.and_then(|report| {
+                let text = lamina::bench::markdown(&report);
+                print!("{text}");
+                let write = |path: &PathBuf, bytes: &[u8]| {
+                    lamina::output::write_atomic(path, bytes)
+                        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+                };
+                if let Some(path) = &out {
+                    write(path, text.as_bytes())?;
+                }
+                if let Some(path) = &json {
+                    write(path, serde_json::to_string_pretty(&report).expect("plain data").as_bytes())?;
+                }
+                Ok(())
+            })
         }
         Command::Convergence { out } => lamina::convergence::study().and_then(|rows| {
             let table = lamina::convergence::markdown(&rows);

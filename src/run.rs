@@ -120,6 +120,7 @@ fn run_on_pool(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progre
         integrator: None,
         newton_iterations: None,
         factorizations: None,
+        timings: None,
         energy: None,
         frequencies_hz: None,
         modal: None,
@@ -269,6 +270,7 @@ fn fill_dynamic(summary: &mut Summary, stats: &DynamicStats) {
     summary.t = Some(stats.t_reached);
     summary.newton_iterations = Some(stats.newton_iterations);
     summary.factorizations = Some(stats.factorizations);
+    summary.timings = (stats.factorizations > 0).then_some(stats.timings);
     summary.energy = Some(EnergySummary {
         initial: stats.energy_initial,
         r#final: stats.energy_final,

@@ -378,8 +378,9 @@ fn results_have_the_same_bits_for_one_and_two_threads() {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| case.run("verlet", None, Some(0.01), 0.9))
     };
-    let (s1, t1) = run(1);
-    let (s2, t2) = run(2);
+    let (mut s1, t1) = run(1);
+    let (mut s2, t2) = run(2);
+    (s1.timings, s2.timings) = Default::default();
     assert_eq!(s1, s2);
     assert!(s1.steps > 50, "{} steps", s1.steps);
     for (a, b) in t1.pos.iter().zip(&t2.pos) {

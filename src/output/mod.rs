@@ -75,6 +75,9 @@ pub struct Summary {
     /// Dynamic (implicit): numeric factorizations of the iteration matrix.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub factorizations: Option<usize>,
+    /// Dynamic (implicit): where the wall time went.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timings: Option<crate::solver::dynamics::Timings>,
     /// Dynamic: the energy balance.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub energy: Option<EnergySummary>,

@@ -138,6 +138,23 @@ pub struct DynamicStats {
     pub external_work: f64,
     /// Time reached [s] (equals `t_end` unless stopped).
     pub t_reached: f64,
+    /// Where the wall time of an implicit run went.
+    pub timings: Timings,
+}
+
+/// Wall time [s] spent in the parts of an implicit step (measured with
+/// `std::time::Instant` around each call): the profile that the benchmark
+/// table reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Timings {
+    /// Element tangents and their assembly.
+    pub tangent_s: f64,
+    /// Numeric factorizations of the iteration matrix.
+    pub factorization_s: f64,
+    /// Triangular solves with the factorization.
+    pub solve_s: f64,
+    /// Force evaluations (elastic, external, damping).
+    pub force_s: f64,
 }
 
 /// Why a time integration stopped early.

@@ -48,6 +48,7 @@ use super::dynamics::{
 };
 use super::linear::{Factor, SparseSolver};
 use crate::model::SparseTangent;
+use std::time::Instant;
 
 /// A Newton iteration that reduces the residual by less than this factor
 /// triggers a fresh factorization.
@@ -132,7 +133,9 @@ impl Stepper<'_, '_> {
         let gp = h * c.gamma * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
         let u = m.expand(x);
         let mut f = vec![0.0; u.len()];
+        let clock = Instant::now();
         m.elastic_tangent(&u, &mut f, &mut self.tangent);
+        self.stats.timings.tangent_s += clock.elapsed().as_secs_f64();
         let (cm, ck) = (1.0 + gp * self.sys.damping.mass, bp + gp * self.sys.damping.stiffness);
         for ((s, mv), kv) in self.iteration.values.iter_mut().zip(&self.mass.values).zip(&self.tangent.values) {
             *s = cm * mv + ck * kv;
@@ -141,7 +144,9 @@ impl Stepper<'_, '_> {
         if !symmetric {
             m.subtract_load_tangent(&u, bp, &mut self.iteration);
         }
+        let clock = Instant::now();
         let f = self.solver.factor(&self.iteration, symmetric).map_err(|e| e.to_string())?;
+        self.stats.timings.factorization_s += clock.elapsed().as_secs_f64();
         self.stats.factorizations += 1;
         self.factor = Some((f, h));
         Ok(())
@@ -176,7 +181,9 @@ impl Stepper<'_, '_> {
                 // A fresh tangent at the predictor.
                 self.refresh(&x1, h)?;
             }
+            let clock = Instant::now();
             let info = self.sys.force(&x1, &v1, &mut r);
+            self.stats.timings.force_s += clock.elapsed().as_secs_f64();
             self.sys.mul_mass(&acc1, &mut ma);
             // The force scale: the largest elastic or external force, not
             // only net quantities that vanish as a damped run settles.
@@ -227,7 +234,9 @@ impl Stepper<'_, '_> {
                 *v = -*v;
             }
             let (f, _) = self.factor.as_ref().expect("refreshed above");
+            let clock = Instant::now();
             f.solve(&mut res).map_err(|e| e.to_string())?;
+            self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
             for (ai, di) in acc1.iter_mut().zip(&res) {
                 *ai += di;
             }
