@@ -2,7 +2,8 @@
 //! analysis asks for runs on it, and the results are written.
 //!
 //! Whatever happens, `summary.json` is written last: `"status": "ok"` after a
-//! complete run, the error text otherwise. A stale summary from an earlier
+//! complete run, `"interrupted"` after a run stopped by its [`Progress`]
+//! (Ctrl-C in the command), the error text otherwise. A stale summary from an earlier
 //! run in the same directory is removed before anything else, so it can
 //! never vouch for this one.
 
@@ -11,7 +12,7 @@ use crate::output::csv::CsvWriter;
 use crate::output::vtk::VtkWriter;
 use crate::output::{self, EnergySummary, LoadStepSummary, SensorReadings, SensorValue, Summary};
 use crate::scenario::{Analysis, Scenario, Sensor};
-use crate::solver::dynamics::{Damping, DynamicOptions, DynamicStats, Energies, Observer, System};
+use crate::solver::dynamics::{Damping, DynamicError, DynamicOptions, DynamicStats, Energies, Observer, System};
 use crate::solver::statics::{self, StaticOptions};
 use crate::solver::{generalized_alpha, verlet};
 use std::path::{Path, PathBuf};
@@ -22,8 +23,8 @@ pub trait Progress {
     /// The run starts; it will end at simulated time `t_end` [s].
     fn start(&mut self, _t_end: f64) {}
     /// Simulated time `t` reached after `steps` steps; return `false` to
-    /// stop the run there (it then ends as a failure that says so, with
-    /// its outputs valid up to the last output step).
+    /// stop the run there (it then ends with [`RunError::Interrupted`] and
+    /// status `"interrupted"`, its outputs valid up to the last output step).
     fn update(&mut self, _t: f64, _steps: usize) -> bool {
         true
     }
@@ -53,6 +54,15 @@ pub enum RunError {
     /// The analysis is not available in this build.
     #[error("{0}")]
     Unsupported(String),
+    /// Stopped by [`Progress::update`] at time `t`; `summary.json` says
+    /// `"interrupted"` and the outputs hold every output step up to it.
+    #[error("stopped at t = {t:.6} s, outputs complete up to t = {last_output:.6} s")]
+    Interrupted {
+        /// Time of the step the run stopped after [s].
+        t: f64,
+        /// Time of the last output step written [s].
+        last_output: f64,
+    },
 }
 
 /// Options of a run that are not part of the scenario.
@@ -107,6 +117,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) 
         energy: None,
     };
     let start = Instant::now();
+    let mut stopped = None;
     let result = match &scenario.analysis {
         Analysis::Static { load_steps } => {
             let sopts = StaticOptions { load_steps: *load_steps, verbose: opts.verbose, ..Default::default() };
@@ -144,6 +155,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) 
                 fill_dynamic(&mut summary, stats);
             }
             summary.sensors = r.sensors;
+            stopped = r.stopped;
             r.error.map_or(Ok(()), Err)
         }
         other => {
@@ -154,10 +166,15 @@ pub fn run(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) 
         }
     };
     summary.wall_time_s = start.elapsed().as_secs_f64();
-    if let Err(e) = &result {
-        summary.status = format!("error: {e}");
+    match (&result, stopped) {
+        (_, Some(_)) => summary.status = "interrupted".to_string(),
+        (Err(e), None) => summary.status = format!("error: {e}"),
+        (Ok(()), None) => {}
     }
     output::write_summary(&dir, &summary).map_err(|source| RunError::Io { path: summary_path, source })?;
+    if let Some(t) = stopped {
+        return Err(RunError::Interrupted { t, last_output: summary.t.unwrap_or(0.0) });
+    }
     result.map_err(RunError::Solve)?;
     Ok(summary)
 }
@@ -199,6 +216,8 @@ struct Recorder<'a> {
     first_balance: Option<f64>,
     max_drift: f64,
     last_energies: Energies,
+    /// Largest energy present at the output steps so far [J].
+    energy_scale: f64,
 }
 
 impl Recorder<'_> {
@@ -222,6 +241,13 @@ impl Recorder<'_> {
 
 impl Observer for Recorder<'_> {
     fn output(&mut self, t: f64, x: &[f64], v: &[f64], e: &Energies) -> Result<(), String> {
+        // Everything is checked before anything is written, so a diverged
+        // step leaves no trace: the CSV rows and the VTK series stay complete
+        // and in step up to the last good output.
+        let diverged = |why: String| format!("the solution diverged at t = {t:.6} s: {why}");
+        if x.iter().chain(v).any(|z| !z.is_finite()) {
+            return Err(diverged("the state holds non-finite values (NaN or Inf)".into()));
+        }
         let u = self.model.expand(x);
         let readings = read_sensors(self.model, self.sensors, &u);
         let mut row = vec![t];
@@ -231,18 +257,32 @@ impl Observer for Recorder<'_> {
         if row.iter().any(|v| !v.is_finite()) {
             return Err(format!("non-finite sensor values at t = {t}"));
         }
-        let io = |e: std::io::Error, w: &CsvWriter| format!("cannot write {}: {e}", w.path().display());
-        self.sensors_csv.row(&row).map_err(|e| io(e, &self.sensors_csv))?;
-        self.energy_csv
-            .row(&[t, e.kinetic, e.elastic, e.potential, e.total(), e.dissipated])
-            .map_err(|err| io(err, &self.energy_csv))?;
-        self.sensors_csv.flush().map_err(|e| io(e, &self.sensors_csv))?;
-        self.energy_csv.flush().map_err(|e| io(e, &self.energy_csv))?;
+        let energy_row = [t, e.kinetic, e.elastic, e.potential, e.total(), e.dissipated];
+        if energy_row.iter().any(|v| !v.is_finite()) {
+            return Err(diverged("the energy is not finite".into()));
+        }
+        // An energy blow-up: the balance gains more than half of the energy
+        // now present and more than all the energy present before — energy
+        // out of nothing, which no stable step produces.
+        let present = e.kinetic + e.elastic + e.potential.abs() + e.dissipated.abs() + e.external_work.abs();
+        let gain = e.balance() - self.first_balance.unwrap_or(e.balance());
+        if gain > 0.5 * present && gain > self.energy_scale {
+            return Err(diverged(format!(
+                "the energy balance gained {gain:.3e} J, more than half of the {present:.3e} J now present and more than the {:.3e} J ever present before (time step too large?)",
+                self.energy_scale
+            )));
+        }
+        self.energy_scale = self.energy_scale.max(present);
         let q = self.model.positions(&u);
         if let Some(vtk) = &mut self.vtk {
             let vf = self.model.expand_velocity(v);
             vtk.write(&self.model.mesh, self.outputs, t, &q, &vf)?;
         }
+        let io = |e: std::io::Error, w: &CsvWriter| format!("cannot write {}: {e}", w.path().display());
+        self.sensors_csv.row(&row).map_err(|e| io(e, &self.sensors_csv))?;
+        self.energy_csv.row(&energy_row).map_err(|err| io(err, &self.energy_csv))?;
+        self.sensors_csv.flush().map_err(|e| io(e, &self.sensors_csv))?;
+        self.energy_csv.flush().map_err(|e| io(e, &self.energy_csv))?;
         let next = self.shapes.len() as f64 * self.t_end / (SNAPSHOTS - 1) as f64;
         if self.shapes.len() < SNAPSHOTS && t >= next - 1e-9 * self.t_end {
             let lines = self.lines(&q);
@@ -270,6 +310,8 @@ struct DynamicOutcome {
     stats: Option<DynamicStats>,
     sensors: SensorReadings,
     error: Option<String>,
+    /// Stopped by the progress callback after the step at this time [s].
+    stopped: Option<f64>,
 }
 
 /// A dynamic run: integrate and write `sensors.csv`, `energy.csv`, VTK and
@@ -282,7 +324,8 @@ fn dynamic(
     opts: &DynamicOptions,
     progress: &mut dyn Progress,
 ) -> DynamicOutcome {
-    let fail = |e: String| DynamicOutcome { stats: None, sensors: SensorReadings::new(), error: Some(e) };
+    let fail =
+        |e: String| DynamicOutcome { stats: None, sensors: SensorReadings::new(), error: Some(e), stopped: None };
     // Outputs of an earlier run in the same directory would mix with this
     // one's: remove the files this run writes (and only those).
     if let Ok(entries) = std::fs::read_dir(dir) {
@@ -337,6 +380,7 @@ fn dynamic(
         first_balance: None,
         max_drift: 0.0,
         last_energies: Energies::default(),
+        energy_scale: 0.0,
     };
     let result = match integrator {
         "generalized-alpha" => generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
@@ -356,7 +400,7 @@ fn dynamic(
     match result {
         Ok(stats) => {
             let error = (!post.is_empty()).then(|| post.join("; "));
-            DynamicOutcome { stats: Some(stats), sensors: rec.last, error }
+            DynamicOutcome { stats: Some(stats), sensors: rec.last, error, stopped: None }
         }
         Err(e) => {
             // What the outputs hold: up to the last output step.
@@ -367,7 +411,11 @@ fn dynamic(
             partial.max_abs_drift = rec.max_drift;
             partial.dissipated = rec.last_energies.dissipated;
             partial.external_work = rec.last_energies.external_work;
-            DynamicOutcome { stats: Some(partial), sensors: rec.last, error: Some(e.to_string()) }
+            let stopped = match e {
+                DynamicError::Stopped(t) => Some(t),
+                _ => None,
+            };
+            DynamicOutcome { stats: Some(partial), sensors: rec.last, error: Some(e.to_string()), stopped }
         }
     }
 }
