@@ -1,7 +1,7 @@
 //! The `lamina` command: parse, build, run, report — no science here.
 
 use clap::{Parser, Subcommand};
-use lamina::run::{run, Progress, RunOptions};
+use lamina::run::{run, Progress, RunError, RunOptions};
 use lamina::scenario::{builtin, Overrides, Scenario};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -71,6 +71,77 @@ enum Command {
     },
 }
 
+/// Ctrl-C. While a dynamic run steps (between [`Progress::start`] and
+/// [`Progress::finish`]) the first one only raises a flag: the run stops
+/// after its current step like a diverging run, with its outputs complete up
+/// to the last output step and `summary.json` saying `"interrupted"`.
+/// Anywhere else (a static solve, building the model, `bench`), and at a
+/// second Ctrl-C, the process ends at once — after writing a `summary.json`
+/// that says `"interrupted"` if a run was under way and had not written its
+/// own. The exit status is 130 either way.
+mod interrupt {
+    use lamina::output::Summary;
+    use std::path::PathBuf;
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    use std::time::Instant;
+
+    /// The conventional exit status after SIGINT (128 + 2).
+    pub const EXIT_STATUS: u8 = 130;
+
+    static COUNT: AtomicUsize = AtomicUsize::new(0);
+    static STEPPING: AtomicBool = AtomicBool::new(false);
+    /// The run under way: its output directory, the summary to leave if it
+    /// is ended at once, and its start.
+    static RUN: Mutex<Option<(PathBuf, Summary, Instant)>> = Mutex::new(None);
+
+    /// Install the handler (once, at start-up).
+    pub fn install() {
+        // Without a handler Ctrl-C still ends the process, only less tidily.
+        let _ = ctrlc::set_handler(handler);
+    }
+
+    /// Whether Ctrl-C was pressed.
+    pub fn requested() -> bool {
+        COUNT.load(Ordering::SeqCst) > 0
+    }
+
+    /// A run polls [`requested`] at every step from now on (or no longer).
+    pub fn stepping(on: bool) {
+        STEPPING.store(on, Ordering::SeqCst);
+    }
+
+    /// A run writing into `dir` is under way; `summary` (status
+    /// `"interrupted"`) is left there if it is ended at once.
+    pub fn running(dir: PathBuf, summary: Summary) {
+        if let Ok(mut r) = RUN.lock() {
+            *r = Some((dir, summary, Instant::now()));
+        }
+    }
+
+    fn handler() {
+        let first = COUNT.fetch_add(1, Ordering::SeqCst) == 0;
+        if first && STEPPING.load(Ordering::SeqCst) {
+            return;
+        }
+        let mut line = "interrupted".to_string();
+        if let Some((dir, mut summary, start)) = RUN.try_lock().ok().and_then(|mut r| r.take()) {
+            let path = dir.join("summary.json");
+            if !path.exists() {
+                summary.wall_time_s = start.elapsed().as_secs_f64();
+                if lamina::output::write_summary(&dir, &summary).is_ok() {
+                    line = format!("interrupted: stopped at once; {} says so", path.display());
+                }
+            }
+        }
+        if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+            eprintln!();
+        }
+        eprintln!("{line}");
+        std::process::exit(i32::from(EXIT_STATUS));
+    }
+}
+
 /// A progress bar on a terminal, plain lines every few seconds otherwise.
 struct Bar {
     bar: Option<indicatif::ProgressBar>,
@@ -95,6 +166,7 @@ impl Bar {
 
 impl Progress for Bar {
     fn start(&mut self, t_end: f64) {
+        interrupt::stepping(true);
         self.t_end = t_end;
         self.start = Instant::now();
         self.last_line = self.start;
@@ -108,6 +180,9 @@ impl Progress for Bar {
     }
 
     fn update(&mut self, t: f64, steps: usize) -> bool {
+        if interrupt::requested() {
+            return false;
+        }
         match &self.bar {
             Some(bar) => {
                 if steps % 16 == 0 || t >= self.t_end {
@@ -126,6 +201,7 @@ impl Progress for Bar {
     }
 
     fn finish(&mut self) {
+        interrupt::stepping(false);
         if let Some(bar) = self.bar.take() {
             bar.finish_and_clear();
         }
@@ -175,8 +251,30 @@ fn describe(s: &Scenario) -> String {
     )
 }
 
+/// What `summary.json` says of `s` if the run is ended before it can say
+/// more.
+fn interrupted_summary(s: &Scenario) -> lamina::output::Summary {
+    lamina::output::Summary {
+        analysis: s.analysis.name().to_string(),
+        formulation: s.formulation.name().to_string(),
+        elements: [s.elements.0, s.elements.1],
+        coordinates: lamina::model::DofMap::new(&s.mesh(), &s.supports).n_free(),
+        wall_time_s: 0.0,
+        status: "interrupted".to_string(),
+        sensors: Default::default(),
+        load_steps: None,
+        steps: None,
+        dt: None,
+        t: None,
+        integrator: None,
+        newton_iterations: None,
+        energy: None,
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    interrupt::install();
     let result = match cli.command {
         Command::Bench { t_end, budget, out } => {
             let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
@@ -208,7 +306,13 @@ fn main() -> ExitCode {
             load(scenario.as_ref(), &overrides).and_then(|(s, name)| {
                 println!("{}", describe(&s));
                 let mut bar = Bar::new();
-                let summary = run(&s, &RunOptions { verbose }, &mut bar).map_err(|e| e.to_string())?;
+                // A stale summary must not stand for this run if it is ended at once.
+                let _ = std::fs::remove_file(s.output.dir.join("summary.json"));
+                interrupt::running(s.output.dir.clone(), interrupted_summary(&s));
+                let summary = run(&s, &RunOptions { verbose }, &mut bar).map_err(|e| match e {
+                    RunError::Interrupted { .. } => format!("interrupted: {e}, in {}", s.output.dir.display()),
+                    e => e.to_string(),
+                })?;
                 println!("finished in {:.3} s; results in {}", summary.wall_time_s, s.output.dir.display());
                 if let (Some(steps), Some(dt)) = (summary.steps, summary.dt) {
                     let its = summary.newton_iterations.unwrap_or(0);
@@ -252,8 +356,17 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
+            let interrupted = interrupt::requested();
+            if interrupted && e.starts_with("interrupted") {
+                eprintln!("{e}");
+            } else {
+                eprintln!("error: {e}");
+            }
+            if interrupted {
+                ExitCode::from(interrupt::EXIT_STATUS)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }
