@@ -111,6 +111,89 @@ fn unknown_keys_and_wrong_types_are_rejected() {
 }
 
 #[test]
+fn a_point_load_off_the_plate_is_rejected() {
+    let e = broken(
+        "kind = \"gravity\"\nacceleration = [0.0, 0.0, -9.81]",
+        "kind = \"point\"\npoint = [0.5, 0.1]\nforce = [0.0, 0.0, -1.0]",
+    );
+    check(&e, 17, "load[0].point", "off the plate");
+    let e = broken(
+        "kind = \"gravity\"\nacceleration = [0.0, 0.0, -9.81]",
+        "kind = \"point\"\npoint = [0.1, -0.01]\nforce = [0.0, 0.0, -1.0]",
+    );
+    check(&e, 17, "load[0].point", "off the plate");
+}
+
+#[test]
+fn mistakes_in_the_structure_name_their_table_and_key() {
+    // A key missing from an array-of-tables entry: the entry's header line.
+    check(&broken("point = [0.3, 0.3]\n", ""), 23, "sensor[0].point", "missing field `point`");
+    // A whole table missing.
+    let e = Scenario::parse(&BASE.replacen("[analysis]\nkind = \"static\"\nload_steps = 2\n", "", 1), "case.toml");
+    check(&e.unwrap_err(), 1, "analysis", "missing field `analysis`");
+    // A table where an array of tables belongs, and the other way round.
+    check(&broken("[[sensor]]", "[sensor]"), 23, "sensor", "expected a sequence");
+    check(&broken("[[support]]", "[support]"), 11, "support", "expected a sequence");
+    check(&broken("[analysis]", "[[analysis]]"), 19, "analysis", "invalid type");
+    // A table or a key given twice.
+    check(&broken("[material]", "[plate]\nsize = [1.0, 1.0]\n[material]"), 6, "plate", "duplicate");
+    check(&broken("thickness = 0.01", "thickness = 0.01\nthickness = 0.02"), 4, "plate.thickness", "duplicate");
+    // A dotted key where a number belongs.
+    check(&broken("thickness = 0.01", "thickness.value = 0.01"), 3, "plate.thickness", "invalid type");
+    // Wrong types and lengths inside arrays, booleans, time steps.
+    check(&broken("size = [0.3, 0.3]", "size = [0.3]"), 2, "plate.size", "invalid length 1");
+    check(&broken("size = [0.3, 0.3]", "size = [\"a\", 0.3]"), 2, "plate.size", "invalid type");
+    check(&broken("elements = [4, 4]", "elements = [4.5, 4]"), 4, "plate.elements", "invalid type");
+    let e = broken(
+        "kind = \"gravity\"\nacceleration = [0.0, 0.0, -9.81]",
+        "kind = \"pressure\"\nvalue = 1.0\nfollower = 1",
+    );
+    check(&e, 18, "load[0].follower", "expected a boolean");
+    let e = broken("kind = \"static\"\nload_steps = 2", "kind = \"dynamic\"\nt_end = 1.0\ndt = true");
+    check(&e, 22, "analysis.dt", "expected a time step [s] or \"auto\"");
+    let e = Scenario::parse(&format!("{BASE}\n[output]\nvtk = \"yes\"\n"), "case.toml").unwrap_err();
+    check(&e, 28, "output.vtk", "expected a boolean");
+    // Truncated text and broken syntax.
+    let e = Scenario::parse(&BASE[..BASE.len() - 6], "case.toml").unwrap_err();
+    check(&e, 25, "sensor[0].point", "");
+    check(&broken("thickness = 0.01", "thickness = = 0.01"), 3, "plate.thickness", "");
+}
+
+#[test]
+fn options_that_contradict_each_other_are_rejected() {
+    let with = |extra: &str| Scenario::parse(&format!("{BASE}\n{extra}"), "case.toml");
+    // An output interval for a static analysis, which has no time.
+    check(&with("[output]\nevery = 0.1\n").unwrap_err(), 28, "output.every", "dynamic analyses only");
+    // An empty output directory.
+    check(&with("[output]\ndir = \"\"\n").unwrap_err(), 28, "output.dir", "empty");
+    // Gauss points for the formulation that has none...
+    let e = broken("[analysis]", "[model]\nformulation = \"local-cauchy\"\nquadrature = 6\n\n[analysis]");
+    check(&e, 21, "model.quadrature", "not to local-cauchy");
+    // ... unless the formulation was switched on the command line.
+    let src = BASE.replacen("[analysis]", "[model]\nquadrature = 6\n\n[analysis]", 1);
+    let o = lamina::scenario::Overrides { formulation: Some("local-cauchy".into()), ..Default::default() };
+    Scenario::parse_with(&src, "case.toml", &o).unwrap();
+    // A "thin" plate thicker than it is wide (mm written for m).
+    check(&broken("thickness = 0.01", "thickness = 10.0"), 3, "plate.thickness", "not thin");
+    // Supports that leave nothing to move: a single element clamped on two
+    // opposite edges has every node on a clamped edge.
+    let src = BASE.replacen("elements = [4, 4]", "elements = [1, 1]", 1).replacen(
+        "kind = \"hinged\"\nedge = \"x0\"",
+        "kind = \"clamped\"\nedge = \"x0\"\n\n[[support]]\nkind = \"clamped\"\nedge = \"x1\"",
+        1,
+    );
+    check(&Scenario::parse(&src, "case.toml").unwrap_err(), 16, "support[1]", "nothing is left to move");
+    // One coordinate held at two values: the hinge holds z = 0 on x0, a
+    // second support lifts it.
+    let lift = "[[support]]\nkind = \"coordinates\"\nedge = \"x0\"\nslots = [\"position\"]\ncomponents = [\"z\"]\noffsets = [0.01]\n\n[[load]]";
+    let e = broken("[[load]]", lift);
+    check(&e, 20, "support[1].offsets", "contradicts support[0]");
+    // The same lift of the free edge is fine, and so is holding x0 at zero twice.
+    Scenario::parse(&BASE.replacen("[[load]]", &lift.replacen("\"x0\"", "\"x1\"", 1), 1), "case.toml").unwrap();
+    Scenario::parse(&BASE.replacen("[[load]]", &lift.replacen("0.01", "0.0", 1), 1), "case.toml").unwrap();
+}
+
+#[test]
 fn command_line_overrides_are_checked_too() {
     let o = lamina::scenario::Overrides { elements: Some((0, 3)), ..Default::default() };
     let e = Scenario::parse_with(BASE, "case.toml", &o).unwrap_err();

@@ -513,6 +513,7 @@ impl Scenario {
                 ));
             }
         }
+        consistency(&ck, &spec, &mesh, &supports, &analysis, formulation)?;
         let output = match &spec.output {
             None => OutputSpec { dir: PathBuf::from("out"), every: None, vtk: false, plots: false },
             Some(o) => OutputSpec {
@@ -557,6 +558,98 @@ impl Scenario {
         );
         Model::new(mesh, self.material, formulation, self.supports.clone(), &self.loads)
     }
+}
+
+/// Checks across tables: values each fine on their own that do not go
+/// together, or that leave the model without sense.
+fn consistency(
+    ck: &Checker,
+    spec: &FileSpec,
+    mesh: &Mesh,
+    supports: &[Support],
+    analysis: &Analysis,
+    formulation: FormulationKind,
+) -> Result<(), ScenarioError> {
+    // A thin plate: thicker than it is wide is a unit slip (mm for m).
+    let h = *spec.plate.thickness.get_ref();
+    if h >= mesh.lx.min(mesh.ly) {
+        return Err(ck.err(
+            Some(spec.plate.thickness.span()),
+            "plate.thickness",
+            format!("{h} m is not thin: it must be smaller than both sides of the plate ({} x {} m)", mesh.lx, mesh.ly),
+        ));
+    }
+    // `quadrature` where the file itself names local-cauchy, which has no
+    // Gauss points (a formulation switched on the command line keeps it).
+    if let Some(m) = &spec.model {
+        let named = m.formulation.as_ref().is_some_and(|f| f.span().start != OVERRIDE);
+        if let (Some(q), FormulationKind::LocalCauchy, true) = (&m.quadrature, formulation, named) {
+            return Err(ck.err(
+                Some(q.span()),
+                "model.quadrature",
+                "applies to the continuum and local-von-karman formulations, not to local-cauchy",
+            ));
+        }
+    }
+    // Output settings that only a dynamic run uses.
+    if let Some(o) = &spec.output {
+        if let (Some(every), false) = (&o.every, matches!(analysis, Analysis::Dynamic { .. })) {
+            return Err(ck.err(
+                Some(every.span()),
+                "output.every",
+                format!("the output interval applies to dynamic analyses only, not to a {} one", analysis.name()),
+            ));
+        }
+        if let Some(d) = &o.dir {
+            if d.get_ref().trim().is_empty() {
+                return Err(ck.err(Some(d.span()), "output.dir", "must name a directory, got an empty string"));
+            }
+        }
+    }
+    let last = spec.support.len().saturating_sub(1);
+    let last_span = spec.support.last().map(|s| s.kind.span());
+    // Supports that fix everything: nothing left to solve for.
+    if !supports.is_empty() && crate::model::DofMap::new(mesh, supports).n_free() == 0 {
+        return Err(ck.err(
+            last_span,
+            &format!("support[{last}]"),
+            "the supports fix every coordinate of the plate: nothing is left to move",
+        ));
+    }
+    // One coordinate prescribed two different values by two supports.
+    let prescribes =
+        |s: &Support| matches!(s, Support::Coordinates { offsets, .. } if offsets.iter().any(|o| *o != 0.0));
+    if supports.iter().any(prescribes) {
+        let mut owner: Vec<Option<(usize, f64)>> = vec![None; mesh.n_coords()];
+        for (j, s) in supports.iter().enumerate() {
+            let dofs = crate::model::DofMap::new(mesh, std::slice::from_ref(s));
+            for (i, free) in dofs.full_to_free.iter().enumerate() {
+                if free.is_some() {
+                    continue;
+                }
+                let value = dofs.prescribed[i];
+                match owner[i] {
+                    Some((k, other)) if (other - value).abs() > 1e-12 * other.abs().max(value.abs()) => {
+                        let spec_j = &spec.support[j];
+                        let span = spec_j.offsets.as_ref().map(|o| o.span()).unwrap_or(spec_j.kind.span());
+                        let (x, y) = mesh.node_material(i / 12);
+                        return Err(ck.err(
+                            Some(span),
+                            &format!("support[{j}].offsets"),
+                            format!(
+                                "contradicts support[{k}]: the {} {} coordinate of the node at ({x}, {y}) would be held at both {other} and {value}",
+                                ["position", "slope-x", "slope-y", "twist"][i % 12 / 3],
+                                ["x", "y", "z"][i % 3]
+                            ),
+                        ));
+                    }
+                    Some(_) => {}
+                    None => owner[i] = Some((j, value)),
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 fn off_plate(x: f64, y: f64, lx: f64, ly: f64) -> String {

@@ -134,13 +134,39 @@ pub struct LoadSpec {
 }
 
 /// A time step: a number or `"auto"`.
-#[derive(Debug, Deserialize, Clone, PartialEq)]
-#[serde(untagged)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Dt {
     /// [s]
     Value(f64),
     /// `"auto"`
     Auto(String),
+}
+
+impl<'de> Deserialize<'de> for Dt {
+    /// A number (integer or float) or a string; anything else is a type
+    /// error that says what is accepted.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Dt;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a time step [s] or \"auto\"")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Dt, E> {
+                Ok(Dt::Value(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Dt, E> {
+                Ok(Dt::Value(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Dt, E> {
+                Ok(Dt::Value(v as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Dt, E> {
+                Ok(Dt::Auto(v.to_string()))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// `[analysis]`
@@ -190,37 +216,57 @@ pub struct OutputTable {
 /// The dotted key a toml/serde error is about: the table header in force at
 /// the error's line (with the index of an array of tables) and the key
 /// assigned on that line, or else the field the message names in
-/// backquotes, e.g. `support[1].edgee`.
+/// backquotes, e.g. `support[1].edgee`. An error on a header line is about
+/// that table: `sensor[0].point` for a missing key of the first
+/// `[[sensor]]`, `analysiss` for an unknown table.
 pub fn key_path(src: &str, offset: Option<usize>, message: &str) -> String {
     let named = message.split('`').nth(1).unwrap_or("");
+    // A whole table missing: the key is its name, wherever the span points.
+    const TABLES: [&str; 9] =
+        ["plate", "material", "model", "support", "load", "analysis", "sensor", "output", "initial"];
+    if message.starts_with("missing field") && TABLES.contains(&named) {
+        return named.to_string();
+    }
     let Some(offset) = offset else {
         return named.to_string();
     };
-    let before = &src[..offset.min(src.len())];
-    // The key assigned on the error's line, if it is a `key = value` line.
-    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let mut offset = offset.min(src.len());
+    while !src.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let line_start = src[..offset].rfind('\n').map_or(0, |i| i + 1);
     let line = src[line_start..].lines().next().unwrap_or("");
-    let assigned = line
-        .split_once('=')
-        .map(|(k, _)| k.trim())
+    let on_header = line.trim_start().starts_with('[');
+    // The key assigned on the error's line, if it is a `key = value` line
+    // (of a dotted key `a.b = 1`, the first part).
+    let assigned = (!on_header)
+        .then(|| line.split_once('=').map(|(k, _)| k.split('.').next().unwrap_or("").trim().trim_matches('"')))
+        .flatten()
         .filter(|k| !k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-'));
     let field = assigned.unwrap_or(named);
+    // The table in force: headers up to the error's line, that line included.
+    let upto = if on_header { &src[..line_start + line.len()] } else { &src[..line_start] };
     let mut table = String::new();
+    let mut header = String::new();
     let mut counts: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
-    for line in before.lines() {
+    for line in upto.lines() {
         let t = line.trim();
         if let Some(name) = t.strip_prefix("[[").and_then(|r| r.split("]]").next()) {
             let name = name.trim().to_string();
             let c = counts.entry(name.clone()).or_insert(0);
             table = format!("{name}[{c}]");
+            header = name;
             *c += 1;
         } else if let Some(name) = t.strip_prefix('[').and_then(|r| r.split(']').next()) {
             table = name.trim().to_string();
+            header = table.clone();
         }
     }
-    // An error on a header line itself (e.g. an unknown table) names it.
-    let on_header = before.rsplit('\n').next().is_some_and(|l| l.trim_start().starts_with('['));
-    match (table.is_empty() || on_header, field.is_empty()) {
+    if on_header && (field.is_empty() || field == header) {
+        // The table itself: unknown, of the wrong kind, or defined twice.
+        return header;
+    }
+    match (table.is_empty(), field.is_empty()) {
         (true, _) => field.to_string(),
         (false, true) => table,
         (false, false) => format!("{table}.{field}"),
