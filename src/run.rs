@@ -218,6 +218,8 @@ struct Recorder<'a> {
     last_energies: Energies,
     /// Largest energy present at the output steps so far [J].
     energy_scale: f64,
+    /// Total energy less the follower work at the first output [J].
+    first_net: Option<f64>,
 }
 
 impl Recorder<'_> {
@@ -261,14 +263,17 @@ impl Observer for Recorder<'_> {
         if energy_row.iter().any(|v| !v.is_finite()) {
             return Err(diverged("the energy is not finite".into()));
         }
-        // An energy blow-up: the balance gains more than half of the energy
-        // now present and more than all the energy present before — energy
-        // out of nothing, which no stable step produces.
+        // An energy blow-up: the total energy less the work of follower
+        // loads gains more than half of the energy now present and more than
+        // all the energy present before — energy out of nothing, which no
+        // stable step produces. (Damping only ever takes energy away; its
+        // estimate, coarse over long steps, is left out.)
         let present = e.kinetic + e.elastic + e.potential.abs() + e.dissipated.abs() + e.external_work.abs();
-        let gain = e.balance() - self.first_balance.unwrap_or(e.balance());
+        let net = e.total() - e.external_work;
+        let gain = net - *self.first_net.get_or_insert(net);
         if gain > 0.5 * present && gain > self.energy_scale {
             return Err(diverged(format!(
-                "the energy balance gained {gain:.3e} J, more than half of the {present:.3e} J now present and more than the {:.3e} J ever present before (time step too large?)",
+                "the energy gained {gain:.3e} J, more than half of the {present:.3e} J now present and more than the {:.3e} J ever present before (time step too large?)",
                 self.energy_scale
             )));
         }
@@ -381,6 +386,7 @@ fn dynamic(
         max_drift: 0.0,
         last_energies: Energies::default(),
         energy_scale: 0.0,
+        first_net: None,
     };
     let result = match integrator {
         "generalized-alpha" => generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),

@@ -153,6 +153,8 @@ fn mistakes_in_the_structure_name_their_table_and_key() {
     check(&e, 22, "analysis.dt", "expected a time step [s] or \"auto\"");
     let e = Scenario::parse(&format!("{BASE}\n[output]\nvtk = \"yes\"\n"), "case.toml").unwrap_err();
     check(&e, 28, "output.vtk", "expected a boolean");
+    // A control character in a value stays escaped: the message is one line.
+    check(&broken("edge = \"x0\"", "edge = \"x\\r0\""), 13, "support[0].edge", "unknown edge 'x\\r0'");
     // Truncated text and broken syntax.
     let e = Scenario::parse(&BASE[..BASE.len() - 6], "case.toml").unwrap_err();
     check(&e, 25, "sensor[0].point", "");

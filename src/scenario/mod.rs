@@ -194,22 +194,37 @@ struct Checker<'a> {
 /// Span given to values that come from the command line, not the file.
 const OVERRIDE: usize = usize::MAX;
 
+/// `text` fit for a one-line message: control characters (a line break
+/// inside a quoted value, a stray `\r` in a header) escaped, and at most
+/// `max` characters.
+fn printable(text: &str, max: usize) -> String {
+    let mut out = String::new();
+    for (i, c) in text.chars().enumerate() {
+        if i == max {
+            out.push_str("...");
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
 impl Checker<'_> {
     fn err(&self, span: Option<Range<usize>>, key: &str, message: impl Into<String>) -> ScenarioError {
+        let (key, message) = (printable(key, 80), printable(&message.into(), 400));
         if span.as_ref().is_some_and(|s| s.start == OVERRIDE) {
             return ScenarioError {
                 file: "command line".to_string(),
                 line: None,
                 key: format!("{key} (as overridden)"),
-                message: message.into(),
+                message,
             };
         }
-        ScenarioError {
-            file: self.file.to_string(),
-            line: span.map(|s| line_of(self.src, s.start)),
-            key: key.to_string(),
-            message: message.into(),
-        }
+        ScenarioError { file: self.file.to_string(), line: span.map(|s| line_of(self.src, s.start)), key, message }
     }
 
     fn finite<const N: usize>(&self, v: &Spanned<[f64; N]>, key: &str) -> Result<[f64; N], ScenarioError> {
