@@ -80,7 +80,6 @@ enum Command {
 /// that says `"interrupted"` if a run was under way and had not written its
 /// own. The exit status is 130 either way.
 mod interrupt {
-    use lamina::output::Summary;
     use std::path::PathBuf;
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     use std::sync::Mutex;
@@ -93,7 +92,7 @@ mod interrupt {
     static STEPPING: AtomicBool = AtomicBool::new(false);
     /// The run under way: its output directory, the summary to leave if it
     /// is ended at once, and its start.
-    static RUN: Mutex<Option<(PathBuf, Summary, Instant)>> = Mutex::new(None);
+    static RUN: Mutex<Option<(PathBuf, serde_json::Value, Instant)>> = Mutex::new(None);
 
     /// Install the handler (once, at start-up).
     pub fn install() {
@@ -113,7 +112,7 @@ mod interrupt {
 
     /// A run writing into `dir` is under way; `summary` (status
     /// `"interrupted"`) is left there if it is ended at once.
-    pub fn running(dir: PathBuf, summary: Summary) {
+    pub fn running(dir: PathBuf, summary: serde_json::Value) {
         if let Ok(mut r) = RUN.lock() {
             *r = Some((dir, summary, Instant::now()));
         }
@@ -128,8 +127,9 @@ mod interrupt {
         if let Some((dir, mut summary, start)) = RUN.try_lock().ok().and_then(|mut r| r.take()) {
             let path = dir.join("summary.json");
             if !path.exists() {
-                summary.wall_time_s = start.elapsed().as_secs_f64();
-                if lamina::output::write_summary(&dir, &summary).is_ok() {
+                summary["wall_time_s"] = start.elapsed().as_secs_f64().into();
+                let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
+                if lamina::output::write_atomic(&path, text.as_bytes()).is_ok() {
                     line = format!("interrupted: stopped at once; {} says so", path.display());
                 }
             }
@@ -252,24 +252,17 @@ fn describe(s: &Scenario) -> String {
 }
 
 /// What `summary.json` says of `s` if the run is ended before it can say
-/// more.
-fn interrupted_summary(s: &Scenario) -> lamina::output::Summary {
-    lamina::output::Summary {
-        analysis: s.analysis.name().to_string(),
-        formulation: s.formulation.name().to_string(),
-        elements: [s.elements.0, s.elements.1],
-        coordinates: lamina::model::DofMap::new(&s.mesh(), &s.supports).n_free(),
-        wall_time_s: 0.0,
-        status: "interrupted".to_string(),
-        sensors: Default::default(),
-        load_steps: None,
-        steps: None,
-        dt: None,
-        t: None,
-        integrator: None,
-        newton_iterations: None,
-        energy: None,
-    }
+/// more (the keys SCENARIO.md requires, without results).
+fn interrupted_summary(s: &Scenario) -> serde_json::Value {
+    serde_json::json!({
+        "analysis": s.analysis.name(),
+        "formulation": s.formulation.name(),
+        "elements": [s.elements.0, s.elements.1],
+        "coordinates": lamina::model::DofMap::new(&s.mesh(), &s.supports).n_free(),
+        "wall_time_s": 0.0,
+        "status": "interrupted",
+        "sensors": {},
+    })
 }
 
 fn main() -> ExitCode {
