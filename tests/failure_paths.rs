@@ -81,7 +81,7 @@ fn implicit_newton_failure_after_cut_backs() {
     // The same kind of force, generalized-alpha: the first steps converge
     // (and are written), then a step fails even halved ten times.
     let dir = temp_dir("implicit");
-    let load = "kind = \"point\"\npoint = [0.3, 0.1]\nforce = [0.0, 0.0, -1.0e5]";
+    let load = "kind = \"point\"\npoint = [0.3, 0.1]\nforce = [0.0, 0.0, -1.0e4]";
     let analysis = "kind = \"dynamic\"\nintegrator = \"generalized-alpha\"\nt_end = 1.0\ndt = 0.02";
     let (err, summary) = failing(&scenario(&dir, "[2, 1]", load, analysis), &dir);
     assert!(err.contains("did not converge, even with the step halved"), "{err}");
