@@ -48,6 +48,10 @@ enum Command {
         /// the results do not depend on it.
         #[arg(long)]
         threads: Option<usize>,
+        /// Go on with the run in DIR from its last checkpoint
+        /// (`output.checkpoint_every`); no scenario or overrides with it.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["scenario", "formulation", "elements", "dt", "t_end", "out", "integrator"])]
+        resume: Option<PathBuf>,
     },
     /// Wall times of B1 and B3 for every formulation and integrator.
     Bench {
@@ -322,15 +326,29 @@ fn main() -> ExitCode {
             println!("{}: ok", scenario.display());
             println!("{}", describe(&s));
         }),
-        Command::Run { scenario, formulation, elements, dt, t_end, out, integrator, verbose, threads } => {
+        Command::Run { scenario, formulation, elements, dt, t_end, out, integrator, verbose, threads, resume } => {
             let overrides = Overrides { formulation, elements, dt, t_end, out, integrator };
-            load(scenario.as_ref(), &overrides).and_then(|(s, name)| {
+            let loaded = match &resume {
+                Some(dir) => {
+                    lamina::run::load_checkpoint(dir).map(|(s, ck)| ((s, None), Some(ck))).map_err(|e| e.to_string())
+                }
+                None => load(scenario.as_ref(), &overrides).map(|l| (l, None)),
+            };
+            loaded.and_then(|((s, name), checkpoint)| {
                 println!("{}", describe(&s));
                 let mut bar = Bar::new();
                 // A stale summary must not stand for this run if it is ended at once.
                 let _ = std::fs::remove_file(s.output.dir.join("summary.json"));
                 interrupt::running(s.output.dir.clone(), interrupted_summary(&s));
-                let summary = run(&s, &RunOptions { verbose, threads }, &mut bar).map_err(|e| match e {
+                let opts = RunOptions { verbose, threads };
+                let result = match checkpoint {
+                    Some(ck) => {
+                        println!("resuming from t = {:.6} s", ck.integrator.t());
+                        lamina::run::resume_from(&s, ck, &opts, &mut bar)
+                    }
+                    None => run(&s, &opts, &mut bar),
+                };
+                let summary = result.map_err(|e| match e {
                     RunError::Interrupted { .. } => format!("interrupted: {e}, in {}", s.output.dir.display()),
                     e => e.to_string(),
                 })?;

@@ -11,8 +11,10 @@ use crate::model::Model;
 use crate::output::csv::CsvWriter;
 use crate::output::vtk::VtkWriter;
 use crate::output::{self, EnergySummary, LoadStepSummary, ModalSummary, SensorReadings, SensorValue, Summary};
-use crate::scenario::{Analysis, Scenario, Sensor};
-use crate::solver::dynamics::{Damping, DynamicError, DynamicOptions, DynamicStats, Energies, Observer, System};
+use crate::scenario::{Analysis, Overrides, Scenario, Sensor};
+use crate::solver::dynamics::{
+    Damping, DynamicError, DynamicOptions, DynamicStats, Energies, IntegratorState, Observer, System,
+};
 use crate::solver::modal::{self, About, ModalOptions};
 use crate::solver::statics::{self, StaticOptions};
 use crate::solver::{generalized_alpha, verlet};
@@ -98,16 +100,113 @@ fn all_finite(r: &SensorReadings) -> bool {
 
 /// Run `scenario`, writing its outputs into `scenario.output.dir`.
 pub fn run(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) -> Result<Summary, RunError> {
+    run_with(scenario, opts, progress, None)
+}
+
+/// The checkpoint file of a dynamic run, in its output directory.
+pub const CHECKPOINT: &str = "checkpoint.json";
+
+/// What `checkpoint.json` holds: the scenario (its text and overrides), the
+/// state of the outputs written so far and the integrator's state, all at
+/// one output step. Numbers round-trip exactly through JSON.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Checkpoint {
+    /// Format version (1).
+    pub version: u32,
+    /// The scenario file as named when the run started.
+    pub file: String,
+    /// Its text.
+    pub source: String,
+    /// The command-line overrides applied to it.
+    pub overrides: Overrides,
+    /// The outputs written up to the checkpoint.
+    pub recorder: RecorderState,
+    /// The integrator at the checkpoint.
+    pub integrator: IntegratorState,
+}
+
+/// The part of a run's output bookkeeping that a resumed run takes up.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct RecorderState {
+    /// Output steps written (rows of the CSV files).
+    pub outputs: usize,
+    /// Plate lines drawn in `plate.png`.
+    pub shapes: Vec<(f64, Vec<Vec<[f64; 3]>>)>,
+    /// Last sensor readings and their time.
+    pub last: SensorReadings,
+    /// Time of the last output [s].
+    pub last_t: f64,
+    /// Energy balance at the first output.
+    pub first_balance: Option<f64>,
+    /// Largest drift seen.
+    pub max_drift: f64,
+    /// Energies at the last output.
+    pub last_energies: Energies,
+    /// Largest energy present so far.
+    pub energy_scale: f64,
+    /// Total energy less follower work at the first output.
+    pub first_net: Option<f64>,
+    /// VTK steps written.
+    pub vtk_series: Vec<(f64, String)>,
+    /// Time of the next checkpoint [s].
+    pub next_checkpoint: f64,
+}
+
+/// Go on with the dynamic run whose outputs are in `dir`, from its last
+/// checkpoint (`lamina run --resume DIR`): outputs after the checkpoint are
+/// replaced, and the result is the same as that of a run never stopped.
+pub fn resume(dir: &Path, opts: &RunOptions, progress: &mut dyn Progress) -> Result<Summary, RunError> {
+    let (scenario, ck) = load_checkpoint(dir)?;
+    resume_from(&scenario, ck, opts, progress)
+}
+
+/// Read the checkpoint in `dir` and the scenario it holds (writing into
+/// `dir`).
+pub fn load_checkpoint(dir: &Path) -> Result<(Scenario, Checkpoint), RunError> {
+    let path = dir.join(CHECKPOINT);
+    let text = std::fs::read_to_string(&path).map_err(|source| RunError::Io { path: path.clone(), source })?;
+    let ck: Checkpoint = serde_json::from_str(&text)
+        .map_err(|e| RunError::Unsupported(format!("{}: not a checkpoint of this version: {e}", path.display())))?;
+    if ck.version != 1 {
+        return Err(RunError::Unsupported(format!("{}: checkpoint version {} unknown", path.display(), ck.version)));
+    }
+    let overrides = Overrides { out: Some(dir.to_path_buf()), ..ck.overrides.clone() };
+    let scenario = Scenario::parse_with(&ck.source, &ck.file, &overrides)
+        .map_err(|e| RunError::Unsupported(format!("{}: the saved scenario: {e}", path.display())))?;
+    Ok((scenario, ck))
+}
+
+/// Go on with `scenario` from checkpoint `ck` (see [`load_checkpoint`]).
+pub fn resume_from(
+    scenario: &Scenario,
+    ck: Checkpoint,
+    opts: &RunOptions,
+    progress: &mut dyn Progress,
+) -> Result<Summary, RunError> {
+    run_with(scenario, opts, progress, Some(ck))
+}
+
+fn run_with(
+    scenario: &Scenario,
+    opts: &RunOptions,
+    progress: &mut dyn Progress,
+    checkpoint: Option<Checkpoint>,
+) -> Result<Summary, RunError> {
     // The whole run executes on the pool, so that its element loops start
     // from a worker thread and a one-thread pool runs them in place.
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.unwrap_or(0))
         .build()
         .map_err(|e| RunError::Unsupported(format!("cannot start the worker threads: {e}")))?;
-    pool.install(|| run_on_pool(scenario, opts, progress))
+    pool.install(|| run_on_pool(scenario, opts, progress, checkpoint))
 }
 
-fn run_on_pool(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) -> Result<Summary, RunError> {
+fn run_on_pool(
+    scenario: &Scenario,
+    opts: &RunOptions,
+    progress: &mut dyn Progress,
+    checkpoint: Option<Checkpoint>,
+) -> Result<Summary, RunError> {
     let dir = scenario.output.dir.clone();
     std::fs::create_dir_all(&dir).map_err(|source| RunError::Io { path: dir.clone(), source })?;
     let summary_path = dir.join("summary.json");
@@ -168,7 +267,7 @@ fn run_on_pool(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progre
             };
             summary.integrator = Some(integrator.clone());
             progress.start(*t_end);
-            let r = dynamic(scenario, &model, &dir, integrator, &dopts, progress);
+            let r = dynamic(scenario, &model, &dir, integrator, &dopts, progress, checkpoint);
             progress.finish();
             if let Some(stats) = &r.stats {
                 fill_dynamic(&mut summary, stats);
@@ -324,6 +423,10 @@ struct Recorder<'a> {
     energy_scale: f64,
     /// Total energy less the follower work at the first output [J].
     first_net: Option<f64>,
+    /// The scenario (kept in checkpoints) and the checkpoint interval.
+    scenario: &'a Scenario,
+    dir: PathBuf,
+    next_checkpoint: f64,
 }
 
 impl Recorder<'_> {
@@ -406,6 +509,37 @@ impl Observer for Recorder<'_> {
         Ok(())
     }
 
+    fn checkpoint(&mut self, t: f64, state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
+        let Some(every) = self.scenario.output.checkpoint_every else { return Ok(()) };
+        if t < self.next_checkpoint - 1e-9 * every {
+            return Ok(());
+        }
+        self.next_checkpoint = t + every;
+        let ck = Checkpoint {
+            version: 1,
+            file: self.scenario.file.clone(),
+            source: self.scenario.source.clone(),
+            overrides: self.scenario.overrides.clone(),
+            recorder: RecorderState {
+                outputs: self.outputs,
+                shapes: self.shapes.clone(),
+                last: self.last.clone(),
+                last_t: self.last_t,
+                first_balance: self.first_balance,
+                max_drift: self.max_drift,
+                last_energies: self.last_energies,
+                energy_scale: self.energy_scale,
+                first_net: self.first_net,
+                vtk_series: self.vtk.as_ref().map(|v| v.series().to_vec()).unwrap_or_default(),
+                next_checkpoint: self.next_checkpoint,
+            },
+            integrator: state(),
+        };
+        let path = self.dir.join(CHECKPOINT);
+        let json = serde_json::to_vec(&ck).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        output::write_atomic(&path, &json).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    }
+
     fn step(&mut self, t: f64, steps: usize) -> bool {
         self.stats.steps = steps;
         self.stats.t_reached = t;
@@ -432,16 +566,19 @@ fn dynamic(
     integrator: &str,
     opts: &DynamicOptions,
     progress: &mut dyn Progress,
+    checkpoint: Option<Checkpoint>,
 ) -> DynamicOutcome {
     let fail =
         |e: String| DynamicOutcome { stats: None, sensors: SensorReadings::new(), error: Some(e), stopped: None };
     // Outputs of an earlier run in the same directory would mix with this
-    // one's: remove the files this run writes (and only those).
-    if let Ok(entries) = std::fs::read_dir(dir) {
+    // one's: remove the files this run writes (and only those) -- unless
+    // this run resumes that one.
+    let entries = if checkpoint.is_none() { std::fs::read_dir(dir).ok() } else { None };
+    if let Some(entries) = entries {
         for entry in entries.flatten() {
             let name = entry.file_name().to_string_lossy().into_owned();
             let ours = (name.starts_with("plate_") && name.ends_with(".vtu"))
-                || ["plate.pvd", "sensors.csv", "energy.csv", "sensors.png", "energy.png", "plate.png"]
+                || ["plate.pvd", "sensors.csv", "energy.csv", "sensors.png", "energy.png", "plate.png", CHECKPOINT]
                     .contains(&name.as_str());
             if ours {
                 let _ = std::fs::remove_file(entry.path());
@@ -454,17 +591,29 @@ fn dynamic(
             columns.push(format!("{}.{c}", s.name));
         }
     }
-    let sensors_csv = match CsvWriter::create(&dir.join("sensors.csv"), &columns) {
+    let (recorded, state) = match checkpoint {
+        Some(ck) => (ck.recorder, Some(ck.integrator)),
+        None => (RecorderState::default(), None),
+    };
+    let open = |name: &str, columns: &[String]| match state {
+        Some(_) => CsvWriter::resume(&dir.join(name), columns, recorded.outputs),
+        None => CsvWriter::create(&dir.join(name), columns),
+    };
+    let sensors_csv = match open("sensors.csv", &columns) {
         Ok(w) => w,
         Err(e) => return fail(format!("cannot write sensors.csv: {e}")),
     };
     let energy_cols: Vec<String> =
         ["t", "kinetic", "elastic", "potential", "total", "dissipated"].iter().map(|s| s.to_string()).collect();
-    let energy_csv = match CsvWriter::create(&dir.join("energy.csv"), &energy_cols) {
+    let energy_csv = match open("energy.csv", &energy_cols) {
         Ok(w) => w,
         Err(e) => return fail(format!("cannot write energy.csv: {e}")),
     };
-    let vtk = scenario.output.vtk.then(|| VtkWriter::new(&model.mesh, dir));
+    let vtk = scenario.output.vtk.then(|| {
+        let mut w = VtkWriter::new(&model.mesh, dir);
+        w.restore_series(recorded.vtk_series.clone());
+        w
+    });
     let damping = Damping { mass: scenario.damping_mass, stiffness: scenario.damping_stiffness };
     let mut sys = match System::new(model, damping) {
         Ok(s) => s,
@@ -480,21 +629,31 @@ fn dynamic(
         energy_csv,
         vtk,
         progress,
-        outputs: 0,
+        outputs: recorded.outputs,
         t_end: opts.t_end,
-        shapes: Vec::new(),
-        last: SensorReadings::new(),
-        last_t: 0.0,
+        shapes: recorded.shapes,
+        last: recorded.last,
+        last_t: recorded.last_t,
         stats: DynamicStats::default(),
-        first_balance: None,
-        max_drift: 0.0,
-        last_energies: Energies::default(),
-        energy_scale: 0.0,
-        first_net: None,
+        first_balance: recorded.first_balance,
+        max_drift: recorded.max_drift,
+        last_energies: recorded.last_energies,
+        energy_scale: recorded.energy_scale,
+        first_net: recorded.first_net,
+        scenario,
+        dir: dir.to_path_buf(),
+        next_checkpoint: recorded.next_checkpoint,
     };
-    let result = match integrator {
-        "generalized-alpha" => generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
-        _ => verlet::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
+    let result = match (integrator, state) {
+        ("generalized-alpha", None) => generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
+        ("generalized-alpha", Some(IntegratorState::GeneralizedAlpha(s))) => {
+            generalized_alpha::integrate_from(&mut sys, &mut x, &mut v, opts, &mut rec, Some(s))
+        }
+        (_, None) => verlet::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
+        (_, Some(IntegratorState::Verlet(s))) => {
+            verlet::integrate_from(&mut sys, &mut x, &mut v, opts, &mut rec, Some(s))
+        }
+        _ => Err(DynamicError::Options("the checkpoint was written by another integrator".into())),
     };
     // Whatever happened, what was written stays valid: close the series.
     let mut post = Vec::new();

@@ -121,3 +121,23 @@ dir = "res"
     assert!(summary["status"].as_str().unwrap().starts_with("error"), "{summary}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_run_resumes_from_its_directory() {
+    let dir = temp_dir("resume");
+    let b1 = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/b1.toml")).unwrap();
+    let src = b1.replace("[output]\n", "[output]\ncheckpoint_every = 0.02\n").replace("plots = true", "plots = false");
+    std::fs::write(dir.join("case.toml"), src).unwrap();
+    let args = ["--elements", "4,4", "--t-end", "0.05", "--out", "res"];
+    let out = lamina().arg("run").arg("case.toml").args(args).current_dir(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let whole = std::fs::read_to_string(dir.join("res/sensors.csv")).unwrap();
+    let out = lamina().args(["run", "--resume", "res"]).current_dir(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("resuming from t = 0.03"));
+    assert_eq!(std::fs::read_to_string(dir.join("res/sensors.csv")).unwrap(), whole);
+    // A scenario and --resume together is a usage error.
+    let bad = lamina().args(["run", "case.toml", "--resume", "res"]).current_dir(&dir).output().unwrap();
+    assert!(!bad.status.success());
+    std::fs::remove_dir_all(&dir).ok();
+}

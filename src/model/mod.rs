@@ -19,6 +19,10 @@ use crate::mesh::Mesh;
 /// [`Model::elastic_tangent`].
 pub const TANGENT_CHUNK: usize = 256;
 
+/// Fewest nodes per task of the parallel node gather: below this the gather
+/// runs on the calling thread (cheaper than waking a worker).
+const GATHER_MIN_NODES: usize = 2048;
+
 /// Work arrays of the batched elastic force ([`Model::elastic_force_with`]):
 /// element displacements and forces, contiguous and element-major, and the
 /// energy of each block.
@@ -147,7 +151,7 @@ impl Model {
         });
         let fe = &work.fe;
         let (nx, ny) = (mesh.nx, mesh.ny);
-        f.par_chunks_mut(12).enumerate().for_each(|(node, out)| {
+        f.par_chunks_mut(12).enumerate().with_min_len(GATHER_MIN_NODES).for_each(|(node, out)| {
             let (i, j) = (node % (nx + 1), node / (nx + 1));
             out.fill(0.0);
             for (corner, &(ci, cj)) in CORNERS.iter().enumerate() {

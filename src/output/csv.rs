@@ -20,6 +20,30 @@ impl CsvWriter {
         Ok(Self { out, path: path.to_path_buf(), columns: columns.len() })
     }
 
+    /// Reopen `path`, written by an earlier run with the header `columns`,
+    /// keeping its first `rows` rows and dropping any after them (a run
+    /// resumed from a checkpoint); rows are then appended.
+    pub fn resume(path: &Path, columns: &[String], rows: usize) -> std::io::Result<Self> {
+        let bad = |why: String| std::io::Error::new(std::io::ErrorKind::InvalidData, why);
+        let text = std::fs::read_to_string(path)?;
+        let mut lines = text.lines();
+        if lines.next() != Some(columns.join(",").as_str()) {
+            return Err(bad(format!("{} does not have the columns of this scenario", path.display())));
+        }
+        let kept: Vec<&str> = lines.take(rows).collect();
+        if kept.len() < rows {
+            return Err(bad(format!("{} holds {} rows, the checkpoint needs {rows}", path.display(), kept.len())));
+        }
+        let mut body = columns.join(",") + "\n";
+        for l in kept {
+            body += l;
+            body += "\n";
+        }
+        super::write_atomic(path, body.as_bytes())?;
+        let out = BufWriter::new(std::fs::OpenOptions::new().append(true).open(path)?);
+        Ok(Self { out, path: path.to_path_buf(), columns: columns.len() })
+    }
+
     /// Append one row (as many values as columns; all finite).
     pub fn row(&mut self, values: &[f64]) -> std::io::Result<()> {
         debug_assert_eq!(values.len(), self.columns);

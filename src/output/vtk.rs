@@ -79,6 +79,16 @@ impl VtkWriter {
         self
     }
 
+    /// The steps written so far, `(t, file name)`.
+    pub fn series(&self) -> &[(f64, String)] {
+        &self.series
+    }
+
+    /// Take up the steps an earlier run wrote (resuming from a checkpoint).
+    pub fn restore_series(&mut self, series: Vec<(f64, String)>) {
+        self.series = series;
+    }
+
     /// Number of sample points.
     pub fn n_points(&self) -> usize {
         self.samples.len()

@@ -102,6 +102,10 @@ pub struct OutputSpec {
     pub vtk: bool,
     /// Write PNG plots.
     pub plots: bool,
+    /// Write `checkpoint.json` at the first output step at least this far
+    /// [s of simulated time] past the last one (dynamic runs; `None`: no
+    /// checkpoints). `lamina run --resume DIR` goes on from it.
+    pub checkpoint_every: Option<f64>,
 }
 
 /// A named sensor at a material point.
@@ -180,6 +184,12 @@ pub struct Scenario {
     pub output: OutputSpec,
     /// Initial velocity field (dynamic analyses).
     pub initial: InitialVelocity,
+    /// The text it was parsed from and the command-line overrides applied
+    /// (a checkpoint keeps both, so that a run resumes from its directory
+    /// alone).
+    pub source: String,
+    /// See [`Scenario::source`].
+    pub overrides: Overrides,
 }
 
 /// Largest element count accepted per direction (a mesh beyond this is
@@ -564,12 +574,24 @@ impl Scenario {
         }
         consistency(&ck, &spec, &mesh, &supports, &analysis, formulation)?;
         let output = match &spec.output {
-            None => OutputSpec { dir: PathBuf::from("out"), every: None, vtk: false, plots: false },
+            None => {
+                OutputSpec { dir: PathBuf::from("out"), every: None, vtk: false, plots: false, checkpoint_every: None }
+            }
             Some(o) => OutputSpec {
                 dir: o.dir.as_ref().map(|d| PathBuf::from(d.get_ref())).unwrap_or_else(|| PathBuf::from("out")),
                 every: o.every.as_ref().map(|e| ck.positive(e, "output.every", "s")).transpose()?,
                 vtk: o.vtk.unwrap_or(false),
                 plots: o.plots.unwrap_or(false),
+                checkpoint_every: match &o.checkpoint_every {
+                    Some(c) if !matches!(analysis, Analysis::Dynamic { .. }) => {
+                        return Err(ck.err(
+                            Some(c.span()),
+                            "output.checkpoint_every",
+                            "checkpoints are written by dynamic analyses only",
+                        ))
+                    }
+                    c => c.as_ref().map(|c| ck.positive(c, "output.checkpoint_every", "s")).transpose()?,
+                },
             },
         };
         Ok(Self {
@@ -588,6 +610,8 @@ impl Scenario {
             sensors,
             output,
             initial,
+            source: src.to_string(),
+            overrides: overrides.clone(),
         })
     }
 
@@ -1020,7 +1044,7 @@ fn analysis(ck: &Checker, a: &AnalysisSpec) -> Result<Analysis, ScenarioError> {
 /// Values given on the command line that replace those of the file
 /// (SCENARIO.md: `--formulation`, `--elements`, `--dt`, `--t-end`, `--out`).
 /// They are checked like file values; messages then name the command line.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Overrides {
     /// `model.formulation`
     pub formulation: Option<String>,
@@ -1056,7 +1080,13 @@ impl Overrides {
             spec.analysis.t_end = Some(Spanned::new(OVERRIDE..OVERRIDE, t));
         }
         if let Some(out) = &self.out {
-            let o = spec.output.get_or_insert(schema::OutputTable { dir: None, every: None, vtk: None, plots: None });
+            let o = spec.output.get_or_insert(schema::OutputTable {
+                dir: None,
+                every: None,
+                vtk: None,
+                plots: None,
+                checkpoint_every: None,
+            });
             o.dir = Some(Spanned::new(OVERRIDE..OVERRIDE, out.display().to_string()));
         }
     }

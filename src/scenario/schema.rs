@@ -217,6 +217,8 @@ pub struct OutputTable {
     pub vtk: Option<bool>,
     /// write PNG plots
     pub plots: Option<bool>,
+    /// checkpoint interval of a dynamic run [s of simulated time]
+    pub checkpoint_every: Option<Spanned<f64>>,
 }
 
 /// The dotted key a toml/serde error is about: the table header in force at

@@ -24,6 +24,7 @@
 use super::linear::{cholesky, Factor, LinearError};
 use crate::model::mass::KroneckerMass;
 use crate::model::{ForceWork, Model, SparseTangent};
+use serde::{Deserialize, Serialize};
 
 /// How `M` and `M^-1` are applied.
 enum MassOperator {
@@ -48,7 +49,7 @@ pub struct Damping {
 }
 
 /// Energies at one instant [J].
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Energies {
     /// `1/2 v^T M v`
     pub kinetic: f64,
@@ -74,11 +75,36 @@ impl Energies {
     }
 }
 
+/// Everything an integrator needs to go on from an output step exactly as
+/// if it had not stopped there (a checkpoint; `lamina run --resume`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum IntegratorState {
+    /// Velocity Verlet.
+    Verlet(super::verlet::State),
+    /// Generalized-alpha.
+    GeneralizedAlpha(super::generalized_alpha::State),
+}
+
+impl IntegratorState {
+    /// The time of the state [s].
+    pub fn t(&self) -> f64 {
+        match self {
+            Self::Verlet(s) => s.t,
+            Self::GeneralizedAlpha(s) => s.t,
+        }
+    }
+}
+
 /// Receives the results of a time integration.
 pub trait Observer {
     /// Called at `t = 0` and at every output time with the free
     /// displacements `x`, velocities `v` and the energies.
     fn output(&mut self, t: f64, x: &[f64], v: &[f64], energies: &Energies) -> Result<(), String>;
+    /// Called after every output but the first: `state()` gives the
+    /// integrator's state there, for a checkpoint (the default keeps none).
+    fn checkpoint(&mut self, _t: f64, _state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
+        Ok(())
+    }
     /// Called after every step (progress reporting); return `false` to stop.
     fn step(&mut self, _t: f64, _steps: usize) -> bool {
         true
@@ -111,7 +137,7 @@ impl Default for DynamicOptions {
 }
 
 /// What a time integration did.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct DynamicStats {
     /// Steps taken (cut-back sub-steps counted).
     pub steps: usize,
@@ -145,7 +171,7 @@ pub struct DynamicStats {
 /// Wall time [s] spent in the parts of an implicit step (measured with
 /// `std::time::Instant` around each call): the profile that the benchmark
 /// table reports.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Timings {
     /// Element tangents and their assembly.
     pub tangent_s: f64,
@@ -431,6 +457,16 @@ impl<'a> System<'a> {
         }
     }
 
+    /// The warm start of the power iteration of [`System::omega_max`].
+    pub fn power_vector(&self) -> &[f64] {
+        &self.power.y
+    }
+
+    /// Set the warm start of the power iteration (resuming a run).
+    pub fn set_power_vector(&mut self, y: &[f64]) {
+        self.power.y.copy_from_slice(y);
+    }
+
     /// `true` if `M` is applied in the O(N) Kronecker form.
     pub fn kronecker_mass(&self) -> bool {
         matches!(self.mass, MassOperator::Kronecker(..))
@@ -524,7 +560,7 @@ pub fn schedule(t_end: f64, dt: f64, every: Option<f64>) -> (f64, usize, usize) 
 }
 
 /// Energy bookkeeping and divergence detection shared by the integrators.
-#[derive(Debug)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EnergyMonitor {
     initial: f64,
     scale: f64,

@@ -44,10 +44,11 @@
 //! steps, recursively (at most [`MAX_HALVINGS`] times).
 
 use super::dynamics::{
-    schedule, DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, Observer, System,
+    schedule, DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, IntegratorState, Observer, System,
 };
 use super::linear::{Factor, SparseSolver};
 use crate::model::SparseTangent;
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 /// A Newton iteration that reduces the residual by less than this factor
@@ -107,6 +108,8 @@ struct Stepper<'s, 'm> {
     iteration: SparseTangent,
     solver: SparseSolver,
     factor: Option<(Factor, f64)>,
+    /// The state the factorization was made at.
+    factor_x: Vec<f64>,
     /// Steps that start with a fresh factorization before one is carried
     /// over again.
     skip_carry: usize,
@@ -149,6 +152,8 @@ impl Stepper<'_, '_> {
         self.stats.timings.factorization_s += clock.elapsed().as_secs_f64();
         self.stats.factorizations += 1;
         self.factor = Some((f, h));
+        self.factor_x.clear();
+        self.factor_x.extend_from_slice(x);
         Ok(())
     }
 
@@ -285,6 +290,41 @@ impl Stepper<'_, '_> {
     }
 }
 
+/// The integrator's state after an output step: with it,
+/// [`integrate_from`] goes on exactly as the run would have (the
+/// factorization in use is redone from the state it was made at).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct State {
+    /// Time [s].
+    pub t: f64,
+    /// Steps of the schedule done.
+    pub step: usize,
+    /// Free displacements.
+    pub x: Vec<f64>,
+    /// Free velocities.
+    pub v: Vec<f64>,
+    /// Accelerations `x''`.
+    pub acc: Vec<f64>,
+    /// The method's acceleration-like variable.
+    pub a: Vec<f64>,
+    /// Damping power at the last step [W].
+    pub power: f64,
+    /// Follower-load power at the last step [W].
+    pub load_power: f64,
+    /// Elastic energy at the last step [J].
+    pub elastic: f64,
+    /// Where and for which step the factorization in use was made.
+    pub factor_at: Option<(Vec<f64>, f64)>,
+    /// Steps left that start with a fresh factorization.
+    pub skip_carry: usize,
+    /// Statistics so far.
+    pub stats: DynamicStats,
+    /// Energies at the last output.
+    pub energies: Energies,
+    /// The energy balance so far.
+    pub monitor: EnergyMonitor,
+}
+
 /// Integrate from `(x, v)` at `t = 0` to `opts.t_end` with step `opts.dt`.
 pub fn integrate(
     sys: &mut System,
@@ -293,43 +333,85 @@ pub fn integrate(
     opts: &DynamicOptions,
     obs: &mut dyn Observer,
 ) -> Result<DynamicStats, DynamicError> {
+    integrate_from(sys, x, v, opts, obs, None)
+}
+
+/// Integrate to `opts.t_end` from `(x, v)` at `t = 0`, or from a state
+/// saved at an output step (`resume`; `x` and `v` then receive it). The
+/// resumed run takes the same steps and gives the same bits as the run that
+/// saved the state.
+pub fn integrate_from(
+    sys: &mut System,
+    x: &mut [f64],
+    v: &mut [f64],
+    opts: &DynamicOptions,
+    obs: &mut dyn Observer,
+    resume: Option<State>,
+) -> Result<DynamicStats, DynamicError> {
     let dt =
         opts.dt.ok_or_else(|| DynamicError::Options("the generalized-alpha integrator needs a time step dt".into()))?;
     if !(0.0..=1.0).contains(&opts.rho_inf) {
         return Err(DynamicError::Options(format!("rho_inf must lie in [0, 1], got {}", opts.rho_inf)));
     }
     let n = sys.n();
-    let mut acc = vec![0.0; n];
-    let info = sys.force(x, v, &mut acc);
-    let (elastic, power, load_power) = (info.elastic, info.damping_power, info.load_power);
-    sys.solve_mass(&mut acc).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
+    if let Some(s) = &resume {
+        if [s.x.len(), s.v.len(), s.acc.len(), s.a.len()].iter().any(|&l| l != n) {
+            return Err(DynamicError::Options("the saved state does not fit this model".into()));
+        }
+        x.copy_from_slice(&s.x);
+        v.copy_from_slice(&s.v);
+    }
+    let (h, steps, per_output) = schedule(opts.t_end, dt, opts.every);
     let tangent = sys.model.new_tangent();
     let iteration = tangent.clone();
-    let (h, steps, per_output) = schedule(opts.t_end, dt, opts.every);
+    let mass = sys.model.mass_matrix();
     let mut st = Stepper {
         c: Coefficients::new(opts.rho_inf),
         opts,
         x: x.to_vec(),
         v: v.to_vec(),
-        a: acc.clone(),
-        acc,
-        power,
-        load_power,
-        elastic,
-        mass: sys.model.mass_matrix(),
+        a: Vec::new(),
+        acc: Vec::new(),
+        power: 0.0,
+        load_power: 0.0,
+        elastic: 0.0,
+        mass,
         tangent,
         iteration,
         solver: SparseSolver::new(),
         factor: None,
+        factor_x: Vec::new(),
         skip_carry: 0,
         stats: DynamicStats { dt: h, ..Default::default() },
         sys,
     };
-    let mut e = Energies { kinetic: st.sys.kinetic(v), elastic, potential: st.sys.potential(x), ..Default::default() };
-    let mut monitor = EnergyMonitor::new(&e);
-    obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
-    let mut t = 0.0;
-    for step in 1..=steps {
+    let (mut t, first, mut e, mut monitor) = match resume {
+        Some(s) => {
+            (st.acc, st.a, st.power, st.load_power, st.elastic) = (s.acc, s.a, s.power, s.load_power, s.elastic);
+            if let Some((xf, hf)) = s.factor_at {
+                st.refresh(&xf, hf).map_err(|why| DynamicError::Diverged { t: s.t, why })?;
+            }
+            (st.skip_carry, st.stats) = (s.skip_carry, s.stats);
+            (s.t, s.step + 1, s.energies, s.monitor)
+        }
+        None => {
+            let mut acc = vec![0.0; n];
+            let info = st.sys.force(x, v, &mut acc);
+            (st.elastic, st.power, st.load_power) = (info.elastic, info.damping_power, info.load_power);
+            st.sys.solve_mass(&mut acc).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
+            (st.a, st.acc) = (acc.clone(), acc);
+            let e = Energies {
+                kinetic: st.sys.kinetic(v),
+                elastic: st.elastic,
+                potential: st.sys.potential(x),
+                ..Default::default()
+            };
+            let monitor = EnergyMonitor::new(&e);
+            obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
+            (0.0, 1, e, monitor)
+        }
+    };
+    for step in first..=steps {
         let hs = if step == steps { opts.t_end - t } else { h };
         st.advance(hs, t, 0)?;
         t = if step == steps { opts.t_end } else { t + hs };
@@ -343,6 +425,27 @@ pub fn integrate(
             };
             monitor.record(t, &e)?;
             obs.output(t, &st.x, &st.v, &e).map_err(DynamicError::Output)?;
+            if step < steps {
+                let state = || {
+                    IntegratorState::GeneralizedAlpha(State {
+                        t,
+                        step,
+                        x: st.x.clone(),
+                        v: st.v.clone(),
+                        acc: st.acc.clone(),
+                        a: st.a.clone(),
+                        power: st.power,
+                        load_power: st.load_power,
+                        elastic: st.elastic,
+                        factor_at: st.factor.as_ref().map(|(_, hf)| (st.factor_x.clone(), *hf)),
+                        skip_carry: st.skip_carry,
+                        stats: st.stats.clone(),
+                        energies: e,
+                        monitor: monitor.clone(),
+                    })
+                };
+                obs.checkpoint(t, &state).map_err(DynamicError::Output)?;
+            }
         }
         if !obs.step(t, step) {
             return Err(DynamicError::Stopped(t));

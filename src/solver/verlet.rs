@@ -18,7 +18,10 @@
 //! 6 % of the steps between two refreshes). A step given by the user is kept as given. Steps always land on
 //! the output times. Damping forces use the half-step velocity.
 
-use super::dynamics::{DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, Observer, System};
+use super::dynamics::{
+    DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, IntegratorState, Observer, System,
+};
+use serde::{Deserialize, Serialize};
 
 /// Power iterations of the first estimate of the highest frequency.
 const INITIAL_ITERATIONS: usize = 80;
@@ -36,6 +39,37 @@ fn fit(limit: f64, every: Option<f64>) -> f64 {
     }
 }
 
+/// The integrator's state after an output step: with it,
+/// [`integrate_from`] goes on exactly as the run would have.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct State {
+    /// Time [s].
+    pub t: f64,
+    /// Free displacements.
+    pub x: Vec<f64>,
+    /// Free velocities.
+    pub v: Vec<f64>,
+    /// Accelerations `M^-1 r(x, v)`.
+    pub a: Vec<f64>,
+    /// Current step [s].
+    pub h: f64,
+    /// Index of the next output time.
+    pub k_out: usize,
+    /// Steps taken.
+    pub steps: usize,
+    /// Steps since the last refresh of the stability estimate.
+    pub since_refresh: usize,
+    /// Energies at the last output, with the dissipated energy and the
+    /// follower work integrated so far.
+    pub energies: Energies,
+    /// The energy balance so far.
+    pub monitor: EnergyMonitor,
+    /// Statistics so far.
+    pub stats: DynamicStats,
+    /// Warm start of the stability estimate.
+    pub power: Vec<f64>,
+}
+
 /// Integrate from `(x, v)` at `t = 0` to `opts.t_end`.
 pub fn integrate(
     sys: &mut System,
@@ -44,35 +78,60 @@ pub fn integrate(
     opts: &DynamicOptions,
     obs: &mut dyn Observer,
 ) -> Result<DynamicStats, DynamicError> {
+    integrate_from(sys, x, v, opts, obs, None)
+}
+
+/// Integrate to `opts.t_end` from `(x, v)` at `t = 0`, or from a state
+/// saved at an output step (`resume`; `x` and `v` then receive it). The
+/// resumed run takes the same steps and gives the same bits as the run that
+/// saved the state.
+pub fn integrate_from(
+    sys: &mut System,
+    x: &mut [f64],
+    v: &mut [f64],
+    opts: &DynamicOptions,
+    obs: &mut dyn Observer,
+    resume: Option<State>,
+) -> Result<DynamicStats, DynamicError> {
     let n = sys.n();
-    let mut stats = DynamicStats::default();
     let auto = opts.dt.is_none();
-    let mut h = match opts.dt {
-        Some(dt) => fit(dt, opts.every),
-        None => {
-            let w = sys.omega_max(x, v, INITIAL_ITERATIONS).unwrap_or(0.0);
-            if !(w.is_finite() && w > 0.0) {
-                return Err(DynamicError::Options(
-                    "dt = auto: the highest frequency could not be estimated; give dt".into(),
-                ));
+    let mut r = vec![0.0; n];
+    let (mut t, mut h, mut a, mut k_out, mut steps, mut since_refresh, mut e, mut monitor, mut stats) = match resume {
+        Some(st) => {
+            if st.x.len() != n || st.v.len() != n || st.a.len() != n || st.power.len() != n {
+                return Err(DynamicError::Options("the saved state does not fit this model".into()));
             }
-            stats.omega_max = Some(w);
-            fit(opts.safety * 2.0 / w, opts.every)
+            x.copy_from_slice(&st.x);
+            v.copy_from_slice(&st.v);
+            sys.set_power_vector(&st.power);
+            (st.t, st.h, st.a, st.k_out, st.steps, st.since_refresh, st.energies, st.monitor, st.stats)
+        }
+        None => {
+            let mut stats = DynamicStats::default();
+            let h = match opts.dt {
+                Some(dt) => fit(dt, opts.every),
+                None => {
+                    let w = sys.omega_max(x, v, INITIAL_ITERATIONS).unwrap_or(0.0);
+                    if !(w.is_finite() && w > 0.0) {
+                        return Err(DynamicError::Options(
+                            "dt = auto: the highest frequency could not be estimated; give dt".into(),
+                        ));
+                    }
+                    stats.omega_max = Some(w);
+                    fit(opts.safety * 2.0 / w, opts.every)
+                }
+            };
+            stats.dt = h;
+            let mut a = vec![0.0; n];
+            let elastic = sys.force(x, v, &mut r).elastic;
+            a.copy_from_slice(&r);
+            sys.solve_mass(&mut a).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
+            let e = Energies { kinetic: sys.kinetic(v), elastic, potential: sys.potential(x), ..Default::default() };
+            let monitor = EnergyMonitor::new(&e);
+            obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
+            (0.0, h, a, 1usize, 0usize, 0usize, e, monitor, stats)
         }
     };
-    stats.dt = h;
-    let mut r = vec![0.0; n];
-    let mut a = vec![0.0; n];
-    let mut elastic = sys.force(x, v, &mut r).elastic;
-    a.copy_from_slice(&r);
-    sys.solve_mass(&mut a).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
-    let mut e = Energies { kinetic: sys.kinetic(v), elastic, potential: sys.potential(x), ..Default::default() };
-    let mut monitor = EnergyMonitor::new(&e);
-    obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
-    let mut t = 0.0;
-    let mut k_out = 1usize;
-    let mut steps = 0usize;
-    let mut since_refresh = 0usize;
     while t < opts.t_end {
         let target = match opts.every {
             Some(every) => (k_out as f64 * every).min(opts.t_end),
@@ -87,7 +146,7 @@ pub fn integrate(
             *xi += hs * vi;
         }
         let info = sys.force(x, v, &mut r);
-        elastic = info.elastic;
+        let elastic = info.elastic;
         e.dissipated += hs * info.damping_power;
         e.external_work += hs * info.load_power;
         t = if landed { target } else { t + hs };
@@ -128,6 +187,25 @@ pub fn integrate(
                     h = fit(limit, opts.every);
                 }
             }
+        }
+        if output && t < opts.t_end {
+            let state = || {
+                IntegratorState::Verlet(State {
+                    t,
+                    x: x.to_vec(),
+                    v: v.to_vec(),
+                    a: a.clone(),
+                    h,
+                    k_out,
+                    steps,
+                    since_refresh,
+                    energies: e,
+                    monitor: monitor.clone(),
+                    stats: stats.clone(),
+                    power: sys.power_vector().to_vec(),
+                })
+            };
+            obs.checkpoint(t, &state).map_err(DynamicError::Output)?;
         }
         if !obs.step(t, steps) {
             return Err(DynamicError::Stopped(t));
