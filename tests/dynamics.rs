@@ -390,3 +390,23 @@ fn results_have_the_same_bits_for_one_and_two_threads() {
         assert_eq!(a, b);
     }
 }
+
+#[test]
+fn verlet_auto_step_stays_stable_with_strong_kelvin_voigt_damping() {
+    // A damping ratio far above 1 at the highest frequency: the undamped
+    // limit 2 / omega would be unstable; the damped limit is not.
+    let mut case = Case::new("b1", FormulationKind::LocalCauchy, (6, 6), 0.2);
+    let model = case.scenario.build_model();
+    let mut sys = System::new(&model, Damping::default()).unwrap();
+    let zero = vec![0.0; model.n_free()];
+    let w = sys.omega_max(&zero, &zero, 80).unwrap();
+    case.scenario.damping_stiffness = 20.0 / w;
+    let (stats, trace) = case.run("verlet", None, Some(0.01), 0.9);
+    let limit = verlet::stable_step(w, case.scenario.damping_stiffness);
+    assert!(stats.dt <= 0.8 * limit * (1.0 + 1e-9) && limit < 0.1 * 2.0 / w, "dt {} vs {limit}", stats.dt);
+    // Damping only takes energy away.
+    let e = trace.energy.last().unwrap();
+    assert!(
+        e.dissipated > 0.0 && e.total() <= 1e-9 && drift(&trace).iter().all(|d| d.abs() < 1e-3 * exchanged(&trace))
+    );
+}

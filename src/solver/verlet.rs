@@ -10,7 +10,8 @@
 //! The constant mass matrix is factorized once. Stable for `h < 2 /
 //! omega_max`. With `dt = auto` the highest frequency is estimated by power
 //! iteration on `M^-1 K` at the initial state and the step is
-//! `safety * 2 / omega_max`; as the plate deforms (a stretched membrane
+//! `safety * 2 / omega_max` (shortened for Kelvin–Voigt damping, see
+//! [`stable_step`]); as the plate deforms (a stretched membrane
 //! stiffens) the estimate is refreshed every [`REFRESH_STEPS`] steps by a
 //! few warm-started power iterations whose products `K y` are directional
 //! derivatives of the force, and the step is shortened if the limit came
@@ -29,6 +30,18 @@ const INITIAL_ITERATIONS: usize = 80;
 pub const REFRESH_ITERATIONS: usize = 12;
 /// Steps between two refreshes of the frequency estimate.
 pub const REFRESH_STEPS: usize = 200;
+
+/// The stability limit of the central-difference (Verlet) step for the
+/// highest angular frequency `omega` with Kelvin–Voigt damping `beta` [s],
+/// whose damping ratio at that frequency is `zeta = beta omega / 2`:
+/// `h = (2 / omega) (sqrt(1 + zeta^2) - zeta)` (Belytschko, Liu & Moran,
+/// Nonlinear Finite Elements, §6.2); `2 / omega` without damping. The
+/// mass-proportional damping does not shorten it (it damps the low
+/// frequencies, the limit comes from the highest).
+pub fn stable_step(omega: f64, beta: f64) -> f64 {
+    let zeta = 0.5 * beta * omega;
+    2.0 / omega * ((1.0 + zeta * zeta).sqrt() - zeta)
+}
 
 /// The largest step not above `limit` that divides the output interval.
 fn fit(limit: f64, every: Option<f64>) -> f64 {
@@ -118,7 +131,7 @@ pub fn integrate_from(
                         ));
                     }
                     stats.omega_max = Some(w);
-                    fit(opts.safety * 2.0 / w, opts.every)
+                    fit(opts.safety * stable_step(w, sys.damping.stiffness), opts.every)
                 }
             };
             stats.dt = h;
@@ -182,7 +195,7 @@ pub fn integrate_from(
             since_refresh = 0;
             if let Some(w) = sys.omega_max(x, v, REFRESH_ITERATIONS) {
                 stats.omega_max = Some(stats.omega_max.unwrap_or(0.0).max(w));
-                let limit = opts.safety * 2.0 / w;
+                let limit = opts.safety * stable_step(w, sys.damping.stiffness);
                 if limit < h {
                     h = fit(limit, opts.every);
                 }
