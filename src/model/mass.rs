@@ -86,6 +86,7 @@ impl BandCholesky {
     /// Factorize the dense symmetric `a` (only the band is read); `None`
     /// if it is not positive definite.
     pub fn new(a: &[Vec<f64>], half: usize) -> Option<Self> {
+        assert!(half <= 8, "a narrow band: at most 8 sub-diagonals");
         let n = a.len();
         let w = half + 1;
         let mut l = vec![0.0; n * w];
@@ -114,34 +115,27 @@ impl BandCholesky {
     }
 
     /// `b <- A^-1 b` for the `inner` right-hand sides of `b[n][inner]`
-    /// (forward, then backward substitution, row by row).
+    /// (forward, then backward substitution, row by row; each row is
+    /// updated from the (at most `half`) rows it depends on in one pass).
     pub fn solve_blocks(&self, b: &mut [f64], inner: usize) {
         let (n, h, w) = (self.n, self.half, self.half + 1);
         debug_assert_eq!(b.len(), n * inner);
+        let mut coef = [0.0; 8];
         for i in 0..n {
+            let lo = i.saturating_sub(h);
             let (done, rest) = b.split_at_mut(i * inner);
-            let bi = &mut rest[..inner];
-            for k in i.saturating_sub(h)..i {
-                let lik = self.l[i * w + h + k - i];
-                for (x, y) in bi.iter_mut().zip(&done[k * inner..(k + 1) * inner]) {
-                    *x -= lik * y;
-                }
+            for (c, k) in coef.iter_mut().zip(lo..i) {
+                *c = self.l[i * w + h + k - i];
             }
-            let d = self.inv_diag[i];
-            bi.iter_mut().for_each(|x| *x *= d);
+            update_row(&mut rest[..inner], &done[lo * inner..], inner, &coef[..i - lo], self.inv_diag[i]);
         }
         for i in (0..n).rev() {
+            let hi = (i + h + 1).min(n);
             let (head, later) = b.split_at_mut((i + 1) * inner);
-            let bi = &mut head[i * inner..];
-            for k in i + 1..(i + h + 1).min(n) {
-                let lki = self.l[k * w + h + i - k];
-                let off = (k - i - 1) * inner;
-                for (x, y) in bi.iter_mut().zip(&later[off..off + inner]) {
-                    *x -= lki * y;
-                }
+            for (c, k) in coef.iter_mut().zip(i + 1..hi) {
+                *c = self.l[k * w + h + i - k];
             }
-            let d = self.inv_diag[i];
-            bi.iter_mut().for_each(|x| *x *= d);
+            update_row(&mut head[i * inner..], later, inner, &coef[..hi - i - 1], self.inv_diag[i]);
         }
     }
 
@@ -161,11 +155,84 @@ impl BandCholesky {
     }
 }
 
+/// `row <- (row - sum_k coef[k] rows[k]) * scale`, with `rows[k]` the
+/// `k`-th block of `inner` numbers of `rows`: one pass over the row for up
+/// to three terms (the half bandwidth of the Hermite mass matrices).
+fn update_row(row: &mut [f64], rows: &[f64], inner: usize, coef: &[f64], scale: f64) {
+    let r = |k: usize| &rows[k * inner..(k + 1) * inner];
+    match *coef {
+        [] => row.iter_mut().for_each(|x| *x *= scale),
+        [c0] => {
+            for (x, a) in row.iter_mut().zip(r(0)) {
+                *x = (*x - c0 * a) * scale;
+            }
+        }
+        [c0, c1] => {
+            for ((x, a), b) in row.iter_mut().zip(r(0)).zip(r(1)) {
+                *x = (*x - c0 * a - c1 * b) * scale;
+            }
+        }
+        [c0, c1, c2] => {
+            for (((x, a), b), c) in row.iter_mut().zip(r(0)).zip(r(1)).zip(r(2)) {
+                *x = (*x - c0 * a - c1 * b - c2 * c) * scale;
+            }
+        }
+        _ => {
+            for (k, &c) in coef.iter().enumerate() {
+                for (x, a) in row.iter_mut().zip(r(k)) {
+                    *x -= c * a;
+                }
+            }
+            row.iter_mut().for_each(|x| *x *= scale);
+        }
+    }
+}
+
+/// A map from the free coordinates to places in an arrangement, stored as
+/// maximal runs `(first free coordinate, first place, length)` contiguous
+/// on both sides (the nodal vectors of a node lie together on both), so that
+/// moving a vector in or out is a few hundred slice copies.
+#[derive(Clone, Debug)]
+struct Runs(Vec<(usize, usize, usize)>);
+
+impl Runs {
+    fn new(places: impl Iterator<Item = usize>) -> Self {
+        let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+        for (k, p) in places.enumerate() {
+            match runs.last_mut() {
+                Some((s, d, len)) if *s + *len == k && *d + *len == p => *len += 1,
+                _ => runs.push((k, p, 1)),
+            }
+        }
+        Self(runs)
+    }
+
+    /// `to[place(k)] = from[k]`.
+    fn scatter(&self, from: &[f64], to: &mut [f64]) {
+        for &(s, d, len) in &self.0 {
+            to[d..d + len].copy_from_slice(&from[s..s + len]);
+        }
+    }
+
+    /// `to[k] = scale * from[place(k)]`.
+    fn gather(&self, from: &[f64], to: &mut [f64], scale: f64) {
+        for &(s, d, len) in &self.0 {
+            for (t, f) in to[s..s + len].iter_mut().zip(&from[d..d + len]) {
+                *t = scale * f;
+            }
+        }
+    }
+}
+
 /// `to[j][i][c] = from[i][j][c]` for `from` of `ni x nj` blocks of 3.
 fn transpose3(from: &[f64], to: &mut [f64], ni: usize, nj: usize) {
-    for i in 0..ni {
-        for j in 0..nj {
-            to[3 * (j * ni + i)..3 * (j * ni + i) + 3].copy_from_slice(&from[3 * (i * nj + j)..3 * (i * nj + j) + 3]);
+    for (i, row) in from.chunks_exact(3 * nj).take(ni).enumerate() {
+        for (j, v) in row.chunks_exact(3).enumerate() {
+            let o = 3 * (j * ni + i);
+            let t = &mut to[o..o + 3];
+            t[0] = v[0];
+            t[1] = v[1];
+            t[2] = v[2];
         }
     }
 }
@@ -186,11 +253,11 @@ pub struct KroneckerMass {
     lx: BandCholesky,
     ly: BandCholesky,
     areal_density: f64,
-    /// For each free coordinate: its `(row, column, component)` in the
-    /// arrangement, as `(i * ny + j) * 3 + c`...
-    place: Vec<usize>,
+    /// Where the free coordinates go in the arrangement `(i * ny + j) * 3 + c`,
+    /// as runs that are contiguous on both sides...
+    place: Runs,
     /// ...and in the transposed one, `(j * nx + i) * 3 + c`.
-    place_t: Vec<usize>,
+    place_t: Runs,
     work: Vec<f64>,
     work2: Vec<f64>,
 }
@@ -243,22 +310,14 @@ impl KroneckerMass {
             }
             p
         };
-        let place = dofs
-            .free
-            .iter()
-            .map(|&d| {
-                let (i, j) = basis(d);
-                (pos_x[i] * fy.len() + pos_y[j]) * 3 + d % 3
-            })
-            .collect();
-        let place_t = dofs
-            .free
-            .iter()
-            .map(|&d| {
-                let (i, j) = basis(d);
-                (pos_y[j] * fx.len() + pos_x[i]) * 3 + d % 3
-            })
-            .collect();
+        let place = Runs::new(dofs.free.iter().map(|&d| {
+            let (i, j) = basis(d);
+            (pos_x[i] * fy.len() + pos_y[j]) * 3 + d % 3
+        }));
+        let place_t = Runs::new(dofs.free.iter().map(|&d| {
+            let (i, j) = basis(d);
+            (pos_y[j] * fx.len() + pos_x[i]) * 3 + d % 3
+        }));
         let size = 3 * fx.len() * fy.len();
         Some(Self {
             nx: fx.len(),
@@ -275,31 +334,22 @@ impl KroneckerMass {
 
     /// `b <- M^-1 b` over the free coordinates.
     pub fn solve(&mut self, b: &mut [f64]) {
-        for (v, &p) in b.iter().zip(&self.place) {
-            self.work[p] = *v;
-        }
+        self.place.scatter(b, &mut self.work);
         // Along X for every (j, c) at once, then, transposed, along Y for
         // every (i, c) at once.
         self.lx.solve_blocks(&mut self.work, 3 * self.ny);
         transpose3(&self.work, &mut self.work2, self.nx, self.ny);
         self.ly.solve_blocks(&mut self.work2, 3 * self.nx);
-        let scale = 1.0 / self.areal_density;
-        for (v, &p) in b.iter_mut().zip(&self.place_t) {
-            *v = self.work2[p] * scale;
-        }
+        self.place_t.gather(&self.work2, b, 1.0 / self.areal_density);
     }
 
     /// `y = M x` over the free coordinates.
     pub fn mul(&mut self, x: &[f64], y: &mut [f64]) {
-        for (v, &p) in x.iter().zip(&self.place) {
-            self.work[p] = *v;
-        }
+        self.place.scatter(x, &mut self.work);
         self.lx.mul_blocks(&self.work, &mut self.work2, 3 * self.ny);
         transpose3(&self.work2, &mut self.work, self.nx, self.ny);
         self.ly.mul_blocks(&self.work, &mut self.work2, 3 * self.nx);
-        for (v, &p) in y.iter_mut().zip(&self.place_t) {
-            *v = self.work2[p] * self.areal_density;
-        }
+        self.place_t.gather(&self.work2, y, self.areal_density);
     }
 }
 
