@@ -31,15 +31,22 @@ pub fn columns(case: &str) -> &'static [&'static str] {
     }
 }
 
-/// Solve built-in `name` with `formulation` on `n x 1` elements; returns the
-/// first sensor's displacement at every load step.
-fn solve_case(name: &str, formulation: FormulationKind, n: usize) -> Result<(Scenario, Vec<[f64; 3]>), String> {
+/// Solve built-in static scenario `name` with `formulation` on `nx x ny`
+/// elements; returns the scenario and the first sensor's displacement at
+/// every load step. The solving code of both studies (`lamina convergence`,
+/// `lamina validate`).
+pub fn solve_static(
+    name: &str,
+    formulation: FormulationKind,
+    (nx, ny): (usize, usize),
+) -> Result<(Scenario, Vec<[f64; 3]>), String> {
     let overrides = Overrides {
         formulation: Some(formulation.name().to_string()),
-        elements: Some((n as i64, 1)),
+        elements: Some((nx as i64, ny as i64)),
         ..Default::default()
     };
-    let s = Scenario::parse_with(builtin(name).expect("built in"), name, &overrides).map_err(|e| e.to_string())?;
+    let src = builtin(name).ok_or_else(|| format!("{name} is not a built-in scenario"))?;
+    let s = Scenario::parse_with(src, name, &overrides).map_err(|e| e.to_string())?;
     let Analysis::Static { load_steps } = s.analysis else { return Err(format!("{name} is not static")) };
     let model = s.build_model();
     let sol = solve(&model, &StaticOptions { load_steps, ..Default::default() }).map_err(|e| e.to_string())?;
@@ -57,31 +64,56 @@ fn solve_case(name: &str, formulation: FormulationKind, n: usize) -> Result<(Sce
     Ok((s, d))
 }
 
+/// S4: the largest relative error of the tip `-u` and `w` over the ten load
+/// levels, from the tip displacement `d` at every load step.
+pub fn s4_error(d: &[[f64; 3]]) -> f64 {
+    if d.len() != S4_MINUS_U.len() {
+        return f64::NAN;
+    }
+    d.iter()
+        .zip(S4_MINUS_U.iter().zip(&S4_W))
+        .map(|(dk, (u, w))| ((-dk[0] / u - 1.0).abs()).max((dk[2] / w - 1.0).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// S5, from the tip displacement `d` at every load step of scenario `s`:
+/// the relative error at half the moment (the larger of `-u` and `w`
+/// against the exact tip) and the distance of the tip from the clamp at the
+/// full moment relative to `L`.
+pub fn s5_errors(s: &Scenario, d: &[[f64; 3]]) -> Result<(f64, f64), String> {
+    let (l, _) = s.size;
+    let Load::EdgeMoment { per_length, .. } = s.loads[0] else { return Err("S5 has an edge moment".into()) };
+    if d.len() < 2 || d.len() % 2 != 0 {
+        return Err(format!("S5 needs an even number of load steps, not {}", d.len()));
+    }
+    let half = d[d.len() / 2 - 1];
+    let (u_ex, w_ex) = s5_half_moment_tip(s, per_length);
+    let e_half = ((-half[0] / u_ex - 1.0).abs()).max((half[2] / w_ex - 1.0).abs());
+    let full = d[d.len() - 1];
+    let gap = ((l + full[0]).powi(2) + full[2].powi(2)).sqrt() / l;
+    Ok((e_half, gap))
+}
+
+/// S5: the exact tip `(-u, w)` of scenario `s` at half of its end moment
+/// `per_length` [N m / m].
+pub fn s5_half_moment_tip(s: &Scenario, per_length: f64) -> (f64, f64) {
+    let (l, b) = s.size;
+    let ei = s.material.youngs_modulus * b * s.material.thickness.powi(3) / 12.0;
+    s5_tip(0.5 * per_length * b, l, ei)
+}
+
 /// S4 on `n` elements: the largest relative error of `-u` and `w` over the
 /// ten load levels.
 pub fn s4(formulation: FormulationKind, n: usize) -> Result<Row, String> {
-    let (_, d) = solve_case("s4", formulation, n)?;
-    let worst = d
-        .iter()
-        .zip(S4_MINUS_U.iter().zip(&S4_W))
-        .map(|(dk, (u, w))| ((-dk[0] / u - 1.0).abs()).max((dk[2] / w - 1.0).abs()))
-        .fold(0.0, f64::max);
-    Ok(Row { case: "S4", formulation, elements: n, errors: vec![worst] })
+    let (_, d) = solve_static("s4", formulation, (n, 1))?;
+    Ok(Row { case: "S4", formulation, elements: n, errors: vec![s4_error(&d)] })
 }
 
 /// S5 on `n` elements: the error at half the moment, and the closure gap
 /// of the full circle relative to `L`.
 pub fn s5(formulation: FormulationKind, n: usize) -> Result<Row, String> {
-    let (s, d) = solve_case("s5", formulation, n)?;
-    let (l, b) = s.size;
-    let ei = s.material.youngs_modulus * b * s.material.thickness.powi(3) / 12.0;
-    let Load::EdgeMoment { per_length, .. } = s.loads[0] else { return Err("S5 has an edge moment".into()) };
-    let steps = d.len();
-    let half = d[steps / 2 - 1];
-    let (u_ex, w_ex) = s5_tip(0.5 * per_length * b, l, ei);
-    let e_half = ((-half[0] / u_ex - 1.0).abs()).max((half[2] / w_ex - 1.0).abs());
-    let full = d[steps - 1];
-    let gap = ((l + full[0]).powi(2) + full[2].powi(2)).sqrt() / l;
+    let (s, d) = solve_static("s5", formulation, (n, 1))?;
+    let (e_half, gap) = s5_errors(&s, &d)?;
     Ok(Row { case: "S5", formulation, elements: n, errors: vec![e_half, gap] })
 }
 
