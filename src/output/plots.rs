@@ -146,3 +146,100 @@ pub fn snapshots(path: &Path, shapes: &[(f64, Vec<Vec<[f64; 3]>>)]) -> Result<()
     }
     root.present().map_err(err)
 }
+
+/// One line of a [`convergence`] plot: its label and its `(elements, error)`
+/// points.
+pub type Series = (String, Vec<(f64, f64)>);
+
+/// Line colours of [`convergence`] plots, distinct on white.
+const LINE_COLORS: [RGBColor; 4] =
+    [RGBColor(0x1f, 0x77, 0xb4), RGBColor(0xd6, 0x27, 0x28), RGBColor(0x2c, 0xa0, 0x2c), RGBColor(0xff, 0x7f, 0x0e)];
+
+/// A log-log convergence plot: the error against the elements (labelled
+/// `x_label`, ticks at the meshes), one line per series (each with its own
+/// marker, so that lines that coincide stay visible), and the tolerance as
+/// a dashed horizontal line. Points with an error that is not positive and
+/// finite have no place on a log axis and are left out.
+pub fn convergence(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    tolerance: Option<f64>,
+) -> Result<(), String> {
+    font();
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let shown: Vec<(&String, Vec<(f64, f64)>)> = series
+        .iter()
+        .map(|(label, pts)| {
+            (label, pts.iter().copied().filter(|(n, e)| *n > 0.0 && e.is_finite() && *e > 0.0).collect())
+        })
+        .collect();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, y) in shown.iter().flat_map(|(_, p)| p) {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if let Some(t) = tolerance.filter(|t| t.is_finite() && *t > 0.0) {
+        y0 = y0.min(t);
+        y1 = y1.max(t);
+    }
+    if !(x0.is_finite() && y0.is_finite()) {
+        return Err("plot: no data".into());
+    }
+    let mut ticks: Vec<f64> = shown.iter().flat_map(|(_, p)| p.iter().map(|q| q.0)).collect();
+    ticks.sort_by(f64::total_cmp);
+    ticks.dedup();
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(90)
+        .build_cartesian_2d((x0 / 1.25..x1 * 1.25).log_scale().with_key_points(ticks), (y0 / 3.0..y1 * 3.0).log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    if let Some(t) = tolerance {
+        let style = BLACK.mix(0.6).stroke_width(1);
+        chart
+            .draw_series(DashedLineSeries::new([(x0 / 1.25, t), (x1 * 1.25, t)], 8, 6, style))
+            .map_err(err)?
+            .label("tolerance")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    }
+    for (k, (label, pts)) in shown.iter().enumerate() {
+        let line = LINE_COLORS[k % LINE_COLORS.len()].stroke_width(2);
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), line))
+            .map_err(err)?
+            .label(label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], line));
+        let size = 9 - 2 * (k as i32 % 3);
+        match k % 3 {
+            0 => chart.draw_series(pts.iter().map(|&p| Circle::new(p, size, line))).map(|_| ()),
+            1 => chart.draw_series(pts.iter().map(|&p| TriangleMarker::new(p, size, line))).map(|_| ()),
+            _ => chart.draw_series(pts.iter().map(|&p| Cross::new(p, size, line))).map(|_| ()),
+        }
+        .map_err(err)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}
