@@ -50,3 +50,4 @@ pub mod output;
 pub mod run;
 pub mod scenario;
 pub mod solver;
+pub mod validate;

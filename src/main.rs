@@ -78,6 +78,21 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Every reference problem of BENCHMARKS.md with every formulation
+    /// against its reference: writes the report (docs/VALIDATION.md) and its
+    /// convergence plots; fails if a case fails.
+    Validate {
+        /// The subset that CI runs (checked meshes only, no B1 mesh study, no B2).
+        #[arg(long)]
+        quick: bool,
+        /// Write the report to this file [default: docs/VALIDATION.md; with
+        /// --quick, no file unless given].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Folder of the convergence plots [default: validation/ beside the report].
+        #[arg(long)]
+        plots: Option<PathBuf>,
+    },
     /// Check a scenario file and print the size of its model.
     Check {
         /// The scenario file (TOML).
@@ -318,6 +333,46 @@ fn main() -> ExitCode {
                 None => Ok(()),
             }
         }),
+        Command::Validate { quick, out, plots } => {
+            let start = Instant::now();
+            let report = lamina::validate::run(quick, &mut |o| {
+                let c = &o.case;
+                eprintln!(
+                    "validate: {} {} {}: error {} ({})",
+                    c.check.problem(),
+                    c.formulation.name(),
+                    c.check.quantity(),
+                    o.error,
+                    if o.pass { "pass" } else { "FAIL" }
+                );
+            });
+            let out = out.or_else(|| (!quick).then(|| PathBuf::from("docs/VALIDATION.md")));
+            let written = match &out {
+                Some(path) => {
+                    let base = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+                    let plots = plots.unwrap_or_else(|| base.join("validation"));
+                    lamina::validate::write(&report, path, &plots)
+                        .map(|()| format!("; report in {}, plots in {}", path.display(), plots.display()))
+                }
+                None => {
+                    print!("{}", lamina::validate::markdown(&report, None));
+                    Ok(String::new())
+                }
+            };
+            written.and_then(|where_| {
+                let (pass, fail) = report.counts();
+                println!(
+                    "validate: {pass} of {} cases pass, {fail} fail, in {:.1} s{where_}",
+                    report.outcomes.len(),
+                    start.elapsed().as_secs_f64()
+                );
+                if fail == 0 {
+                    Ok(())
+                } else {
+                    Err(format!("{fail} validation cases fail (the report lists them)"))
+                }
+            })
+        }
         Command::Check { scenario } => load(Some(&scenario), &Overrides::default()).map(|(s, _)| {
             println!("{}: ok", scenario.display());
             println!("{}", describe(&s));

@@ -1,0 +1,1024 @@
+//! `lamina validate`: every reference problem of BENCHMARKS.md with every
+//! formulation — the static and modal ones on a mesh-convergence sequence,
+//! the dynamic ones (B1, B2) through their energy and convergence checks —
+//! against the reference values of [`crate::benchmarks`], with the
+//! tolerances that the tests assert. `docs/VALIDATION.md` and its
+//! convergence plots are the output of the full run; `--quick` is the
+//! subset that CI runs (each case on its checked mesh only, no mesh study
+//! of B1, no B2).
+//!
+//! A case is one reference problem with one formulation: a sequence of
+//! meshes, the mesh at which the tolerance is checked, and the tolerance. A
+//! mesh-sequence case passes if the error is within the tolerance on the
+//! checked mesh and on every finer mesh of its sequence. A case whose solver
+//! fails is reported as failing, with the solver's message.
+
+use crate::benchmarks::{self, plate_frequency_hz, S4_MINUS_U, S4_W};
+use crate::convergence::{s4_error, s5_errors, s5_half_moment_tip, solve_static};
+use crate::formulation::FormulationKind;
+use crate::model::Load;
+use crate::output::plots;
+use crate::run::read_sensors;
+use crate::scenario::{builtin, Analysis, Overrides, Scenario};
+use crate::solver::dynamics::{Damping, DynamicOptions, Energies, Observer, System};
+use crate::solver::modal::{self, ModalOptions};
+use crate::solver::{generalized_alpha, verlet};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// What a case measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Check {
+    /// S1, S1p, S2, S3 (the built-in scenario): the deflection at the
+    /// scenario's sensor against plate or beam theory.
+    Linear(&'static str),
+    /// S4: the tip `-u`, `w` at the ten load levels against Sze et al.
+    S4,
+    /// S5: the tip at half the end moment against the exact elastica, and
+    /// the closure of the circle at the full moment.
+    S5,
+    /// M1, M2 (the built-in scenario): the six lowest frequencies.
+    Modal(&'static str),
+    /// B1, B2 (the built-in scenario), Verlet with `dt = auto`: the largest
+    /// drift of the energy balance relative to the energy exchanged.
+    EnergyBalance(&'static str),
+    /// B1, B2, Verlet: the ratio of the largest energy drifts at `dt/2` and
+    /// `dt/4` (`dt` the automatic step): 4 for a second-order method whose
+    /// forces are the gradient of the energy.
+    EnergyOrder(&'static str),
+    /// B1, B2, Verlet: the order of convergence of the corner position at
+    /// the end, from `dt`, `dt/2` and `dt/4` (4 x 4 elements, 0.1 s).
+    TimeOrder(&'static str),
+    /// B1, generalized-alpha with `rho_inf = 1`: the ratios of the energy
+    /// errors for `dt` = 4, 2, 1 ms.
+    AlphaEnergyOrder,
+    /// B1, Verlet with `dt = auto`: the corner position at the end on 4 x 4,
+    /// 8 x 8 and 16 x 16 elements; the error of the finest mesh estimated
+    /// from the changes (Richardson), relative to the side.
+    MeshConvergence(&'static str),
+}
+
+impl Check {
+    /// The problem's id in BENCHMARKS.md.
+    pub fn problem(self) -> &'static str {
+        match self {
+            Self::Linear(n) | Self::Modal(n) => match n {
+                "s1" => "S1",
+                "s1p" => "S1p",
+                "s2" => "S2",
+                "s3" => "S3",
+                "m1" => "M1",
+                _ => "M2",
+            },
+            Self::S4 => "S4",
+            Self::S5 => "S5",
+            Self::EnergyBalance(n) | Self::EnergyOrder(n) | Self::TimeOrder(n) | Self::MeshConvergence(n) => {
+                if n == "b1" {
+                    "B1"
+                } else {
+                    "B2"
+                }
+            }
+            Self::AlphaEnergyOrder => "B1",
+        }
+    }
+
+    /// What is compared, in a few words.
+    pub fn quantity(self) -> &'static str {
+        match self {
+            Self::Linear("s3") => "tip deflection",
+            Self::Linear(_) => "centre deflection",
+            Self::S4 => "tip -u, w at P/P_max = 0.1 .. 1",
+            Self::S5 => "tip at M_max/2; closure at M_max",
+            Self::Modal(_) => "lambda of the six lowest modes",
+            Self::EnergyBalance(_) => "energy balance, Verlet, dt = auto",
+            Self::EnergyOrder(_) => "energy error order, Verlet, dt/2 -> dt/4",
+            Self::TimeOrder(_) => "order in dt of the corner position, Verlet",
+            Self::AlphaEnergyOrder => "energy error order, generalized-alpha rho = 1",
+            Self::MeshConvergence(_) => "mesh convergence of the corner position",
+        }
+    }
+
+    /// The reference of a dynamic check (those of the static and modal
+    /// problems come from the scenario: see [`Outcome::reference`]).
+    pub fn dynamic_reference(self) -> &'static str {
+        match self {
+            Self::EnergyBalance(_) => "drift 0",
+            Self::EnergyOrder(_) | Self::AlphaEnergyOrder => "ratio 4 (second order)",
+            Self::TimeOrder(_) => "order 2",
+            Self::MeshConvergence(_) => "self-convergence",
+            _ => "",
+        }
+    }
+
+    /// Whether the meshes are strips `n x 1` (else squares `n x n`).
+    pub fn strip(self) -> bool {
+        matches!(self, Self::Linear("s3") | Self::S4 | Self::S5)
+    }
+
+    /// Whether the case runs a mesh sequence with an error per mesh (the
+    /// static and modal problems): these have convergence plots.
+    pub fn has_sequence(self) -> bool {
+        matches!(self, Self::Linear(_) | Self::S4 | Self::S5 | Self::Modal(_))
+    }
+}
+
+/// What the checked values must meet.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Tolerance {
+    /// The magnitude of the (relative) error below this.
+    Below(f64),
+    /// The value within `[lo, hi)`.
+    Range(f64, f64),
+}
+
+impl Tolerance {
+    /// Whether `v` meets it (never for a value that is not finite).
+    pub fn admits(self, v: f64) -> bool {
+        match self {
+            Self::Below(t) => v.abs() < t,
+            Self::Range(lo, hi) => (lo..hi).contains(&v),
+        }
+    }
+
+    /// As the report shows it.
+    pub fn describe(self) -> String {
+        match self {
+            Self::Below(t) => {
+                let p = format!("{:.4}", 100.0 * t);
+                format!("< {} %", p.trim_end_matches('0').trim_end_matches('.'))
+            }
+            Self::Range(lo, hi) => format!("{lo} to {hi}"),
+        }
+    }
+}
+
+/// Where a tolerance comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Source {
+    /// The tolerance that a test in `tests/` asserts on the same problem.
+    Test(&'static str),
+    /// Chosen here: no test states one.
+    Here,
+}
+
+/// One reference problem with one formulation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Case {
+    /// What is measured.
+    pub check: Check,
+    /// The formulation.
+    pub formulation: FormulationKind,
+    /// Elements per side (or along the strip), coarsest first.
+    pub meshes: Vec<usize>,
+    /// The mesh from which on the tolerance is checked.
+    pub checked_mesh: usize,
+    /// The tolerance.
+    pub tolerance: Tolerance,
+    /// Where it comes from.
+    pub source: Source,
+}
+
+impl Case {
+    /// `"8 x 8"` or `"8 x 1"`.
+    pub fn mesh_name(&self, n: usize) -> String {
+        if self.check.strip() {
+            format!("{n} x 1")
+        } else {
+            format!("{n} x {n}")
+        }
+    }
+}
+
+/// B1 and B2 are run on this mesh.
+pub const DYNAMIC_MESH: usize = 6;
+/// Simulated time of the B1 checks [s] (as tests/dynamics.rs).
+pub const B1_T_END: f64 = 0.5;
+/// Simulated time of the B2 checks [s] (BENCHMARKS.md: `t in [0, 0.3] s`).
+pub const B2_T_END: f64 = 0.3;
+/// Output interval of the dynamic runs [s]: the energy balance is sampled there.
+pub const EVERY: f64 = 0.005;
+/// Meshes of the B1 mesh study.
+pub const B1_MESHES: [usize; 3] = [4, 8, 16];
+
+/// Every case of the study; with `quick`, the subset that CI runs: each
+/// mesh-sequence case on its checked mesh only, and neither the B1 mesh
+/// study nor B2 (whose cases do not all pass; see the report).
+pub fn cases(quick: bool) -> Vec<Case> {
+    use FormulationKind as F;
+    let mut out = Vec::new();
+    let statics = "tests/static_benchmarks.rs";
+    let dynamics = "tests/dynamics.rs";
+    for f in F::ALL {
+        let mut add = |check, meshes: &[usize], checked_mesh, tolerance, source| {
+            out.push(Case { check, formulation: f, meshes: meshes.to_vec(), checked_mesh, tolerance, source })
+        };
+        add(Check::Linear("s1"), &[2, 4, 8, 16], 8, Tolerance::Below(1e-3), Source::Test(statics));
+        add(Check::Linear("s1p"), &[2, 4, 8, 16, 32], 16, Tolerance::Below(1e-3), Source::Test(statics));
+        add(Check::Linear("s2"), &[2, 4, 8, 16], 8, Tolerance::Below(1e-3), Source::Test(statics));
+        add(Check::Linear("s3"), &[1, 2, 4, 8, 16], 8, Tolerance::Below(5e-3), Source::Test(statics));
+        // The meshes on which the tests check S4 and S5 (docs/CONVERGENCE.md).
+        let s4_mesh = if f == F::LocalCauchy { 16 } else { 8 };
+        add(Check::S4, &crate::convergence::S4_MESHES, s4_mesh, Tolerance::Below(0.01), Source::Test(statics));
+        let s5_mesh = if f == F::Continuum { 16 } else { 64 };
+        add(Check::S5, &crate::convergence::S5_MESHES, s5_mesh, Tolerance::Below(0.01), Source::Test(statics));
+        for m in ["m1", "m2"] {
+            add(Check::Modal(m), &[4, 6, 8, 10, 12], 10, Tolerance::Below(5e-3), Source::Test("tests/modal.rs"));
+        }
+        let d = DYNAMIC_MESH;
+        add(Check::EnergyBalance("b1"), &[d], d, Tolerance::Below(1e-3), Source::Test(dynamics));
+        add(Check::EnergyOrder("b1"), &[d], d, Tolerance::Range(3.0, 6.0), Source::Test(dynamics));
+        add(
+            Check::TimeOrder("b1"),
+            &[TIME_ORDER_MESH],
+            TIME_ORDER_MESH,
+            Tolerance::Range(1.8, 2.3),
+            Source::Test(dynamics),
+        );
+        add(Check::AlphaEnergyOrder, &[4], 4, Tolerance::Range(3.0, 6.0), Source::Test(dynamics));
+        if !quick {
+            add(Check::MeshConvergence("b1"), &B1_MESHES, 16, Tolerance::Below(0.01), Source::Here);
+            add(Check::EnergyBalance("b2"), &[d], d, Tolerance::Below(1e-3), Source::Test(dynamics));
+            add(Check::EnergyOrder("b2"), &[d], d, Tolerance::Range(3.0, 6.0), Source::Test(dynamics));
+            add(
+                Check::TimeOrder("b2"),
+                &[TIME_ORDER_MESH],
+                TIME_ORDER_MESH,
+                Tolerance::Range(1.8, 2.3),
+                Source::Test(dynamics),
+            );
+        }
+    }
+    // Grouped by problem, in the order of BENCHMARKS.md's tables.
+    let rank = |c: &Case| {
+        let problems = ["S1", "S1p", "S2", "S3", "S4", "S5", "M1", "M2", "B1", "B2"];
+        problems.iter().position(|p| *p == c.check.problem()).unwrap_or(problems.len())
+    };
+    out.sort_by_key(|c| rank(c));
+    if quick {
+        for c in &mut out {
+            if c.check.has_sequence() {
+                c.meshes = vec![c.checked_mesh];
+            }
+        }
+    }
+    out
+}
+
+/// The result on one mesh of a sequence.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeshResult {
+    /// Elements per side (or along the strip).
+    pub elements: usize,
+    /// The result, as the report shows it.
+    pub result: String,
+    /// The relative error (the largest of the case's errors); NaN if the
+    /// solver failed.
+    pub error: f64,
+    /// The solver's message if it failed.
+    pub failure: Option<String>,
+}
+
+/// A case and how it came out.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    /// The case.
+    pub case: Case,
+    /// The reference, as the report shows it.
+    pub reference: String,
+    /// The result on the checked mesh.
+    pub result: String,
+    /// The error on the checked mesh, as the report shows it.
+    pub error: String,
+    /// Per mesh of a mesh-sequence case.
+    pub sequence: Vec<MeshResult>,
+    /// The coarsest mesh of the sequence from which on the error stays
+    /// within the tolerance (mesh-sequence cases).
+    pub within_from: Option<usize>,
+    /// Whether the case passes.
+    pub pass: bool,
+    /// Why it failed, if a solver failed.
+    pub failure: Option<String>,
+}
+
+/// The study: its outcomes, and whether it is the quick subset.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Report {
+    /// `--quick`.
+    pub quick: bool,
+    /// One per case.
+    pub outcomes: Vec<Outcome>,
+}
+
+impl Report {
+    /// How many cases pass and fail.
+    pub fn counts(&self) -> (usize, usize) {
+        let pass = self.outcomes.iter().filter(|o| o.pass).count();
+        (pass, self.outcomes.len() - pass)
+    }
+}
+
+/// Run [`cases`]`(quick)`, calling `progress` after each case.
+pub fn run(quick: bool, progress: &mut dyn FnMut(&Outcome)) -> Report {
+    let mut runs = DynamicRuns::default();
+    let outcomes = cases(quick)
+        .into_iter()
+        .map(|c| {
+            let o = evaluate(c, &mut runs);
+            progress(&o);
+            o
+        })
+        .collect();
+    Report { quick, outcomes }
+}
+
+/// Run one case (dynamic runs shared between cases come from `runs`).
+fn evaluate(case: Case, runs: &mut DynamicRuns) -> Outcome {
+    if case.check.has_sequence() {
+        return sequence_case(case);
+    }
+    let r = match case.check {
+        Check::EnergyBalance(name) => energy_balance(name, case.formulation, runs),
+        Check::EnergyOrder(name) => energy_order(name, case.formulation, runs),
+        Check::TimeOrder(name) => time_order(name, case.formulation, runs),
+        Check::AlphaEnergyOrder => alpha_energy_order(case.formulation, runs),
+        Check::MeshConvergence(name) => mesh_convergence(name, case.formulation, runs),
+        _ => unreachable!("mesh-sequence cases are handled above"),
+    };
+    match r {
+        Ok(d) => {
+            let pass = !d.values.is_empty() && d.values.iter().all(|v| case.tolerance.admits(*v));
+            Outcome {
+                reference: case.check.dynamic_reference().to_string(),
+                result: d.result,
+                error: d.error,
+                sequence: d.sequence,
+                within_from: None,
+                pass,
+                failure: None,
+                case,
+            }
+        }
+        Err(e) => Outcome {
+            reference: case.check.dynamic_reference().to_string(),
+            result: "failed".into(),
+            error: "-".into(),
+            sequence: Vec::new(),
+            within_from: None,
+            pass: false,
+            failure: Some(e),
+            case,
+        },
+    }
+}
+
+/// The outcome of a dynamic check.
+struct Measured {
+    result: String,
+    error: String,
+    /// The values the tolerance applies to.
+    values: Vec<f64>,
+    sequence: Vec<MeshResult>,
+}
+
+/// One mesh of a static or modal case: `(reference, result, error)`, the
+/// error the largest relative one of the case.
+fn one_mesh(check: Check, f: FormulationKind, n: usize) -> Result<(String, String, f64), String> {
+    match check {
+        Check::Linear(name) => {
+            let mesh = if check.strip() { (n, 1) } else { (n, n) };
+            let (s, d) = solve_static(name, f, mesh)?;
+            let reference = benchmarks::linear_reference(name, &s).ok_or("no reference")?;
+            let w = d.last().ok_or("no load step")?[2];
+            Ok((format!("w = {reference:.6e} m"), format!("w = {w:.6e} m"), w / reference - 1.0))
+        }
+        Check::S4 => {
+            let (_, d) = solve_static("s4", f, (n, 1))?;
+            let last = d.last().ok_or("no load step")?;
+            let reference = format!("Sze et al.; at P_max -u = {}, w = {}", S4_MINUS_U[9], S4_W[9]);
+            Ok((reference, format!("at P_max -u = {:.4}, w = {:.4}", -last[0], last[2]), s4_error(&d)))
+        }
+        Check::S5 => {
+            let (s, d) = solve_static("s5", f, (n, 1))?;
+            let (e_half, gap) = s5_errors(&s, &d)?;
+            let Load::EdgeMoment { per_length, .. } = s.loads[0] else { return Err("S5 has an edge moment".into()) };
+            let (u, w) = s5_half_moment_tip(&s, per_length);
+            let half = d[d.len() / 2 - 1];
+            let reference = format!("M_max/2: -u = {u:.4}, w = {w:.4}; M_max: tip at the clamp");
+            let result =
+                format!("M_max/2: -u = {:.4}, w = {:.4}; M_max: tip {:.4} L from the clamp", -half[0], half[2], gap);
+            Ok((reference, result, e_half.max(gap)))
+        }
+        Check::Modal(name) => {
+            let lambda = if name == "m1" { &benchmarks::M1_LAMBDA } else { &benchmarks::M2_LAMBDA };
+            let o = Overrides {
+                formulation: Some(f.name().into()),
+                elements: Some((n as i64, n as i64)),
+                ..Default::default()
+            };
+            let src = builtin(name).ok_or("not built in")?;
+            let s = Scenario::parse_with(src, name, &o).map_err(|e| e.to_string())?;
+            let model = s.build_model();
+            let u = vec![0.0; model.mesh.n_coords()];
+            let sol = modal::solve(&model, &u, 0.0, &ModalOptions { modes: lambda.len(), ..Default::default() })
+                .map_err(|e| e.to_string())?;
+            if sol.frequencies_hz.len() < lambda.len() {
+                return Err(format!("{} modes found", sol.frequencies_hz.len()));
+            }
+            let computed: Vec<f64> = lambda
+                .iter()
+                .zip(&sol.frequencies_hz)
+                .map(|(l, f)| l * f / plate_frequency_hz(*l, s.size.0, &s.material))
+                .collect();
+            let worst =
+                lambda.iter().zip(&computed).map(|(l, c)| c / l - 1.0).fold(
+                    0.0,
+                    |m: f64, e| {
+                        if e.abs() > m.abs() {
+                            e
+                        } else {
+                            m
+                        }
+                    },
+                );
+            let list = |v: &[f64]| v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(", ");
+            Ok((list(lambda), list(&computed), worst))
+        }
+        _ => Err("not a mesh-sequence case".into()),
+    }
+}
+
+/// A static or modal case on its mesh sequence.
+fn sequence_case(case: Case) -> Outcome {
+    let mut reference = String::new();
+    let mut sequence = Vec::new();
+    for &n in &case.meshes {
+        let r = one_mesh(case.check, case.formulation, n);
+        sequence.push(match r {
+            Ok((reference_n, result, error)) => {
+                reference = reference_n;
+                MeshResult { elements: n, result, error, failure: None }
+            }
+            Err(e) => MeshResult { elements: n, result: "failed".into(), error: f64::NAN, failure: Some(e) },
+        });
+    }
+    let checked: Vec<&MeshResult> = sequence.iter().filter(|m| m.elements >= case.checked_mesh).collect();
+    let pass = !checked.is_empty() && checked.iter().all(|m| case.tolerance.admits(m.error));
+    let mut within_from = None;
+    for m in sequence.iter().rev() {
+        if !case.tolerance.admits(m.error) {
+            break;
+        }
+        within_from = Some(m.elements);
+    }
+    let at = sequence.iter().find(|m| m.elements == case.checked_mesh);
+    let failure =
+        sequence.iter().find_map(|m| m.failure.as_ref().map(|f| format!("{}: {f}", case.mesh_name(m.elements))));
+    Outcome {
+        reference,
+        result: at.map_or_else(|| "not run".to_string(), |m| m.result.clone()),
+        error: at.map_or_else(|| "-".to_string(), |m| signed_percent(m.error)),
+        within_from,
+        pass,
+        failure,
+        sequence,
+        case,
+    }
+}
+
+/// How a dynamic run is asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+struct RunKey {
+    name: &'static str,
+    /// The formulation's name.
+    formulation: &'static str,
+    elements: usize,
+    /// `t_end` in microseconds.
+    t_end_us: u64,
+    /// Verlet with the automatic step divided by this; 0 for generalized-alpha.
+    divisor: u32,
+    /// Generalized-alpha step in microseconds.
+    dt_us: u64,
+}
+
+/// What a dynamic run gives the checks.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct DynamicRun {
+    /// The step [s].
+    dt: f64,
+    /// Steps taken.
+    steps: usize,
+    /// Largest `|balance - initial balance|` over the outputs [J].
+    drift: f64,
+    /// Largest `|potential|` over the outputs: the energy exchanged [J].
+    exchanged: f64,
+    /// The first sensor (the free corner) at the end.
+    corner: [f64; 3],
+}
+
+/// Dynamic runs made so far: the checks of one problem share them.
+#[derive(Default)]
+struct DynamicRuns(HashMap<RunKey, Result<DynamicRun, String>>);
+
+/// Energy bookkeeping and the last state of a run.
+struct Track {
+    first: Option<f64>,
+    drift: f64,
+    exchanged: f64,
+    last_x: Vec<f64>,
+}
+
+impl Observer for Track {
+    fn output(&mut self, _t: f64, x: &[f64], _v: &[f64], e: &Energies) -> Result<(), String> {
+        let first = *self.first.get_or_insert(e.balance());
+        self.drift = self.drift.max((e.balance() - first).abs());
+        self.exchanged = self.exchanged.max(e.potential.abs());
+        self.last_x.clear();
+        self.last_x.extend_from_slice(x);
+        Ok(())
+    }
+}
+
+impl DynamicRuns {
+    /// Verlet on built-in `name` with the automatic step divided by
+    /// `divisor` (1: the automatic step itself, refreshed as the run goes).
+    fn verlet(
+        &mut self,
+        name: &'static str,
+        f: FormulationKind,
+        n: usize,
+        t_end: f64,
+        divisor: u32,
+    ) -> Result<DynamicRun, String> {
+        let dt = if divisor == 1 { None } else { Some(self.initial_step(name, f, n)? / f64::from(divisor)) };
+        let key = RunKey { name, formulation: f.name(), elements: n, t_end_us: micro(t_end), divisor, dt_us: 0 };
+        self.get(key, |s| s.run_verlet(dt))
+    }
+
+    /// The automatic step at the start (from a run over one output interval,
+    /// too short for the estimate to be refreshed), whether or not a longer
+    /// run with it stays stable.
+    fn initial_step(&mut self, name: &'static str, f: FormulationKind, n: usize) -> Result<f64, String> {
+        Ok(self.verlet(name, f, n, EVERY, 1)?.dt)
+    }
+
+    /// Generalized-alpha (`rho_inf = 1`) on built-in `name` with step `dt`.
+    fn alpha(
+        &mut self,
+        name: &'static str,
+        f: FormulationKind,
+        n: usize,
+        t_end: f64,
+        dt: f64,
+    ) -> Result<DynamicRun, String> {
+        let key =
+            RunKey { name, formulation: f.name(), elements: n, t_end_us: micro(t_end), divisor: 0, dt_us: micro(dt) };
+        self.get(key, |s| s.run_alpha(dt))
+    }
+
+    fn get(
+        &mut self,
+        key: RunKey,
+        go: impl FnOnce(&Dynamic) -> Result<DynamicRun, String>,
+    ) -> Result<DynamicRun, String> {
+        self.0
+            .entry(key)
+            .or_insert_with(|| {
+                Dynamic::new(key.name, key.formulation, key.elements, key.t_end_us as f64 * 1e-6).and_then(|s| go(&s))
+            })
+            .clone()
+    }
+}
+
+fn micro(t: f64) -> u64 {
+    (t * 1e6).round() as u64
+}
+
+/// A built-in dynamic scenario with another formulation, mesh and end time.
+struct Dynamic {
+    scenario: Scenario,
+    t_end: f64,
+}
+
+impl Dynamic {
+    fn new(name: &str, formulation: &str, n: usize, t_end: f64) -> Result<Self, String> {
+        let o = Overrides {
+            formulation: Some(formulation.into()),
+            elements: Some((n as i64, n as i64)),
+            t_end: Some(t_end),
+            ..Default::default()
+        };
+        let src = builtin(name).ok_or_else(|| format!("{name} is not built in"))?;
+        let scenario = Scenario::parse_with(src, name, &o).map_err(|e| e.to_string())?;
+        if !matches!(scenario.analysis, Analysis::Dynamic { .. }) {
+            return Err(format!("{name} is not dynamic"));
+        }
+        Ok(Self { scenario, t_end })
+    }
+
+    fn run_verlet(&self, dt: Option<f64>) -> Result<DynamicRun, String> {
+        self.integrate(DynamicOptions { t_end: self.t_end, dt, every: Some(EVERY), ..Default::default() }, false)
+    }
+
+    fn run_alpha(&self, dt: f64) -> Result<DynamicRun, String> {
+        let opts =
+            DynamicOptions { t_end: self.t_end, dt: Some(dt), every: Some(0.02), rho_inf: 1.0, ..Default::default() };
+        self.integrate(opts, true)
+    }
+
+    fn integrate(&self, opts: DynamicOptions, implicit: bool) -> Result<DynamicRun, String> {
+        let s = &self.scenario;
+        let model = s.build_model();
+        let damping = Damping { mass: s.damping_mass, stiffness: s.damping_stiffness };
+        let mut sys = System::new(&model, damping).map_err(|e| e.to_string())?;
+        let n = model.n_free();
+        let (mut x, mut v) = (vec![0.0; n], vec![0.0; n]);
+        model.dofs.restrict(&s.initial.coordinates(&model.mesh), &mut v);
+        let mut track = Track { first: None, drift: 0.0, exchanged: 0.0, last_x: Vec::new() };
+        let stats = if implicit {
+            generalized_alpha::integrate(&mut sys, &mut x, &mut v, &opts, &mut track)
+        } else {
+            verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut track)
+        }
+        .map_err(|e| e.to_string())?;
+        let corner = read_sensors(&model, &s.sensors, &model.expand(&track.last_x))
+            .into_values()
+            .next()
+            .map_or([f64::NAN; 3], |r| r.position);
+        Ok(DynamicRun { dt: stats.dt, steps: stats.steps, drift: track.drift, exchanged: track.exchanged, corner })
+    }
+}
+
+fn t_end_of(name: &str) -> f64 {
+    if name == "b1" {
+        B1_T_END
+    } else {
+        B2_T_END
+    }
+}
+
+fn energy_balance(name: &'static str, f: FormulationKind, runs: &mut DynamicRuns) -> Result<Measured, String> {
+    let r = runs.verlet(name, f, DYNAMIC_MESH, t_end_of(name), 1)?;
+    let rel = r.drift / r.exchanged;
+    Ok(Measured {
+        result: format!(
+            "dt = {:.3e} s ({} steps): drift {:.2e} J of {:.3} J exchanged",
+            r.dt, r.steps, r.drift, r.exchanged
+        ),
+        error: percent(rel),
+        values: vec![rel],
+        sequence: Vec::new(),
+    })
+}
+
+fn energy_order(name: &'static str, f: FormulationKind, runs: &mut DynamicRuns) -> Result<Measured, String> {
+    let t_end = t_end_of(name);
+    let (a, b) = (runs.verlet(name, f, DYNAMIC_MESH, t_end, 2)?, runs.verlet(name, f, DYNAMIC_MESH, t_end, 4)?);
+    let ratio = a.drift / b.drift;
+    Ok(Measured {
+        result: format!("drift {:.2e} J -> {:.2e} J: ratio {ratio:.2}", a.drift, b.drift),
+        error: signed_percent(ratio / 4.0 - 1.0),
+        values: vec![ratio],
+        sequence: Vec::new(),
+    })
+}
+
+fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// The check of the order in dt (as tests/dynamics.rs): 4 x 4 elements, 0.1 s.
+pub const TIME_ORDER_MESH: usize = 4;
+/// Its simulated time [s].
+pub const TIME_ORDER_T_END: f64 = 0.1;
+
+fn time_order(name: &'static str, f: FormulationKind, runs: &mut DynamicRuns) -> Result<Measured, String> {
+    let mut c = Vec::new();
+    for k in [1, 2, 4] {
+        c.push(runs.verlet(name, f, TIME_ORDER_MESH, TIME_ORDER_T_END, k)?.corner);
+    }
+    let (d1, d2) = (distance(&c[0], &c[1]), distance(&c[1], &c[2]));
+    let p = (d1 / d2).log2();
+    Ok(Measured {
+        result: format!("dt, dt/2, dt/4 over {TIME_ORDER_T_END} s: changes {d1:.2e} m, {d2:.2e} m: order {p:.2}"),
+        error: signed_percent(p / 2.0 - 1.0),
+        values: vec![p],
+        sequence: Vec::new(),
+    })
+}
+
+/// The B1 check of generalized-alpha (as tests/dynamics.rs): 4 x 4, 0.2 s.
+const ALPHA_T_END: f64 = 0.2;
+/// Its steps [s].
+const ALPHA_DT: [f64; 3] = [4e-3, 2e-3, 1e-3];
+
+fn alpha_energy_order(f: FormulationKind, runs: &mut DynamicRuns) -> Result<Measured, String> {
+    let mut e = Vec::new();
+    for dt in ALPHA_DT {
+        let r = runs.alpha("b1", f, 4, ALPHA_T_END, dt)?;
+        e.push(r.drift / r.exchanged);
+    }
+    let ratios = vec![e[0] / e[1], e[1] / e[2]];
+    let worst =
+        ratios.iter().copied().fold(4.0, |w: f64, r| if (r / 4.0).ln().abs() > (w / 4.0).ln().abs() { r } else { w });
+    Ok(Measured {
+        result: format!(
+            "dt 4, 2, 1 ms, 0.2 s: drift / exchanged {:.2e}, {:.2e}, {:.2e}: ratios {:.2}, {:.2}",
+            e[0], e[1], e[2], ratios[0], ratios[1]
+        ),
+        error: signed_percent(worst / 4.0 - 1.0),
+        values: ratios,
+        sequence: Vec::new(),
+    })
+}
+
+fn mesh_convergence(name: &'static str, f: FormulationKind, runs: &mut DynamicRuns) -> Result<Measured, String> {
+    let t_end = t_end_of(name);
+    let side = 0.3;
+    let mut corners = Vec::new();
+    for n in B1_MESHES {
+        corners.push((n, runs.verlet(name, f, n, t_end, 1)?.corner));
+    }
+    // The change to the next finer mesh, relative to the side, per mesh.
+    let sequence: Vec<MeshResult> = corners
+        .windows(2)
+        .map(|w| {
+            let p = w[0].1;
+            MeshResult {
+                elements: w[0].0,
+                result: format!("corner ({:.4}, {:.4}, {:.4}) m", p[0], p[1], p[2]),
+                error: distance(&w[0].1, &w[1].1) / side,
+                failure: None,
+            }
+        })
+        .collect();
+    let (c1, c2) = (sequence[0].error, sequence[1].error);
+    // Richardson: the changes shrink by r per halving, so the error of the
+    // finest mesh is the sum of the changes still to come, c2 / (r - 1).
+    let r = c1 / c2;
+    let estimate = if r > 1.0 { c2 / (r - 1.0) } else { f64::INFINITY };
+    let finest = corners[corners.len() - 1].1;
+    Ok(Measured {
+        result: format!(
+            "corner at {t_end} s on 16 x 16: ({:.4}, {:.4}, {:.4}) m; changes 4 -> 8: {}, 8 -> 16: {} of the side (order {:.2})",
+            finest[0],
+            finest[1],
+            finest[2],
+            percent(c1),
+            percent(c2),
+            r.log2()
+        ),
+        error: percent(estimate),
+        values: vec![estimate],
+        sequence,
+    })
+}
+
+fn percent(v: f64) -> String {
+    let p = 100.0 * v;
+    if (0.1..1e4).contains(&p.abs()) || p == 0.0 {
+        format!("{p:.3} %")
+    } else {
+        format!("{p:.2e} %")
+    }
+}
+
+fn signed_percent(v: f64) -> String {
+    if v.is_nan() {
+        return "-".into();
+    }
+    let p = 100.0 * v;
+    if (0.1..1e4).contains(&p.abs()) || p == 0.0 {
+        format!("{p:+.3} %")
+    } else {
+        format!("{p:+.2e} %")
+    }
+}
+
+/// The problems with a mesh sequence in `report` (each has a table and a
+/// convergence plot), in the order of the report.
+fn sequence_problems(report: &Report) -> Vec<&'static str> {
+    let mut out: Vec<&'static str> = Vec::new();
+    for o in report.outcomes.iter().filter(|o| o.sequence.len() > 1) {
+        if !out.contains(&o.case.check.problem()) {
+            out.push(o.case.check.problem());
+        }
+    }
+    out
+}
+
+/// The cases of `problem` that have a mesh sequence.
+fn sequences<'a>(report: &'a Report, problem: &str) -> Vec<&'a Outcome> {
+    report.outcomes.iter().filter(|o| o.case.check.problem() == problem && o.sequence.len() > 1).collect()
+}
+
+/// The file name of the convergence plot of `problem`.
+pub fn plot_file(problem: &str) -> String {
+    format!("{}.png", problem.to_lowercase())
+}
+
+/// Column heading of mesh `n` of the sequence of `o`: the mesh, or for the
+/// B1 mesh study the refinement whose change it holds.
+fn mesh_heading(o: &Outcome, n: usize) -> String {
+    match o.case.check {
+        Check::MeshConvergence(_) => match o.case.meshes.iter().find(|m| **m > n) {
+            Some(next) => format!("{} -> {}", o.case.mesh_name(n), o.case.mesh_name(*next)),
+            None => o.case.mesh_name(n),
+        },
+        _ => o.case.mesh_name(n),
+    }
+}
+
+/// Draw the convergence plot of every problem with a mesh sequence into
+/// `dir` (named by [`plot_file`]).
+pub fn write_plots(report: &Report, dir: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    for id in sequence_problems(report) {
+        let rows = sequences(report, id);
+        let first = rows[0];
+        let series: Vec<plots::Series> = rows
+            .iter()
+            .map(|o| {
+                let pts = o.sequence.iter().map(|m| (m.elements as f64, m.error.abs())).collect();
+                (o.case.formulation.name().to_string(), pts)
+            })
+            .collect();
+        let tolerance = match first.case.tolerance {
+            Tolerance::Below(t) => Some(t),
+            Tolerance::Range(..) => None,
+        };
+        let (title, y) = match first.case.check {
+            Check::MeshConvergence(_) => {
+                (format!("{id}: change of the corner position to the next finer mesh"), "change / side")
+            }
+            check => (format!("{id}: {}", check.quantity()), "|relative error|"),
+        };
+        let x = if first.case.check.strip() { "elements along the strip" } else { "elements per side" };
+        plots::convergence(&dir.join(plot_file(id)), &title, x, y, &series, tolerance)?;
+    }
+    Ok(())
+}
+
+/// The report as Markdown; `plots` is the folder of the plots relative to
+/// the Markdown file (`None`: no plots linked).
+pub fn markdown(report: &Report, plots: Option<&str>) -> String {
+    let (pass, fail) = report.counts();
+    let mut out = String::from("# Validation\n\n");
+    out += if report.quick {
+        "Generated by `lamina validate --quick`: the subset that CI runs (each static and modal case on its\n\
+         checked mesh only; no mesh study of B1, no B2). The full report is `docs/VALIDATION.md`, from\n\
+         `lamina validate`.\n\n"
+    } else {
+        "Generated by `lamina validate` (the full study; `lamina validate --quick` is the subset that CI\n\
+         runs). Every reference problem of BENCHMARKS.md with every formulation; reference values from\n\
+         `src/benchmarks.rs`, which codes those of BENCHMARKS.md.\n\n"
+    };
+    out += &format!("**{pass} of {} cases pass, {fail} fail.**\n\n", report.outcomes.len());
+    out += NOTES;
+    out += "\n## Cases\n\n\
+            | # | case | formulation | compared | reference | result (checked mesh) | error | tolerance | mesh | within tolerance from | status |\n\
+            |---:|---|---|---|---|---|---:|---|---|---|---|\n";
+    for (i, o) in report.outcomes.iter().enumerate() {
+        let c = &o.case;
+        let tol = match c.source {
+            Source::Test(t) => format!("{} ({t})", c.tolerance.describe()),
+            Source::Here => format!("{} (set here)", c.tolerance.describe()),
+        };
+        let mesh = if c.meshes.len() > 1 {
+            let all: Vec<String> = c.meshes.iter().map(|n| n.to_string()).collect();
+            format!("{} (of {})", c.mesh_name(c.checked_mesh), all.join(", "))
+        } else {
+            c.mesh_name(c.checked_mesh)
+        };
+        let within = match (c.check.has_sequence(), o.within_from) {
+            (true, Some(n)) => c.mesh_name(n),
+            (true, None) => "not reached".to_string(),
+            (false, _) => "-".to_string(),
+        };
+        out += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            i + 1,
+            c.check.problem(),
+            c.formulation.name(),
+            c.check.quantity(),
+            o.reference,
+            cell(&result_text(o)),
+            o.error,
+            tol,
+            mesh,
+            within,
+            if o.pass { "pass" } else { "**fail**" }
+        );
+    }
+    if fail > 0 {
+        out += "\n## Failing cases\n\n";
+        for (i, o) in report.outcomes.iter().enumerate().filter(|(_, o)| !o.pass) {
+            let c = &o.case;
+            out += &format!(
+                "- #{} {} {}, {} ({}): {}; error {}, tolerance {}.\n",
+                i + 1,
+                c.check.problem(),
+                c.formulation.name(),
+                c.check.quantity(),
+                c.mesh_name(c.checked_mesh),
+                result_text(o),
+                o.error,
+                c.tolerance.describe()
+            );
+        }
+    }
+    let problems = sequence_problems(report);
+    if !problems.is_empty() {
+        out += "\n## Mesh convergence\n\n\
+                The error on every mesh of the sequence (the largest relative error of the case; for the B1 mesh\n\
+                study, the change of the corner position from one mesh to the next, relative to the side).\n";
+    }
+    for id in problems {
+        let rows = sequences(report, id);
+        let first = rows[0];
+        out += &format!("\n### {id}: {}\n\n", first.case.check.quantity());
+        if let Some(dir) = plots {
+            out += &format!("![{id}: convergence]({dir}/{})\n\n", plot_file(id));
+        }
+        let headings: Vec<String> = first.sequence.iter().map(|m| mesh_heading(first, m.elements)).collect();
+        out += &format!("| formulation | {} |\n|---|{}\n", headings.join(" | "), "---:|".repeat(headings.len()));
+        for o in rows {
+            let cells: Vec<String> = o
+                .sequence
+                .iter()
+                .map(|m| match (&m.failure, o.case.check) {
+                    (Some(_), _) => "failed".to_string(),
+                    (None, Check::MeshConvergence(_)) => percent(m.error),
+                    (None, _) => signed_percent(m.error),
+                })
+                .collect();
+            out += &format!("| {} | {} |\n", o.case.formulation.name(), cells.join(" | "));
+        }
+    }
+    out
+}
+
+/// The result of `o` with the solver's message if it failed.
+fn result_text(o: &Outcome) -> String {
+    match &o.failure {
+        Some(f) if !o.pass => format!("{} (solver: {f})", o.result),
+        _ => o.result.clone(),
+    }
+}
+
+/// Text made safe for a Markdown table cell.
+fn cell(s: &str) -> String {
+    s.replace('|', "/").replace('\n', " ")
+}
+
+/// What the report's numbers mean.
+const NOTES: &str = "\
+- **Tolerances.** BENCHMARKS.md gives the reference values; the tolerances are those that the tests
+  assert on the same problem (the file is named in the tolerance column), except where marked *set here*.
+  A mesh-sequence case passes if its error is within the tolerance on the checked mesh (the one the
+  tests use) and on every finer mesh of its sequence; *within tolerance from* is the coarsest mesh from
+  which on that holds.
+- **Errors** are relative to the reference: S1–S3 the deflection; S4 the largest error of -u and w over
+  the ten load levels (the reference has three figures: its floor is about 0.5 %, see
+  docs/CONVERGENCE.md); S5 the larger of the error at half the moment and the distance of the tip from
+  the clamp at the full moment relative to L; M1, M2 the largest error of the six lambda
+  (`lambda = omega a^2 sqrt(rho h / D)`).
+- **B1, B2** have no reference history (BENCHMARKS.md): their checks are the energy balance and the
+  convergence in dt and mesh. Verlet on 6 x 6 elements (B1 over 0.5 s, B2 over 0.3 s), energy sampled
+  every 5 ms; `dt` is the automatic step (`dt = \"auto\"`, as in `examples/b1.toml` and `examples/b2.toml`).
+  The energy balance is the largest drift of kinetic + elastic + potential relative to the largest
+  potential energy (the energy exchanged), at `dt`; the energy order is the ratio of the drifts at
+  `dt/2` and `dt/4` (4 for a second-order method whose forces are the gradient of its energy); the
+  order in dt is that of the corner position at the end from `dt`, `dt/2`, `dt/4` on 4 x 4 elements
+  over 0.1 s (the setting of tests/dynamics.rs). The
+  generalized-alpha check is that of tests/dynamics.rs (4 x 4, 0.2 s, dt = 4, 2, 1 ms). The mesh
+  study of B1 compares the corner position at 0.5 s on 4 x 4, 8 x 8 and 16 x 16: the changes c1
+  (4 -> 8) and c2 (8 -> 16) shrink by r = c1 / c2 per halving, so the error of 16 x 16 is estimated
+  as c2 / (r - 1) (Richardson), relative to the side.
+- On B1 the formulations legitimately differ (BENCHMARKS.md: its membrane strain reaches tens of
+  percent), so agreement between them is not checked here; on B3 it is (tests/dynamics.rs).
+";
+
+/// Write the report of `report` to `out` and its plots into `plots`.
+pub fn write(report: &Report, out: &Path, plots: &Path) -> Result<(), String> {
+    write_plots(report, plots)?;
+    let base = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let link = relative(plots, base);
+    let text = markdown(report, Some(&link));
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+    }
+    crate::output::write_atomic(out, text.as_bytes()).map_err(|e| format!("cannot write {}: {e}", out.display()))
+}
+
+/// `path` relative to `base` if it lies below it, else `path` as given
+/// (as a link in Markdown, with forward slashes).
+fn relative(path: &Path, base: &Path) -> String {
+    let p: PathBuf = path.strip_prefix(base).map(Path::to_path_buf).unwrap_or_else(|_| path.to_path_buf());
+    let s = p.to_string_lossy().replace('\\', "/");
+    if s.is_empty() {
+        ".".into()
+    } else {
+        s
+    }
+}
