@@ -739,24 +739,24 @@ fn mesh_convergence(name: &'static str, f: FormulationKind, runs: &mut DynamicRu
     for n in B1_MESHES {
         corners.push((n, runs.verlet(name, f, n, t_end, 1)?.corner));
     }
-    // The change to the next finer mesh, relative to the side, per mesh.
+    let (c1, c2) = (distance(&corners[0].1, &corners[1].1) / side, distance(&corners[1].1, &corners[2].1) / side);
+    // Richardson: the changes shrink by r per halving, so the limit is
+    // x_16 + (x_16 - x_8) / (r - 1), and the error of the finest mesh is the
+    // sum of the changes still to come, c2 / (r - 1).
+    let r = c1 / c2;
+    let (x8, x16) = (corners[1].1, corners[2].1);
+    let limit: [f64; 3] =
+        std::array::from_fn(|i| if r > 1.0 { x16[i] + (x16[i] - x8[i]) / (r - 1.0) } else { f64::NAN });
     let sequence: Vec<MeshResult> = corners
-        .windows(2)
-        .map(|w| {
-            let p = w[0].1;
-            MeshResult {
-                elements: w[0].0,
-                result: format!("corner ({:.4}, {:.4}, {:.4}) m", p[0], p[1], p[2]),
-                error: distance(&w[0].1, &w[1].1) / side,
-                failure: None,
-            }
+        .iter()
+        .map(|(n, p)| MeshResult {
+            elements: *n,
+            result: format!("corner ({:.4}, {:.4}, {:.4}) m", p[0], p[1], p[2]),
+            error: distance(p, &limit) / side,
+            failure: None,
         })
         .collect();
-    let (c1, c2) = (sequence[0].error, sequence[1].error);
-    // Richardson: the changes shrink by r per halving, so the error of the
-    // finest mesh is the sum of the changes still to come, c2 / (r - 1).
-    let r = c1 / c2;
-    let estimate = if r > 1.0 { c2 / (r - 1.0) } else { f64::INFINITY };
+    let estimate = sequence[2].error;
     let finest = corners[corners.len() - 1].1;
     Ok(Measured {
         result: format!(
@@ -817,18 +817,6 @@ pub fn plot_file(problem: &str) -> String {
     format!("{}.png", problem.to_lowercase())
 }
 
-/// Column heading of mesh `n` of the sequence of `o`: the mesh, or for the
-/// B1 mesh study the refinement whose change it holds.
-fn mesh_heading(o: &Outcome, n: usize) -> String {
-    match o.case.check {
-        Check::MeshConvergence(_) => match o.case.meshes.iter().find(|m| **m > n) {
-            Some(next) => format!("{} -> {}", o.case.mesh_name(n), o.case.mesh_name(*next)),
-            None => o.case.mesh_name(n),
-        },
-        _ => o.case.mesh_name(n),
-    }
-}
-
 /// Draw the convergence plot of every problem with a mesh sequence into
 /// `dir` (named by [`plot_file`]).
 pub fn write_plots(report: &Report, dir: &Path) -> Result<(), String> {
@@ -849,7 +837,7 @@ pub fn write_plots(report: &Report, dir: &Path) -> Result<(), String> {
         };
         let (title, y) = match first.case.check {
             Check::MeshConvergence(_) => {
-                (format!("{id}: change of the corner position to the next finer mesh"), "change / side")
+                (format!("{id}: corner position at {B1_T_END} s against its Richardson limit"), "|error| / side")
             }
             check => (format!("{id}: {}", check.quantity()), "|relative error|"),
         };
@@ -931,7 +919,7 @@ pub fn markdown(report: &Report, plots: Option<&str>) -> String {
     if !problems.is_empty() {
         out += "\n## Mesh convergence\n\n\
                 The error on every mesh of the sequence (the largest relative error of the case; for the B1 mesh\n\
-                study, the change of the corner position from one mesh to the next, relative to the side).\n";
+                study, the distance of the corner from its Richardson limit, relative to the side).\n";
     }
     for id in problems {
         let rows = sequences(report, id);
@@ -940,7 +928,7 @@ pub fn markdown(report: &Report, plots: Option<&str>) -> String {
         if let Some(dir) = plots {
             out += &format!("![{id}: convergence]({dir}/{})\n\n", plot_file(id));
         }
-        let headings: Vec<String> = first.sequence.iter().map(|m| mesh_heading(first, m.elements)).collect();
+        let headings: Vec<String> = first.sequence.iter().map(|m| first.case.mesh_name(m.elements)).collect();
         out += &format!("| formulation | {} |\n|---|{}\n", headings.join(" | "), "---:|".repeat(headings.len()));
         for o in rows {
             let cells: Vec<String> = o
@@ -993,8 +981,9 @@ const NOTES: &str = "\
   over 0.1 s (the setting of tests/dynamics.rs). The
   generalized-alpha check is that of tests/dynamics.rs (4 x 4, 0.2 s, dt = 4, 2, 1 ms). The mesh
   study of B1 compares the corner position at 0.5 s on 4 x 4, 8 x 8 and 16 x 16: the changes c1
-  (4 -> 8) and c2 (8 -> 16) shrink by r = c1 / c2 per halving, so the error of 16 x 16 is estimated
-  as c2 / (r - 1) (Richardson), relative to the side.
+  (4 -> 8) and c2 (8 -> 16) shrink by r = c1 / c2 per halving, so the limit is estimated as
+  x_16 + (x_16 - x_8) / (r - 1) (Richardson) and the error of 16 x 16 as c2 / (r - 1), relative to
+  the side.
 - On B1 the formulations legitimately differ (BENCHMARKS.md: its membrane strain reaches tens of
   percent), so agreement between them is not checked here; on B3 it is (tests/dynamics.rs).
 ";
