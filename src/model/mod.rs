@@ -21,7 +21,7 @@ pub const TANGENT_CHUNK: usize = 256;
 
 /// Fewest nodes per task of the parallel node gather: below this the gather
 /// runs on the calling thread (cheaper than waking a worker).
-const GATHER_MIN_NODES: usize = 2048;
+const GATHER_MIN_NODES: usize = 128;
 
 /// Work arrays of the batched elastic force ([`Model::elastic_force_with`]):
 /// element displacements and forces, contiguous and element-major, and the
