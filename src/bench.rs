@@ -607,10 +607,17 @@ const READING: &str = "
 - **Implicit path.** Generalized-alpha keeps the symbolic factorization for
   the run and reuses numeric factorizations while Newton converges (rule in
   `solver::generalized_alpha`). B1's soft plate carries factorizations over
-  many steps; B3's stiff membrane turns its tangent with the plate, so it
-  needs about one fresh tangent and factorization per step, and those two
-  dominate its time (table above). The continuum formulation's tangent is a
-  Gauss-point Hessian and is the slowest.
+  many steps; B3's stiff membrane turns its tangent with the plate, so a
+  factorization carried over from the last step does not reduce the residual
+  at all, it needs one or more fresh tangents and factorizations per step
+  (counts in the table; some are spent where the residual stalls at its
+  round-off floor near the tolerance), and those dominate its time. faer's
+  parallel factorization was slower than the sequential one on this machine.
+  The continuum formulation's tangent is a Gauss-point Hessian and is the
+  slowest.
+- **Mass solve.** Its banded substitutions run over all right-hand sides
+  at once; what is left is the scatter into the Kronecker arrangement, one
+  transposition and the gather, memory-bound passes over the vector.
 - To profile a case yourself: `perf record -g target/release/lamina run
   examples/b3.toml` and `perf report`.
 ";
