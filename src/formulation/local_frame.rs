@@ -99,6 +99,37 @@ struct Frame<R> {
     dr0: [R; 3],
 }
 
+/// `Lm = K_m Qm` and `Lb = K_b Qb` for column-major `Qm` (32 rows) and `Qb`
+/// (16 rows) with the same number of columns: the Cauchy stiffness applied
+/// to many local coordinate vectors at once, as two matrix–matrix products.
+/// The stiffness matrices are symmetric, so their row-major storage reads as
+/// column-major.
+fn stiffness_products(
+    km: &MembraneStiffness,
+    kb: &BendingStiffness,
+    qm: &[f64],
+    qb: &[f64],
+    lm: &mut [f64],
+    lb: &mut [f64],
+) {
+    use faer::linalg::matmul::matmul;
+    use faer::{Accum, MatMut, MatRef, Par};
+    const M: usize = 2 * NB;
+    let cols = qb.len() / NB;
+    let product = |l: &mut [f64], k: &[f64], q: &[f64], rows: usize| {
+        matmul(
+            MatMut::from_column_major_slice_mut(l, rows, cols),
+            Accum::Replace,
+            MatRef::from_column_major_slice(k, rows, rows),
+            MatRef::from_column_major_slice(q, rows, cols),
+            1.0,
+            Par::Seq,
+        )
+    };
+    product(lm, km.as_flattened(), qm, M);
+    product(lb, kb.as_flattened(), qb, NB);
+}
+
 /// Work arrays of [`LocalFrame::force_block`] for the Cauchy model: the
 /// frames of a block and the local coordinates and multipliers, one column
 /// per element (membrane and bending apart).
@@ -282,8 +313,6 @@ impl LocalFrame {
         ue: &[[f64; NE]],
         fe: &mut [[f64; NE]],
     ) -> f64 {
-        use faer::linalg::matmul::matmul;
-        use faer::{Accum, MatMut, MatRef, Par};
         const M: usize = 2 * NB;
         let nb = ue.len();
         assert!(nb <= BLOCK && fe.len() == nb, "a block holds at most {BLOCK} elements");
@@ -299,23 +328,7 @@ impl LocalFrame {
                     qb[NB * e + k] = q[3 * k + 2];
                 }
             }
-            // The stiffness matrices are symmetric: row-major reads as column-major.
-            matmul(
-                MatMut::from_column_major_slice_mut(&mut lm[..M * nb], M, nb),
-                Accum::Replace,
-                MatRef::from_column_major_slice(km.as_flattened(), M, M),
-                MatRef::from_column_major_slice(&qm[..M * nb], M, nb),
-                1.0,
-                Par::Seq,
-            );
-            matmul(
-                MatMut::from_column_major_slice_mut(&mut lb[..NB * nb], NB, nb),
-                Accum::Replace,
-                MatRef::from_column_major_slice(kb.as_flattened(), NB, NB),
-                MatRef::from_column_major_slice(&qb[..NB * nb], NB, nb),
-                1.0,
-                Par::Seq,
-            );
+            stiffness_products(km, kb, &qm[..M * nb], &qb[..NB * nb], &mut lm[..M * nb], &mut lb[..NB * nb]);
             let mut energy = 0.0;
             for (e, ((fr, u), f)) in frames.iter().zip(ue).zip(fe.iter_mut()).enumerate() {
                 let mut lambda = [0.0; NE];
@@ -361,8 +374,6 @@ impl LocalFrame {
         f: &mut [f64; NE],
         k: &mut [f64; NE * NE],
     ) -> f64 {
-        use faer::linalg::matmul::matmul;
-        use faer::{Accum, MatMut, MatRef, Par};
         const M: usize = 2 * NB;
         let fr = self.frame(ue);
         let mut q = [0.0; NE];
@@ -397,22 +408,7 @@ impl LocalFrame {
         }
         let mut lm = [0.0; M * NE];
         let mut lb = [0.0; NB * NE];
-        matmul(
-            MatMut::from_column_major_slice_mut(&mut lm, M, NE),
-            Accum::Replace,
-            MatRef::from_column_major_slice(km.as_flattened(), M, M),
-            MatRef::from_column_major_slice(&jm, M, NE),
-            1.0,
-            Par::Seq,
-        );
-        matmul(
-            MatMut::from_column_major_slice_mut(&mut lb, NB, NE),
-            Accum::Replace,
-            MatRef::from_column_major_slice(kb.as_flattened(), NB, NB),
-            MatRef::from_column_major_slice(&jb, NB, NE),
-            1.0,
-            Par::Seq,
-        );
+        stiffness_products(km, kb, &jm, &jb, &mut lm, &mut lb);
         let dlambda = |j: usize, i: usize| {
             let (n, c) = (i / 3, i % 3);
             if c < 2 {
