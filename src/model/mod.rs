@@ -178,7 +178,7 @@ impl Model {
         f.fill(0.0);
         k.clear();
         let n = self.mesh.n_elements();
-        let chunk = TANGENT_CHUNK.min(n);
+        let chunk = TANGENT_CHUNK.min(n).max(1);
         let mut ke = vec![0.0; chunk * NE * NE];
         let mut fe = vec![[0.0; NE]; chunk];
         let mut energy = vec![0.0; chunk];
