@@ -453,6 +453,22 @@ impl LocalFrame {
         u
     }
 
+    /// `k = dF/dQ_e` (row-major, not symmetrized) by one forward-mode dual
+    /// pass of the whole force per element coordinate: exact for any strain
+    /// model (von Kármán's tangent; the reference of the Cauchy closed form).
+    fn dual_tangent(&self, ue: &[f64; NE], k: &mut [f64; NE * NE]) {
+        let mut ud = ue.map(|v| Dual::new(v, 0.0));
+        let mut fd = [Dual::default(); NE];
+        for j in 0..NE {
+            ud[j].d = 1.0;
+            self.energy_force(&ud, &mut fd);
+            ud[j].d = 0.0;
+            for i in 0..NE {
+                k[i * NE + j] = fd[i].d;
+            }
+        }
+    }
+
     /// The local velocities `dq/dt = (dq/dQ_e) ve` at displacement `ue`
     /// (one dual-number pass of the constraint map).
     fn local_rates(&self, ue: &[f64; NE], ve: &[f64; NE]) -> ([f64; NE], [f64; NE]) {
@@ -518,18 +534,8 @@ impl Formulation for LocalFrame {
         let u = match self.strain.cauchy_stiffness() {
             Some((km, kb)) => self.cauchy_tangent(km, kb, ue, f, k),
             None => {
-                let u = self.energy_force(ue, f);
-                let mut ud = ue.map(|v| Dual::new(v, 0.0));
-                let mut fd = [Dual::default(); NE];
-                for j in 0..NE {
-                    ud[j].d = 1.0;
-                    self.energy_force(&ud, &mut fd);
-                    ud[j].d = 0.0;
-                    for i in 0..NE {
-                        k[i * NE + j] = fd[i].d;
-                    }
-                }
-                u
+                self.dual_tangent(ue, k);
+                self.energy_force(ue, f)
             }
         };
         // Symmetrize the rounding: K_T is a Hessian.
@@ -558,17 +564,8 @@ mod tests {
         let ue: [f64; NE] = std::array::from_fn(|i| 0.03 * ((i as f64) * 1.37).sin() + 0.2 * ((i as f64) * 0.41).cos());
         let (mut force, mut k) = ([0.0; NE], [0.0; NE * NE]);
         f.tangent(&ue, &mut force, &mut k);
-        let mut ud = ue.map(|v| Dual::new(v, 0.0));
-        let mut fd = [Dual::default(); NE];
         let mut plain = [0.0; NE * NE];
-        for j in 0..NE {
-            ud[j].d = 1.0;
-            f.energy_force(&ud, &mut fd);
-            ud[j].d = 0.0;
-            for i in 0..NE {
-                plain[i * NE + j] = fd[i].d;
-            }
-        }
+        f.dual_tangent(&ue, &mut plain);
         let kmax = k.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         for i in 0..NE {
             for j in 0..NE {
