@@ -41,7 +41,10 @@ fn bench(c: &mut Criterion) {
         let m = model(kind, 25);
         let u = deformed_state(&m);
         let mut f = vec![0.0; u.len()];
-        g.bench_function(BenchmarkId::new("force", kind.name()), |b| b.iter(|| m.elastic_force(black_box(&u), &mut f)));
+        let mut work = lamina::model::ForceWork::new(&m);
+        g.bench_function(BenchmarkId::new("force", kind.name()), |b| {
+            b.iter(|| m.elastic_force_with(black_box(&u), &mut f, &mut work))
+        });
     }
     g.finish();
 }
