@@ -110,6 +110,11 @@ struct Stepper<'s, 'm> {
     factor: Option<(Factor, f64)>,
     /// The state the factorization was made at.
     factor_x: Vec<f64>,
+    /// Work arrays of the steps.
+    work: Work,
+    /// Full displacement and elastic force at a refresh.
+    full_u: Vec<f64>,
+    full_f: Vec<f64>,
     /// Steps that start with a fresh factorization before one is carried
     /// over again.
     skip_carry: usize,
@@ -118,13 +123,23 @@ struct Stepper<'s, 'm> {
 
 /// A converged step.
 struct Step {
-    x: Vec<f64>,
-    v: Vec<f64>,
-    acc: Vec<f64>,
-    a: Vec<f64>,
     elastic: f64,
     power: f64,
     load_power: f64,
+}
+
+/// Work arrays of a step, allocated once: the iterate `x1, v1, a1, acc1`
+/// (swapped into the state when the step converges), the force, the
+/// residual and `M acc1`.
+#[derive(Default)]
+struct Work {
+    x1: Vec<f64>,
+    v1: Vec<f64>,
+    a1: Vec<f64>,
+    acc1: Vec<f64>,
+    r: Vec<f64>,
+    res: Vec<f64>,
+    ma: Vec<f64>,
 }
 
 impl Stepper<'_, '_> {
@@ -134,10 +149,9 @@ impl Stepper<'_, '_> {
         let c = self.c;
         let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
         let gp = h * c.gamma * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
-        let u = m.expand(x);
-        let mut f = vec![0.0; u.len()];
+        m.dofs.expand(x, &mut self.full_u);
         let clock = Instant::now();
-        m.elastic_tangent(&u, &mut f, &mut self.tangent);
+        m.elastic_tangent(&self.full_u, &mut self.full_f, &mut self.tangent);
         self.stats.timings.tangent_s += clock.elapsed().as_secs_f64();
         let (cm, ck) = (1.0 + gp * self.sys.damping.mass, bp + gp * self.sys.damping.stiffness);
         for ((s, mv), kv) in self.iteration.values.iter_mut().zip(&self.mass.values).zip(&self.tangent.values) {
@@ -145,7 +159,7 @@ impl Stepper<'_, '_> {
         }
         let symmetric = !m.loads.has_followers();
         if !symmetric {
-            m.subtract_load_tangent(&u, bp, &mut self.iteration);
+            m.subtract_load_tangent(&self.full_u, bp, &mut self.iteration);
         }
         let clock = Instant::now();
         let f = self.solver.factor(&self.iteration, symmetric).map_err(|e| e.to_string())?;
@@ -157,15 +171,31 @@ impl Stepper<'_, '_> {
         Ok(())
     }
 
-    /// One step of size `h` from the current state, or why it failed.
+    /// One step of size `h` from the current state, or why it failed; a
+    /// converged step becomes the current state.
     fn attempt(&mut self, h: f64) -> Result<Step, String> {
+        let mut w = std::mem::take(&mut self.work);
+        let n = self.x.len();
+        for v in [&mut w.x1, &mut w.v1, &mut w.a1, &mut w.acc1, &mut w.r, &mut w.res, &mut w.ma] {
+            v.resize(n, 0.0);
+        }
+        let out = self.iterate(h, &mut w);
+        if out.is_ok() {
+            std::mem::swap(&mut self.x, &mut w.x1);
+            std::mem::swap(&mut self.v, &mut w.v1);
+            std::mem::swap(&mut self.acc, &mut w.acc1);
+            std::mem::swap(&mut self.a, &mut w.a1);
+        }
+        self.work = w;
+        out
+    }
+
+    /// The Newton iteration of a step of size `h`, in the arrays of `w`.
+    fn iterate(&mut self, h: f64, w: &mut Work) -> Result<Step, String> {
         let c = self.c;
         let n = self.x.len();
-        let mut acc1 = self.acc.clone();
-        let (mut x1, mut v1, mut a1) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        let mut r = vec![0.0; n];
-        let mut res = vec![0.0; n];
-        let mut ma = vec![0.0; n];
+        let Work { x1, v1, a1, acc1, r, res, ma } = w;
+        acc1.copy_from_slice(&self.acc);
         let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
         let length = self.sys.model.mesh.lx.max(self.sys.model.mesh.ly);
         let usable = self.factor.as_ref().is_some_and(|(_, hf)| (hf - h).abs() <= 1e-12 * h);
@@ -184,12 +214,12 @@ impl Stepper<'_, '_> {
             }
             if it == 0 && !carried {
                 // A fresh tangent at the predictor.
-                self.refresh(&x1, h)?;
+                self.refresh(x1, h)?;
             }
             let clock = Instant::now();
-            let info = self.sys.force(&x1, &v1, &mut r);
+            let info = self.sys.force(x1, v1, r);
             self.stats.timings.force_s += clock.elapsed().as_secs_f64();
-            self.sys.mul_mass(&acc1, &mut ma);
+            self.sys.mul_mass(acc1, ma);
             // The force scale: the largest elastic or external force, not
             // only net quantities that vanish as a damped run settles.
             let mut scale = self.sys.force_scale;
@@ -205,15 +235,7 @@ impl Stepper<'_, '_> {
             }
             if rn <= self.opts.tolerance || (tiny && rn <= ROUND_OFF_RESIDUAL) {
                 self.stats.newton_iterations += it;
-                return Ok(Step {
-                    x: x1,
-                    v: v1,
-                    acc: acc1,
-                    a: a1,
-                    elastic: info.elastic,
-                    power: info.damping_power,
-                    load_power: info.load_power,
-                });
+                return Ok(Step { elastic: info.elastic, power: info.damping_power, load_power: info.load_power });
             }
             if it == self.opts.max_iterations {
                 break;
@@ -232,7 +254,7 @@ impl Stepper<'_, '_> {
                     it = 0;
                     continue;
                 }
-                self.refresh(&x1, h)?;
+                self.refresh(x1, h)?;
             }
             last = rn;
             for v in res.iter_mut() {
@@ -240,9 +262,9 @@ impl Stepper<'_, '_> {
             }
             let (f, _) = self.factor.as_ref().expect("refreshed above");
             let clock = Instant::now();
-            f.solve(&mut res).map_err(|e| e.to_string())?;
+            f.solve(res).map_err(|e| e.to_string())?;
             self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
-            for (ai, di) in acc1.iter_mut().zip(&res) {
+            for (ai, di) in acc1.iter_mut().zip(res.iter()) {
                 *ai += di;
             }
             // A correction at the round-off level of the positions: the
@@ -265,10 +287,6 @@ impl Stepper<'_, '_> {
                 let dissipated = 0.5 * h * (self.power + s.power);
                 self.stats.external_work += 0.5 * h * (self.load_power + s.load_power);
                 self.load_power = s.load_power;
-                self.x = s.x;
-                self.v = s.v;
-                self.acc = s.acc;
-                self.a = s.a;
                 self.elastic = s.elastic;
                 self.power = s.power;
                 self.stats.dissipated += dissipated;
@@ -381,6 +399,9 @@ pub fn integrate_from(
         solver: SparseSolver::new(),
         factor: None,
         factor_x: Vec::new(),
+        work: Work::default(),
+        full_u: vec![0.0; sys.model.mesh.n_coords()],
+        full_f: vec![0.0; sys.model.mesh.n_coords()],
         skip_carry: 0,
         stats: DynamicStats { dt: h, ..Default::default() },
         sys,
