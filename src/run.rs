@@ -239,23 +239,31 @@ fn run_on_pool(
     let result = match &scenario.analysis {
         Analysis::Static { load_steps } => {
             let sopts = StaticOptions { load_steps: *load_steps, verbose: opts.verbose, ..Default::default() };
-            statics::solve(&model, &sopts).map_err(|e| e.to_string()).and_then(|sol| {
-                let steps: Vec<LoadStepSummary> = sol
-                    .steps
-                    .iter()
-                    .map(|s| LoadStepSummary {
-                        factor: s.factor,
-                        iterations: s.iterations,
-                        sensors: read_sensors(&model, &scenario.sensors, &s.u),
-                    })
-                    .collect();
-                if steps.iter().any(|s| !all_finite(&s.sensors)) {
-                    return Err("the solution holds non-finite values".to_string());
-                }
+            // A failed solve keeps the load steps that converged before it.
+            let (converged, result) = match statics::solve(&model, &sopts) {
+                Ok(sol) => (sol.steps, Ok(())),
+                Err(e) => match e {
+                    statics::StaticError::NoConvergence { ref converged, .. } => {
+                        (converged.clone(), Err(e.to_string()))
+                    }
+                    e => (Vec::new(), Err(e.to_string())),
+                },
+            };
+            let steps: Vec<LoadStepSummary> = converged
+                .iter()
+                .map(|s| LoadStepSummary {
+                    factor: s.factor,
+                    iterations: s.iterations,
+                    sensors: read_sensors(&model, &scenario.sensors, &s.u),
+                })
+                .collect();
+            if steps.iter().any(|s| !all_finite(&s.sensors)) {
+                Err("the solution holds non-finite values".to_string())
+            } else {
                 summary.sensors = steps.last().map(|s| s.sensors.clone()).unwrap_or_default();
                 summary.load_steps = Some(steps);
-                Ok(())
-            })
+                result
+            }
         }
         Analysis::Dynamic { integrator, t_end, dt, rho_inf } => {
             let dopts = DynamicOptions {

@@ -77,6 +77,31 @@ fn static_newton_failure_after_cut_backs() {
 }
 
 #[test]
+fn a_failed_static_run_keeps_its_converged_load_steps() {
+    // The force of the test above in 400 steps: the first ones converge, a
+    // later one does not. The summary keeps the converged steps, each with
+    // its sensors, up to the last converged factor the message names.
+    let dir = temp_dir("static-partial");
+    let load = "kind = \"point\"\npoint = [0.3, 0.1]\nforce = [0.0, 0.0, -1.0e4]";
+    let src = scenario(&dir, "[3, 2]", load, "kind = \"static\"\nload_steps = 400")
+        .replace("kind = \"hinged\"", "kind = \"clamped\"");
+    let (err, summary) = failing(&src, &dir);
+    let last: f64 = err.split("last converged ").nth(1).and_then(|r| r.split(')').next()).unwrap().parse().unwrap();
+    let steps = summary["load_steps"].as_array().expect("load_steps kept on failure");
+    assert!(!steps.is_empty(), "{err}: some steps converge");
+    for (k, s) in steps.iter().enumerate() {
+        let f = s["factor"].as_f64().unwrap();
+        assert!((f - (k + 1) as f64 / 400.0).abs() < 1e-12, "step {k}: factor {f}");
+        let w = s["sensors"]["tip"]["displacement"][2].as_f64().unwrap();
+        assert!(w.is_finite() && w < 0.0, "step {k}: the tip moves down, w = {w}");
+    }
+    let f_last = steps.last().unwrap()["factor"].as_f64().unwrap();
+    assert!(f_last <= last + 1e-9 && last - f_last < 1.0 / 400.0, "last reported {f_last}, last converged {last}");
+    assert_eq!(summary["sensors"], steps.last().unwrap()["sensors"], "the summary's sensors are the last step's");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn implicit_newton_failure_after_cut_backs() {
     // The same kind of force, generalized-alpha: the first steps converge
     // (and are written), then a step fails even halved ten times.

@@ -108,6 +108,9 @@ pub enum StaticError {
         residual: f64,
         /// What went wrong in the last attempt.
         reason: String,
+        /// The reported load steps that converged before the failure (they
+        /// stay valid results: `summary.json` keeps them).
+        converged: Vec<LoadStep>,
     },
     /// The model has no free coordinates.
     #[error("the model has no free coordinates: the supports fix everything")]
@@ -157,6 +160,7 @@ pub fn solve(model: &Model, opts: &StaticOptions) -> Result<StaticSolution, Stat
                             cutbacks,
                             residual,
                             reason,
+                            converged: steps,
                         });
                     }
                     if opts.verbose {
