@@ -404,7 +404,7 @@ fn main() -> ExitCode {
                     None => run(&s, &opts, &mut bar),
                 };
                 let summary = result.map_err(|e| match e {
-                    RunError::Interrupted { .. } => format!("interrupted: {e}, in {}", s.output.dir.display()),
+                    RunError::Interrupted { .. } => format!("interrupted: {e}"),
                     e => e.to_string(),
                 })?;
                 println!("finished in {:.3} s; results in {}", summary.wall_time_s, s.output.dir.display());

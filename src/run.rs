@@ -7,9 +7,11 @@
 //! run in the same directory is removed before anything else, so it can
 //! never vouch for this one.
 
+use crate::model::range::{StrainExtremes, StrainProbe};
 use crate::model::Model;
 use crate::output::csv::CsvWriter;
 use crate::output::vtk::VtkWriter;
+use crate::output::writer::{OutputFiles, OutputStep, OutputThread, Written};
 use crate::output::{self, EnergySummary, LoadStepSummary, ModalSummary, SensorReadings, SensorValue, Summary};
 use crate::scenario::{Analysis, Overrides, Scenario, Sensor};
 use crate::solver::dynamics::{
@@ -58,14 +60,27 @@ pub enum RunError {
     #[error("{0}")]
     Unsupported(String),
     /// Stopped by [`Progress::update`] at time `t`; `summary.json` says
-    /// `"interrupted"` and the outputs hold every output step up to it.
-    #[error("stopped at t = {t:.6} s, outputs complete up to t = {last_output:.6} s")]
+    /// `"interrupted"`, the outputs hold every output step up to it, and a
+    /// checkpoint at `t` lets [`resume`] go on from there.
+    #[error("stopped at t = {t:.6} s, outputs complete up to t = {last_output:.6} s; {}", resume_hint(dir, *checkpoint))]
     Interrupted {
         /// Time of the step the run stopped after [s].
         t: f64,
         /// Time of the last output step written [s].
         last_output: f64,
+        /// The output directory.
+        dir: PathBuf,
+        /// Whether the checkpoint at `t` was written.
+        checkpoint: bool,
     },
+}
+
+fn resume_hint(dir: &Path, checkpoint: bool) -> String {
+    if checkpoint {
+        format!("go on with `lamina run --resume {}`", dir.display())
+    } else {
+        "no checkpoint could be written there".to_string()
+    }
 }
 
 /// Options of a run that are not part of the scenario.
@@ -150,6 +165,9 @@ pub struct RecorderState {
     pub vtk_series: Vec<(f64, String)>,
     /// Time of the next checkpoint [s].
     pub next_checkpoint: f64,
+    /// The largest strains of the output steps so far.
+    #[serde(default)]
+    pub extremes: StrainExtremes,
 }
 
 /// Go on with the dynamic run whose outputs are in `dir`, from its last
@@ -163,8 +181,26 @@ pub fn resume(dir: &Path, opts: &RunOptions, progress: &mut dyn Progress) -> Res
 /// Read the checkpoint in `dir` and the scenario it holds (writing into
 /// `dir`).
 pub fn load_checkpoint(dir: &Path) -> Result<(Scenario, Checkpoint), RunError> {
+    let nothing = |why: String| RunError::Unsupported(format!("{}: nothing to resume: {why}", dir.display()));
+    if !dir.is_dir() {
+        return Err(nothing("no such directory".into()));
+    }
     let path = dir.join(CHECKPOINT);
-    let text = std::fs::read_to_string(&path).map_err(|source| RunError::Io { path: path.clone(), source })?;
+    if !path.exists() {
+        return Err(nothing(format!(
+            "no {CHECKPOINT} here (a dynamic run leaves one when Ctrl-C stops it, and every \
+             output.checkpoint_every); run the scenario afresh with `lamina run SCENARIO`"
+        )));
+    }
+    let finished = std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| v["status"] == "ok");
+    if finished {
+        return Err(nothing("the run there is complete (summary.json says \"ok\")".into()));
+    }
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| RunError::Unsupported(format!("{}: cannot read the checkpoint: {e}", path.display())))?;
     let ck: Checkpoint = serde_json::from_str(&text)
         .map_err(|e| RunError::Unsupported(format!("{}: not a checkpoint of this version: {e}", path.display())))?;
     if ck.version != 1 {
@@ -233,6 +269,9 @@ fn run_on_pool(
         energy: None,
         frequencies_hz: None,
         modal: None,
+        max_membrane_strain: None,
+        max_curvature_thickness: None,
+        warnings: Vec::new(),
     };
     let start = Instant::now();
     let mut stopped = None;
@@ -257,9 +296,15 @@ fn run_on_pool(
                     sensors: read_sensors(&model, &scenario.sensors, &s.u),
                 })
                 .collect();
+            let probe = StrainProbe::new(&model.mesh, model.material.thickness);
+            let mut extremes = StrainExtremes::default();
+            for s in &converged {
+                extremes.merge(&probe.extremes(&model.mesh, &model.positions(&s.u), s.factor));
+            }
             if steps.iter().any(|s| !all_finite(&s.sensors)) {
                 Err("the solution holds non-finite values".to_string())
             } else {
+                report_range(&mut summary, &extremes, scenario, "load factor");
                 summary.sensors = steps.last().map(|s| s.sensors.clone()).unwrap_or_default();
                 summary.load_steps = Some(steps);
                 result
@@ -281,6 +326,9 @@ fn run_on_pool(
                 fill_dynamic(&mut summary, stats);
             }
             summary.sensors = r.sensors;
+            if let Some(e) = &r.extremes {
+                report_range(&mut summary, e, scenario, "t");
+            }
             stopped = r.stopped;
             r.error.map_or(Ok(()), Err)
         }
@@ -303,8 +351,8 @@ fn run_on_pool(
         (Ok(()), None) => {}
     }
     output::write_summary(&dir, &summary).map_err(|source| RunError::Io { path: summary_path, source })?;
-    if let Some(t) = stopped {
-        return Err(RunError::Interrupted { t, last_output: summary.t.unwrap_or(0.0) });
+    if let Some((t, checkpoint)) = stopped {
+        return Err(RunError::Interrupted { t, last_output: summary.t.unwrap_or(0.0), dir, checkpoint });
     }
     result.map_err(RunError::Solve)?;
     Ok(summary)
@@ -388,6 +436,14 @@ pub fn mode_displacement(model: &Model, u: &[f64], phi: &[f64], amplitude: f64) 
     u.iter().zip(&full).map(|(a, b)| a + s * b).collect()
 }
 
+/// The strain range of a run in its summary, with the warnings for its
+/// formulation (`when` names what the extremes are stamped with).
+fn report_range(summary: &mut Summary, extremes: &StrainExtremes, scenario: &Scenario, when: &str) {
+    summary.max_membrane_strain = Some(extremes.membrane);
+    summary.max_curvature_thickness = Some(extremes.curvature_thickness);
+    summary.warnings.extend(extremes.warnings(scenario.formulation, when));
+}
+
 fn fill_dynamic(summary: &mut Summary, stats: &DynamicStats) {
     summary.steps = Some(stats.steps);
     summary.dt = (stats.dt > 0.0).then_some(stats.dt);
@@ -404,21 +460,13 @@ fn fill_dynamic(summary: &mut Summary, stats: &DynamicStats) {
     });
 }
 
-/// Instants of the snapshots drawn in `plate.png`.
-const SNAPSHOTS: usize = 6;
-
-/// Receives the integrator's output steps and writes them as they come.
+/// Receives the integrator's output steps: checks them, and hands them to
+/// the output thread, which writes them while the solver goes on.
 struct Recorder<'a> {
     model: &'a Model,
     sensors: &'a [Sensor],
-    sensors_csv: CsvWriter,
-    energy_csv: CsvWriter,
-    vtk: Option<VtkWriter>,
+    writer: OutputThread,
     progress: &'a mut dyn Progress,
-    outputs: usize,
-    t_end: f64,
-    /// Plate lines at a few instants, for `plate.png`.
-    shapes: Vec<(f64, Vec<Vec<[f64; 3]>>)>,
     last: SensorReadings,
     last_t: f64,
     stats: DynamicStats,
@@ -435,32 +483,52 @@ struct Recorder<'a> {
     scenario: &'a Scenario,
     dir: PathBuf,
     next_checkpoint: f64,
+    /// Time of the checkpoint written when the run was stopped [s].
+    stop_checkpoint: Option<f64>,
 }
 
 impl Recorder<'_> {
-    /// Mesh lines (through the nodes, 4 points per element) at `q`.
-    fn lines(&self, q: &[f64]) -> Vec<Vec<[f64; 3]>> {
-        let m = &self.model.mesh;
-        let mut out = Vec::new();
-        let pts = 4;
-        let along = |n: usize, len: f64| (0..=n * pts).map(move |k| k as f64 * len / (n * pts) as f64);
-        for j in 0..=m.ny {
-            let y = j as f64 * m.ly / m.ny as f64;
-            out.push(along(m.nx, m.lx).filter_map(|x| m.field(q, x, y).map(|f| f.r)).collect());
-        }
-        for i in 0..=m.nx {
-            let x = i as f64 * m.lx / m.nx as f64;
-            out.push(along(m.ny, m.ly).filter_map(|y| m.field(q, x, y).map(|f| f.r)).collect());
-        }
-        out
+    /// Write `checkpoint.json` for the integrator state `state`, once every
+    /// output step handed over so far is on disk.
+    fn write_checkpoint(&mut self, state: IntegratorState) -> Result<(), String> {
+        let mut ck = Checkpoint {
+            version: 1,
+            file: self.scenario.file.clone(),
+            source: self.scenario.source.clone(),
+            overrides: self.scenario.overrides.clone(),
+            recorder: RecorderState {
+                outputs: 0,
+                shapes: Vec::new(),
+                last: self.last.clone(),
+                last_t: self.last_t,
+                first_balance: self.first_balance,
+                max_drift: self.max_drift,
+                last_energies: self.last_energies,
+                energy_scale: self.energy_scale,
+                first_net: self.first_net,
+                vtk_series: Vec::new(),
+                next_checkpoint: self.next_checkpoint,
+                extremes: StrainExtremes::default(),
+            },
+            integrator: state,
+        };
+        let path = self.dir.join(CHECKPOINT);
+        self.writer.after_written(Box::new(move |w: &Written| {
+            ck.recorder.outputs = w.outputs;
+            ck.recorder.shapes = w.shapes.clone();
+            ck.recorder.vtk_series = w.vtk_series.clone();
+            ck.recorder.extremes = w.extremes;
+            let json = serde_json::to_vec(&ck).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+            output::write_atomic(&path, &json).map_err(|e| format!("cannot write {}: {e}", path.display()))
+        }))
     }
 }
 
 impl Observer for Recorder<'_> {
     fn output(&mut self, t: f64, x: &[f64], v: &[f64], e: &Energies) -> Result<(), String> {
-        // Everything is checked before anything is written, so a diverged
-        // step leaves no trace: the CSV rows and the VTK series stay complete
-        // and in step up to the last good output.
+        // Everything is checked before anything is handed over, so a
+        // diverged step leaves no trace: the CSV rows and the VTK series stay
+        // complete and in step up to the last good output.
         let diverged = |why: String| format!("the solution diverged at t = {t:.6} s: {why}");
         if x.iter().chain(v).any(|z| !z.is_finite()) {
             return Err(diverged("the state holds non-finite values (NaN or Inf)".into()));
@@ -474,7 +542,7 @@ impl Observer for Recorder<'_> {
         if row.iter().any(|v| !v.is_finite()) {
             return Err(format!("non-finite sensor values at t = {t}"));
         }
-        let energy_row = [t, e.kinetic, e.elastic, e.potential, e.total(), e.dissipated];
+        let energy_row = vec![t, e.kinetic, e.elastic, e.potential, e.total(), e.dissipated];
         if energy_row.iter().any(|v| !v.is_finite()) {
             return Err(diverged("the energy is not finite".into()));
         }
@@ -493,22 +561,14 @@ impl Observer for Recorder<'_> {
             )));
         }
         self.energy_scale = self.energy_scale.max(present);
-        let q = self.model.positions(&u);
-        if let Some(vtk) = &mut self.vtk {
-            let vf = self.model.expand_velocity(v);
-            vtk.write(&self.model.mesh, self.outputs, t, &q, &vf)?;
-        }
-        let io = |e: std::io::Error, w: &CsvWriter| format!("cannot write {}: {e}", w.path().display());
-        self.sensors_csv.row(&row).map_err(|e| io(e, &self.sensors_csv))?;
-        self.energy_csv.row(&energy_row).map_err(|err| io(err, &self.energy_csv))?;
-        self.sensors_csv.flush().map_err(|e| io(e, &self.sensors_csv))?;
-        self.energy_csv.flush().map_err(|e| io(e, &self.energy_csv))?;
-        let next = self.shapes.len() as f64 * self.t_end / (SNAPSHOTS - 1) as f64;
-        if self.shapes.len() < SNAPSHOTS && t >= next - 1e-9 * self.t_end {
-            let lines = self.lines(&q);
-            self.shapes.push((t, lines));
-        }
-        self.outputs += 1;
+        let step = OutputStep {
+            t,
+            q: self.model.positions(&u),
+            v: self.model.expand_velocity(v),
+            sensors: row,
+            energy: energy_row,
+        };
+        self.writer.step(step)?;
         self.last = readings;
         self.last_t = t;
         let first = *self.first_balance.get_or_insert(e.balance());
@@ -523,29 +583,12 @@ impl Observer for Recorder<'_> {
             return Ok(());
         }
         self.next_checkpoint = t + every;
-        let ck = Checkpoint {
-            version: 1,
-            file: self.scenario.file.clone(),
-            source: self.scenario.source.clone(),
-            overrides: self.scenario.overrides.clone(),
-            recorder: RecorderState {
-                outputs: self.outputs,
-                shapes: self.shapes.clone(),
-                last: self.last.clone(),
-                last_t: self.last_t,
-                first_balance: self.first_balance,
-                max_drift: self.max_drift,
-                last_energies: self.last_energies,
-                energy_scale: self.energy_scale,
-                first_net: self.first_net,
-                vtk_series: self.vtk.as_ref().map(|v| v.series().to_vec()).unwrap_or_default(),
-                next_checkpoint: self.next_checkpoint,
-            },
-            integrator: state(),
-        };
-        let path = self.dir.join(CHECKPOINT);
-        let json = serde_json::to_vec(&ck).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-        output::write_atomic(&path, &json).map_err(|e| format!("cannot write {}: {e}", path.display()))
+        self.write_checkpoint(state())
+    }
+
+    fn stopped(&mut self, t: f64, state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
+        self.stop_checkpoint = Some(t);
+        self.write_checkpoint(state())
     }
 
     fn step(&mut self, t: f64, steps: usize) -> bool {
@@ -556,17 +599,43 @@ impl Observer for Recorder<'_> {
 }
 
 /// How a dynamic run ended: its statistics (as far as it got), the last
-/// sensor readings, and the error if it failed.
+/// sensor readings, the largest strains, and the error if it failed.
 struct DynamicOutcome {
     stats: Option<DynamicStats>,
     sensors: SensorReadings,
+    extremes: Option<StrainExtremes>,
     error: Option<String>,
-    /// Stopped by the progress callback after the step at this time [s].
-    stopped: Option<f64>,
+    /// Stopped by the progress callback after the step at this time [s],
+    /// with a checkpoint there if it could be written.
+    stopped: Option<(f64, bool)>,
+}
+
+/// The files a dynamic run writes into its directory (`plate_NNNNNN.vtu`
+/// besides these).
+const DYNAMIC_FILES: [&str; 7] =
+    ["plate.pvd", "sensors.csv", "energy.csv", "sensors.png", "energy.png", "plate.png", CHECKPOINT];
+
+/// Remove what an earlier dynamic run left in `dir`: the files of
+/// [`DYNAMIC_FILES`] (unless `keep_files`, when resuming) and every
+/// `plate_NNNNNN.vtu` not named in `keep_vtu` — so that a resumed run drops
+/// the steps the stopped run wrote after its checkpoint.
+fn remove_stale_outputs(dir: &Path, keep_files: bool, keep_vtu: &[(f64, String)]) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let stale = if name.starts_with("plate_") && name.ends_with(".vtu") {
+            !keep_vtu.iter().any(|(_, kept)| *kept == name)
+        } else {
+            !keep_files && DYNAMIC_FILES.contains(&name.as_str())
+        };
+        if stale {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
 }
 
 /// A dynamic run: integrate and write `sensors.csv`, `energy.csv`, VTK and
-/// plots into `dir`.
+/// plots into `dir` (on the output thread).
 fn dynamic(
     scenario: &Scenario,
     model: &Model,
@@ -576,33 +645,28 @@ fn dynamic(
     progress: &mut dyn Progress,
     checkpoint: Option<Checkpoint>,
 ) -> DynamicOutcome {
-    let fail =
-        |e: String| DynamicOutcome { stats: None, sensors: SensorReadings::new(), error: Some(e), stopped: None };
+    let fail = |e: String| DynamicOutcome {
+        stats: None,
+        sensors: SensorReadings::new(),
+        extremes: None,
+        error: Some(e),
+        stopped: None,
+    };
+    let (recorded, state) = match checkpoint {
+        Some(ck) => (ck.recorder, Some(ck.integrator)),
+        None => (RecorderState::default(), None),
+    };
     // Outputs of an earlier run in the same directory would mix with this
     // one's: remove the files this run writes (and only those) -- unless
-    // this run resumes that one.
-    let entries = if checkpoint.is_none() { std::fs::read_dir(dir).ok() } else { None };
-    if let Some(entries) = entries {
-        for entry in entries.flatten() {
-            let name = entry.file_name().to_string_lossy().into_owned();
-            let ours = (name.starts_with("plate_") && name.ends_with(".vtu"))
-                || ["plate.pvd", "sensors.csv", "energy.csv", "sensors.png", "energy.png", "plate.png", CHECKPOINT]
-                    .contains(&name.as_str());
-            if ours {
-                let _ = std::fs::remove_file(entry.path());
-            }
-        }
-    }
+    // this run resumes that one, when only the VTK steps after its
+    // checkpoint go.
+    remove_stale_outputs(dir, state.is_some(), &recorded.vtk_series);
     let mut columns = vec!["t".to_string()];
     for s in &scenario.sensors {
         for c in ["x", "y", "z"] {
             columns.push(format!("{}.{c}", s.name));
         }
     }
-    let (recorded, state) = match checkpoint {
-        Some(ck) => (ck.recorder, Some(ck.integrator)),
-        None => (RecorderState::default(), None),
-    };
     let open = |name: &str, columns: &[String]| match state {
         Some(_) => CsvWriter::resume(&dir.join(name), columns, recorded.outputs),
         None => CsvWriter::create(&dir.join(name), columns),
@@ -627,19 +691,34 @@ fn dynamic(
         Ok(s) => s,
         Err(e) => return fail(e.to_string()),
     };
+    let files = OutputFiles {
+        mesh: model.mesh.clone(),
+        thickness: model.material.thickness,
+        sensors_csv,
+        energy_csv,
+        vtk,
+        plots: scenario.output.plots,
+        dir: dir.to_path_buf(),
+        t_end: opts.t_end,
+        written: Written {
+            outputs: recorded.outputs,
+            shapes: recorded.shapes,
+            vtk_series: recorded.vtk_series,
+            extremes: recorded.extremes,
+        },
+    };
+    let writer = match OutputThread::spawn(files) {
+        Ok(w) => w,
+        Err(e) => return fail(e),
+    };
     let mut x = vec![0.0; model.n_free()];
     let mut v = vec![0.0; model.n_free()];
     model.dofs.restrict(&scenario.initial.coordinates(&model.mesh), &mut v);
     let mut rec = Recorder {
         model,
         sensors: &scenario.sensors,
-        sensors_csv,
-        energy_csv,
-        vtk,
+        writer,
         progress,
-        outputs: recorded.outputs,
-        t_end: opts.t_end,
-        shapes: recorded.shapes,
         last: recorded.last,
         last_t: recorded.last_t,
         stats: DynamicStats::default(),
@@ -651,6 +730,7 @@ fn dynamic(
         scenario,
         dir: dir.to_path_buf(),
         next_checkpoint: recorded.next_checkpoint,
+        stop_checkpoint: None,
     };
     let result = match (integrator, state) {
         ("generalized-alpha", None) => generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
@@ -663,36 +743,41 @@ fn dynamic(
         }
         _ => Err(DynamicError::Options("the checkpoint was written by another integrator".into())),
     };
-    // Whatever happened, what was written stays valid: close the series.
-    let mut post = Vec::new();
-    if let Some(vtk) = &rec.vtk {
-        post.extend(vtk.finish().err());
-    }
-    if scenario.output.plots {
-        post.extend(output::plots::time_series(dir).err());
-        if rec.shapes.len() > 1 {
-            post.extend(output::plots::snapshots(&dir.join("plate.png"), &rec.shapes).err());
-        }
-    }
+    // Whatever happened, what was handed over is written and the series closed.
+    let Recorder {
+        writer,
+        last,
+        last_t,
+        stats: mut partial,
+        first_balance,
+        max_drift,
+        last_energies,
+        stop_checkpoint,
+        ..
+    } = rec;
+    let (extremes, post) = match writer.finish() {
+        Ok(w) => (Some(w.extremes), None),
+        Err(e) => (None, Some(e)),
+    };
     match result {
-        Ok(stats) => {
-            let error = (!post.is_empty()).then(|| post.join("; "));
-            DynamicOutcome { stats: Some(stats), sensors: rec.last, error, stopped: None }
-        }
+        Ok(stats) => DynamicOutcome { stats: Some(stats), sensors: last, extremes, error: post, stopped: None },
         Err(e) => {
             // What the outputs hold: up to the last output step.
-            let mut partial = rec.stats.clone();
-            partial.t_reached = rec.last_t;
-            partial.energy_initial = rec.first_balance.unwrap_or(0.0);
-            partial.energy_final = rec.last_energies.total();
-            partial.max_abs_drift = rec.max_drift;
-            partial.dissipated = rec.last_energies.dissipated;
-            partial.external_work = rec.last_energies.external_work;
+            partial.t_reached = last_t;
+            partial.energy_initial = first_balance.unwrap_or(0.0);
+            partial.energy_final = last_energies.total();
+            partial.max_abs_drift = max_drift;
+            partial.dissipated = last_energies.dissipated;
+            partial.external_work = last_energies.external_work;
             let stopped = match e {
-                DynamicError::Stopped(t) => Some(t),
+                DynamicError::Stopped(t) => Some((t, stop_checkpoint.is_some() && post.is_none())),
                 _ => None,
             };
-            DynamicOutcome { stats: Some(partial), sensors: rec.last, error: Some(e.to_string()), stopped }
+            let error = match post {
+                Some(p) => format!("{e}; {p}"),
+                None => e.to_string(),
+            };
+            DynamicOutcome { stats: Some(partial), sensors: last, extremes, error: Some(error), stopped }
         }
     }
 }

@@ -67,6 +67,8 @@ fn ctrl_c_stops_a_dynamic_run_with_valid_outputs() {
     // One line says what happened (progress lines come every 5 s at most).
     let last = err.lines().last().unwrap_or("");
     assert!(last.starts_with("interrupted: stopped at t = "), "{err}");
+    assert!(last.contains("lamina run --resume out/b1"), "says how to go on: {err}");
+    assert!(res.join("checkpoint.json").exists(), "the first Ctrl-C leaves a checkpoint");
     assert_eq!(err.matches("interrupted").count(), 1, "{err}");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(res.join("summary.json")).unwrap()).unwrap();
@@ -81,6 +83,58 @@ fn ctrl_c_stops_a_dynamic_run_with_valid_outputs() {
     for png in ["sensors.png", "energy.png"] {
         assert_eq!(&std::fs::read(res.join(png)).unwrap()[1..4], b"PNG", "{png}");
     }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Every file of a dynamic run's outputs that must be the same, with its bytes.
+fn outputs(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".csv") || n.ends_with(".vtu") || n.ends_with(".pvd"))
+        .map(|n| (n.clone(), std::fs::read(dir.join(&n)).unwrap()))
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn ctrl_c_without_checkpoints_resumes_to_the_same_bits() {
+    // B1 as it comes (no output.checkpoint_every): interrupted by Ctrl-C,
+    // then `--resume`, it writes the same files as a run never stopped.
+    let dir = temp_dir("resume");
+    let lamina = || {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_lamina"));
+        c.current_dir(&dir).stdout(Stdio::null()).stderr(Stdio::piped());
+        c
+    };
+    let whole = lamina().args(["run", "--t-end", "0.6", "--out", "whole"]).output().unwrap();
+    assert!(whole.status.success(), "{}", String::from_utf8_lossy(&whole.stderr));
+    let child = lamina().args(["run", "--t-end", "0.6", "--out", "parts"]).spawn().unwrap();
+    let parts = dir.join("parts");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while lines(&parts.join("sensors.csv")) < 4 {
+        assert!(Instant::now() < deadline, "no outputs after a minute");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    sigint(&child);
+    let (code, err) = finish(child);
+    assert_eq!(code, Some(130), "interrupted before the end: {err}");
+    let ck: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(parts.join("checkpoint.json")).unwrap()).unwrap();
+    let t_ck = ck["integrator"]["Verlet"]["t"].as_f64().unwrap();
+    assert!(t_ck > 0.0 && t_ck < 0.6, "{t_ck}");
+    let resumed = lamina().args(["run", "--resume", "parts"]).output().unwrap();
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    let (a, b) = (outputs(&dir.join("whole")), outputs(&parts));
+    assert_eq!(a.iter().map(|f| &f.0).collect::<Vec<_>>(), b.iter().map(|f| &f.0).collect::<Vec<_>>());
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        assert!(x == y, "{name} differs after Ctrl-C at t = {t_ck} and --resume");
+    }
+    // A finished run has nothing left to resume.
+    let again = lamina().args(["run", "--resume", "parts"]).output().unwrap();
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(!again.status.success() && err.lines().count() == 1 && err.contains("complete"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -48,14 +48,14 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     for integrator in ["verlet", "generalized-alpha"] {
         let (a, b) = (scratch(&format!("{integrator}-a")), scratch(&format!("{integrator}-b")));
         let whole = run(&scenario(&a, integrator), &RunOptions::default(), &mut Never).unwrap();
-        // Stopped between two checkpoints: the one at t = 0.15 s stays.
+        // Stopped between two periodic checkpoints: the stop writes its own.
         let stopped = run(&scenario(&b, integrator), &RunOptions::default(), &mut StopAt(0.17));
         assert!(stopped.is_err(), "{integrator}: the run should have stopped");
         let ck: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(b.join("checkpoint.json")).unwrap()).unwrap();
         let (_, state) = ck["integrator"].as_object().unwrap().iter().next().unwrap();
         let t_ck = state["t"].as_f64().unwrap();
-        assert!((0.14..0.17).contains(&t_ck), "{integrator}: checkpoint at {t_ck}");
+        assert!((0.17..0.18).contains(&t_ck), "{integrator}: checkpoint at {t_ck}");
         let resumed = resume(&b, &RunOptions::default(), &mut Never).unwrap();
         assert_eq!(resumed.status, "ok");
         for file in ["energy.csv", "sensors.csv", "plate.pvd"] {
@@ -81,6 +81,77 @@ fn resuming_without_a_checkpoint_says_so() {
     let d = scratch("none");
     std::fs::create_dir_all(&d).unwrap();
     let e = resume(&d, &RunOptions::default(), &mut Never).unwrap_err().to_string();
-    assert!(e.contains("checkpoint.json"), "{e}");
-    std::fs::remove_dir_all(d).ok();
+    // One line: where, what is missing (nothing was to be written), what to do.
+    assert!(!e.contains('\n') && !e.contains("cannot write"), "{e}");
+    assert!(e.contains(&d.display().to_string()) && e.contains("no checkpoint.json"), "{e}");
+    assert!(e.contains("lamina run SCENARIO"), "{e}");
+    std::fs::remove_dir_all(&d).ok();
+    let e = resume(&d, &RunOptions::default(), &mut Never).unwrap_err().to_string();
+    assert!(e.contains("no such directory") && !e.contains("cannot write"), "{e}");
+}
+
+#[test]
+fn a_stopped_run_resumes_from_the_step_where_it_stopped() {
+    // No checkpoint_every: the stop itself leaves the checkpoint, at the
+    // step where the run stopped (between two output steps).
+    for integrator in ["verlet", "generalized-alpha"] {
+        let plain = |dir: &Path| {
+            let mut s = scenario(dir, integrator);
+            s.output.checkpoint_every = None;
+            s
+        };
+        let (a, b) = (scratch(&format!("{integrator}-stop-a")), scratch(&format!("{integrator}-stop-b")));
+        let whole = run(&plain(&a), &RunOptions::default(), &mut Never).unwrap();
+        run(&plain(&b), &RunOptions::default(), &mut StopAt(0.1234)).unwrap_err();
+        let ck: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(b.join("checkpoint.json")).unwrap()).unwrap();
+        let (_, state) = ck["integrator"].as_object().unwrap().iter().next().unwrap();
+        let t_ck = state["t"].as_f64().unwrap();
+        assert!((0.1234..0.13).contains(&t_ck), "{integrator}: checkpoint at the stop, {t_ck}");
+        let resumed = resume(&b, &RunOptions::default(), &mut Never).unwrap();
+        assert_same(&a, &b, integrator);
+        assert_eq!(whole.sensors, resumed.sensors, "{integrator}");
+        assert_eq!((whole.steps, whole.newton_iterations), (resumed.steps, resumed.newton_iterations));
+        for d in [a, b] {
+            std::fs::remove_dir_all(d).ok();
+        }
+    }
+}
+
+#[test]
+fn a_killed_run_resumes_from_its_last_checkpoint_without_the_later_vtk_steps() {
+    // A run killed outright (no summary) after its last periodic checkpoint
+    // at t = 0.25 s had written VTK steps up to 0.3 s, and a stray one: the
+    // resumed run removes the steps after the checkpoint and writes them anew.
+    let (a, b) = (scratch("killed-a"), scratch("killed-b"));
+    let with_vtk = |dir: &Path| {
+        let mut s = scenario(dir, "verlet");
+        s.output.vtk = true;
+        s
+    };
+    run(&with_vtk(&a), &RunOptions::default(), &mut Never).unwrap();
+    run(&with_vtk(&b), &RunOptions::default(), &mut Never).unwrap();
+    std::fs::remove_file(b.join("summary.json")).unwrap();
+    std::fs::write(b.join("plate_000999.vtu"), "stray").unwrap();
+    resume(&b, &RunOptions::default(), &mut Never).unwrap();
+    assert!(!b.join("plate_000999.vtu").exists(), "a VTK step after the checkpoint is removed");
+    assert_same(&a, &b, "verlet");
+    let vtu = |d: &Path| {
+        std::fs::read_dir(d)
+            .unwrap()
+            .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "vtu"))
+            .count()
+    };
+    assert_eq!(vtu(&a), vtu(&b));
+    for d in [a, b] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
+
+/// The time series and the VTK collection in `a` and `b` are the same.
+fn assert_same(a: &Path, b: &Path, what: &str) {
+    for file in ["energy.csv", "sensors.csv", "plate.pvd"] {
+        let (x, y) = (std::fs::read(a.join(file)), std::fs::read(b.join(file)));
+        assert!(x.is_ok() == y.is_ok() && x.ok() == y.ok(), "{what}: {file} differs after resuming");
+    }
 }

@@ -5,6 +5,7 @@
 pub mod assembly;
 pub mod loads;
 pub mod mass;
+pub mod range;
 pub mod supports;
 
 pub use assembly::SparseTangent;

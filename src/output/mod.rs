@@ -9,6 +9,7 @@
 pub mod csv;
 pub mod plots;
 pub mod vtk;
+pub mod writer;
 
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -87,6 +88,18 @@ pub struct Summary {
     /// Modal: how they were computed.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub modal: Option<ModalSummary>,
+    /// Static and dynamic: the largest principal Green–Lagrange membrane
+    /// strain of the run (at the reported load steps or output steps; see
+    /// [`crate::model::range`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_membrane_strain: Option<f64>,
+    /// Static and dynamic: the largest principal curvature times the
+    /// thickness, `|kappa| h`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_curvature_thickness: Option<f64>,
+    /// What the user should know about the results: a small-strain
+    /// formulation taken past its range, for one (empty if nothing).
+    pub warnings: Vec<String>,
 }
 
 /// How a modal analysis was computed (`solver::modal`).

@@ -109,6 +109,14 @@ pub trait Observer {
     fn step(&mut self, _t: f64, _steps: usize) -> bool {
         true
     }
+    /// Called when [`Observer::step`] returned `false`, before the
+    /// integration ends with [`DynamicError::Stopped`]: `state()` gives the
+    /// integrator's state at that step, so that a checkpoint of it lets the
+    /// run go on exactly as if it had not been stopped (the default keeps
+    /// none).
+    fn stopped(&mut self, _t: f64, _state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
+        Ok(())
+    }
 }
 
 /// Options of a time integration.

@@ -308,7 +308,7 @@ impl Stepper<'_, '_> {
     }
 }
 
-/// The integrator's state after an output step: with it,
+/// The integrator's state after a step: with it,
 /// [`integrate_from`] goes on exactly as the run would have (the
 /// factorization in use is redone from the state it was made at).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -446,29 +446,30 @@ pub fn integrate_from(
             };
             monitor.record(t, &e)?;
             obs.output(t, &st.x, &st.v, &e).map_err(DynamicError::Output)?;
-            if step < steps {
-                let state = || {
-                    IntegratorState::GeneralizedAlpha(State {
-                        t,
-                        step,
-                        x: st.x.clone(),
-                        v: st.v.clone(),
-                        acc: st.acc.clone(),
-                        a: st.a.clone(),
-                        power: st.power,
-                        load_power: st.load_power,
-                        elastic: st.elastic,
-                        factor_at: st.factor.as_ref().map(|(_, hf)| (st.factor_x.clone(), *hf)),
-                        skip_carry: st.skip_carry,
-                        stats: st.stats.clone(),
-                        energies: e,
-                        monitor: monitor.clone(),
-                    })
-                };
-                obs.checkpoint(t, &state).map_err(DynamicError::Output)?;
-            }
+        }
+        let state = || {
+            IntegratorState::GeneralizedAlpha(State {
+                t,
+                step,
+                x: st.x.clone(),
+                v: st.v.clone(),
+                acc: st.acc.clone(),
+                a: st.a.clone(),
+                power: st.power,
+                load_power: st.load_power,
+                elastic: st.elastic,
+                factor_at: st.factor.as_ref().map(|(_, hf)| (st.factor_x.clone(), *hf)),
+                skip_carry: st.skip_carry,
+                stats: st.stats.clone(),
+                energies: e,
+                monitor: monitor.clone(),
+            })
+        };
+        if (step % per_output == 0 || step == steps) && step < steps {
+            obs.checkpoint(t, &state).map_err(DynamicError::Output)?;
         }
         if !obs.step(t, step) {
+            obs.stopped(t, &state).map_err(DynamicError::Output)?;
             return Err(DynamicError::Stopped(t));
         }
     }

@@ -52,7 +52,7 @@ fn fit(limit: f64, every: Option<f64>) -> f64 {
     }
 }
 
-/// The integrator's state after an output step: with it,
+/// The integrator's state after a step: with it,
 /// [`integrate_from`] goes on exactly as the run would have.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct State {
@@ -201,26 +201,27 @@ pub fn integrate_from(
                 }
             }
         }
+        let state = || {
+            IntegratorState::Verlet(State {
+                t,
+                x: x.to_vec(),
+                v: v.to_vec(),
+                a: a.clone(),
+                h,
+                k_out,
+                steps,
+                since_refresh,
+                energies: e,
+                monitor: monitor.clone(),
+                stats: stats.clone(),
+                power: sys.power_vector().to_vec(),
+            })
+        };
         if output && t < opts.t_end {
-            let state = || {
-                IntegratorState::Verlet(State {
-                    t,
-                    x: x.to_vec(),
-                    v: v.to_vec(),
-                    a: a.clone(),
-                    h,
-                    k_out,
-                    steps,
-                    since_refresh,
-                    energies: e,
-                    monitor: monitor.clone(),
-                    stats: stats.clone(),
-                    power: sys.power_vector().to_vec(),
-                })
-            };
             obs.checkpoint(t, &state).map_err(DynamicError::Output)?;
         }
         if !obs.step(t, steps) {
+            obs.stopped(t, &state).map_err(DynamicError::Output)?;
             return Err(DynamicError::Stopped(t));
         }
     }

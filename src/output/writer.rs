@@ -1,0 +1,226 @@
+//! The output thread of a dynamic run: the CSV rows, the VTK files, the
+//! plate snapshots of `plate.png`, the strain range and the plots are made
+//! off the solver's thread.
+//!
+//! The solver hands every output step over a bounded channel
+//! ([`OutputThread::step`]) and goes on at once; it waits only when the
+//! writer has fallen a whole buffer of steps behind. Jobs are done in the
+//! order they were sent, so a checkpoint sent after an output step is
+//! written after that step's rows and files: a checkpoint never names
+//! outputs that are not on disk. A write that fails ends the thread; the
+//! next hand-over, or [`OutputThread::finish`], returns its error. Whatever
+//! happened, the VTK series written so far is closed (`plate.pvd`).
+
+use super::csv::CsvWriter;
+use super::vtk::VtkWriter;
+use crate::mesh::Mesh;
+use crate::model::range::{StrainExtremes, StrainProbe};
+use std::path::PathBuf;
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::thread::JoinHandle;
+
+/// Instants of the snapshots drawn in `plate.png`.
+pub const SNAPSHOTS: usize = 6;
+
+/// Memory the queued output steps may take [bytes]; the channel holds as
+/// many steps as fit (at least 2, at most [`MAX_QUEUED`]).
+pub const QUEUE_BYTES: usize = 64 << 20;
+
+/// Most output steps queued at once.
+pub const MAX_QUEUED: usize = 32;
+
+/// One output step, as the writer needs it.
+#[derive(Clone, Debug)]
+pub struct OutputStep {
+    /// Time [s].
+    pub t: f64,
+    /// Absolute coordinates, full.
+    pub q: Vec<f64>,
+    /// Coordinate velocities, full.
+    pub v: Vec<f64>,
+    /// The row of `sensors.csv` (`t` first).
+    pub sensors: Vec<f64>,
+    /// The row of `energy.csv` (`t` first).
+    pub energy: Vec<f64>,
+}
+
+/// What the writer has done so far: the part of a checkpoint that it owns.
+#[derive(Clone, Debug, Default)]
+pub struct Written {
+    /// Output steps written (rows of the CSV files).
+    pub outputs: usize,
+    /// Plate lines drawn in `plate.png`, with their times.
+    pub shapes: Vec<(f64, Vec<Vec<[f64; 3]>>)>,
+    /// VTK steps written, `(t, file name)` (filled in for the jobs of
+    /// [`OutputThread::after_written`] and by [`OutputThread::finish`]).
+    pub vtk_series: Vec<(f64, String)>,
+    /// The largest strains of the steps written.
+    pub extremes: StrainExtremes,
+}
+
+/// A job run on the writer's thread with what it has written so far (a
+/// checkpoint file, written after every output step sent before it).
+pub type WrittenJob = Box<dyn FnOnce(&Written) -> Result<(), String> + Send>;
+
+enum Job {
+    Step(Box<OutputStep>),
+    Run(WrittenJob),
+}
+
+/// Everything the writer writes into, handed to [`OutputThread::spawn`].
+pub struct OutputFiles {
+    /// The plate's mesh.
+    pub mesh: Mesh,
+    /// Plate thickness [m] (for the strain range).
+    pub thickness: f64,
+    /// `sensors.csv`.
+    pub sensors_csv: CsvWriter,
+    /// `energy.csv`.
+    pub energy_csv: CsvWriter,
+    /// The VTK series, if written.
+    pub vtk: Option<VtkWriter>,
+    /// Draw `sensors.png`, `energy.png` and `plate.png` at the end.
+    pub plots: bool,
+    /// The output directory.
+    pub dir: PathBuf,
+    /// End time of the run [s] (spaces the snapshots).
+    pub t_end: f64,
+    /// What an earlier run wrote (resuming), else the default.
+    pub written: Written,
+}
+
+/// The running writer.
+pub struct OutputThread {
+    tx: Option<SyncSender<Job>>,
+    handle: Option<JoinHandle<Result<Written, String>>>,
+}
+
+impl OutputThread {
+    /// Start the writer; the queue holds as many steps of `mesh`'s size as
+    /// fit in [`QUEUE_BYTES`].
+    pub fn spawn(files: OutputFiles) -> Result<Self, String> {
+        let step_bytes = 8 * (2 * files.mesh.n_coords() + 64);
+        let capacity = (QUEUE_BYTES / step_bytes).clamp(2, MAX_QUEUED);
+        let (tx, rx) = sync_channel(capacity);
+        let handle = std::thread::Builder::new()
+            .name("lamina-output".into())
+            .spawn(move || writer(files, rx))
+            .map_err(|e| format!("cannot start the output thread: {e}"))?;
+        Ok(Self { tx: Some(tx), handle: Some(handle) })
+    }
+
+    /// Hand over one output step (waits only if the queue is full).
+    pub fn step(&mut self, step: OutputStep) -> Result<(), String> {
+        self.send(Job::Step(Box::new(step)))
+    }
+
+    /// Run `job` on the writer's thread once every step sent so far is written.
+    pub fn after_written(&mut self, job: WrittenJob) -> Result<(), String> {
+        self.send(Job::Run(job))
+    }
+
+    fn send(&mut self, job: Job) -> Result<(), String> {
+        let sent = self.tx.as_ref().map(|tx| tx.send(job).is_ok()).unwrap_or(false);
+        if sent {
+            return Ok(());
+        }
+        // The writer stopped: its error says why.
+        self.tx = None;
+        match self.handle.take().map(JoinHandle::join) {
+            Some(Ok(Err(e))) => Err(e),
+            Some(Ok(Ok(_))) | None => Err("the output thread has stopped".into()),
+            Some(Err(_)) => Err("the output thread panicked".into()),
+        }
+    }
+
+    /// Wait for every step to be written, close the VTK series, draw the
+    /// plots, and return what was written (or the first error).
+    pub fn finish(mut self) -> Result<Written, String> {
+        self.tx = None;
+        match self.handle.take().map(JoinHandle::join) {
+            Some(Ok(r)) => r,
+            Some(Err(_)) => Err("the output thread panicked".into()),
+            None => Err("the output thread has stopped".into()),
+        }
+    }
+}
+
+impl Drop for OutputThread {
+    fn drop(&mut self) {
+        self.tx = None;
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// The writer's loop: every job in order, then the closing files.
+fn writer(mut f: OutputFiles, rx: Receiver<Job>) -> Result<Written, String> {
+    let probe = StrainProbe::new(&f.mesh, f.thickness);
+    let mut result = Ok(());
+    for job in rx.iter() {
+        result = match job {
+            Job::Step(step) => write_step(&mut f, &probe, &step),
+            Job::Run(job) => {
+                let mut w = f.written.clone();
+                w.vtk_series = f.vtk.as_ref().map(|v| v.series().to_vec()).unwrap_or_default();
+                job(&w)
+            }
+        };
+        if result.is_err() {
+            break;
+        }
+    }
+    // What was written stays valid: close the series, draw what there is.
+    let mut errors: Vec<String> = result.err().into_iter().collect();
+    if let Some(vtk) = &f.vtk {
+        errors.extend(vtk.finish().err());
+    }
+    if f.plots {
+        errors.extend(super::plots::time_series(&f.dir).err());
+        if f.written.shapes.len() > 1 {
+            errors.extend(super::plots::snapshots(&f.dir.join("plate.png"), &f.written.shapes).err());
+        }
+    }
+    if errors.is_empty() {
+        f.written.vtk_series = f.vtk.as_ref().map(|v| v.series().to_vec()).unwrap_or_default();
+        Ok(f.written)
+    } else {
+        Err(errors.join("; "))
+    }
+}
+
+fn write_step(f: &mut OutputFiles, probe: &StrainProbe, s: &OutputStep) -> Result<(), String> {
+    let w = &mut f.written;
+    if let Some(vtk) = &mut f.vtk {
+        vtk.write(&f.mesh, w.outputs, s.t, &s.q, &s.v)?;
+    }
+    let io = |e: std::io::Error, csv: &CsvWriter| format!("cannot write {}: {e}", csv.path().display());
+    f.sensors_csv.row(&s.sensors).map_err(|e| io(e, &f.sensors_csv))?;
+    f.energy_csv.row(&s.energy).map_err(|e| io(e, &f.energy_csv))?;
+    f.sensors_csv.flush().map_err(|e| io(e, &f.sensors_csv))?;
+    f.energy_csv.flush().map_err(|e| io(e, &f.energy_csv))?;
+    let next = w.shapes.len() as f64 * f.t_end / (SNAPSHOTS - 1) as f64;
+    if w.shapes.len() < SNAPSHOTS && s.t >= next - 1e-9 * f.t_end {
+        w.shapes.push((s.t, lines(&f.mesh, &s.q)));
+    }
+    w.extremes.merge(&probe.extremes(&f.mesh, &s.q, s.t));
+    w.outputs += 1;
+    Ok(())
+}
+
+/// Mesh lines (through the nodes, 4 points per element) at `q`.
+fn lines(m: &Mesh, q: &[f64]) -> Vec<Vec<[f64; 3]>> {
+    let mut out = Vec::new();
+    let pts = 4;
+    let along = |n: usize, len: f64| (0..=n * pts).map(move |k| k as f64 * len / (n * pts) as f64);
+    for j in 0..=m.ny {
+        let y = j as f64 * m.ly / m.ny as f64;
+        out.push(along(m.nx, m.lx).filter_map(|x| m.field(q, x, y).map(|f| f.r)).collect());
+    }
+    for i in 0..=m.nx {
+        let x = i as f64 * m.lx / m.nx as f64;
+        out.push(along(m.ny, m.ly).filter_map(|y| m.field(q, x, y).map(|f| f.r)).collect());
+    }
+    out
+}
