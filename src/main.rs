@@ -445,6 +445,13 @@ fn main() -> ExitCode {
                     let [ux, uy, uz] = v.displacement;
                     println!("sensor {n}: position ({x:.6e}, {y:.6e}, {z:.6e}) m, displacement ({ux:.6e}, {uy:.6e}, {uz:.6e}) m");
                 }
+                if let (Some(e), Some(kh)) = (summary.max_membrane_strain, summary.max_curvature_thickness) {
+                    println!(
+                        "largest membrane strain {:.3} %, largest curvature x thickness {:.3e}",
+                        100.0 * e,
+                        kh
+                    );
+                }
                 if let Some(reference) = name.and_then(|n| lamina::benchmarks::linear_reference(n, &s)) {
                     if let Some(v) = summary.sensors.values().next() {
                         let w = v.displacement[2];
@@ -454,6 +461,9 @@ fn main() -> ExitCode {
                             100.0 * (w / reference - 1.0)
                         );
                     }
+                }
+                for w in &summary.warnings {
+                    eprintln!("warning: {w}");
                 }
                 Ok(())
             })

@@ -141,3 +141,46 @@ fn a_run_resumes_from_its_directory() {
     assert!(!bad.status.success());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_small_strain_formulation_past_its_range_is_warned_about() {
+    // B1 on 6 x 6 over 0.3 s: the soft membrane stretches by tens of percent
+    // near the hinge (BENCHMARKS.md), far beyond the 2 % of the local models.
+    let dir = temp_dir("range");
+    let run = |formulation: &str| {
+        let out_dir = format!("out-{formulation}");
+        let args = ["run", "--elements", "6,6", "--t-end", "0.3", "--formulation", formulation, "--out", &out_dir];
+        let out = lamina().args(args).current_dir(&dir).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(&out_dir).join("summary.json")).unwrap()).unwrap();
+        (String::from_utf8_lossy(&out.stderr).into_owned(), summary)
+    };
+    for formulation in ["local-cauchy", "local-von-karman"] {
+        let (err, summary) = run(formulation);
+        let strain = summary["max_membrane_strain"].as_f64().unwrap();
+        assert!(strain > 0.1, "{formulation}: {strain}");
+        let warnings = summary["warnings"].as_array().unwrap();
+        assert!(!warnings.is_empty(), "{formulation}");
+        let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("warning: ")).collect();
+        assert_eq!(lines.len(), warnings.len(), "{err}");
+        assert!(
+            lines[0].contains(formulation) && lines[0].contains("\"continuum\"") && lines[0].contains("2 %"),
+            "{err}"
+        );
+        assert!(lines[0].contains(&format!("{:.1} %", 100.0 * strain)), "the value of the summary: {err}");
+    }
+    let (err, summary) = run("continuum");
+    assert!(summary["max_membrane_strain"].as_f64().unwrap() > 0.02);
+    assert_eq!(summary["warnings"], serde_json::json!([]), "the continuum model is made for large strain");
+    assert!(!err.contains("warning"), "{err}");
+    // S1 (a small load): strain far below the range, no warning.
+    let s1 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/s1.toml");
+    let out = lamina().args(["run", s1.to_str().unwrap(), "--out", "s1"]).current_dir(&dir).output().unwrap();
+    assert!(out.status.success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("s1/summary.json")).unwrap()).unwrap();
+    assert!(summary["max_membrane_strain"].as_f64().unwrap() < 1e-3, "{summary}");
+    assert_eq!(summary["warnings"], serde_json::json!([]));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -224,3 +224,85 @@ fn lines(m: &Mesh, q: &[f64]) -> Vec<Vec<[f64; 3]>> {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::Placement;
+    use std::sync::{Arc, Mutex};
+
+    fn files(dir: &std::path::Path, vtk: bool) -> OutputFiles {
+        std::fs::create_dir_all(dir).unwrap();
+        let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
+        let cols = |n: usize| (0..n).map(|i| format!("c{i}")).collect::<Vec<_>>();
+        OutputFiles {
+            sensors_csv: CsvWriter::create(&dir.join("sensors.csv"), &cols(2)).unwrap(),
+            energy_csv: CsvWriter::create(&dir.join("energy.csv"), &cols(2)).unwrap(),
+            vtk: vtk.then(|| VtkWriter::new(&mesh, dir)),
+            thickness: 0.01,
+            plots: false,
+            dir: dir.to_path_buf(),
+            t_end: 1.0,
+            written: Written::default(),
+            mesh,
+        }
+    }
+
+    fn step(f: &OutputFiles, t: f64) -> OutputStep {
+        let q = f.mesh.reference_coordinates();
+        let v = vec![0.0; q.len()];
+        OutputStep { t, q, v, sensors: vec![t, 1.0], energy: vec![t, 2.0] }
+    }
+
+    fn scratch(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("lamina-writer-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    #[test]
+    fn jobs_run_after_the_steps_sent_before_them() {
+        let dir = scratch("order");
+        let f = files(&dir, true);
+        let steps: Vec<OutputStep> = (0..5).map(|k| step(&f, 0.1 * k as f64)).collect();
+        let mut w = OutputThread::spawn(f).unwrap();
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        for (k, s) in steps.into_iter().enumerate() {
+            w.step(s).unwrap();
+            let seen = seen.clone();
+            w.after_written(Box::new(move |done: &Written| {
+                seen.lock().unwrap().push((k + 1, done.outputs, done.vtk_series.len()));
+                Ok(())
+            }))
+            .unwrap();
+        }
+        let done = w.finish().unwrap();
+        assert_eq!(done.outputs, 5);
+        for (sent, outputs, vtk) in seen.lock().unwrap().iter() {
+            assert_eq!((sent, sent), (outputs, vtk), "a job sees every step sent before it");
+        }
+        let rows = std::fs::read_to_string(dir.join("sensors.csv")).unwrap().lines().count();
+        assert_eq!(rows, 6, "header and five rows");
+        assert!(dir.join("plate.pvd").exists());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_failed_write_is_reported_to_the_solver() {
+        let dir = scratch("fail");
+        let f = files(&dir, true);
+        let steps: Vec<OutputStep> = (0..40).map(|k| step(&f, 0.01 * k as f64)).collect();
+        let mut w = OutputThread::spawn(f).unwrap();
+        // The directory goes away under the writer: the VTK files cannot be made.
+        std::fs::remove_dir_all(&dir).unwrap();
+        let mut error = None;
+        for s in steps {
+            if let Err(e) = w.step(s) {
+                error = Some(e);
+                break;
+            }
+        }
+        let e = error.or_else(|| w.finish().err()).expect("the failure reaches the solver");
+        assert!(e.contains("cannot write"), "{e}");
+    }
+}
