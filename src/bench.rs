@@ -11,7 +11,10 @@
 //! - the explicit cost per element-step and the peak memory on 25², 50²,
 //!   100², 200² (each in a child process of its own, so that the peak is
 //!   that mesh's), 1 and 2 threads;
-//! - the targets of issue 5, met or missed by how much.
+//! - the cost of the outputs: the default B1 run (VTK and plots on) as a
+//!   whole process against the same run with outputs off, and the bytes
+//!   per VTK step (`lamina bench --only outputs` measures this alone);
+//! - the targets of issues 5 and 10, met or missed by how much.
 //!
 //! Times are medians of repeated measurements (element costs) or single
 //! wall times (whole runs). Runs use the shipped scenarios with VTK and
@@ -52,6 +55,8 @@ pub struct Report {
     pub implicit: Vec<RunCase>,
     /// Mesh scaling of the explicit step.
     pub scaling: Vec<ScalingCase>,
+    /// The cost of the outputs.
+    pub outputs: OutputCost,
     /// The targets of issue 5.
     pub targets: Vec<Target>,
 }
@@ -139,7 +144,80 @@ pub struct ScalingCase {
     pub peak_mib: f64,
 }
 
-/// One target of issue 5.
+/// The default B1 run (25 x 25, 1 s, local-cauchy, Verlet) as a whole
+/// process, with its outputs as shipped (CSV, VTK, plots) and with VTK and
+/// plots off: medians of [`OUTPUT_REPEATS`] runs each, taken in turn.
+#[derive(Clone, Debug, Serialize)]
+pub struct OutputCost {
+    /// Median wall time with outputs on [s].
+    pub on_s: f64,
+    /// Median wall time with VTK and plots off [s].
+    pub off_s: f64,
+    /// `on_s / off_s`.
+    pub ratio: f64,
+    /// VTK steps written by one run.
+    pub vtk_steps: usize,
+    /// Mean size of a `.vtu` file [bytes].
+    pub bytes_per_vtk_step: f64,
+}
+
+/// Runs of each kind in [`output_cost`].
+pub const OUTPUT_REPEATS: usize = 5;
+
+/// Measure [`OutputCost`] with the `lamina` binary `exe`, in `scratch`.
+pub fn output_cost(exe: &Path, scratch: &Path) -> Result<OutputCost, String> {
+    std::fs::create_dir_all(scratch).map_err(|e| format!("cannot create {}: {e}", scratch.display()))?;
+    let off = scratch.join("b1-outputs-off.toml");
+    let text = builtin("b1")
+        .expect("b1 is built in")
+        .replace("vtk = true", "vtk = false")
+        .replace("plots = true", "plots = false");
+    std::fs::write(&off, text).map_err(|e| format!("cannot write {}: {e}", off.display()))?;
+    let timed = |args: &[&str]| -> Result<f64, String> {
+        let start = Instant::now();
+        let out = std::process::Command::new(exe)
+            .args(args)
+            .output()
+            .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+        if !out.status.success() {
+            return Err(String::from_utf8_lossy(&out.stderr).trim().to_string());
+        }
+        Ok(start.elapsed().as_secs_f64())
+    };
+    let on_dir = scratch.join("b1-outputs-on");
+    let off_dir = scratch.join("b1-outputs-off");
+    let (on_dir_s, off_dir_s) = (on_dir.display().to_string(), off_dir.display().to_string());
+    let off_s = off.display().to_string();
+    let (mut on, mut offs) = (Vec::new(), Vec::new());
+    for _ in 0..OUTPUT_REPEATS {
+        on.push(timed(&["run", "--out", &on_dir_s])?);
+        offs.push(timed(&["run", &off_s, "--out", &off_dir_s])?);
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (on_s, off_s) = (median(&mut on), median(&mut offs));
+    let sizes: Vec<u64> = std::fs::read_dir(&on_dir)
+        .map_err(|e| format!("cannot read {}: {e}", on_dir.display()))?
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".vtu"))
+        .filter_map(|e| e.metadata().ok().map(|m| m.len()))
+        .collect();
+    let vtk_steps = sizes.len();
+    let bytes_per_vtk_step = sizes.iter().sum::<u64>() as f64 / vtk_steps.max(1) as f64;
+    Ok(OutputCost { on_s, off_s, ratio: on_s / off_s, vtk_steps, bytes_per_vtk_step })
+}
+
+/// The output-cost table (Markdown).
+pub fn output_markdown(c: &OutputCost) -> String {
+    format!(
+        "| B1 default run (25 x 25, 1 s) | wall time [s], median of {OUTPUT_REPEATS} |\n|---|---:|\n| outputs on (CSV, VTK, plots) | {:.3} |\n| VTK and plots off | {:.3} |\n| ratio on / off | {:.3} |\n\n{} VTK steps of {:.0} bytes each on average.\n",
+        c.on_s, c.off_s, c.ratio, c.vtk_steps, c.bytes_per_vtk_step
+    )
+}
+
+/// One target of issues 5 and 10.
 #[derive(Clone, Debug, Serialize)]
 pub struct Target {
     /// What is measured.
@@ -446,13 +524,25 @@ pub fn measure(
             log(&format!("scaling {n} x {n}, {threads} thread(s)"));
         }
     }
+    let outputs = output_cost(exe, &scratch.join("outputs"))?;
+    log("output cost");
     let step = explicit
         .iter()
         .find(|c| c.formulation == "local-cauchy" && c.threads == 2 && c.steps > 0)
         .map_or(f64::NAN, |c| c.wall_s / c.steps as f64 * 1e6);
     let mass = MassCost { kronecker_us, sparse_us, explicit_step_us: step, fraction_of_step: kronecker_us / step };
-    let mut report =
-        Report { machine, t_end, budget_s: budget, element, mass, explicit, implicit, scaling, targets: Vec::new() };
+    let mut report = Report {
+        machine,
+        t_end,
+        budget_s: budget,
+        element,
+        mass,
+        explicit,
+        implicit,
+        scaling,
+        outputs,
+        targets: Vec::new(),
+    };
     report.targets = targets(&report);
     Ok(report)
 }
@@ -485,6 +575,7 @@ pub fn targets(r: &Report) -> Vec<Target> {
         };
         push(format!("explicit cost per element-step, 200² / 25², {threads} thread(s)"), at(200) / at(25), 1.5, true);
     }
+    push("B1 default run, wall time with outputs on / off".into(), r.outputs.ratio, 1.15, true);
     let peak = r.scaling.iter().filter(|c| c.n == 200).map(|c| c.peak_mib).fold(0.0, f64::max);
     push("peak memory on 200 x 200 [MiB]".into(), peak, 1024.0, true);
     for bench in ["B1", "B3"] {
@@ -531,7 +622,7 @@ pub fn markdown(r: &Report) -> String {
         "Machine: {} ({} logical cores, {}). Whole runs: {} s of simulated time, {:.0} s wall-time budget each. Element costs are medians of 15 batches.\n\n",
         r.machine.cpu, r.machine.cores, r.machine.os, r.t_end, r.budget_s
     );
-    s += "## Targets (issue 5)\n\n| target | measured | limit | met |\n|---|---:|---:|---|\n";
+    s += "## Targets (issues 5 and 10)\n\n| target | measured | limit | met |\n|---|---:|---:|---|\n";
     for t in &r.targets {
         s += &format!(
             "| {} | {:.3} | {} {} | {} |\n",
@@ -581,6 +672,8 @@ pub fn markdown(r: &Report) -> String {
             c.n, c.threads, c.steps, c.ns_per_element_step, c.peak_mib
         );
     }
+    s += "\n## Output cost (issue 10)\n\n";
+    s += &output_markdown(&r.outputs);
     s += READING;
     s
 }

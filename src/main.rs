@@ -74,6 +74,10 @@ enum Command {
         /// Threads of the `--scaling` case.
         #[arg(long, hide = true, default_value_t = 1)]
         threads: usize,
+        /// Measure one part only and print its table: "outputs" (the
+        /// default B1 run with and without VTK and plots).
+        #[arg(long, value_parser = ["outputs"])]
+        only: Option<String>,
     },
     /// Mesh convergence of benchmarks S4 and S5 for every formulation
     /// (the table of docs/CONVERGENCE.md).
@@ -305,6 +309,14 @@ fn main() -> ExitCode {
         Command::Bench { scaling: Some(n), threads, .. } => lamina::bench::scaling_case(n, threads).map(|case| {
             println!("{}", serde_json::to_string(&case).expect("plain data"));
         }),
+        Command::Bench { only: Some(_), .. } => {
+            let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
+            let cost = std::env::current_exe()
+                .map_err(|e| format!("cannot find the lamina binary: {e}"))
+                .and_then(|exe| lamina::bench::output_cost(&exe, &scratch));
+            let _ = std::fs::remove_dir_all(&scratch);
+            cost.map(|c| print!("{}", lamina::bench::output_markdown(&c)))
+        }
         Command::Bench { t_end, budget, out, json, .. } => {
             let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
             let exe = std::env::current_exe().map_err(|e| format!("cannot find the lamina binary: {e}"));
