@@ -132,6 +132,8 @@ fn a_run_resumes_from_its_directory() {
     let out = lamina().arg("run").arg("case.toml").args(args).current_dir(&dir).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let whole = std::fs::read_to_string(dir.join("res/sensors.csv")).unwrap();
+    // As if the process had been killed before it finished: no summary.
+    std::fs::remove_file(dir.join("res/summary.json")).unwrap();
     let out = lamina().args(["run", "--resume", "res"]).current_dir(&dir).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).contains("resuming from t = 0.03"));
