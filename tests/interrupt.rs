@@ -43,6 +43,18 @@ fn lines(path: &Path) -> usize {
     std::fs::read_to_string(path).map(|s| s.lines().count()).unwrap_or(0)
 }
 
+/// Send SIGINT to the run writing into `res` once a few output steps are on
+/// disk, and wait for it to end.
+fn interrupt_after_outputs(child: Child, res: &Path) -> (Option<i32>, String) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while lines(&res.join("sensors.csv")) < 4 {
+        assert!(Instant::now() < deadline, "no outputs after a minute");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    sigint(&child);
+    finish(child)
+}
+
 #[test]
 fn ctrl_c_stops_a_dynamic_run_with_valid_outputs() {
     // B1 (25 x 25, VTK and plots on) for 100 s: far longer than the test.
@@ -55,14 +67,7 @@ fn ctrl_c_stops_a_dynamic_run_with_valid_outputs() {
         .spawn()
         .unwrap();
     let res = dir.join("out/b1");
-    // Interrupt once a few output steps are on disk.
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while lines(&res.join("sensors.csv")) < 4 {
-        assert!(Instant::now() < deadline, "no outputs after a minute");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    sigint(&child);
-    let (code, err) = finish(child);
+    let (code, err) = interrupt_after_outputs(child, &res);
     assert_eq!(code, Some(130), "{err}");
     // One line says what happened (progress lines come every 5 s at most).
     let last = err.lines().last().unwrap_or("");
@@ -112,13 +117,7 @@ fn ctrl_c_without_checkpoints_resumes_to_the_same_bits() {
     assert!(whole.status.success(), "{}", String::from_utf8_lossy(&whole.stderr));
     let child = lamina().args(["run", "--t-end", "0.6", "--out", "parts"]).spawn().unwrap();
     let parts = dir.join("parts");
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while lines(&parts.join("sensors.csv")) < 4 {
-        assert!(Instant::now() < deadline, "no outputs after a minute");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    sigint(&child);
-    let (code, err) = finish(child);
+    let (code, err) = interrupt_after_outputs(child, &parts);
     assert_eq!(code, Some(130), "interrupted before the end: {err}");
     let ck: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(parts.join("checkpoint.json")).unwrap()).unwrap();
