@@ -9,6 +9,8 @@
 // Index loops mirror the index notation of the products they check.
 #![allow(clippy::needless_range_loop)]
 
+mod common;
+
 use lamina::benchmarks::{plate_frequency_hz, M1_LAMBDA, M2_LAMBDA};
 use lamina::formulation::FormulationKind;
 use lamina::model::{Model, SparseTangent};
@@ -16,7 +18,6 @@ use lamina::run::{run, RunOptions, Silent};
 use lamina::scenario::{builtin, Overrides, Scenario};
 use lamina::solver::modal::{self, Method, ModalOptions, ModalSolution};
 use lamina::solver::statics::StaticOptions;
-use vtkio::model::{Attribute, DataArray, DataSet, IOBuffer, Piece};
 
 const FORMULATIONS: [FormulationKind; 3] =
     [FormulationKind::LocalCauchy, FormulationKind::LocalVonKarman, FormulationKind::Continuum];
@@ -351,16 +352,6 @@ fn membrane_tension_raises_and_compression_lowers_the_bending_frequencies() {
     assert!(err.iter().all(|e| *e < 0.0) && (p1 - 2.0).abs() < 0.3 && (p2 - 2.0).abs() < 0.3, "{p1} {p2}");
 }
 
-fn read_f64(a: &Attribute) -> (String, Vec<f64>) {
-    let Attribute::DataArray(DataArray { name, data, .. }) = a else { panic!("a data array") };
-    let values = match data {
-        IOBuffer::F64(v) => v.clone(),
-        IOBuffer::F32(v) => v.iter().map(|x| f64::from(*x)).collect(),
-        other => panic!("unexpected buffer {other:?}"),
-    };
-    (name.clone(), values)
-}
-
 #[test]
 fn a_modal_run_writes_frequencies_and_mode_shapes() {
     let dir = std::env::temp_dir().join(format!("lamina-modal-{}", std::process::id()));
@@ -390,11 +381,9 @@ fn a_modal_run_writes_frequencies_and_mode_shapes() {
     assert!(pvd.contains("file=\"mode_000001.vtu\"") && pvd.contains("file=\"mode_000010.vtu\""));
     // Mode 1 of the simply supported plate, drawn with its largest nodal
     // displacement at 10 % of the side: the centre moves 0.1 m along Z.
-    let vtk = vtkio::Vtk::import(dir.join("mode_000001.vtu")).unwrap();
-    let DataSet::UnstructuredGrid { pieces, .. } = vtk.data else { panic!("an unstructured grid") };
-    let Piece::Inline(piece) = &pieces[0] else { panic!("inline piece") };
-    let (name, disp) = read_f64(&piece.data.point[0]);
-    assert_eq!(name, "displacement");
+    let vtu = common::read_vtu(&dir.join("mode_000001.vtu"));
+    assert_eq!(vtu.point_data[0].name, "displacement");
+    let disp = &vtu.point_data[0].values;
     let largest = disp.chunks(3).map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()).fold(0.0f64, f64::max);
     let z = disp.chunks(3).map(|d| d[2].abs()).fold(0.0f64, f64::max);
     assert!((largest - 0.1).abs() < 1e-3 && (z - 0.1).abs() < 1e-3, "{largest} {z}");

@@ -1,10 +1,13 @@
-//! What a dynamic run writes (SCENARIO.md): VTK files that read back with
-//! the expected sizes, CSV files with the specified headers, a summary
-//! written last; and dynamic-analysis values that are rejected.
+//! What a dynamic run writes (SCENARIO.md): VTK files that read back (with
+//! meshio) with the expected sizes, types and values, CSV files with the
+//! specified headers, a summary written last; and dynamic-analysis values
+//! that are rejected.
 
+mod common;
+
+use common::read_vtu;
 use lamina::run::{run, RunOptions, Silent};
 use lamina::scenario::Scenario;
-use vtkio::model::{Attribute, DataSet, Piece, VertexNumbers};
 
 fn scenario(dir: &std::path::Path, extra: &str) -> String {
     format!(
@@ -52,15 +55,15 @@ fn vtk_files_read_back_with_the_expected_points_cells_and_fields() {
     assert_eq!(summary.status, "ok");
     // 3 x 2 elements, 3 x 3 quads each: 10 x 7 points, 9 x 6 cells.
     for step in 0..=5 {
-        let path = dir.join(format!("plate_{step:06}.vtu"));
-        let vtk = vtkio::Vtk::import(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        let DataSet::UnstructuredGrid { pieces, .. } = vtk.data else { panic!("an unstructured grid") };
-        let Piece::Inline(piece) = &pieces[0] else { panic!("inline piece") };
-        assert_eq!(piece.num_points(), 70);
-        let VertexNumbers::XML { offsets, .. } = &piece.cells.cell_verts else { panic!("XML cells") };
-        assert_eq!(offsets.len(), 54);
-        let names: Vec<&str> = piece.data.point.iter().map(Attribute::name).collect();
+        let vtu = read_vtu(&dir.join(format!("plate_{step:06}.vtu")));
+        assert_eq!(vtu.points.len(), 3 * 70);
+        assert_eq!(vtu.cells.len(), 1, "one block of quads");
+        let quads = &vtu.cells[0];
+        assert_eq!((quads.kind.as_str(), quads.nodes, quads.connectivity.len()), ("quad", 4, 4 * 54));
+        assert_eq!(quads.connectivity[..4], [0, 1, 11, 10], "counter-clockwise, rows of 10 points");
+        let names: Vec<&str> = vtu.point_data.iter().map(|a| a.name.as_str()).collect();
         assert_eq!(names, ["displacement", "velocity", "membrane_strain", "curvature"]);
+        assert!(vtu.point_data.iter().all(|a| a.components == 3 && a.values.len() == 3 * 70));
     }
     let pvd = std::fs::read_to_string(dir.join("plate.pvd")).unwrap();
     assert_eq!(pvd.matches("<DataSet ").count(), 6);

@@ -4,6 +4,94 @@
 #![allow(dead_code)]
 
 use std::path::Path;
+use std::process::Command;
+
+/// A `.vtu` file as meshio reads it.
+#[derive(Debug, serde::Deserialize)]
+pub struct Vtu {
+    /// Point coordinates, three per point.
+    pub points: Vec<f64>,
+    /// numpy's name of the points' type (`float32`, `float64`).
+    pub points_dtype: String,
+    /// Cell blocks: meshio's type name (`quad`) and point indices.
+    pub cells: Vec<CellBlock>,
+    /// Point data in the order of the file.
+    pub point_data: Vec<PointArray>,
+}
+
+/// One block of cells of a [`Vtu`].
+#[derive(Debug, serde::Deserialize)]
+pub struct CellBlock {
+    /// meshio's cell type name.
+    pub kind: String,
+    /// Points per cell.
+    pub nodes: usize,
+    /// Point indices, `nodes` per cell.
+    pub connectivity: Vec<usize>,
+}
+
+/// One point-data array of a [`Vtu`].
+#[derive(Debug, serde::Deserialize)]
+pub struct PointArray {
+    /// Array name.
+    pub name: String,
+    /// numpy's name of its type.
+    pub dtype: String,
+    /// Components per point.
+    pub components: usize,
+    /// Values, `components` per point.
+    pub values: Vec<f64>,
+}
+
+impl Vtu {
+    /// The point-data array `name`.
+    pub fn array(&self, name: &str) -> &PointArray {
+        self.point_data.iter().find(|a| a.name == name).unwrap_or_else(|| panic!("no point data '{name}'"))
+    }
+}
+
+/// Loads a `.vtu` with meshio and prints it as JSON (values as Python
+/// floats: exact for both Float32 and Float64).
+const READ_VTU: &str = r#"
+import json, sys
+try:
+    import meshio
+except ImportError as e:
+    print(e, file=sys.stderr)
+    sys.exit(3)
+m = meshio.read(sys.argv[1])
+def flat(a):
+    return a.astype(float).ravel().tolist()
+json.dump({
+    "points": flat(m.points),
+    "points_dtype": str(m.points.dtype),
+    "cells": [{"kind": c.type, "nodes": int(c.data.shape[1]), "connectivity": c.data.ravel().tolist()} for c in m.cells],
+    "point_data": [
+        {"name": k, "dtype": str(v.dtype), "components": int(v.shape[1]) if v.ndim > 1 else 1, "values": flat(v)}
+        for k, v in m.point_data.items()
+    ],
+}, sys.stdout)
+"#;
+
+/// Read a `.vtu` file back with an independent reader: meshio, run by
+/// `$LAMINA_TEST_PYTHON` (set by `scripts/test`; else `python3`). Panics,
+/// saying how to get it, when meshio is missing: never skips.
+pub fn read_vtu(path: &Path) -> Vtu {
+    let python = std::env::var("LAMINA_TEST_PYTHON").unwrap_or_else(|_| "python3".to_string());
+    let how = "run scripts/test, or pip install meshio and set LAMINA_TEST_PYTHON";
+    let out = Command::new(&python)
+        .arg("-c")
+        .arg(READ_VTU)
+        .arg(path)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {python} to read {} with meshio ({e}): {how}", path.display()));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if out.status.code() == Some(3) {
+        panic!("meshio is missing for {python} ({}): {how}", stderr.trim());
+    }
+    assert!(out.status.success(), "meshio cannot read {}: {stderr}", path.display());
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{}: meshio's output: {e}", path.display()))
+}
 
 /// Rows of a CSV file, checked: the header is `header`, the file ends with
 /// a complete line, every row has a finite value in every column.
@@ -46,7 +134,8 @@ pub fn check_dynamic_outputs(dir: &Path, summary: &serde_json::Value, sensor_hea
             assert!(dir.join(f).exists(), "{f} is listed in plate.pvd but missing");
         }
         // The last one reads back.
-        vtkio::Vtk::import(dir.join(files.last().unwrap())).unwrap();
+        let vtu = read_vtu(&dir.join(files.last().unwrap()));
+        assert!(!vtu.points.is_empty() && vtu.points.iter().all(|x| x.is_finite()), "{}", files.last().unwrap());
     }
     // No leftovers of the atomic writes.
     for e in std::fs::read_dir(dir).unwrap() {
