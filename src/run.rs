@@ -352,7 +352,7 @@ fn modal_run(
     let path = dir.join("frequencies.csv");
     output::write_atomic(&path, csv.as_bytes()).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     if scenario.output.vtk {
-        let mut vtk = VtkWriter::new(&model.mesh, dir).named("modes", "mode");
+        let mut vtk = VtkWriter::new(&model.mesh, dir).named("modes", "mode").precision(scenario.output.vtk_precision);
         let size = model.mesh.lx.max(model.mesh.ly);
         let rest = vec![0.0; model.mesh.n_coords()];
         for (i, phi) in sol.shapes.iter().enumerate() {
@@ -610,7 +610,7 @@ fn dynamic(
         Err(e) => return fail(format!("cannot write energy.csv: {e}")),
     };
     let vtk = scenario.output.vtk.then(|| {
-        let mut w = VtkWriter::new(&model.mesh, dir);
+        let mut w = VtkWriter::new(&model.mesh, dir).precision(scenario.output.vtk_precision);
         w.restore_series(recorded.vtk_series.clone());
         w
     });

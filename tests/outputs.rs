@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::read_vtu;
+use common::{csv_rows, read_vtu, Vtu};
 use lamina::run::{run, RunOptions, Silent};
 use lamina::scenario::Scenario;
 
@@ -79,6 +79,55 @@ fn vtk_files_read_back_with_the_expected_points_cells_and_fields() {
     // No leftovers of the atomic writes.
     assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().contains("partial")));
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Run the test scenario with `extra` under `[output]`: the last VTK step
+/// read back and the rows of `sensors.csv`.
+fn last_vtk_step(extra: &str, tag: &str) -> (Vtu, Vec<Vec<f64>>) {
+    let dir = std::env::temp_dir().join(format!("lamina-vtk-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let s = Scenario::parse(&scenario(&dir, extra), "vtk.toml").unwrap();
+    assert_eq!(run(&s, &RunOptions::default(), &mut Silent).unwrap().status, "ok");
+    let vtu = read_vtu(&dir.join("plate_000005.vtu"));
+    let sensors = csv_rows(&dir.join("sensors.csv"), "t,tip.x,tip.y,tip.z");
+    std::fs::remove_dir_all(&dir).ok();
+    (vtu, sensors)
+}
+
+#[test]
+fn vtk_arrays_are_float32_by_default_float64_with_double_and_hold_the_plate_state() {
+    let (single, sensors) = last_vtk_step("", "single");
+    let (double, _) = last_vtk_step("vtk_precision = \"double\"\n", "double");
+    for (vtu, dtype, tol) in [(&single, "float32", 1e-7), (&double, "float64", 1e-13)] {
+        assert_eq!(vtu.points_dtype, dtype);
+        assert!(vtu.point_data.iter().all(|a| a.dtype == dtype), "{:?}", vtu.point_data.iter().map(|a| &a.dtype));
+        // Reference point (the sample grid: 3 x 3 quads in each 0.1 m
+        // element, the plate in the X-Y plane) + displacement = point.
+        let disp = &vtu.array("displacement").values;
+        for (p, (x, d)) in vtu.points.chunks(3).zip(disp.chunks(3)).enumerate() {
+            let (i, j) = (p % 10, p / 10);
+            let reference = [i as f64 * 0.1 / 3.0, j as f64 * 0.1 / 3.0, 0.0];
+            for c in 0..3 {
+                assert!((reference[c] + d[c] - x[c]).abs() < tol, "{dtype} point {p}: {x:?} {d:?}");
+            }
+        }
+        // The sample point at the tip sensor (0.3, 0.1) is where the
+        // sensor was at the same step, and the plate has moved.
+        let tip = &vtu.points[3 * 39..3 * 39 + 3];
+        let last = sensors.last().unwrap();
+        assert!((last[0] - 0.05).abs() < 1e-9, "the last step is t = 0.05 s");
+        for c in 0..3 {
+            assert!((tip[c] - last[1 + c]).abs() < tol.max(1e-12), "{dtype}: {tip:?} against {last:?}");
+        }
+        assert!(tip[2] < -1e-3, "{tip:?}");
+    }
+    // The same run: the single-precision values are the double ones rounded.
+    let rounded = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(s, d)| *s == f64::from(*d as f32));
+    assert!(rounded(&single.points, &double.points));
+    for (s, d) in single.point_data.iter().zip(&double.point_data) {
+        assert_eq!(s.name, d.name);
+        assert!(rounded(&s.values, &d.values), "{}", s.name);
+    }
 }
 
 #[test]

@@ -195,6 +195,11 @@ fn mistakes_in_the_structure_name_their_table_and_key() {
     check(&e, 22, "analysis.dt", "expected a time step [s] or \"auto\"");
     let e = Scenario::parse(&format!("{BASE}\n[output]\nvtk = \"yes\"\n"), "case.toml").unwrap_err();
     check(&e, 28, "output.vtk", "expected a boolean");
+    let e = Scenario::parse(&format!("{BASE}\n[output]\nvtk = true\nvtk_precision = \"half\"\n"), "case.toml");
+    let e = e.unwrap_err();
+    check(&e, 29, "output.vtk_precision", "unknown precision 'half'; expected one of single, double");
+    let e = Scenario::parse(&format!("{BASE}\n[output]\nvtk_precision = 64\n"), "case.toml").unwrap_err();
+    check(&e, 28, "output.vtk_precision", "invalid type");
     // A control character in a value stays escaped: the message is one line.
     check(&broken("edge = \"x0\"", "edge = \"x\\r0\""), 13, "support[0].edge", "unknown edge 'x\\r0'");
     // Truncated text and broken syntax.

@@ -11,6 +11,7 @@ pub mod schema;
 use crate::formulation::{Continuum, FormulationKind, Material};
 use crate::mesh::{Edge, Mesh, Placement};
 use crate::model::{Load, Model, Slot, Support};
+use crate::output::vtk::Precision;
 use crate::solver::modal::{About, Method, DENSE_MAX};
 use schema::{AnalysisSpec, FileSpec, LoadSpec, SupportSpec};
 use std::ops::Range;
@@ -100,6 +101,8 @@ pub struct OutputSpec {
     pub every: Option<f64>,
     /// Write VTK files.
     pub vtk: bool,
+    /// Floating-point type of the VTK arrays (`vtk_precision`, default single).
+    pub vtk_precision: Precision,
     /// Write PNG plots.
     pub plots: bool,
     /// Write `checkpoint.json` at the first output step at least this far
@@ -574,13 +577,32 @@ impl Scenario {
         }
         consistency(&ck, &spec, &mesh, &supports, &analysis, formulation)?;
         let output = match &spec.output {
-            None => {
-                OutputSpec { dir: PathBuf::from("out"), every: None, vtk: false, plots: false, checkpoint_every: None }
-            }
+            None => OutputSpec {
+                dir: PathBuf::from("out"),
+                every: None,
+                vtk: false,
+                vtk_precision: Precision::default(),
+                plots: false,
+                checkpoint_every: None,
+            },
             Some(o) => OutputSpec {
                 dir: o.dir.as_ref().map(|d| PathBuf::from(d.get_ref())).unwrap_or_else(|| PathBuf::from("out")),
                 every: o.every.as_ref().map(|e| ck.positive(e, "output.every", "s")).transpose()?,
                 vtk: o.vtk.unwrap_or(false),
+                vtk_precision: match &o.vtk_precision {
+                    None => Precision::default(),
+                    Some(p) => Precision::parse(p.get_ref()).ok_or_else(|| {
+                        ck.err(
+                            Some(p.span()),
+                            "output.vtk_precision",
+                            format!(
+                                "unknown precision '{}'; expected one of {}",
+                                p.get_ref(),
+                                Precision::NAMES.join(", ")
+                            ),
+                        )
+                    })?,
+                },
                 plots: o.plots.unwrap_or(false),
                 checkpoint_every: match &o.checkpoint_every {
                     Some(c) if !matches!(analysis, Analysis::Dynamic { .. }) => {
@@ -1084,6 +1106,7 @@ impl Overrides {
                 dir: None,
                 every: None,
                 vtk: None,
+                vtk_precision: None,
                 plots: None,
                 checkpoint_every: None,
             });

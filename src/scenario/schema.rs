@@ -215,6 +215,8 @@ pub struct OutputTable {
     pub every: Option<Spanned<f64>>,
     /// write VTK
     pub vtk: Option<bool>,
+    /// VTK array precision: `"single" | "double"`
+    pub vtk_precision: Option<Spanned<String>>,
     /// write PNG plots
     pub plots: Option<bool>,
     /// checkpoint interval of a dynamic run [s of simulated time]
