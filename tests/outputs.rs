@@ -191,3 +191,29 @@ fn bad_dynamic_values_are_rejected() {
     )
     .unwrap();
 }
+
+#[test]
+fn raw_and_compressed_vtk_files_read_back_the_same() {
+    use lamina::output::vtk::{Compression, VtkWriter};
+    let dir = std::env::temp_dir().join(format!("lamina-vtk-compression-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = Scenario::parse(&scenario(&dir, ""), "vtk.toml").unwrap().build_model();
+    let u = lamina::bench::deformed_state(&model);
+    let q = model.positions(&u);
+    let read = |compression: Compression, name: &str| {
+        let mut w = VtkWriter::new(&model.mesh, &dir).named(name, name).compression(compression);
+        w.write(&model.mesh, 1, 0.5, &q, &u).unwrap();
+        read_vtu(&dir.join(format!("{name}_000001.vtu")))
+    };
+    let raw = read(Compression::None, "raw");
+    assert!(raw.points.iter().any(|x| *x != 0.0) && raw.array("curvature").values.iter().any(|x| *x != 0.0));
+    for (compression, name) in [(Compression::Zlib(0), "stored"), (Compression::Zlib(6), "deflated")] {
+        let vtu = read(compression, name);
+        assert_eq!(vtu.points, raw.points, "{name}");
+        assert_eq!(vtu.cells[0].connectivity, raw.cells[0].connectivity, "{name}");
+        for (a, b) in vtu.point_data.iter().zip(&raw.point_data) {
+            assert_eq!((&a.name, &a.values), (&b.name, &b.values), "{name}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -10,10 +10,15 @@
 //!
 //! The files are written here, without an XML library: a short XML header
 //! and the arrays as raw little-endian binary in an `AppendedData` section
-//! (`header_type="UInt64"`), each array zlib-compressed in blocks of 32 KiB
+//! (`header_type="UInt64"`), each array in zlib blocks of 32 KiB
 //! (`compressor="vtkZLibDataCompressor"`, the format of VTK's own writer),
-//! in `Float32` ([`Precision::Single`], the default) or `Float64`. A step is
-//! written in three stages whose costs can be measured apart:
+//! in `Float32` ([`Precision::Single`], the default) or `Float64`. Deflate
+//! takes only about 10 % off the plate's floating-point fields, for 10 to 20
+//! times the time of storing them (README, "VTK output"): by default they
+//! are stored (level 0) and only the cells, the same at every step, are
+//! deflated, once.
+//!
+//! A step is written in three stages whose costs can be measured apart:
 //! [`VtkWriter::evaluate`] (the fields on the sample grid),
 //! [`VtkWriter::encode`] (conversion and compression into the file's bytes)
 //! and the write of those bytes (temporary file, then rename).
@@ -21,7 +26,7 @@
 use crate::element::{Field, ShapeDerivatives};
 use crate::math::{cross, dot, normalized};
 use crate::mesh::Mesh;
-use flate2::{Compress, Compression, FlushCompress, Status};
+use flate2::{Compress, FlushCompress, Status};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -31,10 +36,22 @@ pub const SUB: usize = 3;
 /// Uncompressed bytes per compressed block (VTK's default block size).
 const BLOCK: usize = 1 << 15;
 
-/// The zlib level used unless [`VtkWriter::compression`] says otherwise:
-/// the fastest, which on the plate's floating-point data compresses nearly
-/// as well as the higher levels (README, "VTK output").
-pub const DEFAULT_LEVEL: u32 = 1;
+/// zlib level of the cells.
+const CELL_LEVEL: u32 = 9;
+
+/// How the arrays are stored in the `AppendedData` section.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Compression {
+    /// Raw arrays, no compressor: larger files, for readers without zlib
+    /// and for measuring what compression costs.
+    None,
+    /// `vtkZLibDataCompressor`: the point data deflated at this level (0–9;
+    /// 0 stores the blocks), the cells at level 9.
+    Zlib(u32),
+}
+
+/// The compression unless [`VtkWriter::compression`] says otherwise.
+pub const DEFAULT_COMPRESSION: Compression = Compression::Zlib(0);
 
 /// VTK cell type of a linear quadrilateral.
 const VTK_QUAD: u8 = 9;
@@ -130,7 +147,7 @@ struct Encoder {
 
 impl Encoder {
     fn new(level: Option<u32>) -> Self {
-        Self { deflate: level.map(|l| Compress::new(Compression::new(l.min(9)), true)) }
+        Self { deflate: level.map(|l| Compress::new(flate2::Compression::new(l.min(9)), true)) }
     }
 
     /// Append `bytes` as one array to `out`. With compression the header is
@@ -189,6 +206,7 @@ pub struct VtkWriter {
     stem: String,
     collection: String,
     precision: Precision,
+    compression: Compression,
     encoder: Encoder,
     /// Made at the first step (after the builder calls).
     cells: Option<EncodedCells>,
@@ -224,7 +242,8 @@ impl VtkWriter {
             stem: "plate".to_string(),
             collection: "plate".to_string(),
             precision: Precision::default(),
-            encoder: Encoder::new(Some(DEFAULT_LEVEL)),
+            compression: DEFAULT_COMPRESSION,
+            encoder: Encoder::new(Self::level(DEFAULT_COMPRESSION)),
             cells: None,
             fields: Fields::default(),
             raw: Vec::new(),
@@ -247,13 +266,20 @@ impl VtkWriter {
         self
     }
 
-    /// Compress the arrays with zlib at `level` (0–9, default
-    /// [`DEFAULT_LEVEL`]), or store them raw (`None`: larger files, for
-    /// readers without zlib and for measuring what compression costs).
-    pub fn compression(mut self, level: Option<u32>) -> Self {
-        self.encoder = Encoder::new(level);
+    /// Store the arrays with `compression` (default [`DEFAULT_COMPRESSION`]).
+    pub fn compression(mut self, compression: Compression) -> Self {
+        self.compression = compression;
+        self.encoder = Encoder::new(Self::level(compression));
         self.cells = None;
         self
+    }
+
+    /// The zlib level of the point data (`None`: raw).
+    fn level(compression: Compression) -> Option<u32> {
+        match compression {
+            Compression::None => None,
+            Compression::Zlib(level) => Some(level),
+        }
     }
 
     /// The steps written so far, `(t, file name)`.
@@ -356,7 +382,10 @@ impl VtkWriter {
         let cells = self.cells.as_ref().expect("encoded above");
         let base = appended.len();
         let mut xml = String::with_capacity(2048);
-        let compressor = if self.encoder.deflate.is_some() { " compressor=\"vtkZLibDataCompressor\"" } else { "" };
+        let compressor = match self.compression {
+            Compression::None => "",
+            Compression::Zlib(_) => " compressor=\"vtkZLibDataCompressor\"",
+        };
         let ty = self.precision.vtk_type();
         // Writing to a String cannot fail.
         let _ = write!(
@@ -382,8 +411,8 @@ impl VtkWriter {
              \x20       <DataArray type=\"{ty}\" Name=\"Points\" NumberOfComponents=\"3\" format=\"appended\" offset=\"{}\"/>\n\
              \x20     </Points>\n\
              \x20     <Cells>\n\
-             \x20       <DataArray type=\"Int64\" Name=\"connectivity\" format=\"appended\" offset=\"{base}\"/>\n\
-             \x20       <DataArray type=\"Int64\" Name=\"offsets\" format=\"appended\" offset=\"{}\"/>\n\
+             \x20       <DataArray type=\"Int32\" Name=\"connectivity\" format=\"appended\" offset=\"{base}\"/>\n\
+             \x20       <DataArray type=\"Int32\" Name=\"offsets\" format=\"appended\" offset=\"{}\"/>\n\
              \x20       <DataArray type=\"UInt8\" Name=\"types\" format=\"appended\" offset=\"{}\"/>\n\
              \x20     </Cells>\n\
              \x20   </Piece>\n\
@@ -404,26 +433,32 @@ impl VtkWriter {
         Ok(&self.file)
     }
 
-    /// Connectivity, offsets and types of the quads, encoded.
-    fn encode_cells(&mut self) -> Result<EncodedCells, String> {
+    /// Connectivity, offsets (`Int32`: a mesh within the scenario limits
+    /// has far fewer than 2^31 sample points) and types of the quads, encoded.
+    fn encode_cells(&self) -> Result<EncodedCells, String> {
         let (row, nx) = (self.row, self.row - 1);
         let ny = self.n_cells / nx.max(1);
-        let mut connectivity = Vec::with_capacity(32 * self.n_cells);
+        let index = |k: usize| i32::try_from(k).map(i32::to_le_bytes).map_err(|_| "too many VTK points".to_string());
+        let mut connectivity = Vec::with_capacity(16 * self.n_cells);
         for j in 0..ny {
             for i in 0..nx {
-                let p = |i: usize, j: usize| (j * row + i) as i64;
+                let p = |i: usize, j: usize| j * row + i;
                 for k in [p(i, j), p(i + 1, j), p(i + 1, j + 1), p(i, j + 1)] {
-                    connectivity.extend_from_slice(&k.to_le_bytes());
+                    connectivity.extend_from_slice(&index(k)?);
                 }
             }
         }
-        let offsets: Vec<u8> = (1..=self.n_cells as i64).flat_map(|c| (4 * c).to_le_bytes()).collect();
+        let mut offsets = Vec::with_capacity(4 * self.n_cells);
+        for c in 1..=self.n_cells {
+            offsets.extend_from_slice(&index(4 * c)?);
+        }
+        let mut encoder = Encoder::new(Self::level(self.compression).map(|_| CELL_LEVEL));
         let mut bytes = Vec::new();
-        self.encoder.append(&connectivity, &mut bytes)?;
+        encoder.append(&connectivity, &mut bytes)?;
         let offsets_at = bytes.len();
-        self.encoder.append(&offsets, &mut bytes)?;
+        encoder.append(&offsets, &mut bytes)?;
         let types_at = bytes.len();
-        self.encoder.append(&vec![VTK_QUAD; self.n_cells], &mut bytes)?;
+        encoder.append(&vec![VTK_QUAD; self.n_cells], &mut bytes)?;
         Ok(EncodedCells { bytes, offsets_at, types_at })
     }
 
@@ -463,7 +498,7 @@ mod tests {
         // Three blocks, the last one partial; the header says so.
         let bytes: Vec<u8> = (0..2 * BLOCK + 100).map(|i| (i % 251) as u8).collect();
         let mut out = Vec::new();
-        Encoder::new(Some(DEFAULT_LEVEL)).append(&bytes, &mut out).unwrap();
+        Encoder::new(Some(1)).append(&bytes, &mut out).unwrap();
         let word = |k: usize| u64::from_le_bytes(out[8 * k..8 * k + 8].try_into().unwrap()) as usize;
         assert_eq!((word(0), word(1), word(2)), (3, BLOCK, 100));
         let mut at = 8 * 6;
