@@ -13,7 +13,7 @@
 //! (`header_type="UInt64"`), each array in zlib blocks of 32 KiB
 //! (`compressor="vtkZLibDataCompressor"`, the format of VTK's own writer),
 //! in `Float32` ([`Precision::Single`], the default) or `Float64`. Deflate
-//! takes only about 10 % off the plate's floating-point fields, for 10 to 20
+//! takes only 8 to 11 % off the plate's floating-point fields, for 10 to 20
 //! times the time of storing them (README, "VTK output"): by default they
 //! are stored (level 0) and only the cells, the same at every step, are
 //! deflated, once.
