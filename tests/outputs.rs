@@ -1,10 +1,13 @@
-//! What a dynamic run writes (SCENARIO.md): VTK files that read back with
-//! the expected sizes, CSV files with the specified headers, a summary
-//! written last; and dynamic-analysis values that are rejected.
+//! What a dynamic run writes (SCENARIO.md): VTK files that read back (with
+//! meshio) with the expected sizes, types and values, CSV files with the
+//! specified headers, a summary written last; and dynamic-analysis values
+//! that are rejected.
 
+mod common;
+
+use common::{csv_rows, read_vtu, Vtu};
 use lamina::run::{run, RunOptions, Silent};
 use lamina::scenario::Scenario;
-use vtkio::model::{Attribute, DataSet, Piece, VertexNumbers};
 
 fn scenario(dir: &std::path::Path, extra: &str) -> String {
     format!(
@@ -52,15 +55,15 @@ fn vtk_files_read_back_with_the_expected_points_cells_and_fields() {
     assert_eq!(summary.status, "ok");
     // 3 x 2 elements, 3 x 3 quads each: 10 x 7 points, 9 x 6 cells.
     for step in 0..=5 {
-        let path = dir.join(format!("plate_{step:06}.vtu"));
-        let vtk = vtkio::Vtk::import(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        let DataSet::UnstructuredGrid { pieces, .. } = vtk.data else { panic!("an unstructured grid") };
-        let Piece::Inline(piece) = &pieces[0] else { panic!("inline piece") };
-        assert_eq!(piece.num_points(), 70);
-        let VertexNumbers::XML { offsets, .. } = &piece.cells.cell_verts else { panic!("XML cells") };
-        assert_eq!(offsets.len(), 54);
-        let names: Vec<&str> = piece.data.point.iter().map(Attribute::name).collect();
+        let vtu = read_vtu(&dir.join(format!("plate_{step:06}.vtu")));
+        assert_eq!(vtu.points.len(), 3 * 70);
+        assert_eq!(vtu.cells.len(), 1, "one block of quads");
+        let quads = &vtu.cells[0];
+        assert_eq!((quads.kind.as_str(), quads.nodes, quads.connectivity.len()), ("quad", 4, 4 * 54));
+        assert_eq!(quads.connectivity[..4], [0, 1, 11, 10], "counter-clockwise, rows of 10 points");
+        let names: Vec<&str> = vtu.point_data.iter().map(|a| a.name.as_str()).collect();
         assert_eq!(names, ["displacement", "velocity", "membrane_strain", "curvature"]);
+        assert!(vtu.point_data.iter().all(|a| a.components == 3 && a.values.len() == 3 * 70));
     }
     let pvd = std::fs::read_to_string(dir.join("plate.pvd")).unwrap();
     assert_eq!(pvd.matches("<DataSet ").count(), 6);
@@ -76,6 +79,55 @@ fn vtk_files_read_back_with_the_expected_points_cells_and_fields() {
     // No leftovers of the atomic writes.
     assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().contains("partial")));
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Run the test scenario with `extra` under `[output]`: the last VTK step
+/// read back and the rows of `sensors.csv`.
+fn last_vtk_step(extra: &str, tag: &str) -> (Vtu, Vec<Vec<f64>>) {
+    let dir = std::env::temp_dir().join(format!("lamina-vtk-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let s = Scenario::parse(&scenario(&dir, extra), "vtk.toml").unwrap();
+    assert_eq!(run(&s, &RunOptions::default(), &mut Silent).unwrap().status, "ok");
+    let vtu = read_vtu(&dir.join("plate_000005.vtu"));
+    let sensors = csv_rows(&dir.join("sensors.csv"), "t,tip.x,tip.y,tip.z");
+    std::fs::remove_dir_all(&dir).ok();
+    (vtu, sensors)
+}
+
+#[test]
+fn vtk_arrays_are_float32_by_default_float64_with_double_and_hold_the_plate_state() {
+    let (single, sensors) = last_vtk_step("", "single");
+    let (double, _) = last_vtk_step("vtk_precision = \"double\"\n", "double");
+    for (vtu, dtype, tol) in [(&single, "float32", 1e-7), (&double, "float64", 1e-13)] {
+        assert_eq!(vtu.points_dtype, dtype);
+        assert!(vtu.point_data.iter().all(|a| a.dtype == dtype), "{:?}", vtu.point_data.iter().map(|a| &a.dtype));
+        // Reference point (the sample grid: 3 x 3 quads in each 0.1 m
+        // element, the plate in the X-Y plane) + displacement = point.
+        let disp = &vtu.array("displacement").values;
+        for (p, (x, d)) in vtu.points.chunks(3).zip(disp.chunks(3)).enumerate() {
+            let (i, j) = (p % 10, p / 10);
+            let reference = [i as f64 * 0.1 / 3.0, j as f64 * 0.1 / 3.0, 0.0];
+            for c in 0..3 {
+                assert!((reference[c] + d[c] - x[c]).abs() < tol, "{dtype} point {p}: {x:?} {d:?}");
+            }
+        }
+        // The sample point at the tip sensor (0.3, 0.1) is where the
+        // sensor was at the same step, and the plate has moved.
+        let tip = &vtu.points[3 * 39..3 * 39 + 3];
+        let last = sensors.last().unwrap();
+        assert!((last[0] - 0.05).abs() < 1e-9, "the last step is t = 0.05 s");
+        for c in 0..3 {
+            assert!((tip[c] - last[1 + c]).abs() < tol.max(1e-12), "{dtype}: {tip:?} against {last:?}");
+        }
+        assert!(tip[2] < -1e-3, "{tip:?}");
+    }
+    // The same run: the single-precision values are the double ones rounded.
+    let rounded = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(s, d)| *s == f64::from(*d as f32));
+    assert!(rounded(&single.points, &double.points));
+    for (s, d) in single.point_data.iter().zip(&double.point_data) {
+        assert_eq!(s.name, d.name);
+        assert!(rounded(&s.values, &d.values), "{}", s.name);
+    }
 }
 
 #[test]
@@ -138,4 +190,30 @@ fn bad_dynamic_values_are_rejected() {
         "dyn.toml",
     )
     .unwrap();
+}
+
+#[test]
+fn raw_and_compressed_vtk_files_read_back_the_same() {
+    use lamina::output::vtk::{Compression, VtkWriter};
+    let dir = std::env::temp_dir().join(format!("lamina-vtk-compression-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = Scenario::parse(&scenario(&dir, ""), "vtk.toml").unwrap().build_model();
+    let u = lamina::bench::deformed_state(&model);
+    let q = model.positions(&u);
+    let read = |compression: Compression, name: &str| {
+        let mut w = VtkWriter::new(&model.mesh, &dir).named(name, name).compression(compression);
+        w.write(&model.mesh, 1, 0.5, &q, &u).unwrap();
+        read_vtu(&dir.join(format!("{name}_000001.vtu")))
+    };
+    let raw = read(Compression::None, "raw");
+    assert!(raw.points.iter().any(|x| *x != 0.0) && raw.array("curvature").values.iter().any(|x| *x != 0.0));
+    for (compression, name) in [(Compression::Zlib(0), "stored"), (Compression::Zlib(6), "deflated")] {
+        let vtu = read(compression, name);
+        assert_eq!(vtu.points, raw.points, "{name}");
+        assert_eq!(vtu.cells[0].connectivity, raw.cells[0].connectivity, "{name}");
+        for (a, b) in vtu.point_data.iter().zip(&raw.point_data) {
+            assert_eq!((&a.name, &a.values), (&b.name, &b.values), "{name}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }
