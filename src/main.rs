@@ -417,6 +417,9 @@ fn main() -> ExitCode {
                         summary.integrator.as_deref().unwrap_or("")
                     );
                 }
+                if let (Some(lo), Some(hi), Some(rejected)) = (summary.dt_min, summary.dt_max, summary.rejected_steps) {
+                    println!("steps kept from {lo:.4e} s to {hi:.4e} s, {rejected} steps rejected");
+                }
                 if let Some(e) = &summary.energy {
                     let scale = e.initial.abs().max(e.max_abs_drift).max(1e-300);
                     println!(

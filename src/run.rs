@@ -225,6 +225,9 @@ fn run_on_pool(
         load_steps: None,
         steps: None,
         dt: None,
+        dt_min: None,
+        dt_max: None,
+        rejected_steps: None,
         t: None,
         integrator: None,
         newton_iterations: None,
@@ -383,6 +386,9 @@ pub fn mode_displacement(model: &Model, u: &[f64], phi: &[f64], amplitude: f64) 
 fn fill_dynamic(summary: &mut Summary, stats: &DynamicStats) {
     summary.steps = Some(stats.steps);
     summary.dt = (stats.dt > 0.0).then_some(stats.dt);
+    summary.dt_min = (stats.dt_min > 0.0).then_some(stats.dt_min);
+    summary.dt_max = (stats.dt_max > 0.0).then_some(stats.dt_max);
+    summary.rejected_steps = (stats.dt_max > 0.0).then_some(stats.rejected_steps);
     summary.t = Some(stats.t_reached);
     summary.newton_iterations = Some(stats.newton_iterations);
     summary.factorizations = Some(stats.factorizations);

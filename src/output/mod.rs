@@ -63,6 +63,16 @@ pub struct Summary {
     /// Dynamic: the time step [s].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dt: Option<f64>,
+    /// Dynamic, explicit: the smallest step taken and kept [s].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt_min: Option<f64>,
+    /// Dynamic, explicit: the largest step taken and kept [s].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt_max: Option<f64>,
+    /// Dynamic, explicit: steps discarded by a rollback of `dt = auto`
+    /// (not counted in `steps`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rejected_steps: Option<usize>,
     /// Dynamic: the time reached [s].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub t: Option<f64>,

@@ -139,10 +139,20 @@ impl Default for DynamicOptions {
 /// What a time integration did.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct DynamicStats {
-    /// Steps taken (cut-back sub-steps counted).
+    /// Steps taken (cut-back sub-steps counted; explicit: the accepted
+    /// steps, see `rejected_steps`).
     pub steps: usize,
-    /// The nominal time step [s].
+    /// The nominal time step [s]: the step given, or with `dt = auto` the
+    /// step chosen at the start (it changes as the run goes, see `dt_min`,
+    /// `dt_max`).
     pub dt: f64,
+    /// Smallest step taken and kept [s] (explicit).
+    pub dt_min: f64,
+    /// Largest step taken and kept [s] (explicit).
+    pub dt_max: f64,
+    /// Explicit steps taken and then discarded by a rollback of `dt = auto`
+    /// to its last good state (`solver::verlet`), not counted in `steps`.
+    pub rejected_steps: usize,
     /// Estimated highest angular frequency [rad/s] (`dt = auto` only).
     pub omega_max: Option<f64>,
     /// Newton iterations (implicit).

@@ -8,16 +8,55 @@
 //! ```
 //!
 //! The constant mass matrix is factorized once. Stable for `h < 2 /
-//! omega_max`. With `dt = auto` the highest frequency is estimated by power
-//! iteration on `M^-1 K` at the initial state and the step is
-//! `safety * 2 / omega_max` (shortened for Kelvin–Voigt damping, see
-//! [`stable_step`]); as the plate deforms (a stretched membrane
-//! stiffens) the estimate is refreshed every [`REFRESH_STEPS`] steps by a
-//! few warm-started power iterations whose products `K y` are directional
-//! derivatives of the force, and the step is shortened if the limit came
-//! closer (the refresh costs [`REFRESH_ITERATIONS`] + 1 force evaluations,
-//! 6 % of the steps between two refreshes). A step given by the user is kept as given. Steps always land on
-//! the output times. Damping forces use the half-step velocity.
+//! omega_max`. A step given by the user is kept as given. Steps always land
+//! on the output times: an output interval is divided into equal steps not
+//! above the current one. Damping forces use the half-step velocity.
+//!
+//! # `dt = auto`
+//!
+//! The highest frequency is estimated by power iteration on `M^-1 K` at the
+//! initial state and the step is `safety * 2 / omega_max` (shortened for
+//! Kelvin–Voigt damping, see [`stable_step`]), fitted to the output
+//! interval. As the plate deforms its highest frequency moves: a compressed
+//! element near a support can raise it many-fold within a few hundred steps
+//! (B1 with the continuum formulation near t = 0.93 s: about 18-fold).
+//! Three mechanisms keep the step stable and close to the limit:
+//!
+//! - **Refresh.** Every [`REFRESH_STEPS`] steps a few warm-started power
+//!   iterations ([`REFRESH_ITERATIONS`] + 1 force evaluations, 6 % of the
+//!   steps in between) re-estimate `omega_max`; the step shrinks at once if
+//!   the limit came closer, and grows back, with hysteresis, only if the
+//!   limit exceeds the step by [`GROW_MARGIN`] and the step has not changed
+//!   for [`GROW_WAIT`] steps.
+//! - **Detection, every step.** Between refreshes an instability is caught
+//!   by the energy balance `B = K + U + P + D - W` (kinetic, elastic,
+//!   potential of the dead loads, dissipated, follower work;
+//!   [`Energies::balance`]). A step above the limit makes a mode grow
+//!   geometrically, and with it `B`, whereas a stable Verlet step keeps `B`
+//!   within a bounded, `O(h^2)` oscillation. The step is rejected when `B`
+//!   has moved by more than [`BALANCE_TOLERANCE`] of the energy scale
+//!   (the largest `K + U + |P| + |D| + |W|` so far) since the last good
+//!   state, or when the force or the acceleration is not finite. `U` comes
+//!   with the force; `P` is a dot product. The kinetic energy would cost a
+//!   product with `M` per step; instead it is carried along exactly, with
+//!   `M a = r`:
+//!   `K_{n+1/2} = K_n + h/2 v_n . r_n + h^2/8 a_n . r_n` and
+//!   `K_{n+1} = K_{n+1/2} + h/2 v_{n+1/2} . r_{n+1} + h^2/8 a_{n+1} . r_{n+1}`
+//!   (three dot products), and set to `1/2 v^T M v` at every output. An
+//!   element-wise frequency bound was not chosen: for the continuum
+//!   formulation it costs a tangent per element, and a growth test on the
+//!   accelerations needs a threshold that depends on the motion.
+//! - **Rollback.** Every [`SNAPSHOT_STEPS`] accepted steps and at every
+//!   output the state (`x, v, a`, time, energies, controller) is kept. A
+//!   rejected step restores it, re-estimates `omega_max` there with
+//!   [`ROLLBACK_ITERATIONS`] power iterations started from the rejected
+//!   growth `x - x_good` (rich in the unstable mode), and goes on with the
+//!   smaller of half the step and the new limit. Outputs are never undone
+//!   (the kept state is never older than the last output).
+//!
+//! Between step changes the integration is plain velocity Verlet. The
+//! steps discarded are counted in [`DynamicStats::rejected_steps`]; the
+//! smallest and largest steps kept in `dt_min`, `dt_max`.
 
 use super::dynamics::{
     DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, IntegratorState, Observer, System,
@@ -30,6 +69,23 @@ const INITIAL_ITERATIONS: usize = 80;
 pub const REFRESH_ITERATIONS: usize = 12;
 /// Steps between two refreshes of the frequency estimate.
 pub const REFRESH_STEPS: usize = 200;
+/// Power iterations of the estimate after a rejected step.
+pub const ROLLBACK_ITERATIONS: usize = INITIAL_ITERATIONS;
+/// Accepted steps between two kept states (rollback points).
+pub const SNAPSHOT_STEPS: usize = 20;
+/// A step is rejected when the energy balance has moved by more than this
+/// fraction of the energy scale since the last kept state.
+pub const BALANCE_TOLERANCE: f64 = 5e-5;
+/// The step grows only if the refreshed limit exceeds it by this factor.
+pub const GROW_MARGIN: f64 = 1.5;
+/// A growth at most multiplies the step by this factor (the refreshed
+/// estimate converges from below: it may miss a mode that just stiffened).
+pub const GROW_FACTOR: f64 = 2.0;
+/// ... and if it has not changed for this many steps (at first; see
+/// [`Control::grow_wait`]).
+pub const GROW_WAIT: usize = REFRESH_STEPS;
+/// Rollbacks to the same kept state before the run is given up.
+const MAX_ROLLBACKS: usize = 30;
 
 /// The stability limit of the central-difference (Verlet) step for the
 /// highest angular frequency `omega` with Kelvin–Voigt damping `beta` [s],
@@ -52,6 +108,51 @@ fn fit(limit: f64, every: Option<f64>) -> f64 {
     }
 }
 
+/// The step controller of `dt = auto` (see the module documentation).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Control {
+    /// Steps since the last refresh of the stability estimate.
+    pub since_refresh: usize,
+    /// Steps since the step last changed.
+    pub since_change: usize,
+    /// Steps without a change before the step may grow: [`GROW_WAIT`],
+    /// doubled whenever a step rejected soon after a growth shows that the
+    /// growth was premature.
+    pub grow_wait: usize,
+    /// The last change of the step was a growth.
+    pub grew: bool,
+    /// Kinetic energy carried from step to step [J].
+    pub kinetic: f64,
+    /// `v . r` at the current state [W].
+    pub v_dot_r: f64,
+    /// `a . r` at the current state [W/s].
+    pub a_dot_r: f64,
+    /// Largest `K + U + |P| + |D| + |W|` so far [J].
+    pub scale: f64,
+}
+
+impl Control {
+    fn new(e: &Energies, v: &[f64], a: &[f64], r: &[f64]) -> Self {
+        Self {
+            kinetic: e.kinetic,
+            v_dot_r: dot(v, r),
+            a_dot_r: dot(a, r),
+            scale: present(e),
+            grow_wait: GROW_WAIT,
+            ..Default::default()
+        }
+    }
+}
+
+/// The energy present: `K + U + |P| + |D| + |W|`.
+fn present(e: &Energies) -> f64 {
+    e.kinetic + e.elastic + e.potential.abs() + e.dissipated.abs() + e.external_work.abs()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
 /// The integrator's state after an output step: with it,
 /// [`integrate_from`] goes on exactly as the run would have.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -70,8 +171,8 @@ pub struct State {
     pub k_out: usize,
     /// Steps taken.
     pub steps: usize,
-    /// Steps since the last refresh of the stability estimate.
-    pub since_refresh: usize,
+    /// The step controller.
+    pub control: Control,
     /// Energies at the last output, with the dissipated energy and the
     /// follower work integrated so far.
     pub energies: Energies,
@@ -81,6 +182,69 @@ pub struct State {
     pub stats: DynamicStats,
     /// Warm start of the stability estimate.
     pub power: Vec<f64>,
+}
+
+/// A good state to roll back to (always the state at an output or later).
+struct Kept {
+    t: f64,
+    x: Vec<f64>,
+    v: Vec<f64>,
+    a: Vec<f64>,
+    k_out: usize,
+    energies: Energies,
+    control: Control,
+    stats: DynamicStats,
+    /// `energies.balance()`.
+    balance: f64,
+    /// Accepted steps since it was kept.
+    age: usize,
+    /// Rollbacks to it so far.
+    rollbacks: usize,
+}
+
+impl Kept {
+    /// Room for a state of `n` free coordinates (filled by [`Kept::keep`]).
+    fn new(n: usize) -> Self {
+        Self {
+            t: 0.0,
+            x: vec![0.0; n],
+            v: vec![0.0; n],
+            a: vec![0.0; n],
+            k_out: 0,
+            energies: Energies::default(),
+            control: Control::default(),
+            stats: DynamicStats::default(),
+            balance: 0.0,
+            age: 0,
+            rollbacks: 0,
+        }
+    }
+
+    /// Keep the current state (no allocation).
+    #[allow(clippy::too_many_arguments)]
+    fn keep(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        v: &[f64],
+        a: &[f64],
+        k_out: usize,
+        e: &Energies,
+        c: &Control,
+        s: &DynamicStats,
+    ) {
+        self.t = t;
+        self.x.copy_from_slice(x);
+        self.v.copy_from_slice(v);
+        self.a.copy_from_slice(a);
+        self.k_out = k_out;
+        self.energies = *e;
+        self.control = *c;
+        self.stats.clone_from(s);
+        self.balance = e.balance();
+        self.age = 0;
+        self.rollbacks = 0;
+    }
 }
 
 /// Integrate from `(x, v)` at `t = 0` to `opts.t_end`.
@@ -108,8 +272,10 @@ pub fn integrate_from(
 ) -> Result<DynamicStats, DynamicError> {
     let n = sys.n();
     let auto = opts.dt.is_none();
+    let beta = sys.damping.stiffness;
+    let limit_of = |w: f64| opts.safety * stable_step(w, beta);
     let mut r = vec![0.0; n];
-    let (mut t, mut h, mut a, mut k_out, mut steps, mut since_refresh, mut e, mut monitor, mut stats) = match resume {
+    let (mut t, mut h, mut a, mut k_out, mut steps, mut ctl, mut e, mut monitor, mut stats) = match resume {
         Some(st) => {
             if st.x.len() != n || st.v.len() != n || st.a.len() != n || st.power.len() != n {
                 return Err(DynamicError::Options("the saved state does not fit this model".into()));
@@ -117,7 +283,7 @@ pub fn integrate_from(
             x.copy_from_slice(&st.x);
             v.copy_from_slice(&st.v);
             sys.set_power_vector(&st.power);
-            (st.t, st.h, st.a, st.k_out, st.steps, st.since_refresh, st.energies, st.monitor, st.stats)
+            (st.t, st.h, st.a, st.k_out, st.steps, st.control, st.energies, st.monitor, st.stats)
         }
         None => {
             let mut stats = DynamicStats::default();
@@ -131,7 +297,7 @@ pub fn integrate_from(
                         ));
                     }
                     stats.omega_max = Some(w);
-                    fit(opts.safety * stable_step(w, sys.damping.stiffness), opts.every)
+                    fit(limit_of(w), opts.every)
                 }
             };
             stats.dt = h;
@@ -142,16 +308,25 @@ pub fn integrate_from(
             let e = Energies { kinetic: sys.kinetic(v), elastic, potential: sys.potential(x), ..Default::default() };
             let monitor = EnergyMonitor::new(&e);
             obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
-            (0.0, h, a, 1usize, 0usize, 0usize, e, monitor, stats)
+            let ctl = Control::new(&e, v, &a, &r);
+            (0.0, h, a, 1usize, 0usize, ctl, e, monitor, stats)
         }
     };
+    let mut kept = auto.then(|| {
+        let mut k = Kept::new(n);
+        k.keep(t, x, v, &a, k_out, &e, &ctl, &stats);
+        k
+    });
     while t < opts.t_end {
         let target = match opts.every {
             Some(every) => (k_out as f64 * every).min(opts.t_end),
             None => opts.t_end,
         };
-        let hs = if target - t <= h * (1.0 + 1e-9) { target - t } else { h };
-        let landed = hs == target - t;
+        // The rest of the output interval in equal steps not above h.
+        let parts = ((target - t) / h - 1e-9).ceil().max(1.0);
+        let landed = parts == 1.0;
+        let hs = if landed { target - t } else { (target - t) / parts };
+        ctl.kinetic += 0.5 * hs * ctl.v_dot_r + 0.125 * hs * hs * ctl.a_dot_r;
         for (vi, ai) in v.iter_mut().zip(&a) {
             *vi += 0.5 * hs * ai;
         }
@@ -159,46 +334,121 @@ pub fn integrate_from(
             *xi += hs * vi;
         }
         let info = sys.force(x, v, &mut r);
-        let elastic = info.elastic;
         e.dissipated += hs * info.damping_power;
         e.external_work += hs * info.load_power;
         t = if landed { target } else { t + hs };
         steps += 1;
-        if r.iter().any(|z| !z.is_finite()) {
-            return Err(DynamicError::Diverged {
-                t,
-                why: "the forces are not finite (time step too large for the explicit method?)".into(),
-            });
-        }
-        a.copy_from_slice(&r);
-        sys.solve_mass(&mut a).map_err(|err| DynamicError::Diverged { t, why: err.to_string() })?;
-        for (vi, ai) in v.iter_mut().zip(&a) {
-            *vi += 0.5 * hs * ai;
-        }
-        stats.steps = steps;
+        let solved = if r.iter().all(|z| z.is_finite()) {
+            a.copy_from_slice(&r);
+            sys.solve_mass(&mut a).map_err(|err| err.to_string())
+        } else {
+            Err("the forces are not finite (time step too large for the explicit method?)".to_string())
+        };
+        // A given step is kept as given: a failure ends the run.
+        let solved = match solved {
+            Err(why) if !auto => return Err(DynamicError::Diverged { t, why }),
+            s => s.is_ok(),
+        };
         let output = match opts.every {
             Some(_) => landed,
             None => true,
         };
+        if solved {
+            ctl.kinetic += 0.5 * hs * dot(v, &r) + 0.125 * hs * hs * dot(&a, &r);
+            for (vi, ai) in v.iter_mut().zip(&a) {
+                *vi += 0.5 * hs * ai;
+            }
+            ctl.v_dot_r = dot(v, &r);
+            ctl.a_dot_r = dot(&a, &r);
+        }
+        e.elastic = info.elastic;
+        if output || auto {
+            e.potential = sys.potential(x);
+        }
+        if output {
+            e.kinetic = sys.kinetic(v);
+            ctl.kinetic = e.kinetic;
+        } else if auto {
+            e.kinetic = ctl.kinetic;
+        }
+        if let Some(k) = kept.as_mut() {
+            let scale = ctl.scale.max(present(&e));
+            let good = solved && (e.balance() - k.balance).abs() <= BALANCE_TOLERANCE * scale;
+            if !good {
+                // Roll back, re-estimate from the rejected growth, go on
+                // with a shorter step.
+                if k.rollbacks >= MAX_ROLLBACKS {
+                    return Err(DynamicError::Diverged {
+                        t,
+                        why: format!(
+                            "dt = auto: {MAX_ROLLBACKS} steps rejected in a row from t = {:.6} s (the step fell to {h:.3e} s)",
+                            k.t
+                        ),
+                    });
+                }
+                let growth: Vec<f64> = x.iter().zip(&k.x).map(|(xi, ki)| xi - ki).collect();
+                if growth.iter().all(|g| g.is_finite()) && growth.iter().any(|g| *g != 0.0) {
+                    sys.set_power_vector(&growth);
+                }
+                let rejected = stats.rejected_steps + (steps - k.stats.steps);
+                let largest = stats.omega_max;
+                let premature = ctl.grew && ctl.since_change < ctl.grow_wait;
+                let grow_wait = if premature { 2 * ctl.grow_wait } else { ctl.grow_wait };
+                t = k.t;
+                x.copy_from_slice(&k.x);
+                v.copy_from_slice(&k.v);
+                a.copy_from_slice(&k.a);
+                k_out = k.k_out;
+                e = k.energies;
+                ctl = k.control;
+                stats.clone_from(&k.stats);
+                steps = stats.steps;
+                stats.rejected_steps = rejected;
+                stats.omega_max = largest;
+                k.rollbacks += 1;
+                let mut shorter = 0.5 * h;
+                if let Some(w) = sys.omega_max(x, v, ROLLBACK_ITERATIONS) {
+                    stats.omega_max = Some(stats.omega_max.unwrap_or(0.0).max(w));
+                    shorter = shorter.min(limit_of(w));
+                }
+                h = fit(shorter, opts.every);
+                ctl.since_refresh = 0;
+                ctl.since_change = 0;
+                ctl.grow_wait = grow_wait;
+                ctl.grew = false;
+                continue;
+            }
+            ctl.scale = scale;
+            k.age += 1;
+        }
+        stats.steps = steps;
+        stats.dt_min = if stats.dt_min > 0.0 { stats.dt_min.min(hs) } else { hs };
+        stats.dt_max = stats.dt_max.max(hs);
         if output {
             if opts.every.is_some() {
                 k_out += 1;
             }
-            e.kinetic = sys.kinetic(v);
-            e.elastic = elastic;
-            e.potential = sys.potential(x);
             monitor.record(t, &e)?;
             obs.output(t, x, v, &e).map_err(DynamicError::Output)?;
         }
-        since_refresh += 1;
-        if auto && since_refresh >= REFRESH_STEPS && t < opts.t_end {
-            since_refresh = 0;
+        ctl.since_refresh += 1;
+        ctl.since_change += 1;
+        if auto && ctl.since_refresh >= REFRESH_STEPS && t < opts.t_end {
+            ctl.since_refresh = 0;
             if let Some(w) = sys.omega_max(x, v, REFRESH_ITERATIONS) {
                 stats.omega_max = Some(stats.omega_max.unwrap_or(0.0).max(w));
-                let limit = opts.safety * stable_step(w, sys.damping.stiffness);
-                if limit < h {
-                    h = fit(limit, opts.every);
+                let limit = limit_of(w);
+                let grow = limit > GROW_MARGIN * h && ctl.since_change >= ctl.grow_wait;
+                if limit < h || grow {
+                    ctl.grew = grow;
+                    h = fit(limit.min(GROW_FACTOR * h), opts.every);
+                    ctl.since_change = 0;
                 }
+            }
+        }
+        if let Some(k) = kept.as_mut() {
+            if output || k.age >= SNAPSHOT_STEPS {
+                k.keep(t, x, v, &a, k_out, &e, &ctl, &stats);
             }
         }
         if output && t < opts.t_end {
@@ -211,7 +461,7 @@ pub fn integrate_from(
                     h,
                     k_out,
                     steps,
-                    since_refresh,
+                    control: ctl,
                     energies: e,
                     monitor: monitor.clone(),
                     stats: stats.clone(),
@@ -224,7 +474,6 @@ pub fn integrate_from(
             return Err(DynamicError::Stopped(t));
         }
     }
-    stats.dt = stats.dt.min(h);
     stats.energy_initial = monitor.initial();
     stats.energy_final = e.total();
     stats.max_abs_drift = monitor.max_abs_drift;
