@@ -36,7 +36,10 @@
 //!   within a bounded, `O(h^2)` oscillation. The step is rejected when `B`
 //!   has moved by more than [`BALANCE_TOLERANCE`] of the energy scale
 //!   (the largest `K + U + |P| + |D| + |W|` so far) since the last good
-//!   state, or when the force or the acceleration is not finite. `U` comes
+//!   state, or when the force or the acceleration is not finite. (From
+//!   rest the energy present is zero: the scale starts at the kinetic
+//!   energy that the initial forces would give over one output interval,
+//!   `tau^2 / 2 a . r`.) `U` comes
 //!   with the force; `P` is a dot product. The kinetic energy would cost a
 //!   product with `M` per step; instead it is carried along exactly, with
 //!   `M a = r`:
@@ -127,17 +130,25 @@ pub struct Control {
     pub v_dot_r: f64,
     /// `a . r` at the current state [W/s].
     pub a_dot_r: f64,
-    /// Largest `K + U + |P| + |D| + |W|` so far [J].
+    /// Largest `K + U + |P| + |D| + |W|` so far, and at least
+    /// `tau^2 / 2 a . r` at the start (`tau`: the output interval) [J].
     pub scale: f64,
 }
 
 impl Control {
-    fn new(e: &Energies, v: &[f64], a: &[f64], r: &[f64]) -> Self {
+    /// The controller at the start, at rest or not: `tau` is the output
+    /// interval. The energy scale starts at the energy present or, if
+    /// larger, at the kinetic energy that the initial forces would give in
+    /// `tau`, `tau^2 / 2 a . r` (`a . M a`): from rest it is the energy about
+    /// to be exchanged, not the zero present, that the balance is measured
+    /// against.
+    fn new(e: &Energies, v: &[f64], a: &[f64], r: &[f64], tau: f64) -> Self {
+        let a_dot_r = dot(a, r);
         Self {
             kinetic: e.kinetic,
             v_dot_r: dot(v, r),
-            a_dot_r: dot(a, r),
-            scale: present(e),
+            a_dot_r,
+            scale: present(e).max(0.5 * tau * tau * a_dot_r),
             grow_wait: GROW_WAIT,
             ..Default::default()
         }
@@ -308,7 +319,7 @@ pub fn integrate_from(
             let e = Energies { kinetic: sys.kinetic(v), elastic, potential: sys.potential(x), ..Default::default() };
             let monitor = EnergyMonitor::new(&e);
             obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
-            let ctl = Control::new(&e, v, &a, &r);
+            let ctl = Control::new(&e, v, &a, &r, opts.every.unwrap_or(REFRESH_STEPS as f64 * h));
             (0.0, h, a, 1usize, 0usize, ctl, e, monitor, stats)
         }
     };
