@@ -410,3 +410,57 @@ fn verlet_auto_step_stays_stable_with_strong_kelvin_voigt_damping() {
         e.dissipated > 0.0 && e.total() <= 1e-9 && drift(&trace).iter().all(|d| d.abs() < 1e-3 * exchanged(&trace))
     );
 }
+
+/// Largest `|balance - initial|` over the outputs relative to the energy
+/// exchanged (the largest `|potential|`: the potential energy released).
+fn relative_drift(trace: &Trace) -> f64 {
+    drift(trace).iter().fold(0.0f64, |m, v| m.max(v.abs())) / exchanged(trace)
+}
+
+#[test]
+fn verlet_auto_keeps_the_b1_continuum_balance_through_the_stiffening() {
+    // Near t = 0.9 s the plate's highest frequency rises (an element crushed
+    // in plane near the middle of the free edge: its bending stiffness grows
+    // as 1 / J^2). The step of dt = auto must follow it: before the step
+    // controller the balance of this run drifted by 1.12e-3 of the energy
+    // exchanged (and 25 x 25 diverged at t = 0.937 s).
+    let case = Case::new("b1", FormulationKind::Continuum, (6, 6), 1.0);
+    let (stats, trace) = case.run("verlet", None, Some(0.01), 1.0);
+    let d = relative_drift(&trace);
+    println!(
+        "B1 continuum 6x6, 1 s: drift {d:.2e} of {:.3} J exchanged; {} steps, {} rejected, dt {:.3e} .. {:.3e} s",
+        exchanged(&trace),
+        stats.steps,
+        stats.rejected_steps,
+        stats.dt_min,
+        stats.dt_max
+    );
+    assert!(d <= 1e-3, "drift {d:.3e}");
+    assert!(stats.t_reached >= 1.0 - 1e-12 && stats.dt_min < stats.dt, "{stats:?}");
+}
+
+#[test]
+fn verlet_auto_carries_b2_past_the_stiffening_at_the_pinned_corner() {
+    // B2 stiffens as it swings (the elements at the pin, which carries the
+    // whole plate, stretch to several times their area): before the step
+    // controller continuum and von Karman diverged at t = 0.235 s and 0.218 s, and local
+    // Cauchy ended with 11.6 % of the energy exchanged lost. Each must now
+    // reach the end with its balance within 1e-3 of the energy exchanged,
+    // having shortened its step by rolling back.
+    for kind in FormulationKind::ALL {
+        let case = Case::new("b2", kind, (6, 6), 0.3);
+        let (stats, trace) = case.run("verlet", None, Some(0.005), 1.0);
+        let d = relative_drift(&trace);
+        println!(
+            "B2 {} 6x6, 0.3 s: drift {d:.2e} of {:.3} J exchanged; {} steps, {} rejected, dt {:.3e} .. {:.3e} s",
+            kind.name(),
+            exchanged(&trace),
+            stats.steps,
+            stats.rejected_steps,
+            stats.dt_min,
+            stats.dt_max
+        );
+        assert!(d <= 1e-3, "{}: drift {d:.3e}", kind.name());
+        assert!(stats.rejected_steps > 0 && stats.dt_min < 0.5 * stats.dt, "{}: {stats:?}", kind.name());
+    }
+}
