@@ -86,7 +86,7 @@ enum Command {
     /// against its reference: writes the report (docs/VALIDATION.md) and its
     /// convergence plots; fails if a case fails.
     Validate {
-        /// The subset that CI runs (checked meshes only, no B1 mesh study, no B2).
+        /// The subset that CI runs (checked meshes only, no B1 mesh study, of B2 only the energy balance).
         #[arg(long)]
         quick: bool,
         /// Write the report to this file [default: docs/VALIDATION.md; with

@@ -5,7 +5,7 @@
 //! tolerances that the tests assert. `docs/VALIDATION.md` and its
 //! convergence plots are the output of the full run; `--quick` is the
 //! subset that CI runs (each case on its checked mesh only, no mesh study
-//! of B1, no B2).
+//! of B1, of B2 only the energy balance).
 //!
 //! A case is one reference problem with one formulation: a sequence of
 //! meshes, the mesh at which the tolerance is checked, and the tolerance. A
@@ -42,12 +42,14 @@ pub enum Check {
     /// B1, B2 (the built-in scenario), Verlet with `dt = auto`: the largest
     /// drift of the energy balance relative to the energy exchanged.
     EnergyBalance(&'static str),
-    /// B1, B2, Verlet: the ratio of the largest energy drifts at `dt/2` and
-    /// `dt/4` (`dt` the automatic step): 4 for a second-order method whose
-    /// forces are the gradient of the energy.
+    /// B1, B2, Verlet: the ratio of the largest energy drifts at the fixed
+    /// steps `dt_min/2` and `dt_min/4` (`dt_min` the smallest step of the
+    /// automatic run): 4 for a second-order method whose forces are the
+    /// gradient of the energy.
     EnergyOrder(&'static str),
     /// B1, B2, Verlet: the order of convergence of the corner position at
-    /// the end, from `dt`, `dt/2` and `dt/4` (4 x 4 elements, 0.1 s).
+    /// the end, from the fixed steps `dt`, `dt/2` and `dt/4` (`dt` the
+    /// automatic step at the start; 4 x 4 elements, 0.1 s).
     TimeOrder(&'static str),
     /// B1, generalized-alpha with `rho_inf = 1`: the ratios of the energy
     /// errors for `dt` = 4, 2, 1 ms.
@@ -92,7 +94,7 @@ impl Check {
             Self::S5 => "tip at M_max/2; closure at M_max",
             Self::Modal(_) => "lambda of the six lowest modes",
             Self::EnergyBalance(_) => "energy balance, Verlet, dt = auto",
-            Self::EnergyOrder(_) => "energy error order, Verlet, dt/2 -> dt/4",
+            Self::EnergyOrder(_) => "energy error order, Verlet, dt_min/2 -> dt_min/4",
             Self::TimeOrder(_) => "order in dt of the corner position, Verlet",
             Self::AlphaEnergyOrder => "energy error order, generalized-alpha rho = 1",
             Self::MeshConvergence(_) => "mesh convergence of the corner position",
@@ -202,8 +204,9 @@ pub const EVERY: f64 = 0.005;
 pub const B1_MESHES: [usize; 3] = [4, 8, 16];
 
 /// Every case of the study; with `quick`, the subset that CI runs: each
-/// mesh-sequence case on its checked mesh only, and neither the B1 mesh
-/// study nor B2 (whose cases do not all pass; see the report).
+/// mesh-sequence case on its checked mesh only, neither the B1 mesh study
+/// nor B2's order checks (whose fixed-step runs take long; the energy order
+/// of B2 with local von Karman fails, see the report).
 pub fn cases(quick: bool) -> Vec<Case> {
     use FormulationKind as F;
     let mut out = Vec::new();
@@ -236,9 +239,9 @@ pub fn cases(quick: bool) -> Vec<Case> {
             Source::Test(dynamics),
         );
         add(Check::AlphaEnergyOrder, &[4], 4, Tolerance::Range(3.0, 6.0), Source::Test(dynamics));
+        add(Check::EnergyBalance("b2"), &[d], d, Tolerance::Below(1e-3), Source::Test(dynamics));
         if !quick {
             add(Check::MeshConvergence("b1"), &B1_MESHES, 16, Tolerance::Below(0.01), Source::Here);
-            add(Check::EnergyBalance("b2"), &[d], d, Tolerance::Below(1e-3), Source::Test(dynamics));
             add(Check::EnergyOrder("b2"), &[d], d, Tolerance::Range(3.0, 6.0), Source::Test(dynamics));
             add(
                 Check::TimeOrder("b2"),
@@ -486,6 +489,19 @@ fn sequence_case(case: Case) -> Outcome {
     }
 }
 
+/// The step of a Verlet run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum Step {
+    /// `dt = "auto"`: the step controller of `solver::verlet`.
+    Auto,
+    /// Fixed: the automatic step at the start divided by this.
+    Initial(u32),
+    /// Fixed: the smallest step of the automatic run of the same case
+    /// divided by this (so that a fixed step stays within the stability
+    /// limit through the whole run, as the controller's did).
+    Smallest(u32),
+}
+
 /// How a dynamic run is asked for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 struct RunKey {
@@ -495,8 +511,8 @@ struct RunKey {
     elements: usize,
     /// `t_end` in microseconds.
     t_end_us: u64,
-    /// Verlet with the automatic step divided by this; 0 for generalized-alpha.
-    divisor: u32,
+    /// Verlet: its step; `None` for generalized-alpha.
+    step: Option<Step>,
     /// Generalized-alpha step in microseconds.
     dt_us: u64,
 }
@@ -504,8 +520,12 @@ struct RunKey {
 /// What a dynamic run gives the checks.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct DynamicRun {
-    /// The step [s].
+    /// The step [s] (the step at the start for `dt = auto`).
     dt: f64,
+    /// The smallest step [s].
+    dt_min: f64,
+    /// Steps rejected by the controller of `dt = auto`.
+    rejected: usize,
     /// Steps taken.
     steps: usize,
     /// Largest `|balance - initial balance|` over the outputs [J].
@@ -540,26 +560,23 @@ impl Observer for Track {
 }
 
 impl DynamicRuns {
-    /// Verlet on built-in `name` with the automatic step divided by
-    /// `divisor` (1: the automatic step itself, refreshed as the run goes).
+    /// Verlet on built-in `name` with `step`.
     fn verlet(
         &mut self,
         name: &'static str,
         f: FormulationKind,
         n: usize,
         t_end: f64,
-        divisor: u32,
+        step: Step,
     ) -> Result<DynamicRun, String> {
-        let dt = if divisor == 1 { None } else { Some(self.initial_step(name, f, n)? / f64::from(divisor)) };
-        let key = RunKey { name, formulation: f.name(), elements: n, t_end_us: micro(t_end), divisor, dt_us: 0 };
+        let dt = match step {
+            Step::Auto => None,
+            Step::Initial(k) => Some(self.verlet(name, f, n, EVERY, Step::Auto)?.dt / f64::from(k)),
+            Step::Smallest(k) => Some(self.verlet(name, f, n, t_end, Step::Auto)?.dt_min / f64::from(k)),
+        };
+        let key =
+            RunKey { name, formulation: f.name(), elements: n, t_end_us: micro(t_end), step: Some(step), dt_us: 0 };
         self.get(key, |s| s.run_verlet(dt))
-    }
-
-    /// The automatic step at the start (from a run over one output interval,
-    /// too short for the estimate to be refreshed), whether or not a longer
-    /// run with it stays stable.
-    fn initial_step(&mut self, name: &'static str, f: FormulationKind, n: usize) -> Result<f64, String> {
-        Ok(self.verlet(name, f, n, EVERY, 1)?.dt)
     }
 
     /// Generalized-alpha (`rho_inf = 1`) on built-in `name` with step `dt`.
@@ -572,7 +589,7 @@ impl DynamicRuns {
         dt: f64,
     ) -> Result<DynamicRun, String> {
         let key =
-            RunKey { name, formulation: f.name(), elements: n, t_end_us: micro(t_end), divisor: 0, dt_us: micro(dt) };
+            RunKey { name, formulation: f.name(), elements: n, t_end_us: micro(t_end), step: None, dt_us: micro(dt) };
         self.get(key, |s| s.run_alpha(dt))
     }
 
@@ -645,7 +662,15 @@ impl Dynamic {
             .into_values()
             .next()
             .map_or([f64::NAN; 3], |r| r.position);
-        Ok(DynamicRun { dt: stats.dt, steps: stats.steps, drift: track.drift, exchanged: track.exchanged, corner })
+        Ok(DynamicRun {
+            dt: stats.dt,
+            dt_min: stats.dt_min,
+            rejected: stats.rejected_steps,
+            steps: stats.steps,
+            drift: track.drift,
+            exchanged: track.exchanged,
+            corner,
+        })
     }
 }
 
@@ -658,12 +683,12 @@ fn t_end_of(name: &str) -> f64 {
 }
 
 fn energy_balance(name: &'static str, f: FormulationKind, runs: &mut DynamicRuns) -> Result<Measured, String> {
-    let r = runs.verlet(name, f, DYNAMIC_MESH, t_end_of(name), 1)?;
+    let r = runs.verlet(name, f, DYNAMIC_MESH, t_end_of(name), Step::Auto)?;
     let rel = r.drift / r.exchanged;
     Ok(Measured {
         result: format!(
-            "dt = {:.3e} s ({} steps): drift {:.2e} J of {:.3} J exchanged",
-            r.dt, r.steps, r.drift, r.exchanged
+            "dt = {:.3e} s at the start, {:.3e} s at the smallest ({} steps, {} rejected): drift {:.2e} J of {:.3} J exchanged",
+            r.dt, r.dt_min, r.steps, r.rejected, r.drift, r.exchanged
         ),
         error: percent(rel),
         values: vec![rel],
@@ -673,10 +698,24 @@ fn energy_balance(name: &'static str, f: FormulationKind, runs: &mut DynamicRuns
 
 fn energy_order(name: &'static str, f: FormulationKind, runs: &mut DynamicRuns) -> Result<Measured, String> {
     let t_end = t_end_of(name);
-    let (a, b) = (runs.verlet(name, f, DYNAMIC_MESH, t_end, 2)?, runs.verlet(name, f, DYNAMIC_MESH, t_end, 4)?);
+    let (a, b) = (
+        runs.verlet(name, f, DYNAMIC_MESH, t_end, Step::Smallest(2))?,
+        runs.verlet(name, f, DYNAMIC_MESH, t_end, Step::Smallest(4))?,
+    );
     let ratio = a.drift / b.drift;
+    // A drift that does not fall when the step is halved is not the error of
+    // a second-order integrator (nor an instability: both steps are below
+    // the smallest one the stability estimate asked for).
+    let diagnosis = if ratio <= 1.0 {
+        ": the drift does not fall as the step halves, so it is not the integrator's error but a jump of the model's energy (README, \"Validation\")"
+    } else {
+        ""
+    };
     Ok(Measured {
-        result: format!("drift {:.2e} J -> {:.2e} J: ratio {ratio:.2}", a.drift, b.drift),
+        result: format!(
+            "fixed dt {:.3e} s -> {:.3e} s: drift {:.2e} J -> {:.2e} J: ratio {ratio:.2}{diagnosis}",
+            a.dt, b.dt, a.drift, b.drift
+        ),
         error: signed_percent(ratio / 4.0 - 1.0),
         values: vec![ratio],
         sequence: Vec::new(),
@@ -695,7 +734,7 @@ pub const TIME_ORDER_T_END: f64 = 0.1;
 fn time_order(name: &'static str, f: FormulationKind, runs: &mut DynamicRuns) -> Result<Measured, String> {
     let mut c = Vec::new();
     for k in [1, 2, 4] {
-        c.push(runs.verlet(name, f, TIME_ORDER_MESH, TIME_ORDER_T_END, k)?.corner);
+        c.push(runs.verlet(name, f, TIME_ORDER_MESH, TIME_ORDER_T_END, Step::Initial(k))?.corner);
     }
     let (d1, d2) = (distance(&c[0], &c[1]), distance(&c[1], &c[2]));
     let p = (d1 / d2).log2();
@@ -737,7 +776,7 @@ fn mesh_convergence(name: &'static str, f: FormulationKind, runs: &mut DynamicRu
     let side = 0.3;
     let mut corners = Vec::new();
     for n in B1_MESHES {
-        corners.push((n, runs.verlet(name, f, n, t_end, 1)?.corner));
+        corners.push((n, runs.verlet(name, f, n, t_end, Step::Auto)?.corner));
     }
     let (c1, c2) = (distance(&corners[0].1, &corners[1].1) / side, distance(&corners[1].1, &corners[2].1) / side);
     // Richardson: the changes shrink by r per halving, so the limit is
@@ -854,7 +893,7 @@ pub fn markdown(report: &Report, plots: Option<&str>) -> String {
     let mut out = String::from("# Validation\n\n");
     out += if report.quick {
         "Generated by `lamina validate --quick`: the subset that CI runs (each static and modal case on its\n\
-         checked mesh only; no mesh study of B1, no B2). The full report is `docs/VALIDATION.md`, from\n\
+         checked mesh only; no mesh study of B1, of B2 only the energy balance). The full report is `docs/VALIDATION.md`, from\n\
          `lamina validate`.\n\n"
     } else {
         "Generated by `lamina validate` (the full study; `lamina validate --quick` is the subset that CI\n\
@@ -973,12 +1012,15 @@ const NOTES: &str = "\
   (`lambda = omega a^2 sqrt(rho h / D)`).
 - **B1, B2** have no reference history (BENCHMARKS.md): their checks are the energy balance and the
   convergence in dt and mesh. Verlet on 6 x 6 elements (B1 over 0.5 s, B2 over 0.3 s), energy sampled
-  every 5 ms; `dt` is the automatic step (`dt = \"auto\"`, as in `examples/b1.toml` and `examples/b2.toml`).
-  The energy balance is the largest drift of kinetic + elastic + potential relative to the largest
-  potential energy (the energy exchanged), at `dt`; the energy order is the ratio of the drifts at
-  `dt/2` and `dt/4` (4 for a second-order method whose forces are the gradient of its energy); the
-  order in dt is that of the corner position at the end from `dt`, `dt/2`, `dt/4` on 4 x 4 elements
-  over 0.1 s (the setting of tests/dynamics.rs). The
+  every 5 ms. The energy balance is the largest drift of kinetic + elastic + potential relative to
+  the largest potential energy (the energy exchanged), with the automatic step (`dt = \"auto\"`, as
+  in `examples/b1.toml` and `examples/b2.toml`: the controller of `src/solver/verlet.rs`, which
+  shortens the step, rolling back, where the plate stiffens); the energy order is the ratio of the
+  drifts at the fixed steps `dt_min/2` and `dt_min/4`, `dt_min` the smallest step of that automatic
+  run (4 for a second-order method whose forces are the gradient of its energy; a fixed step must
+  stay stable through the whole run); the order in dt is that of the corner position at the end
+  from the fixed steps `dt`, `dt/2`, `dt/4`, `dt` the automatic step at the start, on 4 x 4
+  elements over 0.1 s (the setting of tests/dynamics.rs). The
   generalized-alpha check is that of tests/dynamics.rs (4 x 4, 0.2 s, dt = 4, 2, 1 ms). The mesh
   study of B1 compares the corner position at 0.5 s on 4 x 4, 8 x 8 and 16 x 16: the changes c1
   (4 -> 8) and c2 (8 -> 16) shrink by r = c1 / c2 per halving, so the limit is estimated as

@@ -34,9 +34,9 @@ fn lamina_validate_quick_passes_every_case_with_one_row_each() {
     }
     assert!(md.contains(&format!("**{} of {} cases pass, 0 fail.**", cases.len(), cases.len())), "{md}");
     assert!(md.contains("lamina validate --quick"));
-    // Every problem of BENCHMARKS.md but B2 is in the quick subset, with
-    // every formulation.
-    for p in ["S1", "S1p", "S2", "S3", "S4", "S5", "M1", "M2", "B1"] {
+    // Every problem of BENCHMARKS.md is in the quick subset, with every
+    // formulation.
+    for p in ["S1", "S1p", "S2", "S3", "S4", "S5", "M1", "M2", "B1", "B2"] {
         for f in FormulationKind::ALL {
             assert!(cases.iter().any(|c| c.check.problem() == p && c.formulation == f), "{p} {f:?}");
         }
