@@ -17,9 +17,13 @@
 //! The highest frequency is estimated by power iteration on `M^-1 K` at the
 //! initial state and the step is `safety * 2 / omega_max` (shortened for
 //! Kelvin–Voigt damping, see [`stable_step`]), fitted to the output
-//! interval. As the plate deforms its highest frequency moves: a compressed
-//! element near a support can raise it many-fold within a few hundred steps
-//! (B1 with the continuum formulation near t = 0.93 s: about 18-fold).
+//! interval. As the plate deforms its highest frequency moves, sometimes
+//! many-fold within a few hundred steps: B1 with the continuum formulation
+//! near t = 0.93 s, about 18-fold, where an element near the middle of the
+//! free edge is crushed in plane (area ratio `J = |r_X x r_Y|` down to a
+//! few percent) and its bending stiffness grows as `1 / J^2` (the unit
+//! normal `(r_X x r_Y) / J` of the curvature); B2, where the elements at
+//! the pin stretch to several times their area.
 //! Three mechanisms keep the step stable and close to the limit:
 //!
 //! - **Refresh.** Every [`REFRESH_STEPS`] steps a few warm-started power
@@ -27,7 +31,8 @@
 //!   steps in between) re-estimate `omega_max`; the step shrinks at once if
 //!   the limit came closer, and grows back, with hysteresis, only if the
 //!   limit exceeds the step by [`GROW_MARGIN`] and the step has not changed
-//!   for [`GROW_WAIT`] steps.
+//!   for [`GROW_WAIT`] steps (a wait doubled after each growth that a
+//!   rejection soon proves premature), by [`GROW_FACTOR`] at most.
 //! - **Detection, every step.** Between refreshes an instability is caught
 //!   by the energy balance `B = K + U + P + D - W` (kinetic, elastic,
 //!   potential of the dead loads, dissipated, follower work;
@@ -39,10 +44,12 @@
 //!   state, or when the force or the acceleration is not finite. (From
 //!   rest the energy present is zero: the scale starts at the kinetic
 //!   energy that the initial forces would give over one output interval,
-//!   `tau^2 / 2 a . r`.) `U` comes
-//!   with the force; `P` is a dot product. The kinetic energy would cost a
-//!   product with `M` per step; instead it is carried along exactly, with
-//!   `M a = r`:
+//!   `tau^2 / 2 a . r`.) The same test rejects a stable step whose energy
+//!   error is too large (much energy in modes near the limit, where the
+//!   Verlet error is largest): shortening it keeps the balance too. `U`
+//!   comes with the force; `P` is a dot product. The kinetic energy would
+//!   cost a product with `M` per step; instead it is carried along exactly,
+//!   with `M a = r`:
 //!   `K_{n+1/2} = K_n + h/2 v_n . r_n + h^2/8 a_n . r_n` and
 //!   `K_{n+1} = K_{n+1/2} + h/2 v_{n+1/2} . r_{n+1} + h^2/8 a_{n+1} . r_{n+1}`
 //!   (three dot products), and set to `1/2 v^T M v` at every output. An
@@ -417,6 +424,7 @@ pub fn integrate_from(
                 stats.rejected_steps = rejected;
                 stats.omega_max = largest;
                 k.rollbacks += 1;
+                k.age = 0;
                 let mut shorter = 0.5 * h;
                 if let Some(w) = sys.omega_max(x, v, ROLLBACK_ITERATIONS) {
                     stats.omega_max = Some(stats.omega_max.unwrap_or(0.0).max(w));
