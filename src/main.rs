@@ -90,7 +90,7 @@ enum Command {
     /// against its reference: writes the report (docs/VALIDATION.md) and its
     /// convergence plots; fails if a case fails.
     Validate {
-        /// The subset that CI runs (checked meshes only, no B1 mesh study, no B2).
+        /// The subset that CI runs (checked meshes only, no B1 mesh study, of B2 only the energy balance).
         #[arg(long)]
         quick: bool,
         /// Write the report to this file [default: docs/VALIDATION.md; with
@@ -428,6 +428,9 @@ fn main() -> ExitCode {
                         steps,
                         summary.integrator.as_deref().unwrap_or("")
                     );
+                }
+                if let (Some(lo), Some(hi), Some(rejected)) = (summary.dt_min, summary.dt_max, summary.rejected_steps) {
+                    println!("steps kept from {lo:.4e} s to {hi:.4e} s, {rejected} steps rejected");
                 }
                 if let Some(e) = &summary.energy {
                     let scale = e.initial.abs().max(e.max_abs_drift).max(1e-300);

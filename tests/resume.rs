@@ -1,7 +1,7 @@
 //! Checkpoints and `lamina run --resume`: a run stopped after a checkpoint
 //! and resumed from it gives the same outputs, to the bit, as a run never
-//! stopped (Verlet with dt = auto, and generalized-alpha with its reused
-//! factorizations).
+//! stopped (Verlet with dt = auto through rollbacks and step changes, and
+//! generalized-alpha with its reused factorizations).
 
 use lamina::run::{resume, run, Progress, RunOptions};
 use lamina::scenario::{builtin, Overrides, Scenario};
@@ -21,18 +21,22 @@ struct Never;
 
 impl Progress for Never {}
 
+/// Verlet: B2 with von Karman, whose step controller rejects steps and
+/// changes the step from t = 0.2 s on, before and after the checkpoint kept
+/// (t = 0.25 s); generalized-alpha: B1.
 fn scenario(dir: &Path, integrator: &str) -> Scenario {
-    let src = builtin("b1")
+    let verlet = integrator == "verlet";
+    let src = builtin(if verlet { "b2" } else { "b1" })
         .unwrap()
         .replace("plots = true", "plots = false")
         .replace("[output]\n", "[output]\ncheckpoint_every = 0.05\n");
     let o = Overrides {
+        formulation: verlet.then(|| "local-von-karman".into()),
         elements: Some((6, 6)),
         t_end: Some(0.3),
         integrator: Some(integrator.into()),
         dt: (integrator == "generalized-alpha").then_some(2e-3),
         out: Some(dir.to_path_buf()),
-        ..Default::default()
     };
     Scenario::parse_with(&src, "b1", &o).unwrap()
 }
@@ -48,14 +52,16 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     for integrator in ["verlet", "generalized-alpha"] {
         let (a, b) = (scratch(&format!("{integrator}-a")), scratch(&format!("{integrator}-b")));
         let whole = run(&scenario(&a, integrator), &RunOptions::default(), &mut Never).unwrap();
-        // Stopped between two periodic checkpoints: the stop writes its own.
-        let stopped = run(&scenario(&b, integrator), &RunOptions::default(), &mut StopAt(0.17));
+        // Stopped between two periodic checkpoints: the stop writes its own,
+        // for Verlet while its controller is rejecting and changing steps.
+        let stop = if integrator == "verlet" { 0.27 } else { 0.17 };
+        let stopped = run(&scenario(&b, integrator), &RunOptions::default(), &mut StopAt(stop));
         assert!(stopped.is_err(), "{integrator}: the run should have stopped");
         let ck: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(b.join("checkpoint.json")).unwrap()).unwrap();
         let (_, state) = ck["integrator"].as_object().unwrap().iter().next().unwrap();
         let t_ck = state["t"].as_f64().unwrap();
-        assert!((0.17..0.18).contains(&t_ck), "{integrator}: checkpoint at {t_ck}");
+        assert!((stop..stop + 0.01).contains(&t_ck), "{integrator}: checkpoint at the stop, {t_ck}");
         let resumed = resume(&b, &RunOptions::default(), &mut Never).unwrap();
         assert_eq!(resumed.status, "ok");
         for file in ["energy.csv", "sensors.csv", "plate.pvd"] {
@@ -68,6 +74,17 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
         assert_eq!(whole.steps, resumed.steps, "{integrator}");
         assert_eq!(whole.newton_iterations, resumed.newton_iterations, "{integrator}");
         assert_eq!(whole.factorizations, resumed.factorizations, "{integrator}");
+        assert_eq!(
+            (whole.rejected_steps, whole.dt_min, whole.dt_max),
+            (resumed.rejected_steps, resumed.dt_min, resumed.dt_max),
+            "{integrator}"
+        );
+        if integrator == "verlet" {
+            // The step changed before the checkpoint and after it.
+            let h = state["h"].as_f64().unwrap();
+            let (lo, hi) = (whole.dt_min.unwrap(), whole.dt_max.unwrap());
+            assert!(whole.rejected_steps > Some(0) && h < hi && lo < h, "{h} in {lo} .. {hi}");
+        }
         let (ea, eb) = (whole.energy.unwrap(), resumed.energy.unwrap());
         assert_eq!((ea.r#final, ea.max_abs_drift), (eb.r#final, eb.max_abs_drift), "{integrator}");
         for d in [a, b] {
@@ -102,12 +119,13 @@ fn a_stopped_run_resumes_from_the_step_where_it_stopped() {
         };
         let (a, b) = (scratch(&format!("{integrator}-stop-a")), scratch(&format!("{integrator}-stop-b")));
         let whole = run(&plain(&a), &RunOptions::default(), &mut Never).unwrap();
-        run(&plain(&b), &RunOptions::default(), &mut StopAt(0.1234)).unwrap_err();
+        let stop = if integrator == "verlet" { 0.2345 } else { 0.1234 };
+        run(&plain(&b), &RunOptions::default(), &mut StopAt(stop)).unwrap_err();
         let ck: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(b.join("checkpoint.json")).unwrap()).unwrap();
         let (_, state) = ck["integrator"].as_object().unwrap().iter().next().unwrap();
         let t_ck = state["t"].as_f64().unwrap();
-        assert!((0.1234..0.13).contains(&t_ck), "{integrator}: checkpoint at the stop, {t_ck}");
+        assert!((stop..stop + 0.01).contains(&t_ck), "{integrator}: checkpoint at the stop, {t_ck}");
         let resumed = resume(&b, &RunOptions::default(), &mut Never).unwrap();
         assert_same(&a, &b, integrator);
         assert_eq!(whole.sensors, resumed.sensors, "{integrator}");
@@ -153,5 +171,55 @@ fn assert_same(a: &Path, b: &Path, what: &str) {
     for file in ["energy.csv", "sensors.csv", "plate.pvd"] {
         let (x, y) = (std::fs::read(a.join(file)), std::fs::read(b.join(file)));
         assert!(x.is_ok() == y.is_ok() && x.ok() == y.ok(), "{what}: {file} differs after resuming");
+    }
+}
+
+/// Records every step's `(t, steps)`.
+struct Trace(Vec<(f64, usize)>);
+
+impl Progress for Trace {
+    fn update(&mut self, t: f64, steps: usize) -> bool {
+        self.0.push((t, steps));
+        true
+    }
+}
+
+/// Stops at the first step whose count is `n`.
+struct StopAtStep(usize);
+
+impl Progress for StopAtStep {
+    fn update(&mut self, _t: f64, steps: usize) -> bool {
+        steps != self.0
+    }
+}
+
+#[test]
+fn a_run_stopped_just_before_a_rejected_step_resumes_to_the_same_bits() {
+    // B2 von Karman (Verlet, dt = auto) rejects steps from t = 0.2 s on; a
+    // rejection rolls back to the last kept state. Stopped one step before
+    // the first rejection, the checkpoint must carry that kept state (not the
+    // state at the stop) for the resumed run to roll back where the
+    // uninterrupted one does.
+    let plain = |dir: &Path| {
+        let mut s = scenario(dir, "verlet");
+        s.output.checkpoint_every = None;
+        s
+    };
+    let (a, b) = (scratch("reject-a"), scratch("reject-b"));
+    let mut trace = Trace(Vec::new());
+    let whole = run(&plain(&a), &RunOptions::default(), &mut trace).unwrap();
+    // A rollback shows as a step count that does not increase.
+    let before = trace.0.windows(2).find(|w| w[1].1 <= w[0].1).map(|w| w[0].1).expect("a rejected step");
+    assert!(whole.rejected_steps > Some(0));
+    run(&plain(&b), &RunOptions::default(), &mut StopAtStep(before - 1)).unwrap_err();
+    let resumed = resume(&b, &RunOptions::default(), &mut Never).unwrap();
+    assert_same(&a, &b, "verlet");
+    assert_eq!(
+        (whole.steps, whole.rejected_steps, whole.dt_min, whole.dt_max),
+        (resumed.steps, resumed.rejected_steps, resumed.dt_min, resumed.dt_max)
+    );
+    assert_eq!(whole.sensors, resumed.sensors);
+    for d in [a, b] {
+        std::fs::remove_dir_all(d).ok();
     }
 }
