@@ -49,13 +49,23 @@ fn scratch(name: &str) -> PathBuf {
 
 #[test]
 fn a_resumed_run_equals_an_uninterrupted_one() {
-    for integrator in ["verlet", "generalized-alpha"] {
-        let (a, b) = (scratch(&format!("{integrator}-a")), scratch(&format!("{integrator}-b")));
-        let whole = run(&scenario(&a, integrator), &RunOptions::default(), &mut Never).unwrap();
-        // Stopped between two periodic checkpoints: the stop writes its own,
-        // for Verlet while its controller is rejecting and changing steps.
-        let stop = if integrator == "verlet" { 0.27 } else { 0.17 };
-        let stopped = run(&scenario(&b, integrator), &RunOptions::default(), &mut StopAt(stop));
+    // With periodic checkpoints or without: the stop writes its own, at the
+    // step where the run stopped (between two output steps), for Verlet
+    // while its controller is rejecting and changing steps.
+    for (integrator, periodic) in
+        [("verlet", true), ("generalized-alpha", true), ("verlet", false), ("generalized-alpha", false)]
+    {
+        let case = |dir: &Path| {
+            let mut s = scenario(dir, integrator);
+            if !periodic {
+                s.output.checkpoint_every = None;
+            }
+            s
+        };
+        let (a, b) = (scratch(&format!("{integrator}-{periodic}-a")), scratch(&format!("{integrator}-{periodic}-b")));
+        let whole = run(&case(&a), &RunOptions::default(), &mut Never).unwrap();
+        let stop = if integrator == "verlet" { 0.2712 } else { 0.1734 };
+        let stopped = run(&case(&b), &RunOptions::default(), &mut StopAt(stop));
         assert!(stopped.is_err(), "{integrator}: the run should have stopped");
         let ck: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(b.join("checkpoint.json")).unwrap()).unwrap();
@@ -105,35 +115,6 @@ fn resuming_without_a_checkpoint_says_so() {
     std::fs::remove_dir_all(&d).ok();
     let e = resume(&d, &RunOptions::default(), &mut Never).unwrap_err().to_string();
     assert!(e.contains("no such directory") && !e.contains("cannot write"), "{e}");
-}
-
-#[test]
-fn a_stopped_run_resumes_from_the_step_where_it_stopped() {
-    // No checkpoint_every: the stop itself leaves the checkpoint, at the
-    // step where the run stopped (between two output steps).
-    for integrator in ["verlet", "generalized-alpha"] {
-        let plain = |dir: &Path| {
-            let mut s = scenario(dir, integrator);
-            s.output.checkpoint_every = None;
-            s
-        };
-        let (a, b) = (scratch(&format!("{integrator}-stop-a")), scratch(&format!("{integrator}-stop-b")));
-        let whole = run(&plain(&a), &RunOptions::default(), &mut Never).unwrap();
-        let stop = if integrator == "verlet" { 0.2345 } else { 0.1234 };
-        run(&plain(&b), &RunOptions::default(), &mut StopAt(stop)).unwrap_err();
-        let ck: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(b.join("checkpoint.json")).unwrap()).unwrap();
-        let (_, state) = ck["integrator"].as_object().unwrap().iter().next().unwrap();
-        let t_ck = state["t"].as_f64().unwrap();
-        assert!((stop..stop + 0.01).contains(&t_ck), "{integrator}: checkpoint at the stop, {t_ck}");
-        let resumed = resume(&b, &RunOptions::default(), &mut Never).unwrap();
-        assert_same(&a, &b, integrator);
-        assert_eq!(whole.sensors, resumed.sensors, "{integrator}");
-        assert_eq!((whole.steps, whole.newton_iterations), (resumed.steps, resumed.newton_iterations));
-        for d in [a, b] {
-            std::fs::remove_dir_all(d).ok();
-        }
-    }
 }
 
 #[test]
