@@ -79,7 +79,10 @@ fn resume_hint(dir: &Path, checkpoint: bool) -> String {
     if checkpoint {
         format!("go on with `lamina run --resume {}`", dir.display())
     } else {
-        "no checkpoint could be written there".to_string()
+        format!(
+            "the checkpoint at the stop could not be written; `lamina run --resume {}` goes on from an earlier one if there is one",
+            dir.display()
+        )
     }
 }
 
@@ -466,6 +469,11 @@ fn fill_dynamic(summary: &mut Summary, stats: &DynamicStats) {
     });
 }
 
+/// The row of `energy.csv` at time `t`.
+fn energy_row(t: f64, e: &Energies) -> Vec<f64> {
+    vec![t, e.kinetic, e.elastic, e.potential, e.total(), e.dissipated]
+}
+
 /// Receives the integrator's output steps: checks them, and hands them to
 /// the output thread, which writes them while the solver goes on.
 struct Recorder<'a> {
@@ -548,7 +556,7 @@ impl Observer for Recorder<'_> {
         if row.iter().any(|v| !v.is_finite()) {
             return Err(format!("non-finite sensor values at t = {t}"));
         }
-        let energy_row = vec![t, e.kinetic, e.elastic, e.potential, e.total(), e.dissipated];
+        let energy_row = energy_row(t, e);
         if energy_row.iter().any(|v| !v.is_finite()) {
             return Err(diverged("the energy is not finite".into()));
         }
@@ -573,6 +581,7 @@ impl Observer for Recorder<'_> {
             v: self.model.expand_velocity(v),
             sensors: row,
             energy: energy_row,
+            readings: readings.clone(),
         };
         self.writer.step(step)?;
         self.last = readings;
@@ -666,6 +675,11 @@ fn dynamic(
     // one's: remove the files this run writes (and only those) -- unless
     // this run resumes that one, when only the VTK steps after its
     // checkpoint go.
+    let damping = Damping { mass: scenario.damping_mass, stiffness: scenario.damping_stiffness };
+    let mut sys = match System::new(model, damping) {
+        Ok(s) => s,
+        Err(e) => return fail(e.to_string()),
+    };
     remove_stale_outputs(dir, state.is_some(), &recorded.vtk_series);
     let mut columns = vec!["t".to_string()];
     for s in &scenario.sensors {
@@ -692,11 +706,6 @@ fn dynamic(
         w.restore_series(recorded.vtk_series.clone());
         w
     });
-    let damping = Damping { mass: scenario.damping_mass, stiffness: scenario.damping_stiffness };
-    let mut sys = match System::new(model, damping) {
-        Ok(s) => s,
-        Err(e) => return fail(e.to_string()),
-    };
     let files = OutputFiles {
         mesh: model.mesh.clone(),
         thickness: model.material.thickness,
@@ -711,6 +720,9 @@ fn dynamic(
             shapes: recorded.shapes,
             vtk_series: recorded.vtk_series,
             extremes: recorded.extremes,
+            last_t: recorded.last_t,
+            last_sensors: recorded.last.clone(),
+            last_energy: energy_row(recorded.last_t, &recorded.last_energies),
         },
     };
     let writer = match OutputThread::spawn(files) {
@@ -761,29 +773,35 @@ fn dynamic(
         stop_checkpoint,
         ..
     } = rec;
-    let (extremes, post) = match writer.finish() {
-        Ok(w) => (Some(w.extremes), None),
-        Err(e) => (None, Some(e)),
-    };
-    match result {
-        Ok(stats) => DynamicOutcome { stats: Some(stats), sensors: last, extremes, error: post, stopped: None },
-        Err(e) => {
-            // What the outputs hold: up to the last output step.
-            partial.t_reached = last_t;
-            partial.energy_initial = first_balance.unwrap_or(0.0);
-            partial.energy_final = last_energies.total();
-            partial.max_abs_drift = max_drift;
-            partial.dissipated = last_energies.dissipated;
-            partial.external_work = last_energies.external_work;
-            let stopped = match e {
-                DynamicError::Stopped(t) => Some((t, stop_checkpoint.is_some() && post.is_none())),
-                _ => None,
-            };
-            let error = match post {
-                Some(p) => format!("{e}; {p}"),
-                None => e.to_string(),
-            };
-            DynamicOutcome { stats: Some(partial), sensors: last, extremes, error: Some(error), stopped }
+    let (written, post) = writer.finish();
+    let extremes = written.as_ref().map(|w| w.extremes);
+    let error = match (result, post) {
+        (Ok(stats), None) => {
+            return DynamicOutcome { stats: Some(stats), sensors: last, extremes, error: None, stopped: None };
         }
+        (Ok(_), Some(p)) => Err(p),
+        (Err(e), None) => Ok(e),
+        (Err(e), Some(p)) => Err(format!("{e}; {p}")),
+    };
+    // What the outputs hold: up to the last output step -- the last one
+    // written where the writer failed (later ones were only handed over).
+    let (mut sensors, mut total, mut dissipated) = (last, last_energies.total(), last_energies.dissipated);
+    partial.t_reached = last_t;
+    if let (Err(_), Some(w)) = (&error, &written) {
+        sensors = w.last_sensors.clone();
+        partial.t_reached = w.last_t;
+        total = w.last_energy.get(4).copied().unwrap_or(0.0);
+        dissipated = w.last_energy.get(5).copied().unwrap_or(0.0);
     }
+    partial.energy_initial = first_balance.unwrap_or(0.0);
+    partial.energy_final = total;
+    partial.max_abs_drift = max_drift;
+    partial.dissipated = dissipated;
+    partial.external_work = last_energies.external_work;
+    let (message, stopped) = match error {
+        Ok(DynamicError::Stopped(t)) => (DynamicError::Stopped(t).to_string(), Some((t, stop_checkpoint.is_some()))),
+        Ok(e) => (e.to_string(), None),
+        Err(e) => (e, None),
+    };
+    DynamicOutcome { stats: Some(partial), sensors, extremes, error: Some(message), stopped }
 }

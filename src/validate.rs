@@ -707,7 +707,7 @@ fn energy_order(name: &'static str, f: FormulationKind, runs: &mut DynamicRuns) 
     // a second-order integrator (nor an instability: both steps are below
     // the smallest one the stability estimate asked for).
     let diagnosis = if ratio <= 1.0 {
-        ": the drift does not fall as the step halves, so it is not the integrator's error but a jump of the model's energy (README, \"Validation\")"
+        ": the drift does not fall as the step halves: not the error of a second-order step"
     } else {
         ""
     };

@@ -147,14 +147,21 @@ fn a_killed_run_resumes_from_its_last_checkpoint_without_the_later_vtk_steps() {
     }
 }
 
-/// The time series and the VTK collection in `a` and `b` are the same.
+/// The time series, the VTK collection and every VTK step in `a` and `b`
+/// are the same, to the byte.
 fn assert_same(a: &Path, b: &Path, what: &str) {
-    for file in ["energy.csv", "sensors.csv", "plate.pvd"] {
-        let (x, y) = (std::fs::read(a.join(file)), std::fs::read(b.join(file)));
+    let mut files: Vec<String> = ["energy.csv", "sensors.csv", "plate.pvd"].map(String::from).to_vec();
+    for e in std::fs::read_dir(a).unwrap().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.ends_with(".vtu") {
+            files.push(name);
+        }
+    }
+    for file in files {
+        let (x, y) = (std::fs::read(a.join(&file)), std::fs::read(b.join(&file)));
         assert!(x.is_ok() == y.is_ok() && x.ok() == y.ok(), "{what}: {file} differs after resuming");
     }
 }
-
 /// Records every step's `(t, steps)`.
 struct Trace(Vec<(f64, usize)>);
 

@@ -13,6 +13,7 @@
 
 use super::csv::CsvWriter;
 use super::vtk::VtkWriter;
+use super::SensorReadings;
 use crate::mesh::Mesh;
 use crate::model::range::{StrainExtremes, StrainProbe};
 use std::path::PathBuf;
@@ -42,6 +43,8 @@ pub struct OutputStep {
     pub sensors: Vec<f64>,
     /// The row of `energy.csv` (`t` first).
     pub energy: Vec<f64>,
+    /// The sensor readings (what the summary reports of the last step).
+    pub readings: SensorReadings,
 }
 
 /// What the writer has done so far: the part of a checkpoint that it owns.
@@ -56,6 +59,12 @@ pub struct Written {
     pub vtk_series: Vec<(f64, String)>,
     /// The largest strains of the steps written.
     pub extremes: StrainExtremes,
+    /// Time of the last step written [s].
+    pub last_t: f64,
+    /// Its sensor readings.
+    pub last_sensors: SensorReadings,
+    /// Its row of `energy.csv` (empty before the first step).
+    pub last_energy: Vec<f64>,
 }
 
 /// A job run on the writer's thread with what it has written so far (a
@@ -92,7 +101,9 @@ pub struct OutputFiles {
 /// The running writer.
 pub struct OutputThread {
     tx: Option<SyncSender<Job>>,
-    handle: Option<JoinHandle<Result<Written, String>>>,
+    handle: Option<JoinHandle<(Written, Option<String>)>>,
+    /// What the writer returned, once it has ended.
+    ended: Option<(Option<Written>, Option<String>)>,
 }
 
 impl OutputThread {
@@ -106,7 +117,7 @@ impl OutputThread {
             .name("lamina-output".into())
             .spawn(move || writer(files, rx))
             .map_err(|e| format!("cannot start the output thread: {e}"))?;
-        Ok(Self { tx: Some(tx), handle: Some(handle) })
+        Ok(Self { tx: Some(tx), handle: Some(handle), ended: None })
     }
 
     /// Hand over one output step (waits only if the queue is full).
@@ -125,23 +136,29 @@ impl OutputThread {
             return Ok(());
         }
         // The writer stopped: its error says why.
+        Err(self.join().1.clone().unwrap_or_else(|| "the output thread has stopped".into()))
+    }
+
+    /// End the writer (once) and keep what it returned.
+    fn join(&mut self) -> &(Option<Written>, Option<String>) {
         self.tx = None;
-        match self.handle.take().map(JoinHandle::join) {
-            Some(Ok(Err(e))) => Err(e),
-            Some(Ok(Ok(_))) | None => Err("the output thread has stopped".into()),
-            Some(Err(_)) => Err("the output thread panicked".into()),
+        if self.ended.is_none() {
+            self.ended = Some(match self.handle.take().map(JoinHandle::join) {
+                Some(Ok((written, error))) => (Some(written), error),
+                Some(Err(_)) => (None, Some("the output thread panicked".into())),
+                None => (None, Some("the output thread has stopped".into())),
+            });
         }
+        self.ended.as_ref().expect("set above")
     }
 
     /// Wait for every step to be written, close the VTK series, draw the
-    /// plots, and return what was written (or the first error).
-    pub fn finish(mut self) -> Result<Written, String> {
-        self.tx = None;
-        match self.handle.take().map(JoinHandle::join) {
-            Some(Ok(r)) => r,
-            Some(Err(_)) => Err("the output thread panicked".into()),
-            None => Err("the output thread has stopped".into()),
-        }
+    /// plots, and return what was written (`None` if the writer panicked)
+    /// with the first error, if any: after an error, what was written
+    /// before it stays valid and is what [`Written`] describes.
+    pub fn finish(mut self) -> (Option<Written>, Option<String>) {
+        self.join();
+        self.ended.take().expect("joined")
     }
 }
 
@@ -155,7 +172,7 @@ impl Drop for OutputThread {
 }
 
 /// The writer's loop: every job in order, then the closing files.
-fn writer(mut f: OutputFiles, rx: Receiver<Job>) -> Result<Written, String> {
+fn writer(mut f: OutputFiles, rx: Receiver<Job>) -> (Written, Option<String>) {
     let probe = StrainProbe::new(&f.mesh, f.thickness);
     let mut result = Ok(());
     for job in rx.iter() {
@@ -182,12 +199,8 @@ fn writer(mut f: OutputFiles, rx: Receiver<Job>) -> Result<Written, String> {
             errors.extend(super::plots::snapshots(&f.dir.join("plate.png"), &f.written.shapes).err());
         }
     }
-    if errors.is_empty() {
-        f.written.vtk_series = f.vtk.as_ref().map(|v| v.series().to_vec()).unwrap_or_default();
-        Ok(f.written)
-    } else {
-        Err(errors.join("; "))
-    }
+    f.written.vtk_series = f.vtk.as_ref().map(|v| v.series().to_vec()).unwrap_or_default();
+    (f.written, (!errors.is_empty()).then(|| errors.join("; ")))
 }
 
 fn write_step(f: &mut OutputFiles, probe: &StrainProbe, s: &OutputStep) -> Result<(), String> {
@@ -206,6 +219,9 @@ fn write_step(f: &mut OutputFiles, probe: &StrainProbe, s: &OutputStep) -> Resul
     }
     w.extremes.merge(&probe.extremes(&f.mesh, &s.q, s.t));
     w.outputs += 1;
+    w.last_t = s.t;
+    w.last_sensors.clone_from(&s.readings);
+    w.last_energy.clone_from(&s.energy);
     Ok(())
 }
 
@@ -251,7 +267,7 @@ mod tests {
     fn step(f: &OutputFiles, t: f64) -> OutputStep {
         let q = f.mesh.reference_coordinates();
         let v = vec![0.0; q.len()];
-        OutputStep { t, q, v, sensors: vec![t, 1.0], energy: vec![t, 2.0] }
+        OutputStep { t, q, v, sensors: vec![t, 1.0], energy: vec![t, 2.0], readings: SensorReadings::new() }
     }
 
     fn scratch(tag: &str) -> PathBuf {
@@ -276,8 +292,9 @@ mod tests {
             }))
             .unwrap();
         }
-        let done = w.finish().unwrap();
-        assert_eq!(done.outputs, 5);
+        let (done, error) = w.finish();
+        let done = done.unwrap();
+        assert_eq!((done.outputs, done.last_t, error), (5, 0.4, None));
         for (sent, outputs, vtk) in seen.lock().unwrap().iter() {
             assert_eq!((sent, sent), (outputs, vtk), "a job sees every step sent before it");
         }
@@ -302,7 +319,11 @@ mod tests {
                 break;
             }
         }
-        let e = error.or_else(|| w.finish().err()).expect("the failure reaches the solver");
+        let e = error.expect("the failure reaches the solver at a hand-over");
         assert!(e.contains("cannot write"), "{e}");
+        // finish() reports the same error, and what was written before it.
+        let (done, again) = w.finish();
+        assert_eq!(again.as_deref(), Some(e.as_str()));
+        assert_eq!(done.unwrap().outputs, 0, "no step could be written");
     }
 }

@@ -373,7 +373,8 @@ pub fn integrate_from(
     }
     let n = sys.n();
     if let Some(s) = &resume {
-        if [s.x.len(), s.v.len(), s.acc.len(), s.a.len()].iter().any(|&l| l != n) {
+        let factor_len = s.factor_at.as_ref().map_or(n, |(xf, _)| xf.len());
+        if [s.x.len(), s.v.len(), s.acc.len(), s.a.len(), factor_len].iter().any(|&l| l != n) {
             return Err(DynamicError::Options("the saved state does not fit this model".into()));
         }
         x.copy_from_slice(&s.x);
