@@ -1,7 +1,8 @@
 //! Time integration (BENCHMARKS.md B1–B3; FORMULATION.md §5): energy
 //! conservation, order of accuracy, agreement between formulations, damping.
 
-use lamina::formulation::FormulationKind;
+use lamina::formulation::{Formulation, FormulationKind, NE};
+use lamina::model::Model;
 use lamina::run::read_sensors;
 use lamina::scenario::{builtin, Analysis, Overrides, Scenario};
 use lamina::solver::dynamics::{Damping, DynamicOptions, DynamicStats, Energies, Observer, System};
@@ -17,7 +18,7 @@ struct Trace {
 
 /// Fills a [`Trace`] from the integrator's outputs.
 struct Recorder<'a> {
-    model: &'a lamina::model::Model,
+    model: &'a Model,
     sensors: &'a [lamina::scenario::Sensor],
     trace: Trace,
 }
@@ -49,9 +50,22 @@ impl Case {
 
     /// Integrate with `integrator` at step `dt` (None: auto), output every `every`.
     fn run(&self, integrator: &str, dt: Option<f64>, every: Option<f64>, rho_inf: f64) -> (DynamicStats, Trace) {
+        self.run_with(integrator, dt, every, rho_inf, |_| {})
+    }
+
+    /// [`Case::run`] on the scenario's model changed by `change` first.
+    fn run_with(
+        &self,
+        integrator: &str,
+        dt: Option<f64>,
+        every: Option<f64>,
+        rho_inf: f64,
+        change: impl FnOnce(&mut Model),
+    ) -> (DynamicStats, Trace) {
         let s = &self.scenario;
         let Analysis::Dynamic { t_end, .. } = s.analysis else { panic!("dynamic") };
-        let model = s.build_model();
+        let mut model = s.build_model();
+        change(&mut model);
         let damping = Damping { mass: s.damping_mass, stiffness: s.damping_stiffness };
         let mut sys = System::new(&model, damping).unwrap();
         let n = model.n_free();
@@ -150,6 +164,93 @@ fn both_integrators_converge_at_second_order() {
         let p = order(&ends);
         println!("generalized-alpha rho_inf {rho}: order {p:.2} (dt 2e-3, 1e-3, 5e-4)");
         assert!((1.8..2.4).contains(&p), "generalized-alpha order {p}");
+    }
+}
+
+/// A formulation whose forces carry a round-off-like error: each force
+/// component gets `level` times the element's largest force times a
+/// pseudo-random number in `[-1, 1)`
+/// that changes with every bit of the displacement, as the rounding error of
+/// an element force does (times the element size on slopes and its area on
+/// the twist); energy, tangent and rate force are the exact ones.
+#[derive(Debug)]
+struct RoundOff {
+    exact: Box<dyn Formulation>,
+    level: f64,
+    /// Element size `(a, b)` [m].
+    size: (f64, f64),
+}
+
+impl RoundOff {
+    fn add_error(&self, ue: &[f64; NE], f: &mut [f64; NE]) {
+        // splitmix64 over the bits of the displacement and the index.
+        let mix = |mut z: u64| {
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
+            z ^ (z >> 31)
+        };
+        let seed = ue.iter().fold(0u64, |h, u| mix(h.wrapping_add(u.to_bits()).wrapping_add(0x9e3779b97f4a7c15)));
+        // Forces on the value, slope and twist slots of a node scale as 1,
+        // a, b and a b; the error is relative to the largest.
+        let unit = |i: usize| [1.0, self.size.0, self.size.1, self.size.0 * self.size.1][(i % 12) / 3];
+        let largest = f.iter().enumerate().fold(0.0f64, |m, (i, fi)| m.max(fi.abs() / unit(i)));
+        for (i, fi) in f.iter_mut().enumerate() {
+            let r = mix(seed.wrapping_add(i as u64)) >> 11;
+            *fi += self.level * largest * unit(i) * (2.0 * r as f64 / (1u64 << 53) as f64 - 1.0);
+        }
+    }
+}
+
+impl Formulation for RoundOff {
+    fn kind(&self) -> FormulationKind {
+        self.exact.kind()
+    }
+    fn energy(&self, ue: &[f64; NE]) -> f64 {
+        self.exact.energy(ue)
+    }
+    fn force(&self, ue: &[f64; NE], f: &mut [f64; NE]) -> f64 {
+        let u = self.exact.force(ue, f);
+        self.add_error(ue, f);
+        u
+    }
+    fn tangent(&self, ue: &[f64; NE], f: &mut [f64; NE], k: &mut [f64; NE * NE]) -> f64 {
+        let u = self.exact.tangent(ue, f, k);
+        self.add_error(ue, f);
+        u
+    }
+    fn rate_force(&self, ue: &[f64; NE], ve: &[f64; NE], f: &mut [f64; NE]) {
+        self.exact.rate_force(ue, ve, f)
+    }
+}
+
+#[test]
+fn generalized_alpha_accepts_a_residual_at_its_round_off_floor() {
+    // B3's stiff membrane with the continuum force: on 25 x 25 the residual
+    // of Newton stalls at about 3e-8 relative from t = 0.15 s on, above the
+    // tolerance, and every cut-back stalls at the same floor (the old rule
+    // waited for 1e-8 and cut the step back without end). Here such a floor
+    // is put on a 4 x 4 mesh as a round-off-like force error: the steps must
+    // converge at dt without cut-backs, on the path of the exact force to
+    // 1e-6 of the distance moved.
+    let case = Case::new("b3", FormulationKind::Continuum, (4, 4), 0.2);
+    let s = &case.scenario;
+    let (exact_stats, exact) = case.run("generalized-alpha", Some(1e-3), Some(0.05), 0.9);
+    let (stats, noisy) = case.run_with("generalized-alpha", Some(1e-3), Some(0.05), 0.9, |m| {
+        let axes = (s.placement.e1, s.placement.e2);
+        let exact = FormulationKind::Continuum.build(m.mesh.element(), &m.material, s.quadrature, axes);
+        m.formulation = Box::new(RoundOff { exact, level: 1e-7, size: (0.3 / 4.0, 0.3 / 4.0) });
+    });
+    println!(
+        "B3 4x4 continuum with force errors of 1e-7 of the element force: {} steps, {} Newton iterations, {} \
+         factorizations, {} cut-backs (exact force: {} iterations)",
+        stats.steps, stats.newton_iterations, stats.factorizations, stats.cutbacks, exact_stats.newton_iterations
+    );
+    assert_eq!(stats.cutbacks, 0, "a floor is not passed by cutting the step");
+    assert_eq!(stats.steps, 200);
+    for ((t, p), q) in noisy.t.iter().zip(&noisy.pos).zip(&exact.pos) {
+        let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+        let moved = ((q[0] - 0.3).powi(2) + (q[1] - 0.3).powi(2) + q[2].powi(2)).sqrt();
+        assert!(d <= 1e-6 * moved.max(1e-3), "t = {t}: {d} m from the exact force's path (moved {moved} m)");
     }
 }
 

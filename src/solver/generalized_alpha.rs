@@ -37,9 +37,15 @@
 //! (`factorizations` in `summary.json`).
 //! **Convergence.** The relative residual `|M x'' - r|_inf / F`, with `F`
 //! the largest of `|M x''|`, `|r|` and the elastic and external forces
-//! falls below the tolerance (1e-8), or, once a correction of the positions
-//! is at round-off level ([`ROUND_OFF_CORRECTION`]), below
-//! [`ROUND_OFF_RESIDUAL`].
+//! falls below the tolerance (1e-8), or it is at its round-off floor and
+//! below [`ROUND_OFF_RESIDUAL`]: at the floor either a correction of the
+//! positions is at round-off level ([`ROUND_OFF_CORRECTION`]), or a
+//! correction made with a tangent of this step — which near the solution
+//! cuts the residual quadratically — did not cut it by [`REFRESH_RATIO`]
+//! (the residual has stalled). The floor of a stiff membrane's residual,
+//! about `eps * (element force) / F`, rises with the mesh and as the plate
+//! turns: B3 with the continuum force on 25 x 25 reaches 3e-8 by
+//! t = 0.15 s, and waiting there for 1e-8 cut the step back without end.
 //! **Cut-back.** A step whose Newton iteration fails is redone as two half
 //! steps, recursively (at most [`MAX_HALVINGS`] times).
 
@@ -62,9 +68,9 @@ pub const MAX_HALVINGS: usize = 10;
 /// A Newton correction of the positions below this fraction of the plate
 /// size (or of the displacement, if larger) is at round-off level...
 pub const ROUND_OFF_CORRECTION: f64 = 1e-12;
-/// ...and then a relative residual below this is accepted as converged:
-/// the residual of a stiff membrane has a floor of about
-/// `eps * (element force) / (net force)` that no iteration can pass.
+/// ...and then (or when Newton has stalled) a relative residual below this
+/// is accepted as converged: the residual of a stiff membrane has a floor of
+/// about `eps * (element force) / (net force)` that no iteration can pass.
 pub const ROUND_OFF_RESIDUAL: f64 = 1e-5;
 
 /// The method's coefficients for spectral radius `rho` at infinity.
@@ -204,6 +210,10 @@ impl Stepper<'_, '_> {
         self.skip_carry = self.skip_carry.saturating_sub(1);
         let mut last = f64::INFINITY;
         let mut tiny = false;
+        // Whether the factorization in use was made in this step, and
+        // whether the last correction was made with such a factorization.
+        let mut fresh = false;
+        let mut exact = false;
         let mut it = 0;
         while it <= self.opts.max_iterations {
             for i in 0..n {
@@ -215,6 +225,7 @@ impl Stepper<'_, '_> {
             if it == 0 && !carried {
                 // A fresh tangent at the predictor.
                 self.refresh(x1, h)?;
+                fresh = true;
             }
             let clock = Instant::now();
             let info = self.sys.force(x1, v1, r);
@@ -233,7 +244,11 @@ impl Stepper<'_, '_> {
             if !rn.is_finite() {
                 return Err("the residual is not finite".into());
             }
-            if rn <= self.opts.tolerance || (tiny && rn <= ROUND_OFF_RESIDUAL) {
+            // Stalled: a Newton correction on a tangent of this step, which
+            // contracts the residual quadratically down to its floor, did not
+            // cut it by REFRESH_RATIO: it is at its round-off floor.
+            let stalled = exact && rn > REFRESH_RATIO * last;
+            if rn <= self.opts.tolerance || ((tiny || stalled) && rn <= ROUND_OFF_RESIDUAL) {
                 self.stats.newton_iterations += it;
                 return Ok(Step { elastic: info.elastic, power: info.damping_power, load_power: info.load_power });
             }
@@ -255,6 +270,7 @@ impl Stepper<'_, '_> {
                     continue;
                 }
                 self.refresh(x1, h)?;
+                fresh = true;
             }
             last = rn;
             for v in res.iter_mut() {
@@ -273,6 +289,8 @@ impl Stepper<'_, '_> {
             let dx = bp * res.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let xs = x1.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(length);
             tiny = dx <= ROUND_OFF_CORRECTION * xs;
+            // This correction is one of Newton on a tangent of this step.
+            exact = fresh;
             it += 1;
         }
         self.stats.newton_iterations += self.opts.max_iterations;
