@@ -46,6 +46,13 @@
 //! about `eps * (element force) / F`, rises with the mesh and as the plate
 //! turns: B3 with the continuum force on 25 x 25 reaches 3e-8 by
 //! t = 0.15 s, and waiting there for 1e-8 cut the step back without end.
+//! **Line search.** A correction made with a tangent of this step that
+//! makes the residual grow is halved, up to [`LINE_SEARCH_HALVINGS`] times
+//! (each trial counts as an iteration), before Newton goes on from there
+//! (B1 with the continuum force on 25 x 25: where the plate stiffens
+//! suddenly near t = 0.92 s, full corrections made the residual grow at
+//! every iteration and the step was cut back again and again; with the
+//! line search the run goes through).
 //! **Cut-back.** A step whose Newton iteration fails is redone as two half
 //! steps, recursively (at most [`MAX_HALVINGS`] times).
 
@@ -63,6 +70,9 @@ pub const REFRESH_RATIO: f64 = 0.2;
 /// After a step whose carried-over factorization failed, this many steps
 /// start with a fresh one before carrying is tried again.
 pub const SKIP_CARRY: usize = 8;
+/// Halvings of a Newton correction that makes the residual grow (line
+/// search) before the iteration goes on from there with a fresh tangent.
+pub const LINE_SEARCH_HALVINGS: i32 = 4;
 /// Halvings of a step allowed before giving up.
 pub const MAX_HALVINGS: usize = 10;
 /// A Newton correction of the positions below this fraction of the plate
@@ -136,7 +146,7 @@ struct Step {
 
 /// Work arrays of a step, allocated once: the iterate `x1, v1, a1, acc1`
 /// (swapped into the state when the step converges), the force, the
-/// residual and `M acc1`.
+/// residual, `M acc1` and the last Newton correction `da`.
 #[derive(Default)]
 struct Work {
     x1: Vec<f64>,
@@ -146,6 +156,7 @@ struct Work {
     r: Vec<f64>,
     res: Vec<f64>,
     ma: Vec<f64>,
+    da: Vec<f64>,
 }
 
 impl Stepper<'_, '_> {
@@ -182,7 +193,7 @@ impl Stepper<'_, '_> {
     fn attempt(&mut self, h: f64) -> Result<Step, String> {
         let mut w = std::mem::take(&mut self.work);
         let n = self.x.len();
-        for v in [&mut w.x1, &mut w.v1, &mut w.a1, &mut w.acc1, &mut w.r, &mut w.res, &mut w.ma] {
+        for v in [&mut w.x1, &mut w.v1, &mut w.a1, &mut w.acc1, &mut w.r, &mut w.res, &mut w.ma, &mut w.da] {
             v.resize(n, 0.0);
         }
         let out = self.iterate(h, &mut w);
@@ -200,7 +211,7 @@ impl Stepper<'_, '_> {
     fn iterate(&mut self, h: f64, w: &mut Work) -> Result<Step, String> {
         let c = self.c;
         let n = self.x.len();
-        let Work { x1, v1, a1, acc1, r, res, ma } = w;
+        let Work { x1, v1, a1, acc1, r, res, ma, da } = w;
         acc1.copy_from_slice(&self.acc);
         let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
         let length = self.sys.model.mesh.lx.max(self.sys.model.mesh.ly);
@@ -214,6 +225,8 @@ impl Stepper<'_, '_> {
         // whether the last correction was made with such a factorization.
         let mut fresh = false;
         let mut exact = false;
+        // The fraction of the last correction taken (line search).
+        let mut alpha = 1.0;
         let mut it = 0;
         while it <= self.opts.max_iterations {
             for i in 0..n {
@@ -255,6 +268,16 @@ impl Stepper<'_, '_> {
             if it == self.opts.max_iterations {
                 break;
             }
+            if exact && rn > last && alpha > 0.5f64.powi(LINE_SEARCH_HALVINGS) {
+                // Newton on a tangent of this step overshot (the residual
+                // grew): take half of the correction instead.
+                alpha *= 0.5;
+                for (ai, di) in acc1.iter_mut().zip(da.iter()) {
+                    *ai -= alpha * di;
+                }
+                it += 1;
+                continue;
+            }
             if it > 0 && rn > REFRESH_RATIO * last {
                 if carried && it == 1 {
                     // The carried factorization did not help: undo its
@@ -280,9 +303,11 @@ impl Stepper<'_, '_> {
             let clock = Instant::now();
             f.solve(res).map_err(|e| e.to_string())?;
             self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
-            for (ai, di) in acc1.iter_mut().zip(res.iter()) {
+            for ((ai, di), d) in acc1.iter_mut().zip(res.iter()).zip(da.iter_mut()) {
                 *ai += di;
+                *d = *di;
             }
+            alpha = 1.0;
             // A correction at the round-off level of the positions: the
             // residual cannot fall further (stiff membranes, whose element
             // forces cancel between elements to many digits).
