@@ -703,8 +703,9 @@ const READING: &str = "
   many steps; B3's stiff membrane turns its tangent with the plate, so a
   factorization carried over from the last step does not reduce the residual
   at all, it needs one or more fresh tangents and factorizations per step
-  (counts in the table; some are spent where the residual stalls at its
-  round-off floor near the tolerance), and those dominate its time. faer's
+  (counts in the table), and those dominate its time. A residual that
+  stalls at its round-off floor above the tolerance is accepted (below
+  1e-5) once a correction on a fresh tangent no longer cuts it. faer's
   parallel factorization was slower than the sequential one on this machine.
   The continuum formulation's tangent is a Gauss-point Hessian and is the
   slowest.
