@@ -39,10 +39,12 @@
 //! the largest of `|M x''|`, `|r|` and the elastic and external forces
 //! falls below the tolerance (1e-8), or it is at its round-off floor and
 //! below [`ROUND_OFF_RESIDUAL`]: at the floor either a correction of the
-//! positions is at round-off level ([`ROUND_OFF_CORRECTION`]), or a
-//! correction made with a tangent of this step — which near the solution
-//! cuts the residual quadratically — did not cut it by [`REFRESH_RATIO`]
-//! (the residual has stalled). The floor of a stiff membrane's residual,
+//! positions is at round-off level ([`ROUND_OFF_CORRECTION`]), or two
+//! corrections in a row made with a tangent of this step — which near the
+//! solution cut the residual quadratically — did not cut it by
+//! [`REFRESH_RATIO`] (the residual has stalled; one such correction alone
+//! is often a pause of a hard iteration, and the next one goes on with
+//! the same factorization to tell which). The floor of a stiff membrane's residual,
 //! about `eps * (element force) / F`, rises with the mesh and as the plate
 //! turns: B3 with the continuum force on 25 x 25 reaches 3e-8 by
 //! t = 0.15 s, and waiting there for 1e-8 cut the step back without end.
@@ -225,6 +227,9 @@ impl Stepper<'_, '_> {
         // whether the last correction was made with such a factorization.
         let mut fresh = false;
         let mut exact = false;
+        // Corrections in a row on such a factorization that did not cut
+        // the residual by REFRESH_RATIO.
+        let mut stalls = 0;
         // The fraction of the last correction taken (line search).
         let mut alpha = 1.0;
         let mut it = 0;
@@ -257,11 +262,17 @@ impl Stepper<'_, '_> {
             if !rn.is_finite() {
                 return Err("the residual is not finite".into());
             }
-            // Stalled: a Newton correction on a tangent of this step, which
-            // contracts the residual quadratically down to its floor, did not
-            // cut it by REFRESH_RATIO: it is at its round-off floor.
-            let stalled = exact && rn > REFRESH_RATIO * last;
-            if rn <= self.opts.tolerance || ((tiny || stalled) && rn <= ROUND_OFF_RESIDUAL) {
+            // Stalled: two Newton corrections in a row on a tangent of this
+            // step, which contracts the residual quadratically down to its
+            // floor, did not cut it by REFRESH_RATIO: it is at its round-off
+            // floor (one alone can be a pause of a hard iteration).
+            if exact && rn > REFRESH_RATIO * last {
+                stalls += 1;
+            } else {
+                stalls = 0;
+            }
+            let small = rn <= ROUND_OFF_RESIDUAL;
+            if rn <= self.opts.tolerance || ((tiny || stalls >= 2) && small) {
                 self.stats.newton_iterations += it;
                 return Ok(Step { elastic: info.elastic, power: info.damping_power, load_power: info.load_power });
             }
@@ -278,7 +289,9 @@ impl Stepper<'_, '_> {
                 it += 1;
                 continue;
             }
-            if it > 0 && rn > REFRESH_RATIO * last {
+            // After a first stall at a small residual, one more correction
+            // with the same factorization tells a floor from a pause.
+            if it > 0 && rn > REFRESH_RATIO * last && !(stalls == 1 && small) {
                 if carried && it == 1 {
                     // The carried factorization did not help: undo its
                     // correction and start again from the predictor with a
