@@ -705,7 +705,8 @@ const READING: &str = "
   at all, it needs one or more fresh tangents and factorizations per step
   (counts in the table), and those dominate its time. A residual that
   stalls at its round-off floor above the tolerance is accepted (below
-  1e-5) once a correction on a fresh tangent no longer cuts it. faer's
+  1e-5) once two corrections in a row on a tangent of the step no longer
+  cut it. faer's
   parallel factorization was slower than the sequential one on this machine.
   The continuum formulation's tangent is a Gauss-point Hessian and is the
   slowest.
