@@ -37,9 +37,24 @@
 //! (`factorizations` in `summary.json`).
 //! **Convergence.** The relative residual `|M x'' - r|_inf / F`, with `F`
 //! the largest of `|M x''|`, `|r|` and the elastic and external forces
-//! falls below the tolerance (1e-8), or, once a correction of the positions
-//! is at round-off level ([`ROUND_OFF_CORRECTION`]), below
-//! [`ROUND_OFF_RESIDUAL`].
+//! falls below the tolerance (1e-8), or it is at its round-off floor and
+//! below [`ROUND_OFF_RESIDUAL`]: at the floor either a correction of the
+//! positions is at round-off level ([`ROUND_OFF_CORRECTION`]), or two
+//! corrections in a row made with a tangent of this step — which near the
+//! solution cut the residual quadratically — did not cut it by
+//! [`REFRESH_RATIO`] (the residual has stalled; one such correction alone
+//! is often a pause of a hard iteration, and the next one goes on with
+//! the same factorization to tell which). The floor of a stiff membrane's residual,
+//! about `eps * (element force) / F`, rises with the mesh and as the plate
+//! turns: B3 with the continuum force on 25 x 25 reaches 3e-8 by
+//! t = 0.15 s, and waiting there for 1e-8 cut the step back without end.
+//! **Line search.** A correction made with a tangent of this step that
+//! makes the residual grow is halved, up to [`LINE_SEARCH_HALVINGS`] times
+//! (each trial counts as an iteration), before Newton goes on from there
+//! (B1 with the continuum force on 25 x 25: where the plate stiffens
+//! suddenly near t = 0.92 s, full corrections made the residual grow at
+//! every iteration and the step was cut back again and again; with the
+//! line search the run goes through).
 //! **Cut-back.** A step whose Newton iteration fails is redone as two half
 //! steps, recursively (at most [`MAX_HALVINGS`] times).
 
@@ -57,14 +72,17 @@ pub const REFRESH_RATIO: f64 = 0.2;
 /// After a step whose carried-over factorization failed, this many steps
 /// start with a fresh one before carrying is tried again.
 pub const SKIP_CARRY: usize = 8;
+/// Halvings of a Newton correction that makes the residual grow (line
+/// search) before the iteration goes on from there with a fresh tangent.
+pub const LINE_SEARCH_HALVINGS: i32 = 4;
 /// Halvings of a step allowed before giving up.
 pub const MAX_HALVINGS: usize = 10;
 /// A Newton correction of the positions below this fraction of the plate
 /// size (or of the displacement, if larger) is at round-off level...
 pub const ROUND_OFF_CORRECTION: f64 = 1e-12;
-/// ...and then a relative residual below this is accepted as converged:
-/// the residual of a stiff membrane has a floor of about
-/// `eps * (element force) / (net force)` that no iteration can pass.
+/// ...and then (or when Newton has stalled) a relative residual below this
+/// is accepted as converged: the residual of a stiff membrane has a floor of
+/// about `eps * (element force) / (net force)` that no iteration can pass.
 pub const ROUND_OFF_RESIDUAL: f64 = 1e-5;
 
 /// The method's coefficients for spectral radius `rho` at infinity.
@@ -130,7 +148,7 @@ struct Step {
 
 /// Work arrays of a step, allocated once: the iterate `x1, v1, a1, acc1`
 /// (swapped into the state when the step converges), the force, the
-/// residual and `M acc1`.
+/// residual, `M acc1` and the last Newton correction `da`.
 #[derive(Default)]
 struct Work {
     x1: Vec<f64>,
@@ -140,6 +158,7 @@ struct Work {
     r: Vec<f64>,
     res: Vec<f64>,
     ma: Vec<f64>,
+    da: Vec<f64>,
 }
 
 impl Stepper<'_, '_> {
@@ -176,7 +195,7 @@ impl Stepper<'_, '_> {
     fn attempt(&mut self, h: f64) -> Result<Step, String> {
         let mut w = std::mem::take(&mut self.work);
         let n = self.x.len();
-        for v in [&mut w.x1, &mut w.v1, &mut w.a1, &mut w.acc1, &mut w.r, &mut w.res, &mut w.ma] {
+        for v in [&mut w.x1, &mut w.v1, &mut w.a1, &mut w.acc1, &mut w.r, &mut w.res, &mut w.ma, &mut w.da] {
             v.resize(n, 0.0);
         }
         let out = self.iterate(h, &mut w);
@@ -194,7 +213,7 @@ impl Stepper<'_, '_> {
     fn iterate(&mut self, h: f64, w: &mut Work) -> Result<Step, String> {
         let c = self.c;
         let n = self.x.len();
-        let Work { x1, v1, a1, acc1, r, res, ma } = w;
+        let Work { x1, v1, a1, acc1, r, res, ma, da } = w;
         acc1.copy_from_slice(&self.acc);
         let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
         let length = self.sys.model.mesh.lx.max(self.sys.model.mesh.ly);
@@ -204,6 +223,15 @@ impl Stepper<'_, '_> {
         self.skip_carry = self.skip_carry.saturating_sub(1);
         let mut last = f64::INFINITY;
         let mut tiny = false;
+        // Whether the factorization in use was made in this step, and
+        // whether the last correction was made with such a factorization.
+        let mut fresh = false;
+        let mut exact = false;
+        // Corrections in a row on such a factorization that did not cut
+        // the residual by REFRESH_RATIO.
+        let mut stalls = 0;
+        // The fraction of the last correction taken (line search).
+        let mut alpha = 1.0;
         let mut it = 0;
         while it <= self.opts.max_iterations {
             for i in 0..n {
@@ -215,6 +243,7 @@ impl Stepper<'_, '_> {
             if it == 0 && !carried {
                 // A fresh tangent at the predictor.
                 self.refresh(x1, h)?;
+                fresh = true;
             }
             let clock = Instant::now();
             let info = self.sys.force(x1, v1, r);
@@ -233,14 +262,36 @@ impl Stepper<'_, '_> {
             if !rn.is_finite() {
                 return Err("the residual is not finite".into());
             }
-            if rn <= self.opts.tolerance || (tiny && rn <= ROUND_OFF_RESIDUAL) {
+            // Stalled: two Newton corrections in a row on a tangent of this
+            // step, which contracts the residual quadratically down to its
+            // floor, did not cut it by REFRESH_RATIO: it is at its round-off
+            // floor (one alone can be a pause of a hard iteration).
+            if exact && rn > REFRESH_RATIO * last {
+                stalls += 1;
+            } else {
+                stalls = 0;
+            }
+            let small = rn <= ROUND_OFF_RESIDUAL;
+            if rn <= self.opts.tolerance || ((tiny || stalls >= 2) && small) {
                 self.stats.newton_iterations += it;
                 return Ok(Step { elastic: info.elastic, power: info.damping_power, load_power: info.load_power });
             }
             if it == self.opts.max_iterations {
                 break;
             }
-            if it > 0 && rn > REFRESH_RATIO * last {
+            if exact && rn > last && alpha > 0.5f64.powi(LINE_SEARCH_HALVINGS) {
+                // Newton on a tangent of this step overshot (the residual
+                // grew): take half of the correction instead.
+                alpha *= 0.5;
+                for (ai, di) in acc1.iter_mut().zip(da.iter()) {
+                    *ai -= alpha * di;
+                }
+                it += 1;
+                continue;
+            }
+            // After a first stall at a small residual, one more correction
+            // with the same factorization tells a floor from a pause.
+            if it > 0 && rn > REFRESH_RATIO * last && !(stalls == 1 && small) {
                 if carried && it == 1 {
                     // The carried factorization did not help: undo its
                     // correction and start again from the predictor with a
@@ -255,6 +306,7 @@ impl Stepper<'_, '_> {
                     continue;
                 }
                 self.refresh(x1, h)?;
+                fresh = true;
             }
             last = rn;
             for v in res.iter_mut() {
@@ -264,15 +316,19 @@ impl Stepper<'_, '_> {
             let clock = Instant::now();
             f.solve(res).map_err(|e| e.to_string())?;
             self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
-            for (ai, di) in acc1.iter_mut().zip(res.iter()) {
+            for ((ai, di), d) in acc1.iter_mut().zip(res.iter()).zip(da.iter_mut()) {
                 *ai += di;
+                *d = *di;
             }
+            alpha = 1.0;
             // A correction at the round-off level of the positions: the
             // residual cannot fall further (stiff membranes, whose element
             // forces cancel between elements to many digits).
             let dx = bp * res.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let xs = x1.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(length);
             tiny = dx <= ROUND_OFF_CORRECTION * xs;
+            // This correction is one of Newton on a tangent of this step.
+            exact = fresh;
             it += 1;
         }
         self.stats.newton_iterations += self.opts.max_iterations;
