@@ -142,4 +142,23 @@ impl Field {
     pub fn normal(&self) -> Vec3 {
         crate::math::normalized(&crate::math::cross(&self.r_x, &self.r_y)).unwrap_or([0.0; 3])
     }
+
+    /// Green–Lagrange membrane strain tensor `(E_xx, E_yy, E_xy)`,
+    /// `E_ab = (r_a . r_b - delta_ab) / 2`, of a surface whose material
+    /// coordinates are arc lengths of the flat reference.
+    pub fn membrane_strain(&self) -> [f64; 3] {
+        use crate::math::dot;
+        [
+            0.5 * (dot(&self.r_x, &self.r_x) - 1.0),
+            0.5 * (dot(&self.r_y, &self.r_y) - 1.0),
+            0.5 * dot(&self.r_x, &self.r_y),
+        ]
+    }
+
+    /// Kirchhoff–Love curvature tensor `(k_xx, k_yy, k_xy)`, `k_ab = n . r_ab`.
+    pub fn curvature(&self) -> [f64; 3] {
+        use crate::math::dot;
+        let n = self.normal();
+        [dot(&n, &self.r_xx), dot(&n, &self.r_yy), dot(&n, &self.r_xy)]
+    }
 }

@@ -19,7 +19,6 @@
 
 use crate::element::{Field, ShapeDerivatives};
 use crate::formulation::FormulationKind;
-use crate::math::{cross, dot, normalized};
 use crate::mesh::Mesh;
 use serde::{Deserialize, Serialize};
 
@@ -112,13 +111,10 @@ impl StrainProbe {
             mesh.gather(e, q, &mut qe);
             for s in &self.shapes {
                 let f = Field::interpolate(s, &qe);
-                let exx = 0.5 * (dot(&f.r_x, &f.r_x) - 1.0);
-                let eyy = 0.5 * (dot(&f.r_y, &f.r_y) - 1.0);
-                let exy = 0.5 * dot(&f.r_x, &f.r_y);
+                let [exx, eyy, exy] = f.membrane_strain();
                 membrane = membrane.max(largest_principal(exx, eyy, exy));
-                let n = normalized(&cross(&f.r_x, &f.r_y)).unwrap_or([0.0; 3]);
-                let k = largest_principal(dot(&n, &f.r_xx), dot(&n, &f.r_yy), dot(&n, &f.r_xy));
-                curvature = curvature.max(k);
+                let [kxx, kyy, kxy] = f.curvature();
+                curvature = curvature.max(largest_principal(kxx, kyy, kxy));
             }
         }
         StrainExtremes { membrane, membrane_at: at, curvature_thickness: curvature * self.thickness, curvature_at: at }

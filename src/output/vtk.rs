@@ -24,7 +24,6 @@
 //! and the write of those bytes (temporary file, then rename).
 
 use crate::element::{Field, ShapeDerivatives};
-use crate::math::{cross, dot, normalized};
 use crate::mesh::Mesh;
 use flate2::{Compress, FlushCompress, Status};
 use std::fmt::Write as _;
@@ -351,13 +350,11 @@ impl VtkWriter {
             out.points.extend_from_slice(&f.r);
             out.displacement.extend_from_slice(&[f.r[0] - r0[0], f.r[1] - r0[1], f.r[2] - r0[2]]);
             out.velocity.extend_from_slice(&fv.r);
-            out.membrane_strain.extend_from_slice(&[
-                0.5 * (dot(&f.r_x, &f.r_x) - 1.0),
-                0.5 * (dot(&f.r_y, &f.r_y) - 1.0),
-                dot(&f.r_x, &f.r_y),
-            ]);
-            let nrm = normalized(&cross(&f.r_x, &f.r_y)).unwrap_or([0.0; 3]);
-            out.curvature.extend_from_slice(&[dot(&nrm, &f.r_xx), dot(&nrm, &f.r_yy), 2.0 * dot(&nrm, &f.r_xy)]);
+            // Engineering shear and twist (x 2), as the file has always held.
+            let [exx, eyy, exy] = f.membrane_strain();
+            out.membrane_strain.extend_from_slice(&[exx, eyy, 2.0 * exy]);
+            let [kxx, kyy, kxy] = f.curvature();
+            out.curvature.extend_from_slice(&[kxx, kyy, 2.0 * kxy]);
         }
     }
 
