@@ -62,28 +62,15 @@ pub enum RunError {
     /// Stopped by [`Progress::update`] at time `t`; `summary.json` says
     /// `"interrupted"`, the outputs hold every output step up to it, and a
     /// checkpoint at `t` lets [`resume`] go on from there.
-    #[error("stopped at t = {t:.6} s, outputs complete up to t = {last_output:.6} s; {}", resume_hint(dir, *checkpoint))]
+    #[error("stopped at t = {t:.6} s, outputs complete up to t = {last_output:.6} s; go on with `lamina run --resume {}`", dir.display())]
     Interrupted {
         /// Time of the step the run stopped after [s].
         t: f64,
         /// Time of the last output step written [s].
         last_output: f64,
-        /// The output directory.
+        /// The output directory (holding the checkpoint).
         dir: PathBuf,
-        /// Whether the checkpoint at `t` was written.
-        checkpoint: bool,
     },
-}
-
-fn resume_hint(dir: &Path, checkpoint: bool) -> String {
-    if checkpoint {
-        format!("go on with `lamina run --resume {}`", dir.display())
-    } else {
-        format!(
-            "the checkpoint at the stop could not be written; `lamina run --resume {}` goes on from an earlier one if there is one",
-            dir.display()
-        )
-    }
 }
 
 /// Options of a run that are not part of the scenario.
@@ -357,8 +344,8 @@ fn run_on_pool(
         (Ok(()), None) => {}
     }
     output::write_summary(&dir, &summary).map_err(|source| RunError::Io { path: summary_path, source })?;
-    if let Some((t, checkpoint)) = stopped {
-        return Err(RunError::Interrupted { t, last_output: summary.t.unwrap_or(0.0), dir, checkpoint });
+    if let Some(t) = stopped {
+        return Err(RunError::Interrupted { t, last_output: summary.t.unwrap_or(0.0), dir });
     }
     result.map_err(RunError::Solve)?;
     Ok(summary)
@@ -497,8 +484,6 @@ struct Recorder<'a> {
     scenario: &'a Scenario,
     dir: PathBuf,
     next_checkpoint: f64,
-    /// Time of the checkpoint written when the run was stopped [s].
-    stop_checkpoint: Option<f64>,
 }
 
 impl Recorder<'_> {
@@ -601,8 +586,7 @@ impl Observer for Recorder<'_> {
         self.write_checkpoint(state())
     }
 
-    fn stopped(&mut self, t: f64, state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
-        self.stop_checkpoint = Some(t);
+    fn stopped(&mut self, _t: f64, state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
         self.write_checkpoint(state())
     }
 
@@ -621,8 +605,10 @@ struct DynamicOutcome {
     extremes: Option<StrainExtremes>,
     error: Option<String>,
     /// Stopped by the progress callback after the step at this time [s],
-    /// with a checkpoint there if it could be written.
-    stopped: Option<(f64, bool)>,
+    /// where its checkpoint was written (the integrators call
+    /// [`Observer::stopped`] before they stop; had the checkpoint failed,
+    /// the run would have ended with that error instead).
+    stopped: Option<f64>,
 }
 
 /// The files a dynamic run writes into its directory (`plate_NNNNNN.vtu`
@@ -703,7 +689,7 @@ fn dynamic(
     };
     let vtk = scenario.output.vtk.then(|| {
         let mut w = VtkWriter::new(&model.mesh, dir).precision(scenario.output.vtk_precision);
-        w.restore_series(recorded.vtk_series.clone());
+        w.restore_series(recorded.vtk_series);
         w
     });
     let files = OutputFiles {
@@ -718,7 +704,7 @@ fn dynamic(
         written: Written {
             outputs: recorded.outputs,
             shapes: recorded.shapes,
-            vtk_series: recorded.vtk_series,
+            vtk_series: Vec::new(),
             extremes: recorded.extremes,
             last_t: recorded.last_t,
             last_sensors: recorded.last.clone(),
@@ -748,7 +734,6 @@ fn dynamic(
         scenario,
         dir: dir.to_path_buf(),
         next_checkpoint: recorded.next_checkpoint,
-        stop_checkpoint: None,
     };
     let result = match (integrator, state) {
         ("generalized-alpha", None) => generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
@@ -762,17 +747,7 @@ fn dynamic(
         _ => Err(DynamicError::Options("the checkpoint was written by another integrator".into())),
     };
     // Whatever happened, what was handed over is written and the series closed.
-    let Recorder {
-        writer,
-        last,
-        last_t,
-        stats: mut partial,
-        first_balance,
-        max_drift,
-        last_energies,
-        stop_checkpoint,
-        ..
-    } = rec;
+    let Recorder { writer, last, last_t, stats: mut partial, first_balance, max_drift, last_energies, .. } = rec;
     let (written, post) = writer.finish();
     let extremes = written.as_ref().map(|w| w.extremes);
     let error = match (result, post) {
@@ -799,7 +774,7 @@ fn dynamic(
     partial.dissipated = dissipated;
     partial.external_work = last_energies.external_work;
     let (message, stopped) = match error {
-        Ok(DynamicError::Stopped(t)) => (DynamicError::Stopped(t).to_string(), Some((t, stop_checkpoint.is_some()))),
+        Ok(DynamicError::Stopped(t)) => (DynamicError::Stopped(t).to_string(), Some(t)),
         Ok(e) => (e.to_string(), None),
         Err(e) => (e, None),
     };
