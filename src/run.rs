@@ -258,6 +258,7 @@ fn run_on_pool(
         integrator: None,
         newton_iterations: None,
         factorizations: None,
+        krylov_iterations: None,
         timings: None,
         energy: None,
         frequencies_hz: None,
@@ -446,6 +447,7 @@ fn fill_dynamic(summary: &mut Summary, stats: &DynamicStats) {
     summary.t = Some(stats.t_reached);
     summary.newton_iterations = Some(stats.newton_iterations);
     summary.factorizations = Some(stats.factorizations);
+    summary.krylov_iterations = Some(stats.krylov_iterations);
     summary.timings = (stats.factorizations > 0).then_some(stats.timings);
     summary.energy = Some(EnergySummary {
         initial: stats.energy_initial,

@@ -94,6 +94,16 @@ impl SparseTangent {
         }
     }
 
+    /// `y = A x` for a symmetric `A`, as `A^T x`: one dot product per
+    /// column (a gather, no scattered writes), the columns in parallel.
+    pub fn mul_symmetric(&self, x: &[f64], y: &mut [f64]) {
+        use rayon::prelude::*;
+        y.par_iter_mut().enumerate().with_min_len(256).for_each(|(c, yc)| {
+            let range = self.col_ptr[c]..self.col_ptr[c + 1];
+            *yc = self.row_idx[range.clone()].iter().zip(&self.values[range]).map(|(r, v)| v * x[*r]).sum();
+        });
+    }
+
     /// Largest `|A - A^T|` entry relative to the largest `|A|` entry.
     pub fn asymmetry(&self) -> f64 {
         let mut amax = 0.0f64;

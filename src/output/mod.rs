@@ -86,6 +86,10 @@ pub struct Summary {
     /// Dynamic (implicit): numeric factorizations of the iteration matrix.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub factorizations: Option<usize>,
+    /// Dynamic (implicit): conjugate-gradient iterations of the Newton
+    /// corrections.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub krylov_iterations: Option<usize>,
     /// Dynamic (implicit): where the wall time went.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub timings: Option<crate::solver::dynamics::Timings>,

@@ -167,6 +167,10 @@ pub struct DynamicStats {
     pub newton_iterations: usize,
     /// Numeric factorizations of the iteration matrix (implicit).
     pub factorizations: usize,
+    /// Conjugate-gradient iterations of the Newton corrections (implicit;
+    /// `solver::krylov`).
+    #[serde(default)]
+    pub krylov_iterations: usize,
     /// Steps cut back (implicit).
     pub cutbacks: usize,
     /// Total energy at the start [J].

@@ -20,21 +20,32 @@
 //! `gamma' = h gamma (1 - alpha_f)/(1 - alpha_m)`.
 //!
 //! **Factorization reuse.** The symbolic analysis is done once for the run.
-//! The numeric factorization of `S` is reused across iterations and steps
-//! (modified Newton), with this rule:
-//! - a fresh factorization (tangent at the current iterate) when an
-//!   iteration fails to cut the residual by [`REFRESH_RATIO`], when the step
-//!   size changes, and after a cut-back;
-//! - when the factorization carried over from an earlier step fails at the
-//!   first iteration of a step, that iteration is undone, the step starts
-//!   again from the predictor with a fresh tangent there, and the next
-//!   [`SKIP_CARRY`] steps start with a fresh one too (stiff membranes turn
-//!   their tangent with the plate, so that a factorization from the last
-//!   step only wastes an iteration), after which carrying is tried again.
+//! A numeric factorization of `S` is reused across iterations and steps,
+//! in three ways, tried in this order in every step:
+//! - *carried* (modified Newton): the factorization of an earlier step is
+//!   the Newton matrix, turned by the best-fit rotation of the plate since
+//!   it was made ([`super::rotation`]). Cheapest, and enough for a soft
+//!   plate (B1). When its first correction does not cut the residual by
+//!   [`REFRESH_RATIO`], it is undone, the step starts again from the
+//!   predictor, and the next [`SKIP_CARRY`] steps do not carry;
+//! - *Krylov*: the exact iteration matrix of the step is assembled at the
+//!   predictor (and again at an iterate that fails to cut the residual by
+//!   [`REFRESH_RATIO`]), and each correction is solved by conjugate
+//!   gradients to [`KRYLOV_TOLERANCE`], preconditioned by the factorization
+//!   in hand, turned ([`super::krylov`]). A stiff membrane (B3) turns its
+//!   stiff directions with every step, so that an old factorization as
+//!   the Newton matrix does not reduce the residual at all, and yet as a
+//!   preconditioner it leaves two to four iterations to do;
+//! - *direct*: the exact matrix is factorized, when conjugate gradients do
+//!   not converge in [`KRYLOV_MAX_ITERATIONS`], need more than
+//!   [`KRYLOV_REFACTOR`] (the preconditioner has aged), meet a matrix that
+//!   is not positive definite, or the matrix is not symmetric (follower
+//!   loads), and when there is no factorization yet.
 //!
 //! Convergence is always judged on the true residual, so reuse changes the
-//! cost, never the answer. The number of factorizations is reported
-//! (`factorizations` in `summary.json`).
+//! cost, never the answer. The numbers of factorizations and of
+//! conjugate-gradient iterations are reported (`factorizations`,
+//! `krylov_iterations` in `summary.json`).
 //! **Convergence.** The relative residual `|M x'' - r|_inf / F`, with `F`
 //! the largest of `|M x''|`, `|r|` and the elastic and external forces
 //! falls below the tolerance (1e-8), or it is at its round-off floor and
@@ -61,7 +72,9 @@
 use super::dynamics::{
     schedule, DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, IntegratorState, Observer, System,
 };
+use super::krylov::{self, Preconditioner};
 use super::linear::{Factor, SparseSolver};
+use super::rotation::{best_fit_rotation, NodalBlocks};
 use crate::model::SparseTangent;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -75,6 +88,17 @@ pub const SKIP_CARRY: usize = 8;
 /// Halvings of a Newton correction that makes the residual grow (line
 /// search) before the iteration goes on from there with a fresh tangent.
 pub const LINE_SEARCH_HALVINGS: i32 = 4;
+/// Relative residual to which conjugate gradients solve a Newton
+/// correction (the Newton iteration itself contracts by about 1e-2 per
+/// correction on a stiff membrane, so this costs it nothing).
+pub const KRYLOV_TOLERANCE: f64 = 1e-3;
+/// Conjugate-gradient iterations allowed for one correction; a solve that
+/// needs more factorizes the iteration matrix instead...
+pub const KRYLOV_MAX_ITERATIONS: usize = 12;
+/// ...and one that needs more than this converges but factorizes the
+/// iteration matrix for the next corrections and steps (a numeric
+/// factorization costs about twenty triangular solves on B3).
+pub const KRYLOV_REFACTOR: usize = 6;
 /// Halvings of a step allowed before giving up.
 pub const MAX_HALVINGS: usize = 10;
 /// A Newton correction of the positions below this fraction of the plate
@@ -126,8 +150,17 @@ struct Stepper<'s, 'm> {
     iteration: SparseTangent,
     solver: SparseSolver,
     factor: Option<(Factor, f64)>,
-    /// The state the factorization was made at.
+    /// The state the factorization was made at, free and full.
     factor_x: Vec<f64>,
+    factor_full: Vec<f64>,
+    /// The state the iteration matrix was assembled at.
+    iteration_x: Vec<f64>,
+    /// The free coordinates' nodal vectors, which the preconditioner turns.
+    blocks: NodalBlocks,
+    /// Full displacement of the iterate (for the rotation).
+    iterate_full: Vec<f64>,
+    /// Conjugate-gradient work vectors.
+    krylov: krylov::Workspace,
     /// Work arrays of the steps.
     work: Work,
     /// Full displacement and elastic force at a refresh.
@@ -137,6 +170,20 @@ struct Stepper<'s, 'm> {
     /// over again.
     skip_carry: usize,
     stats: DynamicStats,
+}
+
+/// Which matrix Newton corrections are solved with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Matrix {
+    /// None chosen yet in this step.
+    Unset,
+    /// The factorization of an earlier step, turned (modified Newton).
+    Carried,
+    /// The exact iteration matrix of this step, by conjugate gradients
+    /// preconditioned by an earlier factorization, turned.
+    Krylov,
+    /// The factorization of the exact iteration matrix of this step.
+    Direct,
 }
 
 /// A converged step.
@@ -162,8 +209,9 @@ struct Work {
 }
 
 impl Stepper<'_, '_> {
-    /// Refresh the factorization of the iteration matrix at `x` for step `h`.
-    fn refresh(&mut self, x: &[f64], h: f64) -> Result<(), String> {
+    /// Assemble the iteration matrix at `x` for step `h` (into
+    /// `self.iteration`).
+    fn assemble(&mut self, x: &[f64], h: f64) {
         let m = self.sys.model;
         let c = self.c;
         let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
@@ -176,17 +224,75 @@ impl Stepper<'_, '_> {
         for ((s, mv), kv) in self.iteration.values.iter_mut().zip(&self.mass.values).zip(&self.tangent.values) {
             *s = cm * mv + ck * kv;
         }
-        let symmetric = !m.loads.has_followers();
-        if !symmetric {
+        if !self.symmetric() {
             m.subtract_load_tangent(&self.full_u, bp, &mut self.iteration);
         }
+        self.iteration_x.clear();
+        self.iteration_x.extend_from_slice(x);
+    }
+
+    /// Whether the iteration matrix is symmetric (no follower loads).
+    fn symmetric(&self) -> bool {
+        !self.sys.model.loads.has_followers()
+    }
+
+    /// Factorize the assembled iteration matrix (for step `h`).
+    fn factorize(&mut self, h: f64) -> Result<(), String> {
         let clock = Instant::now();
-        let f = self.solver.factor(&self.iteration, symmetric).map_err(|e| e.to_string())?;
+        let f = self.solver.factor(&self.iteration, self.symmetric()).map_err(|e| e.to_string())?;
         self.stats.timings.factorization_s += clock.elapsed().as_secs_f64();
         self.stats.factorizations += 1;
         self.factor = Some((f, h));
-        self.factor_x.clear();
-        self.factor_x.extend_from_slice(x);
+        self.factor_x.clone_from(&self.iteration_x);
+        self.sys.model.dofs.expand(&self.factor_x, &mut self.factor_full);
+        Ok(())
+    }
+
+    /// Assemble and factorize the iteration matrix at `x` for step `h`.
+    fn refresh(&mut self, x: &[f64], h: f64) -> Result<(), String> {
+        self.assemble(x, h);
+        self.factorize(h)
+    }
+
+    /// The Newton correction `S^-1 res` in place, with the matrix of
+    /// `mode` at iterate `x1`; may switch `mode` to [`Matrix::Direct`]
+    /// (conjugate gradients that fail or grow costly factorize `S`).
+    fn correction(&mut self, mode: &mut Matrix, x1: &[f64], h: f64, res: &mut [f64]) -> Result<(), String> {
+        let clock = Instant::now();
+        if *mode != Matrix::Direct {
+            let model = self.sys.model;
+            model.dofs.expand(x1, &mut self.iterate_full);
+            let rotation = best_fit_rotation(model, &self.factor_full, &self.iterate_full);
+            let (f, _) = self.factor.as_ref().expect("a factorization to reuse");
+            if *mode == Matrix::Carried {
+                self.blocks.solve(f, &rotation, res).map_err(|e| e.to_string())?;
+                self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
+                return Ok(());
+            }
+            let pre = Preconditioner { factor: f, blocks: &self.blocks, rotation };
+            let done =
+                krylov::solve(&self.iteration, &pre, res, KRYLOV_TOLERANCE, KRYLOV_MAX_ITERATIONS, &mut self.krylov);
+            self.stats.krylov_iterations += done.unwrap_or(KRYLOV_MAX_ITERATIONS);
+            self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
+            match done {
+                Some(k) if k <= KRYLOV_REFACTOR => return Ok(()),
+                Some(_) => {
+                    // Converged, but the preconditioner has aged: factorize
+                    // for the next corrections and steps.
+                    self.factorize(h)?;
+                    *mode = Matrix::Direct;
+                    return Ok(());
+                }
+                None => {
+                    self.factorize(h)?;
+                    *mode = Matrix::Direct;
+                }
+            }
+        }
+        let clock = Instant::now();
+        let (f, _) = self.factor.as_ref().expect("factorized");
+        f.solve(res).map_err(|e| e.to_string())?;
+        self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
         Ok(())
     }
 
@@ -219,16 +325,15 @@ impl Stepper<'_, '_> {
         let length = self.sys.model.mesh.lx.max(self.sys.model.mesh.ly);
         let usable = self.factor.as_ref().is_some_and(|(_, hf)| (hf - h).abs() <= 1e-12 * h);
         // Try the factorization of an earlier step unless that failed lately.
-        let mut carried = usable && self.skip_carry == 0;
+        let mut mode = if usable && self.skip_carry == 0 { Matrix::Carried } else { Matrix::Unset };
         self.skip_carry = self.skip_carry.saturating_sub(1);
         let mut last = f64::INFINITY;
         let mut tiny = false;
-        // Whether the factorization in use was made in this step, and
-        // whether the last correction was made with such a factorization.
-        let mut fresh = false;
+        // Whether the last correction was made with the exact iteration
+        // matrix of this step (factorized, or by conjugate gradients).
         let mut exact = false;
-        // Corrections in a row on such a factorization that did not cut
-        // the residual by REFRESH_RATIO.
+        // Corrections in a row on such a matrix that did not cut the
+        // residual by REFRESH_RATIO.
         let mut stalls = 0;
         // The fraction of the last correction taken (line search).
         let mut alpha = 1.0;
@@ -240,10 +345,9 @@ impl Stepper<'_, '_> {
                 x1[i] = self.x[i] + h * self.v[i] + h * h * ((0.5 - c.beta) * self.a[i] + c.beta * a1[i]);
                 v1[i] = self.v[i] + h * ((1.0 - c.gamma) * self.a[i] + c.gamma * a1[i]);
             }
-            if it == 0 && !carried {
-                // A fresh tangent at the predictor.
-                self.refresh(x1, h)?;
-                fresh = true;
+            if it == 0 && mode == Matrix::Unset {
+                // The exact iteration matrix at the predictor.
+                mode = self.fresh_matrix(x1, h)?;
             }
             let clock = Instant::now();
             let info = self.sys.force(x1, v1, r);
@@ -262,10 +366,10 @@ impl Stepper<'_, '_> {
             if !rn.is_finite() {
                 return Err("the residual is not finite".into());
             }
-            // Stalled: two Newton corrections in a row on a tangent of this
-            // step, which contracts the residual quadratically down to its
-            // floor, did not cut it by REFRESH_RATIO: it is at its round-off
-            // floor (one alone can be a pause of a hard iteration).
+            // Stalled: two Newton corrections in a row with the matrix of
+            // this step, which contracts the residual quadratically down to
+            // its floor, did not cut it by REFRESH_RATIO: it is at its
+            // round-off floor (one alone can be a pause of a hard iteration).
             if exact && rn > REFRESH_RATIO * last {
                 stalls += 1;
             } else {
@@ -280,8 +384,8 @@ impl Stepper<'_, '_> {
                 break;
             }
             if exact && rn > last && alpha > 0.5f64.powi(LINE_SEARCH_HALVINGS) {
-                // Newton on a tangent of this step overshot (the residual
-                // grew): take half of the correction instead.
+                // Newton with the matrix of this step overshot (the
+                // residual grew): take half of the correction instead.
                 alpha *= 0.5;
                 for (ai, di) in acc1.iter_mut().zip(da.iter()) {
                     *ai -= alpha * di;
@@ -290,32 +394,30 @@ impl Stepper<'_, '_> {
                 continue;
             }
             // After a first stall at a small residual, one more correction
-            // with the same factorization tells a floor from a pause.
+            // with the same matrix tells a floor from a pause.
             if it > 0 && rn > REFRESH_RATIO * last && !(stalls == 1 && small) {
-                if carried && it == 1 {
+                if mode == Matrix::Carried && it == 1 {
                     // The carried factorization did not help: undo its
-                    // correction and start again from the predictor with a
-                    // fresh one; carry none for the next SKIP_CARRY steps.
+                    // correction and start again from the predictor with
+                    // the exact matrix there; carry none for the next
+                    // SKIP_CARRY steps.
                     self.stats.newton_iterations += 1;
                     self.skip_carry = SKIP_CARRY;
-                    carried = false;
+                    mode = Matrix::Unset;
                     acc1.copy_from_slice(&self.acc);
                     last = f64::INFINITY;
                     tiny = false;
                     it = 0;
                     continue;
                 }
-                self.refresh(x1, h)?;
-                fresh = true;
+                // The matrix at this iterate.
+                mode = self.fresh_matrix(x1, h)?;
             }
             last = rn;
             for v in res.iter_mut() {
                 *v = -*v;
             }
-            let (f, _) = self.factor.as_ref().expect("refreshed above");
-            let clock = Instant::now();
-            f.solve(res).map_err(|e| e.to_string())?;
-            self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
+            self.correction(&mut mode, x1, h, res)?;
             for ((ai, di), d) in acc1.iter_mut().zip(res.iter()).zip(da.iter_mut()) {
                 *ai += di;
                 *d = *di;
@@ -327,12 +429,24 @@ impl Stepper<'_, '_> {
             let dx = bp * res.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let xs = x1.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(length);
             tiny = dx <= ROUND_OFF_CORRECTION * xs;
-            // This correction is one of Newton on a tangent of this step.
-            exact = fresh;
+            exact = mode != Matrix::Carried;
             it += 1;
         }
         self.stats.newton_iterations += self.opts.max_iterations;
         Err(format!("no convergence in {} Newton iterations", self.opts.max_iterations))
+    }
+
+    /// Assemble the exact iteration matrix at `x1`: to be solved by
+    /// conjugate gradients preconditioned by the factorization in hand if
+    /// there is one and the matrix is symmetric, else factorized.
+    fn fresh_matrix(&mut self, x1: &[f64], h: f64) -> Result<Matrix, String> {
+        self.assemble(x1, h);
+        if self.factor.is_some() && self.symmetric() {
+            Ok(Matrix::Krylov)
+        } else {
+            self.factorize(h)?;
+            Ok(Matrix::Direct)
+        }
     }
 
     /// Advance by `h`, halving on failure.
@@ -456,6 +570,11 @@ pub fn integrate_from(
         solver: SparseSolver::new(),
         factor: None,
         factor_x: Vec::new(),
+        factor_full: vec![0.0; sys.model.mesh.n_coords()],
+        iteration_x: Vec::new(),
+        blocks: NodalBlocks::new(&sys.model.dofs),
+        iterate_full: vec![0.0; sys.model.mesh.n_coords()],
+        krylov: krylov::Workspace::default(),
         work: Work::default(),
         full_u: vec![0.0; sys.model.mesh.n_coords()],
         full_f: vec![0.0; sys.model.mesh.n_coords()],

@@ -5,12 +5,18 @@
 //! - [`dynamics`]: what the time integrators share (system, energies,
 //!   observer); [`verlet`] (explicit) and [`generalized_alpha`] (implicit).
 //! - [`linear`]: sparse factorizations with reused symbolic analysis.
+//! - [`krylov`]: Newton corrections by conjugate gradients preconditioned
+//!   by an older factorization.
+//! - [`rotation`]: an old factorization reused through the best-fit rotation
+//!   of the plate since it was made (preconditioner of the implicit step).
 //! - [`modal`]: natural frequencies and mode shapes (dense, or sparse
 //!   shift-invert block Krylov), about the reference or a static equilibrium.
 
 pub mod dynamics;
 pub mod generalized_alpha;
+pub mod krylov;
 pub mod linear;
 pub mod modal;
+pub mod rotation;
 pub mod statics;
 pub mod verlet;
