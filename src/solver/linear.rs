@@ -11,16 +11,30 @@
 //! done on the permuted pattern with no ordering of faer's, and every
 //! numeric factorization gathers the lower triangle of `P A P^T` through a
 //! precomputed index map instead of letting faer permute (and count, and
-//! sort) the whole matrix again. faer picks its supernodal factorization
-//! for any tangent of a real mesh (dense `12 x 12` node blocks). Measured on
-//! the B3 iteration matrix (25 x 25, 7956 coordinates, one thread, the
-//! same run): faer's AMD with its own permutation per factorization
-//! (`SymbolicLlt` / `Llt`, the former path) 24.7 ms per factorization;
-//! AMD, permuted once, 22.1 ms; nested dissection, permuted once, 21.0 ms
-//! (415 instead of 454 Mflop). Simplicial Cholesky: 195 ms. A solve takes
-//! 1.2 to 1.3 ms with any of the supernodal variants. faer runs
-//! sequentially here (its `rayon` feature is off): results have the same
-//! bits for any number of threads.
+//! sort) the whole matrix again, about a tenth of its time. faer picks its
+//! supernodal factorization for the tangent of any real mesh (dense
+//! `12 x 12` node blocks); simplicial Cholesky is eight times slower.
+//!
+//! Measured on the B3 iteration matrix `M + h^2 beta (1 - alpha_f) /
+//! (1 - alpha_m) K` (25 x 25 elements, 7956 coordinates, h = 1 ms,
+//! rho = 0.9, at the reference and at a rotated and bent state: the same
+//! times), CPU time per numeric factorization, median, one run:
+//!
+//! | variant | factorization | flops |
+//! |---|---:|---:|
+//! | `SymbolicLlt` / `Llt`: AMD, faer permutes per factorization (former) | 24.7 ms | 454 M |
+//! | AMD, permuted once | 22.1 ms | 454 M |
+//! | AMD of the node graph, permuted once | 21.5 ms | 440 M |
+//! | nested dissection of the node grid, permuted once (this) | 21.0 ms | 415 M |
+//! | simplicial (AMD) | 195 ms | |
+//!
+//! A solve takes 1.2 to 1.3 ms with any of them. Stronger supernode
+//! amalgamation than faer's default changed nothing beyond the noise
+//! (about 2 %). faer runs sequentially here (its `rayon` feature is off):
+//! with it, `Par::rayon(2)` took 29 to 30 ms of wall time per factorization
+//! against 20 to 21 ms sequentially on the same (shared, two-core)
+//! machine, and results would no longer have the same bits for any number
+//! of threads.
 
 use crate::model::SparseTangent;
 use faer::dyn_stack::{MemBuffer, MemStack};
