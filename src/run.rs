@@ -304,13 +304,15 @@ fn run_on_pool(
                 result
             }
         }
-        Analysis::Dynamic { integrator, t_end, dt, rho_inf } => {
+        Analysis::Dynamic { integrator, t_end, dt, rho_inf, tolerance } => {
+            let defaults = DynamicOptions::default();
             let dopts = DynamicOptions {
                 t_end: *t_end,
                 dt: *dt,
                 every: scenario.output.every,
                 rho_inf: *rho_inf,
-                ..Default::default()
+                error_tolerance: tolerance.unwrap_or(defaults.error_tolerance),
+                ..defaults
             };
             summary.integrator = Some(integrator.clone());
             progress.start(*t_end);

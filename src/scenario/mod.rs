@@ -64,6 +64,10 @@ pub enum Analysis {
         dt: Option<f64>,
         /// Generalized-alpha spectral radius.
         rho_inf: f64,
+        /// Generalized-alpha with `dt = "auto"`: the local position error
+        /// a step may make [m] (`None`: the default,
+        /// [`crate::solver::dynamics::DEFAULT_ERROR_TOLERANCE`]).
+        tolerance: Option<f64>,
     },
     /// Natural frequencies and mode shapes (`solver::modal`).
     Modal {
@@ -565,13 +569,22 @@ impl Scenario {
                 }
             }
         }
-        if let Analysis::Dynamic { integrator, dt: None, .. } = &analysis {
-            if integrator == "generalized-alpha" {
-                let span = spec.analysis.dt.as_ref().map(|d| d.span()).or(Some(spec.analysis.kind.span()));
+        // analysis.tolerance sets the error of the implicit automatic step
+        // and nothing else: anywhere else it would be silently ignored.
+        if let (Analysis::Dynamic { integrator, dt, .. }, Some(r)) = (&analysis, &spec.analysis.tolerance) {
+            if integrator == "verlet" {
                 return Err(ck.err(
-                    span,
-                    "analysis.dt",
-                    "the generalized-alpha integrator needs a numeric time step dt [s] (\"auto\" is for verlet)",
+                    Some(r.span()),
+                    "analysis.tolerance",
+                    "applies to the generalized-alpha integrator with dt = \"auto\", not to verlet \
+                     (whose automatic step follows the stability limit)",
+                ));
+            }
+            if dt.is_some() {
+                return Err(ck.err(
+                    Some(r.span()),
+                    "analysis.tolerance",
+                    "sets the error of dt = \"auto\"; with a fixed dt it would have no effect",
                 ));
             }
         }
@@ -930,6 +943,7 @@ fn analysis(ck: &Checker, a: &AnalysisSpec) -> Result<Analysis, ScenarioError> {
         ("t_end", a.t_end.as_ref().map(|v| v.span())),
         ("dt", a.dt.as_ref().map(|v| v.span())),
         ("rho_inf", a.rho_inf.as_ref().map(|v| v.span())),
+        ("tolerance", a.tolerance.as_ref().map(|v| v.span())),
         ("load_steps", a.load_steps.as_ref().map(|v| v.span())),
         ("modes", a.modes.as_ref().map(|v| v.span())),
         ("about", a.about.as_ref().map(|v| v.span())),
@@ -938,7 +952,7 @@ fn analysis(ck: &Checker, a: &AnalysisSpec) -> Result<Analysis, ScenarioError> {
     ];
     let allowed: &[&str] = match kind {
         "static" => &["load_steps"],
-        "dynamic" => &["integrator", "t_end", "dt", "rho_inf"],
+        "dynamic" => &["integrator", "t_end", "dt", "rho_inf", "tolerance"],
         "modal" => &["modes", "about", "method", "shift", "load_steps"],
         other => {
             return Err(ck.err(
@@ -1006,7 +1020,21 @@ fn analysis(ck: &Checker, a: &AnalysisSpec) -> Result<Analysis, ScenarioError> {
                     v
                 }
             };
-            Analysis::Dynamic { integrator, t_end, dt, rho_inf }
+            let tolerance = match &a.tolerance {
+                None => None,
+                Some(r) => {
+                    let v = *r.get_ref();
+                    if !(v.is_finite() && v > 0.0) {
+                        return Err(ck.err(
+                            Some(r.span()),
+                            "analysis.tolerance",
+                            format!("must be a positive length [m], got {v}"),
+                        ));
+                    }
+                    Some(v)
+                }
+            };
+            Analysis::Dynamic { integrator, t_end, dt, rho_inf, tolerance }
         }
         _ => {
             let about = match &a.about {

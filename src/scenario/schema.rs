@@ -183,6 +183,8 @@ pub struct AnalysisSpec {
     pub dt: Option<Spanned<Dt>>,
     /// generalized-alpha
     pub rho_inf: Option<Spanned<f64>>,
+    /// generalized-alpha with `dt = "auto"`: local position error per step [m]
+    pub tolerance: Option<Spanned<f64>>,
     /// static
     pub load_steps: Option<Spanned<i64>>,
     /// modal

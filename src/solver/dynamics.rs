@@ -119,6 +119,10 @@ pub trait Observer {
     }
 }
 
+/// The default local error tolerance of implicit `dt = auto` [m]
+/// (`analysis.tolerance`; see `solver::generalized_alpha`).
+pub const DEFAULT_ERROR_TOLERANCE: f64 = 1e-5;
+
 /// Options of a time integration.
 #[derive(Clone, Debug)]
 pub struct DynamicOptions {
@@ -136,11 +140,23 @@ pub struct DynamicOptions {
     pub max_iterations: usize,
     /// Relative residual tolerance of the implicit Newton iteration.
     pub tolerance: f64,
+    /// Implicit `dt = auto`: the largest local error of the nodal positions
+    /// a step may make [m] (`analysis.tolerance`).
+    pub error_tolerance: f64,
 }
 
 impl Default for DynamicOptions {
     fn default() -> Self {
-        Self { t_end: 1.0, dt: None, every: None, rho_inf: 0.9, safety: 0.8, max_iterations: 20, tolerance: 1e-8 }
+        Self {
+            t_end: 1.0,
+            dt: None,
+            every: None,
+            rho_inf: 0.9,
+            safety: 0.8,
+            max_iterations: 20,
+            tolerance: 1e-8,
+            error_tolerance: DEFAULT_ERROR_TOLERANCE,
+        }
     }
 }
 

@@ -99,6 +99,20 @@ pub const KRYLOV_MAX_ITERATIONS: usize = 12;
 /// iteration matrix for the next corrections and steps (a numeric
 /// factorization costs about twenty triangular solves on B3).
 pub const KRYLOV_REFACTOR: usize = 6;
+/// `dt = auto`: the factor below the step the error asks for that is
+/// taken...
+pub const ERROR_SAFETY: f64 = 0.9;
+/// ...growing by at most this factor per step...
+pub const MAX_GROWTH: f64 = 2.0;
+/// ...and only when the growth is at least this factor...
+pub const GROW_MARGIN: f64 = 1.25;
+/// ...shrinking after a rejection by at most this factor...
+pub const MIN_SHRINK: f64 = 0.25;
+/// ...a step within this factor of the next output time is stretched (or
+/// shortened) to land on it...
+pub const LAND_STRETCH: f64 = 1.1;
+/// ...and a step below this fraction of the run is a failure.
+pub const MIN_STEP: f64 = 1e-10;
 /// Halvings of a step allowed before giving up.
 pub const MAX_HALVINGS: usize = 10;
 /// A Newton correction of the positions below this fraction of the plate
@@ -155,6 +169,9 @@ struct Stepper<'s, 'm> {
     factor_full: Vec<f64>,
     /// The state the iteration matrix was assembled at.
     iteration_x: Vec<f64>,
+    /// Free indices of the nodal positions (the local error is measured on
+    /// them, in metres).
+    positions: Vec<usize>,
     /// The free coordinates' nodal vectors, which the preconditioner turns.
     blocks: NodalBlocks,
     /// Full displacement of the iterate (for the rotation).
@@ -296,8 +313,8 @@ impl Stepper<'_, '_> {
         Ok(())
     }
 
-    /// One step of size `h` from the current state, or why it failed; a
-    /// converged step becomes the current state.
+    /// One step of size `h` from the current state, or why it failed: the
+    /// new state is left in `self.work` for [`Stepper::commit`].
     fn attempt(&mut self, h: f64) -> Result<Step, String> {
         let mut w = std::mem::take(&mut self.work);
         let n = self.x.len();
@@ -305,14 +322,33 @@ impl Stepper<'_, '_> {
             v.resize(n, 0.0);
         }
         let out = self.iterate(h, &mut w);
-        if out.is_ok() {
-            std::mem::swap(&mut self.x, &mut w.x1);
-            std::mem::swap(&mut self.v, &mut w.v1);
-            std::mem::swap(&mut self.acc, &mut w.acc1);
-            std::mem::swap(&mut self.a, &mut w.a1);
-        }
         self.work = w;
         out
+    }
+
+    /// Make the step of size `h` just converged the current state, with
+    /// its energy bookkeeping.
+    fn commit(&mut self, h: f64, s: &Step) {
+        let w = &mut self.work;
+        std::mem::swap(&mut self.x, &mut w.x1);
+        std::mem::swap(&mut self.v, &mut w.v1);
+        std::mem::swap(&mut self.acc, &mut w.acc1);
+        std::mem::swap(&mut self.a, &mut w.a1);
+        self.stats.steps += 1;
+        self.stats.dissipated += 0.5 * h * (self.power + s.power);
+        self.stats.external_work += 0.5 * h * (self.load_power + s.load_power);
+        self.load_power = s.load_power;
+        self.elastic = s.elastic;
+        self.power = s.power;
+    }
+
+    /// The local error of the step of size `h` just converged, before it is
+    /// committed: `h^2 |beta - 1/6| max |x''_{n+1} - x''_n|` over the
+    /// position coordinates [m] (see the module documentation).
+    fn local_error(&self, h: f64) -> f64 {
+        let new = &self.work.acc1;
+        let jump = self.positions.iter().fold(0.0f64, |m, &i| m.max((new[i] - self.acc[i]).abs()));
+        h * h * (self.c.beta - 1.0 / 6.0).abs() * jump
     }
 
     /// The Newton iteration of a step of size `h`, in the arrays of `w`.
@@ -453,13 +489,7 @@ impl Stepper<'_, '_> {
     fn advance(&mut self, h: f64, t: f64, depth: usize) -> Result<(), DynamicError> {
         match self.attempt(h) {
             Ok(s) => {
-                self.stats.steps += 1;
-                let dissipated = 0.5 * h * (self.power + s.power);
-                self.stats.external_work += 0.5 * h * (self.load_power + s.load_power);
-                self.load_power = s.load_power;
-                self.elastic = s.elastic;
-                self.power = s.power;
-                self.stats.dissipated += dissipated;
+                self.commit(h, &s);
                 Ok(())
             }
             Err(why) => {
@@ -476,6 +506,65 @@ impl Stepper<'_, '_> {
             }
         }
     }
+
+    /// One step of `dt = auto` from `t` towards `target` (the next output
+    /// time or the end): tries the controller's step (clipped to land on
+    /// `target`), keeps it if Newton converged and its local error is
+    /// within the tolerance, and updates the controller. Returns the time
+    /// reached (`t` itself after a rejection).
+    fn adaptive_step(&mut self, ctl: &mut Controller, t: f64, target: f64) -> Result<f64, DynamicError> {
+        let remaining = target - t;
+        let h = if remaining <= LAND_STRETCH * ctl.h { remaining } else { ctl.h };
+        let tol = self.opts.error_tolerance;
+        match self.attempt(h) {
+            Ok(s) => {
+                let error = self.local_error(h);
+                // The step the error asks for: order 3 (the error is h^3 jerk).
+                let ideal = h * (ERROR_SAFETY * (tol / error.max(1e-300)).cbrt()).min(MAX_GROWTH);
+                if error > tol {
+                    self.stats.rejected_steps += 1;
+                    ctl.h = ideal.max(MIN_SHRINK * h);
+                } else {
+                    self.commit(h, &s);
+                    self.stats.dt_min = if self.stats.dt_min > 0.0 { self.stats.dt_min.min(h) } else { h };
+                    self.stats.dt_max = self.stats.dt_max.max(h);
+                    // Grow only by a worthwhile factor (a new step size
+                    // ends the reuse of the factorization as the Newton
+                    // matrix); shrink at once when the error came close.
+                    if ideal >= GROW_MARGIN * ctl.h || ideal < ctl.h {
+                        ctl.h = ideal.min(ctl.h_max);
+                    }
+                    return Ok(if h == remaining { target } else { t + h });
+                }
+            }
+            Err(_) => {
+                self.stats.rejected_steps += 1;
+                self.stats.cutbacks += 1;
+                self.factor = None;
+                ctl.h = 0.5 * h;
+            }
+        }
+        if ctl.h < MIN_STEP * self.opts.t_end {
+            return Err(DynamicError::NoConvergence {
+                t,
+                cutbacks: self.stats.cutbacks,
+                why: format!("dt = auto needed a step below {:.1e} s", MIN_STEP * self.opts.t_end),
+            });
+        }
+        Ok(t)
+    }
+}
+
+/// The step controller of `dt = auto` (saved in checkpoints).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Controller {
+    /// The next step to try [s].
+    pub h: f64,
+    /// The largest step allowed: the output interval, or a tenth of the
+    /// run [s].
+    pub h_max: f64,
+    /// Outputs written after `t = 0`.
+    pub outputs: usize,
 }
 
 /// The integrator's state after a step: with it,
@@ -505,6 +594,9 @@ pub struct State {
     pub factor_at: Option<(Vec<f64>, f64)>,
     /// Steps left that start with a fresh factorization.
     pub skip_carry: usize,
+    /// The step controller (`dt = auto`).
+    #[serde(default)]
+    pub controller: Option<Controller>,
     /// Statistics so far.
     pub stats: DynamicStats,
     /// Energies at the last output.
@@ -536,8 +628,6 @@ pub fn integrate_from(
     obs: &mut dyn Observer,
     resume: Option<State>,
 ) -> Result<DynamicStats, DynamicError> {
-    let dt =
-        opts.dt.ok_or_else(|| DynamicError::Options("the generalized-alpha integrator needs a time step dt".into()))?;
     if !(0.0..=1.0).contains(&opts.rho_inf) {
         return Err(DynamicError::Options(format!("rho_inf must lie in [0, 1], got {}", opts.rho_inf)));
     }
@@ -550,7 +640,19 @@ pub fn integrate_from(
         x.copy_from_slice(&s.x);
         v.copy_from_slice(&s.v);
     }
-    let (h, steps, per_output) = schedule(opts.t_end, dt, opts.every);
+    if opts.dt.is_none() && !(opts.error_tolerance > 0.0 && opts.error_tolerance.is_finite()) {
+        return Err(DynamicError::Options(format!(
+            "the error tolerance of dt = auto must be a positive length [m], got {}",
+            opts.error_tolerance
+        )));
+    }
+    // Fixed step: the schedule. Automatic: the controller's first step, a
+    // tenth of the output interval (or of a tenth of the run).
+    let h_max = opts.every.unwrap_or(0.1 * opts.t_end).min(opts.t_end);
+    let (h, steps, per_output) = match opts.dt {
+        Some(dt) => schedule(opts.t_end, dt, opts.every),
+        None => (0.1 * h_max, 0, 0),
+    };
     let tangent = sys.model.new_tangent();
     let iteration = tangent.clone();
     let mass = sys.model.mass_matrix();
@@ -573,6 +675,10 @@ pub fn integrate_from(
         factor_full: vec![0.0; sys.model.mesh.n_coords()],
         iteration_x: Vec::new(),
         blocks: NodalBlocks::new(&sys.model.dofs),
+        positions: (sys.model.dofs.free.iter().enumerate())
+            .filter(|(_, &i)| i % crate::mesh::COORDS_PER_NODE < 3)
+            .map(|(k, _)| k)
+            .collect(),
         iterate_full: vec![0.0; sys.model.mesh.n_coords()],
         krylov: krylov::Workspace::default(),
         work: Work::default(),
@@ -582,14 +688,18 @@ pub fn integrate_from(
         stats: DynamicStats { dt: h, ..Default::default() },
         sys,
     };
-    let (mut t, first, mut e, mut monitor) = match resume {
+    let fresh = Controller { h, h_max, outputs: 0 };
+    let (mut t, mut step, mut e, mut monitor, mut ctl) = match resume {
         Some(s) => {
             (st.acc, st.a, st.power, st.load_power, st.elastic) = (s.acc, s.a, s.power, s.load_power, s.elastic);
             if let Some((xf, hf)) = s.factor_at {
                 st.refresh(&xf, hf).map_err(|why| DynamicError::Diverged { t: s.t, why })?;
             }
             (st.skip_carry, st.stats) = (s.skip_carry, s.stats);
-            (s.t, s.step + 1, s.energies, s.monitor)
+            if opts.dt.is_none() != s.controller.is_some() {
+                return Err(DynamicError::Options("the saved state is of the other kind of time step".into()));
+            }
+            (s.t, s.step + 1, s.energies, s.monitor, s.controller)
         }
         None => {
             let mut acc = vec![0.0; n];
@@ -605,14 +715,40 @@ pub fn integrate_from(
             };
             let monitor = EnergyMonitor::new(&e);
             obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
-            (0.0, 1, e, monitor)
+            (0.0, 1, e, monitor, opts.dt.is_none().then_some(fresh))
         }
     };
-    for step in first..=steps {
-        let hs = if step == steps { opts.t_end - t } else { h };
-        st.advance(hs, t, 0)?;
-        t = if step == steps { opts.t_end } else { t + hs };
-        if step % per_output == 0 || step == steps {
+    loop {
+        // Advance by one step: the next of the schedule, or one kept by
+        // the controller (rejected attempts do not count as steps).
+        let (at_output, last) = match ctl.as_mut() {
+            Some(ctl) => {
+                if t >= opts.t_end {
+                    break;
+                }
+                let target = opts.every.map_or(opts.t_end, |every| ((ctl.outputs + 1) as f64 * every).min(opts.t_end));
+                let reached = st.adaptive_step(ctl, t, target)?;
+                if reached == t {
+                    continue;
+                }
+                t = reached;
+                let at_output = opts.every.is_none() || t == target;
+                if at_output && opts.every.is_some() {
+                    ctl.outputs += 1;
+                }
+                (at_output, t >= opts.t_end)
+            }
+            None => {
+                if step > steps {
+                    break;
+                }
+                let hs = if step == steps { opts.t_end - t } else { h };
+                st.advance(hs, t, 0)?;
+                t = if step == steps { opts.t_end } else { t + hs };
+                (step % per_output == 0 || step == steps, step == steps)
+            }
+        };
+        if at_output {
             e = Energies {
                 kinetic: st.sys.kinetic(&st.v.clone()),
                 elastic: st.elastic,
@@ -636,18 +772,20 @@ pub fn integrate_from(
                 elastic: st.elastic,
                 factor_at: st.factor.as_ref().map(|(_, hf)| (st.factor_x.clone(), *hf)),
                 skip_carry: st.skip_carry,
+                controller: ctl.clone(),
                 stats: st.stats.clone(),
                 energies: e,
                 monitor: monitor.clone(),
             })
         };
-        if (step % per_output == 0 || step == steps) && step < steps {
+        if at_output && !last {
             obs.checkpoint(t, &state).map_err(DynamicError::Output)?;
         }
         if !obs.step(t, step) {
             obs.stopped(t, &state).map_err(DynamicError::Output)?;
             return Err(DynamicError::Stopped(t));
         }
+        step += 1;
     }
     x.copy_from_slice(&st.x);
     v.copy_from_slice(&st.v);
