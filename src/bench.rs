@@ -2,7 +2,8 @@
 //! its output). Everything is measured in one run on the machine at hand:
 //!
 //! - the elastic force of each formulation per element and per 25 x 25
-//!   evaluation (1 and 2 threads), and the tangent per element;
+//!   evaluation (1 and 2 threads), and the tangent per element (`lamina
+//!   bench --only elements` measures this alone);
 //! - the mass solve against the explicit step it belongs to;
 //! - B1 (25 x 25, 1 s) with Verlet and `dt = auto`, each formulation, 1 and
 //!   2 threads;
@@ -614,6 +615,22 @@ fn run_rows(cases: &[RunCase]) -> String {
     s
 }
 
+/// The element-cost table ([`element_costs`]) as Markdown.
+pub fn element_markdown(element: &[ElementCost]) -> String {
+    let mut s = String::from("| formulation | force per element [ns] | 25² force, 1 thread [us] | 25² force, 2 threads [us] | force + tangent per element, assembled [us] |\n|---|---:|---:|---:|---:|\n");
+    for e in element {
+        s += &format!(
+            "| {} | {:.0} | {:.1} | {:.1} | {:.2} |\n",
+            e.formulation,
+            e.force_ns_per_element,
+            e.force_25_us_1_thread,
+            e.force_25_us_2_threads,
+            e.tangent_us_per_element
+        );
+    }
+    s
+}
+
 /// The report as Markdown (docs/PERFORMANCE.md).
 pub fn markdown(r: &Report) -> String {
     let mut s = String::from("# Performance\n\n");
@@ -634,17 +651,7 @@ pub fn markdown(r: &Report) -> String {
         );
     }
     s += "\n## Elastic force and tangent on the B1 plate (25 x 25, large deformation)\n\n";
-    s += "| formulation | force per element [ns] | 25² force, 1 thread [us] | 25² force, 2 threads [us] | force + tangent per element, assembled [us] |\n|---|---:|---:|---:|---:|\n";
-    for e in &r.element {
-        s += &format!(
-            "| {} | {:.0} | {:.1} | {:.1} | {:.2} |\n",
-            e.formulation,
-            e.force_ns_per_element,
-            e.force_25_us_1_thread,
-            e.force_25_us_2_threads,
-            e.tangent_us_per_element
-        );
-    }
+    s += &element_markdown(&r.element);
     s += &format!(
         "\n## Mass solve (B1, 25 x 25)\n\nKronecker (two banded 1-D solves): {:.1} us; sparse Cholesky of the same matrix: {:.1} us; B1 explicit step (local-cauchy, 2 threads): {:.1} us, of which the mass solve is {:.1} %.\n",
         r.mass.kronecker_us,

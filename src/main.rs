@@ -75,8 +75,9 @@ enum Command {
         #[arg(long, hide = true, default_value_t = 1)]
         threads: usize,
         /// Measure one part only and print its table: "outputs" (the
-        /// default B1 run with and without VTK and plots).
-        #[arg(long, value_parser = ["outputs"])]
+        /// default B1 run with and without VTK and plots) or "elements"
+        /// (elastic force and tangent per element on the B1 plate).
+        #[arg(long, value_parser = ["outputs", "elements"])]
         only: Option<String>,
     },
     /// Mesh convergence of benchmarks S4 and S5 for every formulation
@@ -309,6 +310,9 @@ fn main() -> ExitCode {
         Command::Bench { scaling: Some(n), threads, .. } => lamina::bench::scaling_case(n, threads).map(|case| {
             println!("{}", serde_json::to_string(&case).expect("plain data"));
         }),
+        Command::Bench { only: Some(part), .. } if part == "elements" => {
+            lamina::bench::element_costs().map(|c| print!("{}", lamina::bench::element_markdown(&c)))
+        }
         Command::Bench { only: Some(_), .. } => {
             let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
             let cost = std::env::current_exe()
