@@ -48,13 +48,17 @@
 //! frame-variation term is not the seed's method.
 //!
 //! **Tangent.** The consistent tangent
-//! `K_T = (dq/dQ)^T (d2U/dq2) (dq/dQ) + sum_k lambda_k d2q_k/dQ2` is obtained
-//! by running the same force code on forward-mode dual numbers
-//! ([`super::dual`]), one element coordinate at a time: exact, and never out
-//! of step with the force.
+//! `K_T = (dq/dQ)^T (d2U/dq2) (dq/dQ) + sum_k lambda_k d2q_k/dQ2` is formed
+//! column by column: `dq/dQ` and the frame-variation part by forward-mode
+//! dual passes ([`super::dual`]) of the constraint map and the
+//! transformation for the 12 corner positions only (the other coordinates
+//! do not move the frame and are done in closed form), and
+//! `dlambda/dQ = (d2U/dq2) dq/dQ` with the closed-form local Hessian of the
+//! strain model ([`StrainModel::hessian_times`]). The tests check it against
+//! dual passes of the whole force and against finite differences.
 
 use super::dual::{v3, Dual, Real};
-use super::strain::{BendingStiffness, MembraneStiffness, StrainModel};
+use super::strain::{stiffness_products, BendingStiffness, MembraneStiffness, StrainModel};
 use super::{Formulation, FormulationKind, Material, BLOCK, NE};
 use crate::element::plate48::{CORNERS, SLOTS};
 use crate::element::PlateElement;
@@ -97,37 +101,6 @@ struct Frame<R> {
     n1: R,
     /// Displacement of the centroid `R_0`.
     dr0: [R; 3],
-}
-
-/// `Lm = K_m Qm` and `Lb = K_b Qb` for column-major `Qm` (32 rows) and `Qb`
-/// (16 rows) with the same number of columns: the Cauchy stiffness applied
-/// to many local coordinate vectors at once, as two matrix–matrix products.
-/// The stiffness matrices are symmetric, so their row-major storage reads as
-/// column-major.
-fn stiffness_products(
-    km: &MembraneStiffness,
-    kb: &BendingStiffness,
-    qm: &[f64],
-    qb: &[f64],
-    lm: &mut [f64],
-    lb: &mut [f64],
-) {
-    use faer::linalg::matmul::matmul;
-    use faer::{Accum, MatMut, MatRef, Par};
-    const M: usize = 2 * NB;
-    let cols = qb.len() / NB;
-    let product = |l: &mut [f64], k: &[f64], q: &[f64], rows: usize| {
-        matmul(
-            MatMut::from_column_major_slice_mut(l, rows, cols),
-            Accum::Replace,
-            MatRef::from_column_major_slice(k, rows, rows),
-            MatRef::from_column_major_slice(q, rows, cols),
-            1.0,
-            Par::Seq,
-        )
-    };
-    product(lm, km.as_flattened(), qm, M);
-    product(lb, kb.as_flattened(), qb, NB);
 }
 
 /// Work arrays of [`LocalFrame::force_block`] for the Cauchy model: the
@@ -347,34 +320,28 @@ impl LocalFrame {
         })
     }
 
-    /// The consistent tangent of the Cauchy model,
-    /// `K_T = (dq/dQ)^T K (dq/dQ) + sum_k lambda_k d2q_k/dQ2`, column by
-    /// column (`j` a coordinate of the element):
+    /// The consistent tangent
+    /// `K_T = (dq/dQ)^T H (dq/dQ) + sum_k lambda_k d2q_k/dQ2`, `H = d2U/dq2`
+    /// the local Hessian of the strain model, column by column (`j` a
+    /// coordinate of the element):
     ///
     /// - `dq/dQ_j`: for the 12 corner positions, which move the frame, by a
     ///   forward-mode dual pass of the constraint map; for the 36 slopes and
     ///   twists, which do not, in closed form: `dq_k/dQ_j = e_c` for the
     ///   coordinate's own nodal vector `k` and component `c`, zero
     ///   otherwise;
-    /// - `dlambda/dQ = K dq/dQ` for all 48 columns as two matrix–matrix
-    ///   products;
+    /// - `dlambda/dQ = H dq/dQ` for all 48 columns at once
+    ///   ([`StrainModel::hessian_times`]: the constant `K` of Cauchy, the
+    ///   closed-form Hessian of von Kármán);
     /// - `dF/dQ_j`: for the corner positions, a dual pass of the
     ///   transformation with `lambda` carrying its derivative; for the
     ///   others the frame is fixed and the transformation is linear in
     ///   `lambda`, so the column is the transformation of `dlambda/dQ_j`
     ///   plus the frame term of `d tau = g_k x e_c` (`tau = sum g_k x v_k`).
     ///
-    /// Exact like the plain dual-number tangent; the tests compare it with
-    /// finite differences of the force.
-    fn cauchy_tangent(
-        &self,
-        km: &MembraneStiffness,
-        kb: &BendingStiffness,
-        ue: &[f64; NE],
-        f: &mut [f64; NE],
-        k: &mut [f64; NE * NE],
-    ) -> f64 {
-        const M: usize = 2 * NB;
+    /// Exact like the plain dual-number tangent of the whole force, which
+    /// the tests compare it with, and with finite differences of the force.
+    fn closed_tangent(&self, ue: &[f64; NE], f: &mut [f64; NE], k: &mut [f64; NE * NE]) -> f64 {
         let fr = self.frame(ue);
         let mut q = [0.0; NE];
         self.local_q(&fr, ue, &mut q);
@@ -383,46 +350,34 @@ impl LocalFrame {
         self.transform(&fr, ue, &lambda, f);
         let position = |j: usize| j % 12 < 3;
         let mut ud = ue.map(|v| Dual::new(v, 0.0));
-        let mut jm = [0.0; M * NE];
-        let mut jb = [0.0; NB * NE];
+        let mut jq = [0.0; NE * NE];
         let mut frames = [None; NE];
-        for j in 0..NE {
+        for (j, col) in jq.chunks_exact_mut(NE).enumerate() {
             if position(j) {
                 ud[j].d = 1.0;
                 let frd = self.frame(&ud);
                 let mut qd = [Dual::default(); NE];
                 self.local_q(&frd, &ud, &mut qd);
                 ud[j].d = 0.0;
-                for n in 0..NB {
-                    jm[M * j + 2 * n] = qd[3 * n].d;
-                    jm[M * j + 2 * n + 1] = qd[3 * n + 1].d;
-                    jb[NB * j + n] = qd[3 * n + 2].d;
+                for (x, y) in col.iter_mut().zip(&qd) {
+                    *x = y.d;
                 }
                 frames[j] = Some(frd);
             } else {
                 let (n, c) = (j / 3, j % 3);
-                jm[M * j + 2 * n] = fr.e[0][c];
-                jm[M * j + 2 * n + 1] = fr.e[1][c];
-                jb[NB * j + n] = fr.e[2][c];
+                for i in 0..3 {
+                    col[3 * n + i] = fr.e[i][c];
+                }
             }
         }
-        let mut lm = [0.0; M * NE];
-        let mut lb = [0.0; NB * NE];
-        stiffness_products(km, kb, &jm, &jb, &mut lm, &mut lb);
-        let dlambda = |j: usize, i: usize| {
-            let (n, c) = (i / 3, i % 3);
-            if c < 2 {
-                lm[M * j + 2 * n + c]
-            } else {
-                lb[NB * j + n]
-            }
-        };
+        let mut dl = [0.0; NE * NE];
+        self.strain.hessian_times(&q, &jq, &mut dl);
         let mut col = [0.0; NE];
-        for j in 0..NE {
+        for (j, dlambda) in dl.chunks_exact(NE).enumerate() {
             match &frames[j] {
                 Some(frd) => {
                     ud[j].d = 1.0;
-                    let ld: [Dual; NE] = std::array::from_fn(|i| Dual::new(lambda[i], dlambda(j, i)));
+                    let ld: [Dual; NE] = std::array::from_fn(|i| Dual::new(lambda[i], dlambda[i]));
                     let mut fd = [Dual::default(); NE];
                     self.transform(frd, &ud, &ld, &mut fd);
                     ud[j].d = 0.0;
@@ -431,8 +386,8 @@ impl LocalFrame {
                     }
                 }
                 None => {
-                    let ld: [f64; NE] = std::array::from_fn(|i| dlambda(j, i));
-                    self.transform(&fr, ue, &ld, &mut col);
+                    let ld: &[f64; NE] = dlambda.try_into().expect("a column of 48");
+                    self.transform(&fr, ue, ld, &mut col);
                     let (n, c) = (j / 3, j % 3);
                     let l = &lambda[3 * n..3 * n + 3];
                     let g: [f64; 3] =
@@ -455,7 +410,8 @@ impl LocalFrame {
 
     /// `k = dF/dQ_e` (row-major, not symmetrized) by one forward-mode dual
     /// pass of the whole force per element coordinate: exact for any strain
-    /// model (von Kármán's tangent; the reference of the Cauchy closed form).
+    /// model, the tests' reference of the closed form.
+    #[cfg(test)]
     fn dual_tangent(&self, ue: &[f64; NE], k: &mut [f64; NE * NE]) {
         let mut ud = ue.map(|v| Dual::new(v, 0.0));
         let mut fd = [Dual::default(); NE];
@@ -531,13 +487,7 @@ impl Formulation for LocalFrame {
     }
 
     fn tangent(&self, ue: &[f64; NE], f: &mut [f64; NE], k: &mut [f64; NE * NE]) -> f64 {
-        let u = match self.strain.cauchy_stiffness() {
-            Some((km, kb)) => self.cauchy_tangent(km, kb, ue, f, k),
-            None => {
-                self.dual_tangent(ue, k);
-                self.energy_force(ue, f)
-            }
-        };
+        let u = self.closed_tangent(ue, f, k);
         // Symmetrize the rounding: K_T is a Hessian.
         for i in 0..NE {
             for j in 0..i {
@@ -555,23 +505,63 @@ mod tests {
     use super::*;
     use crate::element::Plate48;
 
-    #[test]
-    fn closed_form_cauchy_tangent_equals_the_plain_dual_number_tangent() {
+    /// The formulation of `kind` on a 50 x 40 mm element, its tangent at a
+    /// large deformation with a large rotation (not small anywhere), and
+    /// that state.
+    fn tangent_at_large_deformation(kind: FormulationKind) -> (LocalFrame, [f64; NE], Box<[f64; NE * NE]>) {
         let m = Material { youngs_modulus: 2.0e5, poisson_ratio: 0.3, density: 1.0, thickness: 0.01 };
         let el = Plate48::new(0.05, 0.04);
-        let f = LocalFrame::new(FormulationKind::LocalCauchy, &el, &m, 5, ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]));
-        // A large deformation with a large rotation: not small anywhere.
+        let f = LocalFrame::new(kind, &el, &m, 5, ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]));
         let ue: [f64; NE] = std::array::from_fn(|i| 0.03 * ((i as f64) * 1.37).sin() + 0.2 * ((i as f64) * 0.41).cos());
-        let (mut force, mut k) = ([0.0; NE], [0.0; NE * NE]);
+        let (mut force, mut k) = ([0.0; NE], Box::new([0.0; NE * NE]));
         f.tangent(&ue, &mut force, &mut k);
+        (f, ue, k)
+    }
+
+    /// The closed-form tangent of `kind` against the symmetrized plain
+    /// dual-number tangent, to `tol` relative to its largest entry.
+    fn assert_closed_form_equals_dual(kind: FormulationKind, tol: f64) {
+        let (f, ue, k) = tangent_at_large_deformation(kind);
         let mut plain = [0.0; NE * NE];
         f.dual_tangent(&ue, &mut plain);
         let kmax = k.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         for i in 0..NE {
             for j in 0..NE {
                 let p = 0.5 * (plain[i * NE + j] + plain[j * NE + i]);
-                assert!((p - k[i * NE + j]).abs() <= 1e-11 * kmax, "({i}, {j}): {p} vs {}", k[i * NE + j]);
+                assert!((p - k[i * NE + j]).abs() <= tol * kmax, "({i}, {j}): {p} vs {}", k[i * NE + j]);
             }
         }
+    }
+
+    #[test]
+    fn closed_form_cauchy_tangent_equals_the_plain_dual_number_tangent() {
+        assert_closed_form_equals_dual(FormulationKind::LocalCauchy, 1e-11);
+    }
+
+    #[test]
+    fn closed_form_von_karman_tangent_equals_the_plain_dual_number_tangent() {
+        assert_closed_form_equals_dual(FormulationKind::LocalVonKarman, 1e-11);
+    }
+
+    #[test]
+    fn closed_form_von_karman_tangent_equals_finite_differences_of_the_force() {
+        let (f, ue, k) = tangent_at_large_deformation(FormulationKind::LocalVonKarman);
+        let kmax = k.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let h = 1e-6;
+        let force = |j: usize, s: f64| {
+            let mut u = ue;
+            u[j] += s;
+            let mut fo = [0.0; NE];
+            f.force(&u, &mut fo);
+            fo
+        };
+        let mut worst = 0.0f64;
+        for j in 0..NE {
+            let (fp, fm) = (force(j, h), force(j, -h));
+            for i in 0..NE {
+                worst = worst.max(((fp[i] - fm[i]) / (2.0 * h) - k[i * NE + j]).abs());
+            }
+        }
+        assert!(worst <= 1e-8 * kmax, "worst difference {worst} of {kmax}");
     }
 }

@@ -60,6 +60,11 @@ enum Model {
     VonKarman {
         /// Tabulated Gauss points.
         points: Vec<Point>,
+        /// The part of the Hessian `d2U/dq2` that does not depend on `q`
+        /// (see [`StrainModel::hessian_times`]): the in-plane blocks
+        /// `sum_p w (d eps/dq_m)^T C_m (d eps/dq_m)` and the bending `K_b`;
+        /// column-major `48 x 48`, index `3k + c`.
+        base: Box<[f64; NE * NE]>,
         /// Membrane stiffness `h C`.
         cm: [[f64; 3]; 3],
         /// Bending stiffness over the normal components (16 x 16).
@@ -127,7 +132,7 @@ impl StrainModel {
     /// The von Kármán model of elements shaped like `element`, its membrane
     /// energy integrated with `order x order` Gauss points.
     pub fn von_karman(element: &dyn PlateElement, material: &Material, order: usize) -> Self {
-        let points = element
+        let points: Vec<Point> = element
             .gauss_points(order)
             .into_iter()
             .map(|(x, y, w)| {
@@ -140,11 +145,32 @@ impl StrainModel {
             })
             .collect();
         let h = material.thickness;
-        Self(Model::VonKarman {
-            points,
-            cm: material.plane_stress().map(|r| r.map(|v| v * h)),
-            kb: bending(element, material),
-        })
+        let cm = material.plane_stress().map(|r| r.map(|v| v * h));
+        let kb = bending(element, material);
+        let mut base = Box::new([0.0; NE * NE]);
+        let mut block = [[0.0; NB]; NB];
+        for c in 0..2 {
+            for d in 0..2 {
+                for row in block.iter_mut() {
+                    row.fill(0.0);
+                }
+                for p in &points {
+                    let m = strain_product(&cm, &strain_directions(c, 0.0, 0.0), &strain_directions(d, 0.0, 0.0));
+                    add_block(&mut block, &m.map(|r| r.map(|v| v * p.w)), p);
+                }
+                for k in 0..NB {
+                    for l in 0..NB {
+                        base[NE * (3 * l + d) + 3 * k + c] = block[k][l];
+                    }
+                }
+            }
+        }
+        for k in 0..NB {
+            for l in 0..NB {
+                base[NE * (3 * l + 2) + 3 * k + 2] = kb[k][l];
+            }
+        }
+        Self(Model::VonKarman { points, base, cm, kb })
     }
 
     /// The constant stiffness of the Cauchy model: membrane `K_m` over the
@@ -155,6 +181,104 @@ impl StrainModel {
         match &self.0 {
             Model::Cauchy { km, kb } => Some((km, kb)),
             Model::VonKarman { .. } => None,
+        }
+    }
+
+    /// `out = H(q) J`, with `H = d2U/dq2` the local Hessian at local
+    /// coordinates `q` and `J`, `out` column-major `48 x 48` (row index
+    /// `3k + c`): the step `d lambda/dQ = H dq/dQ` of the consistent tangent.
+    ///
+    /// - Cauchy: `H = K`, constant; applied as two matrix–matrix products
+    ///   ([`stiffness_products`]).
+    /// - von Kármán: with `a = N,x`, `b = N,y` the shape-function
+    ///   derivatives at Gauss point `p` (weight `w`), `t_x, t_y` the slopes
+    ///   of `u3` and `N = C_m eps` the membrane forces,
+    ///
+    ///   ```text
+    ///   H = K_b + sum_p w [ (d eps/dq)^T C_m (d eps/dq) + N_1 d2eps_1/dq2 + N_2 d2eps_2/dq2 + N_3 d2eps_3/dq2 ]
+    ///   d eps/dq_1k = (a_k, 0, b_k)    d eps/dq_2k = (0, b_k, a_k)    d eps/dq_3k = (t_x a_k, t_y b_k, t_y a_k + t_x b_k)
+    ///   d2eps/dq_3k dq_3l = (a_k a_l, b_k b_l, a_k b_l + b_k a_l)    (zero for in-plane components)
+    ///   ```
+    ///
+    ///   Every `16 x 16` block `(c, d)` of `H` is `sum_p phi_k^T M_cd phi_l`
+    ///   with `phi_k = (a_k, b_k)` and a `2 x 2` matrix `M_cd` per point.
+    ///   The in-plane blocks (`c, d` in `{1, 2}`: no `t`) and `K_b` are
+    ///   tabulated;
+    ///   the blocks with a normal component are formed per call, then `H`
+    ///   is applied as one matrix product.
+    pub fn hessian_times(&self, q: &[f64; NE], j: &[f64; NE * NE], out: &mut [f64; NE * NE]) {
+        const M: usize = 2 * NB;
+        match &self.0 {
+            Model::Cauchy { km, kb } => {
+                let (mut jm, mut jb) = ([0.0; M * NE], [0.0; NB * NE]);
+                for (col, (m, b)) in j.chunks_exact(NE).zip(jm.chunks_exact_mut(M).zip(jb.chunks_exact_mut(NB))) {
+                    for k in 0..NB {
+                        m[2 * k] = col[3 * k];
+                        m[2 * k + 1] = col[3 * k + 1];
+                        b[k] = col[3 * k + 2];
+                    }
+                }
+                let (mut lm, mut lb) = ([0.0; M * NE], [0.0; NB * NE]);
+                stiffness_products(km, kb, &jm, &jb, &mut lm, &mut lb);
+                for (col, (m, b)) in out.chunks_exact_mut(NE).zip(lm.chunks_exact(M).zip(lb.chunks_exact(NB))) {
+                    for k in 0..NB {
+                        col[3 * k] = m[2 * k];
+                        col[3 * k + 1] = m[2 * k + 1];
+                        col[3 * k + 2] = b[k];
+                    }
+                }
+            }
+            Model::VonKarman { points, base, cm, .. } => {
+                use faer::linalg::matmul::matmul;
+                use faer::{Accum, MatMut, MatRef, Par};
+                // The blocks (c, 3) of H, c = 1, 2, 3, less their tabulated part.
+                let mut blocks = [[[0.0; NB]; NB]; 3];
+                for p in points {
+                    let (mut u1x, mut u1y, mut u2x, mut u2y, mut tx, mut ty) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+                    for k in 0..NB {
+                        let (a, b) = (p.nx[k], p.ny[k]);
+                        u1x += q[3 * k] * a;
+                        u1y += q[3 * k] * b;
+                        u2x += q[3 * k + 1] * a;
+                        u2y += q[3 * k + 1] * b;
+                        tx += q[3 * k + 2] * a;
+                        ty += q[3 * k + 2] * b;
+                    }
+                    let eps = [u1x + tx * tx * 0.5, u2y + ty * ty * 0.5, u1y + u2x + tx * ty];
+                    let n: [f64; 3] =
+                        std::array::from_fn(|i| cm[i][0] * eps[0] + cm[i][1] * eps[1] + cm[i][2] * eps[2]);
+                    let normal = strain_directions(2, tx, ty);
+                    for (c, block) in blocks.iter_mut().enumerate() {
+                        let mut m = strain_product(cm, &strain_directions(c, tx, ty), &normal);
+                        if c == 2 {
+                            m[0][0] += n[0];
+                            m[1][1] += n[1];
+                            m[0][1] += n[2];
+                            m[1][0] += n[2];
+                        }
+                        add_block(block, &m.map(|r| r.map(|v| v * p.w)), p);
+                    }
+                }
+                let mut h = **base;
+                for (c, block) in blocks.iter().enumerate() {
+                    for k in 0..NB {
+                        for l in 0..NB {
+                            h[NE * (3 * l + 2) + 3 * k + c] += block[k][l];
+                            if c < 2 {
+                                h[NE * (3 * k + c) + 3 * l + 2] += block[k][l];
+                            }
+                        }
+                    }
+                }
+                matmul(
+                    MatMut::from_column_major_slice_mut(out, NE, NE),
+                    Accum::Replace,
+                    MatRef::from_column_major_slice(&h, NE, NE),
+                    MatRef::from_column_major_slice(j, NE, NE),
+                    1.0,
+                    Par::Seq,
+                );
+            }
         }
     }
 
@@ -181,7 +305,7 @@ impl StrainModel {
                 }
                 u * 0.5
             }
-            Model::VonKarman { points, cm, kb } => {
+            Model::VonKarman { points, cm, kb, .. } => {
                 bending_gradient(kb, q, grad);
                 let mut u = zero;
                 for k in 0..NB {
@@ -232,7 +356,7 @@ impl StrainModel {
                 // Linear strains: the rate force is K qdot.
                 self.energy_gradient(qdot, out);
             }
-            Model::VonKarman { points, cm, kb } => {
+            Model::VonKarman { points, cm, kb, .. } => {
                 out.fill(0.0);
                 bending_gradient(kb, qdot, out);
                 for p in points {
@@ -261,6 +385,76 @@ impl StrainModel {
                     }
                 }
             }
+        }
+    }
+}
+
+/// `Lm = K_m Qm` and `Lb = K_b Qb` for column-major `Qm` (32 rows) and `Qb`
+/// (16 rows) with the same number of columns: the Cauchy stiffness applied
+/// to many local coordinate vectors at once, as two matrix–matrix products.
+/// The stiffness matrices are symmetric, so their row-major storage reads as
+/// column-major.
+pub fn stiffness_products(
+    km: &MembraneStiffness,
+    kb: &BendingStiffness,
+    qm: &[f64],
+    qb: &[f64],
+    lm: &mut [f64],
+    lb: &mut [f64],
+) {
+    use faer::linalg::matmul::matmul;
+    use faer::{Accum, MatMut, MatRef, Par};
+    const M: usize = 2 * NB;
+    let cols = qb.len() / NB;
+    let product = |l: &mut [f64], k: &[f64], q: &[f64], rows: usize| {
+        matmul(
+            MatMut::from_column_major_slice_mut(l, rows, cols),
+            Accum::Replace,
+            MatRef::from_column_major_slice(k, rows, rows),
+            MatRef::from_column_major_slice(q, rows, cols),
+            1.0,
+            Par::Seq,
+        )
+    };
+    product(lm, km.as_flattened(), qm, M);
+    product(lb, kb.as_flattened(), qb, NB);
+}
+
+/// `d eps/dq_ck = E_c phi_k` with `phi_k = (a_k, b_k)` the shape-function
+/// derivatives: the `3 x 2` matrix `E_c` of component `c` of the von
+/// Kármán strain at slopes `t_x, t_y` of `u3` (see
+/// [`StrainModel::hessian_times`]).
+fn strain_directions(c: usize, tx: f64, ty: f64) -> [[f64; 2]; 3] {
+    match c {
+        0 => [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]],
+        1 => [[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]],
+        _ => [[tx, 0.0], [0.0, ty], [ty, tx]],
+    }
+}
+
+/// `E_c^T C E_d` (`2 x 2`).
+fn strain_product(cm: &[[f64; 3]; 3], ec: &[[f64; 2]; 3], ed: &[[f64; 2]; 3]) -> [[f64; 2]; 2] {
+    std::array::from_fn(|r| {
+        std::array::from_fn(|s| {
+            let mut x = 0.0;
+            for i in 0..3 {
+                for j in 0..3 {
+                    x += ec[i][r] * cm[i][j] * ed[j][s];
+                }
+            }
+            x
+        })
+    })
+}
+
+/// `block_kl += phi_k^T m phi_l` at point `p` (`phi_k = (a_k, b_k)`), a
+/// rank-2 update.
+fn add_block(block: &mut [[f64; NB]; NB], m: &[[f64; 2]; 2], p: &Point) {
+    for (k, row) in block.iter_mut().enumerate() {
+        let (a, b) = (p.nx[k], p.ny[k]);
+        let (alpha, beta) = (a * m[0][0] + b * m[1][0], a * m[0][1] + b * m[1][1]);
+        for (x, (na, nb)) in row.iter_mut().zip(p.nx.iter().zip(&p.ny)) {
+            *x += alpha * na + beta * nb;
         }
     }
 }
