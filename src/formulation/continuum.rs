@@ -13,7 +13,7 @@
 //! `(r_x, r_y, r_xx, r_yy, r_xy)`, all affine in the element displacement
 //! `ue = qe - qe_ref` (`z = B ue`, `B = b (x) I3`). Its gradient and Hessian in `z` are written
 //! out in closed form below; the element force is `sum w B^T dW/dz` and the
-//! tangent `sum w B^T d2W/dz2 B`.
+//! tangent `sum w B^T d2W/dz2 B` (one matrix product over all points).
 //!
 //! Quadrature: the energy is not polynomial (the normal is normalized), so no
 //! rule is exact. `order x order` Gauss points, default
@@ -30,6 +30,17 @@ const NZ: usize = 15;
 /// Scalar shape functions of the element.
 const NB: usize = NE / 3;
 
+/// The component pairs `(c, d)`, `c <= d`, of the `16 x 16` tangent blocks
+/// that are formed; the others are their transposes.
+const PAIRS: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+
+thread_local! {
+    /// The right factor of the tangent product
+    /// ([`Continuum::weighted_rows`]), one per thread, sized on first use:
+    /// the tangent allocates nothing after that.
+    static WEIGHTED: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// One Gauss point: its weight times area and the derivative rows of `B`.
 #[derive(Clone, Debug)]
 struct Point {
@@ -42,6 +53,10 @@ struct Point {
 #[derive(Clone, Debug)]
 pub struct Continuum {
     points: Vec<Point>,
+    /// The derivative rows of every point stacked: column-major `5P x 16`,
+    /// row `5p + alpha` holding `b[alpha]` of point `p` (the left factor of
+    /// the tangent product, see [`Continuum::scatter_hessians`]).
+    stacked: Vec<f64>,
     /// Membrane stiffness `h C`.
     cm: [[f64; 3]; 3],
     /// Bending stiffness `h^3/12 C`.
@@ -76,11 +91,20 @@ impl Continuum {
                 }
                 Point { w, b }
             })
-            .collect();
+            .collect::<Vec<Point>>();
+        let rows = 5 * points.len();
+        let mut stacked = vec![0.0; rows * NB];
+        for (i, p) in points.iter().enumerate() {
+            for (a, b) in p.b.iter().enumerate() {
+                for (l, v) in b.iter().enumerate() {
+                    stacked[rows * l + 5 * i + a] = *v;
+                }
+            }
+        }
         let c = material.plane_stress();
         let h = material.thickness;
         let scale = |s: f64| c.map(|row| row.map(|v| v * s));
-        Self { points, cm: scale(h), cb: scale(h * h * h / 12.0), r0: [axes.0, axes.1] }
+        Self { points, stacked, cm: scale(h), cb: scale(h * h * h / 12.0), r0: [axes.0, axes.1] }
     }
 
     /// `z = B ue` at one point: the displacement derivatives (the reference
@@ -111,32 +135,51 @@ impl Continuum {
         }
     }
 
-    /// `K += w B^T H B`, exploiting `B = b (x) I3`.
-    fn scatter_hessian(p: &Point, h: &[[f64; NZ]; NZ], k: &mut [f64; NE * NE]) {
-        // t[i][3l + d] = sum_beta H[i][3 beta + d] b[beta][l]
-        let mut t = [[0.0; NE]; NZ];
-        for (ti, hi) in t.iter_mut().zip(h.iter()) {
-            for l in 0..NB {
-                for d in 0..3 {
-                    let mut s = 0.0;
-                    for beta in 0..5 {
-                        s += hi[3 * beta + d] * p.b[beta][l];
-                    }
-                    ti[3 * l + d] = s;
+    /// The rows of point `p` in the right factor of the tangent product
+    /// ([`Continuum::scatter_hessians`]): row-major `5 x 96`,
+    /// `y[alpha][16 pr + l] = w sum_beta H[3 alpha + c][3 beta + d] b[beta][l]`
+    /// for the component pairs `(c, d) = PAIRS[pr]`.
+    fn weighted_rows(p: &Point, h: &[[f64; NZ]; NZ], y: &mut [f64]) {
+        for (a, row) in y.chunks_exact_mut(PAIRS.len() * NB).enumerate() {
+            for (&(c, d), block) in PAIRS.iter().zip(row.chunks_exact_mut(NB)) {
+                let hw: [f64; 5] = std::array::from_fn(|beta| p.w * h[3 * a + c][3 * beta + d]);
+                for (l, x) in block.iter_mut().enumerate() {
+                    *x = hw[0] * p.b[0][l]
+                        + hw[1] * p.b[1][l]
+                        + hw[2] * p.b[2][l]
+                        + hw[3] * p.b[3][l]
+                        + hw[4] * p.b[4][l];
                 }
             }
         }
-        for kk in 0..NB {
-            for c in 0..3 {
-                let row = &mut k[(3 * kk + c) * NE..(3 * kk + c + 1) * NE];
-                for a in 0..5 {
-                    let bk = p.w * p.b[a][kk];
-                    if bk == 0.0 {
-                        continue;
-                    }
-                    let ti = &t[3 * a + c];
-                    for (r, tv) in row.iter_mut().zip(ti.iter()) {
-                        *r += bk * tv;
+    }
+
+    /// `K = sum_p w B^T H B` from the stacked [`Continuum::weighted_rows`]
+    /// `y` of all points (row-major `5P x 96`), exploiting `B = b (x) I3`:
+    /// the `16 x 16` block of components `(c, d)` is
+    /// `K_cd[k][l] = sum_p sum_alpha,beta b[alpha][k] w H[3 alpha + c][3 beta + d] b[beta][l]`,
+    /// for the six pairs `c <= d` at once one matrix product
+    /// `stacked^T y` (`16 x 5P` times `5P x 96`); the blocks `d < c` are
+    /// their transposes, since `H` is symmetric.
+    fn scatter_hessians(&self, y: &[f64], k: &mut [f64; NE * NE]) {
+        use faer::linalg::matmul::matmul;
+        use faer::{Accum, MatMut, MatRef, Par};
+        let rows = 5 * self.points.len();
+        let mut r = [0.0; NB * PAIRS.len() * NB];
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut r, NB, PAIRS.len() * NB),
+            Accum::Replace,
+            MatRef::from_column_major_slice(&self.stacked, rows, NB).transpose(),
+            MatRef::from_row_major_slice(y, rows, PAIRS.len() * NB),
+            1.0,
+            Par::Seq,
+        );
+        for (&(c, d), block) in PAIRS.iter().zip(r.chunks_exact(NB * NB)) {
+            for (l, col) in block.chunks_exact(NB).enumerate() {
+                for (kk, &v) in col.iter().enumerate() {
+                    k[(3 * kk + c) * NE + 3 * l + d] = v;
+                    if c != d {
+                        k[(3 * l + d) * NE + 3 * kk + c] = v;
                     }
                 }
             }
@@ -357,15 +400,18 @@ impl Formulation for Continuum {
 
     fn tangent(&self, ue: &[f64; NE], f: &mut [f64; NE], k: &mut [f64; NE * NE]) -> f64 {
         f.fill(0.0);
-        k.fill(0.0);
         let mut u = 0.0;
         let mut g = [0.0; NZ];
         let mut h = [[0.0; NZ]; NZ];
-        for p in &self.points {
-            u += p.w * self.density(&Self::kinematics(p, ue), Some(&mut g), Some(&mut h), None);
-            Self::scatter_gradient(p, &g, f);
-            Self::scatter_hessian(p, &h, k);
-        }
+        WEIGHTED.with_borrow_mut(|y| {
+            y.resize(5 * self.points.len() * PAIRS.len() * NB, 0.0);
+            for (p, rows) in self.points.iter().zip(y.chunks_exact_mut(5 * PAIRS.len() * NB)) {
+                u += p.w * self.density(&Self::kinematics(p, ue), Some(&mut g), Some(&mut h), None);
+                Self::scatter_gradient(p, &g, f);
+                Self::weighted_rows(p, &h, rows);
+            }
+            self.scatter_hessians(y, k);
+        });
         u
     }
 }
