@@ -256,16 +256,16 @@ impl Continuum {
             }
         }
         if let Some(hs) = hess {
-            // Gauss–Newton parts: sum C_ij grad_i grad_j^T.
-            for r in 0..NZ {
-                for c in 0..NZ {
-                    let mut s = 0.0;
-                    for i in 0..3 {
-                        for j in 0..3 {
-                            s += self.cm[i][j] * de[i][r] * de[j][c] + self.cb[i][j] * dk[i][r] * dk[j][c];
-                        }
-                    }
-                    hs[r][c] = s;
+            // Gauss–Newton parts: sum C_ij grad_i grad_j^T, as grad_i (C grad)_i^T.
+            let times = |cm: &[[f64; 3]; 3], d: &[[f64; NZ]; 3]| -> [[f64; NZ]; 3] {
+                std::array::from_fn(|i| {
+                    std::array::from_fn(|c| cm[i][0] * d[0][c] + cm[i][1] * d[1][c] + cm[i][2] * d[2][c])
+                })
+            };
+            let (cde, cdk) = (times(&self.cm, &de), times(&self.cb, &dk));
+            for (r, hr) in hs.iter_mut().enumerate() {
+                for (c, x) in hr.iter_mut().enumerate() {
+                    *x = (0..3).map(|i| de[i][r] * cde[i][c] + dk[i][r] * cdk[i][c]).sum();
                 }
             }
             // Membrane second derivatives: N1 I(rx,rx) + N2 I(ry,ry) + N3 (I(rx,ry) + I(ry,rx)).
