@@ -60,6 +60,10 @@ enum Model {
     VonKarman {
         /// Tabulated Gauss points.
         points: Vec<Point>,
+        /// The shape-function derivatives of every point stacked:
+        /// column-major `2P x 16`, rows `2p, 2p + 1` holding `N,x` and
+        /// `N,y` of point `p` (the left factor of [`block_product`]).
+        phi: Vec<f64>,
         /// The part of the Hessian `d2U/dq2` that does not depend on `q`
         /// (see [`StrainModel::hessian_times`]): the in-plane blocks
         /// `sum_p w (d eps/dq_m)^T C_m (d eps/dq_m)` and the bending `K_b`;
@@ -147,21 +151,29 @@ impl StrainModel {
         let h = material.thickness;
         let cm = material.plane_stress().map(|r| r.map(|v| v * h));
         let kb = bending(element, material);
+        let rows = 2 * points.len();
+        let mut phi = vec![0.0; rows * NB];
+        for (i, p) in points.iter().enumerate() {
+            for l in 0..NB {
+                phi[rows * l + 2 * i] = p.nx[l];
+                phi[rows * l + 2 * i + 1] = p.ny[l];
+            }
+        }
+        // The in-plane blocks (c, d), c, d in {1, 2}, do not depend on q.
+        const IN_PLANE: [(usize, usize); 4] = [(0, 0), (0, 1), (1, 0), (1, 1)];
+        let mut w = vec![0.0; rows * IN_PLANE.len() * NB];
+        for (p, rows) in points.iter().zip(w.chunks_exact_mut(2 * IN_PLANE.len() * NB)) {
+            let m = IN_PLANE
+                .map(|(c, d)| strain_product(&cm, &strain_directions(c, 0.0, 0.0), &strain_directions(d, 0.0, 0.0)));
+            weighted_rows(p, &m, rows);
+        }
+        let mut blocks = vec![0.0; NB * IN_PLANE.len() * NB];
+        block_product(&phi, &w, &mut blocks);
         let mut base = Box::new([0.0; NE * NE]);
-        let mut block = [[0.0; NB]; NB];
-        for c in 0..2 {
-            for d in 0..2 {
-                for row in block.iter_mut() {
-                    row.fill(0.0);
-                }
-                for p in &points {
-                    let m = strain_product(&cm, &strain_directions(c, 0.0, 0.0), &strain_directions(d, 0.0, 0.0));
-                    add_block(&mut block, &m.map(|r| r.map(|v| v * p.w)), p);
-                }
-                for k in 0..NB {
-                    for l in 0..NB {
-                        base[NE * (3 * l + d) + 3 * k + c] = block[k][l];
-                    }
+        for (&(c, d), block) in IN_PLANE.iter().zip(blocks.chunks_exact(NB * NB)) {
+            for (l, col) in block.chunks_exact(NB).enumerate() {
+                for (k, &v) in col.iter().enumerate() {
+                    base[NE * (3 * l + d) + 3 * k + c] = v;
                 }
             }
         }
@@ -170,7 +182,7 @@ impl StrainModel {
                 base[NE * (3 * l + 2) + 3 * k + 2] = kb[k][l];
             }
         }
-        Self(Model::VonKarman { points, base, cm, kb })
+        Self(Model::VonKarman { points, phi, base, cm, kb })
     }
 
     /// The constant stiffness of the Cauchy model: membrane `K_m` over the
@@ -202,10 +214,13 @@ impl StrainModel {
     ///
     ///   Every `16 x 16` block `(c, d)` of `H` is `sum_p phi_k^T M_cd phi_l`
     ///   with `phi_k = (a_k, b_k)` and a `2 x 2` matrix `M_cd` per point.
-    ///   The in-plane blocks (`c, d` in `{1, 2}`: no `t`) and `K_b` are
-    ///   tabulated;
-    ///   the blocks with a normal component are formed per call, then `H`
-    ///   is applied as one matrix product.
+    ///   `M_cd = w (E_c^T C_m E_d + G_cd)`, with `d eps/dq_ck = E_c phi_k`
+    ///   (`strain_directions`) and `G_33 = [[N_1, N_3], [N_3, N_2]]` the only
+    ///   nonzero `G_cd`. The in-plane blocks (`c, d` in `{1, 2}`: no
+    ///   `t`) and `K_b` are tabulated; the three blocks `(c, 3)` are formed
+    ///   per call by one matrix product over all points
+    ///   (`block_product`), their transposes mirrored, then `H` is applied
+    ///   as one matrix product.
     pub fn hessian_times(&self, q: &[f64; NE], j: &[f64; NE * NE], out: &mut [f64; NE * NE]) {
         const M: usize = 2 * NB;
         match &self.0 {
@@ -228,44 +243,49 @@ impl StrainModel {
                     }
                 }
             }
-            Model::VonKarman { points, base, cm, .. } => {
+            Model::VonKarman { points, phi, base, cm, .. } => {
                 use faer::linalg::matmul::matmul;
                 use faer::{Accum, MatMut, MatRef, Par};
                 // The blocks (c, 3) of H, c = 1, 2, 3, less their tabulated part.
-                let mut blocks = [[[0.0; NB]; NB]; 3];
-                for p in points {
-                    let (mut u1x, mut u1y, mut u2x, mut u2y, mut tx, mut ty) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-                    for k in 0..NB {
-                        let (a, b) = (p.nx[k], p.ny[k]);
-                        u1x += q[3 * k] * a;
-                        u1y += q[3 * k] * b;
-                        u2x += q[3 * k + 1] * a;
-                        u2y += q[3 * k + 1] * b;
-                        tx += q[3 * k + 2] * a;
-                        ty += q[3 * k + 2] * b;
-                    }
-                    let eps = [u1x + tx * tx * 0.5, u2y + ty * ty * 0.5, u1y + u2x + tx * ty];
-                    let n: [f64; 3] =
-                        std::array::from_fn(|i| cm[i][0] * eps[0] + cm[i][1] * eps[1] + cm[i][2] * eps[2]);
-                    let normal = strain_directions(2, tx, ty);
-                    for (c, block) in blocks.iter_mut().enumerate() {
-                        let mut m = strain_product(cm, &strain_directions(c, tx, ty), &normal);
-                        if c == 2 {
-                            m[0][0] += n[0];
-                            m[1][1] += n[1];
-                            m[0][1] += n[2];
-                            m[1][0] += n[2];
+                let mut blocks = [0.0; NB * 3 * NB];
+                WEIGHTED.with_borrow_mut(|w| {
+                    w.resize(2 * points.len() * 3 * NB, 0.0);
+                    for (p, rows) in points.iter().zip(w.chunks_exact_mut(2 * 3 * NB)) {
+                        let (mut u1x, mut u1y, mut u2x, mut u2y, mut tx, mut ty) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+                        for k in 0..NB {
+                            let (a, b) = (p.nx[k], p.ny[k]);
+                            u1x += q[3 * k] * a;
+                            u1y += q[3 * k] * b;
+                            u2x += q[3 * k + 1] * a;
+                            u2y += q[3 * k + 1] * b;
+                            tx += q[3 * k + 2] * a;
+                            ty += q[3 * k + 2] * b;
                         }
-                        add_block(block, &m.map(|r| r.map(|v| v * p.w)), p);
+                        let eps = [u1x + tx * tx * 0.5, u2y + ty * ty * 0.5, u1y + u2x + tx * ty];
+                        let n: [f64; 3] =
+                            std::array::from_fn(|i| cm[i][0] * eps[0] + cm[i][1] * eps[1] + cm[i][2] * eps[2]);
+                        let normal = strain_directions(2, tx, ty);
+                        let m: [[[f64; 2]; 2]; 3] = std::array::from_fn(|c| {
+                            let mut m = strain_product(cm, &strain_directions(c, tx, ty), &normal);
+                            if c == 2 {
+                                m[0][0] += n[0];
+                                m[1][1] += n[1];
+                                m[0][1] += n[2];
+                                m[1][0] += n[2];
+                            }
+                            m
+                        });
+                        weighted_rows(p, &m, rows);
                     }
-                }
+                    block_product(phi, w, &mut blocks);
+                });
                 let mut h = **base;
-                for (c, block) in blocks.iter().enumerate() {
-                    for k in 0..NB {
-                        for l in 0..NB {
-                            h[NE * (3 * l + 2) + 3 * k + c] += block[k][l];
+                for (c, block) in blocks.chunks_exact(NB * NB).enumerate() {
+                    for (l, col) in block.chunks_exact(NB).enumerate() {
+                        for (k, &v) in col.iter().enumerate() {
+                            h[NE * (3 * l + 2) + 3 * k + c] += v;
                             if c < 2 {
-                                h[NE * (3 * k + c) + 3 * l + 2] += block[k][l];
+                                h[NE * (3 * k + c) + 3 * l + 2] += v;
                             }
                         }
                     }
@@ -447,16 +467,46 @@ fn strain_product(cm: &[[f64; 3]; 3], ec: &[[f64; 2]; 3], ed: &[[f64; 2]; 3]) ->
     })
 }
 
-/// `block_kl += phi_k^T m phi_l` at point `p` (`phi_k = (a_k, b_k)`), a
-/// rank-2 update.
-fn add_block(block: &mut [[f64; NB]; NB], m: &[[f64; 2]; 2], p: &Point) {
-    for (k, row) in block.iter_mut().enumerate() {
-        let (a, b) = (p.nx[k], p.ny[k]);
-        let (alpha, beta) = (a * m[0][0] + b * m[1][0], a * m[0][1] + b * m[1][1]);
-        for (x, (na, nb)) in row.iter_mut().zip(p.nx.iter().zip(&p.ny)) {
-            *x += alpha * na + beta * nb;
+/// The rows `2p, 2p + 1` of point `p` in the right factor of
+/// [`block_product`] for the `2 x 2` matrices `m` of one block each:
+/// row-major `2 x 16 m.len()`, `rows[r][16 i + l] = w (m_i phi_l)_r` with
+/// `phi_l = (a_l, b_l)`.
+fn weighted_rows<const B: usize>(p: &Point, m: &[[[f64; 2]; 2]; B], rows: &mut [f64]) {
+    for (r, row) in rows.chunks_exact_mut(B * NB).enumerate() {
+        for (mi, block) in m.iter().zip(row.chunks_exact_mut(NB)) {
+            let (ma, mb) = (p.w * mi[r][0], p.w * mi[r][1]);
+            for (x, (a, b)) in block.iter_mut().zip(p.nx.iter().zip(&p.ny)) {
+                *x = ma * a + mb * b;
+            }
         }
     }
+}
+
+/// The `16 x 16` blocks `sum_p phi_k^T m_i,p phi_l` of the Hessian
+/// ([`StrainModel::hessian_times`]), side by side in column-major `out`
+/// (`16 x 16 B`): one matrix product `Phi^T W` of the stacked
+/// derivatives `phi` (`2P x 16`) and the [`weighted_rows`] `w` of all points
+/// (`2P x 16 B`, row-major).
+fn block_product(phi: &[f64], w: &[f64], out: &mut [f64]) {
+    use faer::linalg::matmul::matmul;
+    use faer::{Accum, MatMut, MatRef, Par};
+    let rows = phi.len() / NB;
+    let cols = out.len() / NB;
+    matmul(
+        MatMut::from_column_major_slice_mut(out, NB, cols),
+        Accum::Replace,
+        MatRef::from_column_major_slice(phi, rows, NB).transpose(),
+        MatRef::from_row_major_slice(w, rows, cols),
+        1.0,
+        Par::Seq,
+    );
+}
+
+thread_local! {
+    /// The right factor of [`block_product`] in
+    /// [`StrainModel::hessian_times`], one per thread, sized on first use:
+    /// the tangent allocates nothing after that.
+    static WEIGHTED: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// `grad_3 = K_b q_3` over the normal components.
