@@ -42,6 +42,33 @@ struct Point {
     ny: [f64; NB],
 }
 
+impl Point {
+    /// The von Kármán membrane strain
+    /// `eps = (u1,x + t_x^2/2, u2,y + t_y^2/2, u1,y + u2,x + t_x t_y)`, the
+    /// membrane forces `N = C_m eps` and the slopes `t = (u3,x, u3,y)` at
+    /// this point for local coordinates `q`.
+    fn membrane<R: Real>(&self, cm: &[[f64; 3]; 3], q: &[R; NE]) -> ([R; 3], [R; 3], [R; 2]) {
+        let zero = R::c(0.0);
+        let (mut u1x, mut u1y, mut u2x, mut u2y, mut tx, mut ty) = (zero, zero, zero, zero, zero, zero);
+        for k in 0..NB {
+            let (a, b) = (self.nx[k], self.ny[k]);
+            u1x += q[3 * k] * a;
+            u1y += q[3 * k] * b;
+            u2x += q[3 * k + 1] * a;
+            u2y += q[3 * k + 1] * b;
+            tx += q[3 * k + 2] * a;
+            ty += q[3 * k + 2] * b;
+        }
+        let eps = [u1x + tx * tx * 0.5, u2y + ty * ty * 0.5, u1y + u2x + tx * ty];
+        let n = [
+            eps[0] * cm[0][0] + eps[1] * cm[0][1] + eps[2] * cm[0][2],
+            eps[0] * cm[1][0] + eps[1] * cm[1][1] + eps[2] * cm[1][2],
+            eps[0] * cm[2][0] + eps[1] * cm[2][1] + eps[2] * cm[2][2],
+        ];
+        (eps, n, [tx, ty])
+    }
+}
+
 /// A strain model in the element frame, with its tables for one element
 /// shape.
 #[derive(Clone, Debug)]
@@ -251,19 +278,7 @@ impl StrainModel {
                 WEIGHTED.with_borrow_mut(|w| {
                     w.resize(2 * points.len() * 3 * NB, 0.0);
                     for (p, rows) in points.iter().zip(w.chunks_exact_mut(2 * 3 * NB)) {
-                        let (mut u1x, mut u1y, mut u2x, mut u2y, mut tx, mut ty) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-                        for k in 0..NB {
-                            let (a, b) = (p.nx[k], p.ny[k]);
-                            u1x += q[3 * k] * a;
-                            u1y += q[3 * k] * b;
-                            u2x += q[3 * k + 1] * a;
-                            u2y += q[3 * k + 1] * b;
-                            tx += q[3 * k + 2] * a;
-                            ty += q[3 * k + 2] * b;
-                        }
-                        let eps = [u1x + tx * tx * 0.5, u2y + ty * ty * 0.5, u1y + u2x + tx * ty];
-                        let n: [f64; 3] =
-                            std::array::from_fn(|i| cm[i][0] * eps[0] + cm[i][1] * eps[1] + cm[i][2] * eps[2]);
+                        let (_, n, [tx, ty]) = p.membrane(cm, q);
                         let normal = strain_directions(2, tx, ty);
                         let m: [[[f64; 2]; 2]; 3] = std::array::from_fn(|c| {
                             let mut m = strain_product(cm, &strain_directions(c, tx, ty), &normal);
@@ -333,22 +348,7 @@ impl StrainModel {
                 }
                 u = u * 0.5;
                 for p in points {
-                    let (mut u1x, mut u1y, mut u2x, mut u2y, mut tx, mut ty) = (zero, zero, zero, zero, zero, zero);
-                    for k in 0..NB {
-                        let (a, b) = (p.nx[k], p.ny[k]);
-                        u1x += q[3 * k] * a;
-                        u1y += q[3 * k] * b;
-                        u2x += q[3 * k + 1] * a;
-                        u2y += q[3 * k + 1] * b;
-                        tx += q[3 * k + 2] * a;
-                        ty += q[3 * k + 2] * b;
-                    }
-                    let eps = [u1x + tx * tx * 0.5, u2y + ty * ty * 0.5, u1y + u2x + tx * ty];
-                    let n = [
-                        eps[0] * cm[0][0] + eps[1] * cm[0][1] + eps[2] * cm[0][2],
-                        eps[0] * cm[1][0] + eps[1] * cm[1][1] + eps[2] * cm[1][2],
-                        eps[0] * cm[2][0] + eps[1] * cm[2][1] + eps[2] * cm[2][2],
-                    ];
+                    let (eps, n, [tx, ty]) = p.membrane(cm, q);
                     u += (eps[0] * n[0] + eps[1] * n[1] + eps[2] * n[2]) * (0.5 * p.w);
                     let (n1, n2, n3) = (n[0] * p.w, n[1] * p.w, n[2] * p.w);
                     let gx3 = n1 * tx + n3 * ty;
