@@ -21,7 +21,7 @@
 //! linear stiffness exactly. The large-deflection benchmarks S4 and S5 move by
 //! less than 1e-4 relative when it is raised to 7 (see the tests).
 
-use super::{Formulation, FormulationKind, Material, NE};
+use super::{stacked_product, Formulation, FormulationKind, Material, NE};
 use crate::element::{PlateElement, D_X, D_XX, D_XY, D_Y, D_YY};
 use crate::math::{cross, dot, Vec3};
 
@@ -162,18 +162,8 @@ impl Continuum {
     /// `stacked^T y` (`16 x 5P` times `5P x 96`); the blocks `d < c` are
     /// their transposes, since `H` is symmetric.
     fn scatter_hessians(&self, y: &[f64], k: &mut [f64; NE * NE]) {
-        use faer::linalg::matmul::matmul;
-        use faer::{Accum, MatMut, MatRef, Par};
-        let rows = 5 * self.points.len();
         let mut r = [0.0; NB * PAIRS.len() * NB];
-        matmul(
-            MatMut::from_column_major_slice_mut(&mut r, NB, PAIRS.len() * NB),
-            Accum::Replace,
-            MatRef::from_column_major_slice(&self.stacked, rows, NB).transpose(),
-            MatRef::from_row_major_slice(y, rows, PAIRS.len() * NB),
-            1.0,
-            Par::Seq,
-        );
+        stacked_product(&self.stacked, y, &mut r);
         for (&(c, d), block) in PAIRS.iter().zip(r.chunks_exact(NB * NB)) {
             for (l, col) in block.chunks_exact(NB).enumerate() {
                 for (kk, &v) in col.iter().enumerate() {

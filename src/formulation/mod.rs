@@ -109,6 +109,26 @@ impl FormulationKind {
     }
 }
 
+/// `out = A^T B` over stacked Gauss-point rows, for column-major `A`
+/// (`rows x 16`: shape-function data per row), row-major `B`
+/// (`rows x m`: the same rows weighted by the point's Hessian) and
+/// column-major `out` (`16 x m`): the one matrix product in which the
+/// continuum and von Kármán tangents sum `w B^T H B` over all points.
+fn stacked_product(a: &[f64], b: &[f64], out: &mut [f64]) {
+    use faer::linalg::matmul::matmul;
+    use faer::{Accum, MatMut, MatRef, Par};
+    const N: usize = NE / 3;
+    let (rows, m) = (a.len() / N, out.len() / N);
+    matmul(
+        MatMut::from_column_major_slice_mut(out, N, m),
+        Accum::Replace,
+        MatRef::from_column_major_slice(a, rows, N).transpose(),
+        MatRef::from_row_major_slice(b, rows, m),
+        1.0,
+        Par::Seq,
+    );
+}
+
 /// Number of coordinates of the 48-coordinate element.
 pub const NE: usize = 48;
 

@@ -20,7 +20,7 @@
 //! constraints, in closed form (see [`super::local_frame`]).
 
 use super::dual::Real;
-use super::{Material, NE};
+use super::{stacked_product, Material, NE};
 use crate::element::{PlateElement, D_X, D_XX, D_XY, D_Y, D_YY};
 
 /// Scalar shape functions of the element.
@@ -89,7 +89,8 @@ enum Model {
         points: Vec<Point>,
         /// The shape-function derivatives of every point stacked:
         /// column-major `2P x 16`, rows `2p, 2p + 1` holding `N,x` and
-        /// `N,y` of point `p` (the left factor of [`block_product`]).
+        /// `N,y` of point `p`: the left factor `Phi` of the Hessian blocks
+        /// `Phi^T W` ([`weighted_rows`]).
         phi: Vec<f64>,
         /// The part of the Hessian `d2U/dq2` that does not depend on `q`
         /// (see [`StrainModel::hessian_times`]): the in-plane blocks
@@ -195,7 +196,7 @@ impl StrainModel {
             weighted_rows(p, &m, rows);
         }
         let mut blocks = vec![0.0; NB * IN_PLANE.len() * NB];
-        block_product(&phi, &w, &mut blocks);
+        stacked_product(&phi, &w, &mut blocks);
         let mut base = Box::new([0.0; NE * NE]);
         for (&(c, d), block) in IN_PLANE.iter().zip(blocks.chunks_exact(NB * NB)) {
             for (l, col) in block.chunks_exact(NB).enumerate() {
@@ -246,7 +247,7 @@ impl StrainModel {
     ///   nonzero `G_cd`. The in-plane blocks (`c, d` in `{1, 2}`: no
     ///   `t`) and `K_b` are tabulated; the three blocks `(c, 3)` are formed
     ///   per call by one matrix product over all points
-    ///   (`block_product`), their transposes mirrored, then `H` is applied
+    ///   (`Phi^T W`), their transposes mirrored, then `H` is applied
     ///   as one matrix product.
     pub fn hessian_times(&self, q: &[f64; NE], j: &[f64; NE * NE], out: &mut [f64; NE * NE]) {
         const M: usize = 2 * NB;
@@ -292,7 +293,7 @@ impl StrainModel {
                         });
                         weighted_rows(p, &m, rows);
                     }
-                    block_product(phi, w, &mut blocks);
+                    stacked_product(phi, w, &mut blocks);
                 });
                 let mut h = **base;
                 for (c, block) in blocks.chunks_exact(NB * NB).enumerate() {
@@ -467,10 +468,11 @@ fn strain_product(cm: &[[f64; 3]; 3], ec: &[[f64; 2]; 3], ed: &[[f64; 2]; 3]) ->
     })
 }
 
-/// The rows `2p, 2p + 1` of point `p` in the right factor of
-/// [`block_product`] for the `2 x 2` matrices `m` of one block each:
-/// row-major `2 x 16 m.len()`, `rows[r][16 i + l] = w (m_i phi_l)_r` with
-/// `phi_l = (a_l, b_l)`.
+/// The rows `2p, 2p + 1` of point `p` in the right factor of the product
+/// `Phi^T W` ([`super::stacked_product`]) that forms the `16 x 16` blocks
+/// `sum_p phi_k^T m_i,p phi_l` of the Hessian, for the `2 x 2` matrices `m`
+/// of one block each: row-major `2 x 16 m.len()`,
+/// `rows[r][16 i + l] = w (m_i phi_l)_r` with `phi_l = (a_l, b_l)`.
 fn weighted_rows<const B: usize>(p: &Point, m: &[[[f64; 2]; 2]; B], rows: &mut [f64]) {
     for (r, row) in rows.chunks_exact_mut(B * NB).enumerate() {
         for (mi, block) in m.iter().zip(row.chunks_exact_mut(NB)) {
@@ -482,28 +484,8 @@ fn weighted_rows<const B: usize>(p: &Point, m: &[[[f64; 2]; 2]; B], rows: &mut [
     }
 }
 
-/// The `16 x 16` blocks `sum_p phi_k^T m_i,p phi_l` of the Hessian
-/// ([`StrainModel::hessian_times`]), side by side in column-major `out`
-/// (`16 x 16 B`): one matrix product `Phi^T W` of the stacked
-/// derivatives `phi` (`2P x 16`) and the [`weighted_rows`] `w` of all points
-/// (`2P x 16 B`, row-major).
-fn block_product(phi: &[f64], w: &[f64], out: &mut [f64]) {
-    use faer::linalg::matmul::matmul;
-    use faer::{Accum, MatMut, MatRef, Par};
-    let rows = phi.len() / NB;
-    let cols = out.len() / NB;
-    matmul(
-        MatMut::from_column_major_slice_mut(out, NB, cols),
-        Accum::Replace,
-        MatRef::from_column_major_slice(phi, rows, NB).transpose(),
-        MatRef::from_row_major_slice(w, rows, cols),
-        1.0,
-        Par::Seq,
-    );
-}
-
 thread_local! {
-    /// The right factor of [`block_product`] in
+    /// The right factor `W` ([`weighted_rows`]) in
     /// [`StrainModel::hessian_times`], one per thread, sized on first use:
     /// the tangent allocates nothing after that.
     static WEIGHTED: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
