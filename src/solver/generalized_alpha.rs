@@ -28,19 +28,32 @@
 //!   plate (B1). When its first correction does not cut the residual by
 //!   [`REFRESH_RATIO`], it is undone, the step starts again from the
 //!   predictor, and the next [`SKIP_CARRY`] steps do not carry;
-//! - *Krylov*: the exact iteration matrix of the step is assembled at the
-//!   predictor (and again at an iterate that fails to cut the residual by
-//!   [`REFRESH_RATIO`]), and each correction is solved by conjugate
-//!   gradients to [`KRYLOV_TOLERANCE`], preconditioned by the factorization
-//!   in hand, turned ([`super::krylov`]). A stiff membrane (B3) turns its
-//!   stiff directions with every step, so that an old factorization as
-//!   the Newton matrix does not reduce the residual at all, and yet as a
-//!   preconditioner it leaves two to four iterations to do;
-//! - *direct*: the exact matrix is factorized, when conjugate gradients do
-//!   not converge in [`KRYLOV_MAX_ITERATIONS`], need more than
-//!   [`KRYLOV_REFACTOR`] (the preconditioner has aged), meet a matrix that
-//!   is not positive definite, or the matrix is not symmetric (follower
-//!   loads), and when there is no factorization yet.
+//! - *direct*: otherwise the exact iteration matrix is assembled at the
+//!   predictor and factorized;
+//! - *Krylov*: at an iterate whose correction failed to cut the residual
+//!   by [`REFRESH_RATIO`], the exact matrix is assembled there, and the
+//!   corrections are solved by conjugate gradients to
+//!   [`KRYLOV_TOLERANCE`], preconditioned by the factorization in hand,
+//!   turned ([`super::krylov`]), instead of factorizing again. A solve
+//!   that does not converge in [`KRYLOV_MAX_ITERATIONS`], needs more than
+//!   [`KRYLOV_REFACTOR`], or meets a matrix that is not positive definite
+//!   factorizes the matrix after all; with follower loads (an unsymmetric
+//!   matrix) it is always factorized.
+//!
+//! Measured on B3, local Cauchy, 2 threads, one run each on an idle
+//! machine: a stiff membrane turns its stiff directions with every step,
+//! so that a factorization one step old, as the Newton matrix, does not
+//! reduce the residual at all (turned by the Kabsch rotation or not), and
+//! yet as a preconditioner leaves two to four conjugate-gradient iterations
+//! per correction. Each of those costs a triangular solve and a product
+//! with `S` (2 ms), and a numeric factorization costs about 14 triangular
+//! solves (20 ms against 1.4 ms on 25 x 25; 171 ms against 12 ms on
+//! 50 x 50). So conjugate gradients in every step lost on 25 x 25 (0.3 s:
+//! 18.4 s with 50 factorizations against 13.4 s with 306), and won on
+//! 50 x 50 (0.04 s: 15.9 s against 22.2 s), where Newton needs a second
+//! tangent in most steps. The rule above, conjugate gradients only for
+//! the second and later tangents of a step, gave 12.9 s and 16.6 s: never
+//! worse than factorizing every tangent.
 //!
 //! Convergence is always judged on the true residual, so reuse changes the
 //! cost, never the answer. The numbers of factorizations and of
@@ -96,9 +109,9 @@ pub const KRYLOV_TOLERANCE: f64 = 1e-3;
 /// needs more factorizes the iteration matrix instead...
 pub const KRYLOV_MAX_ITERATIONS: usize = 12;
 /// ...and one that needs more than this converges but factorizes the
-/// iteration matrix for the next corrections and steps (a numeric
-/// factorization costs about twenty triangular solves on B3).
-pub const KRYLOV_REFACTOR: usize = 6;
+/// iteration matrix for the next corrections (a numeric factorization
+/// costs about 14 triangular solves on B3).
+pub const KRYLOV_REFACTOR: usize = 4;
 /// `dt = auto`: the factor below the step the error asks for that is
 /// taken...
 pub const ERROR_SAFETY: f64 = 0.9;
@@ -382,8 +395,9 @@ impl Stepper<'_, '_> {
                 v1[i] = self.v[i] + h * ((1.0 - c.gamma) * self.a[i] + c.gamma * a1[i]);
             }
             if it == 0 && mode == Matrix::Unset {
-                // The exact iteration matrix at the predictor.
-                mode = self.fresh_matrix(x1, h)?;
+                // The exact iteration matrix at the predictor, factorized.
+                self.refresh(x1, h)?;
+                mode = Matrix::Direct;
             }
             let clock = Instant::now();
             let info = self.sys.force(x1, v1, r);
@@ -472,9 +486,10 @@ impl Stepper<'_, '_> {
         Err(format!("no convergence in {} Newton iterations", self.opts.max_iterations))
     }
 
-    /// Assemble the exact iteration matrix at `x1`: to be solved by
-    /// conjugate gradients preconditioned by the factorization in hand if
-    /// there is one and the matrix is symmetric, else factorized.
+    /// Assemble the exact iteration matrix at the iterate `x1` of a step
+    /// whose last correction fell short: to be solved by conjugate
+    /// gradients preconditioned by the factorization in hand if the matrix
+    /// is symmetric, else factorized.
     fn fresh_matrix(&mut self, x1: &[f64], h: f64) -> Result<Matrix, String> {
         self.assemble(x1, h);
         if self.factor.is_some() && self.symmetric() {

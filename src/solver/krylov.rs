@@ -4,13 +4,14 @@
 //! rotation of the plate since it was made ([`super::rotation`]), as the
 //! preconditioner.
 //!
-//! Why it pays on a stiff membrane (B3): between two steps the plate bends
-//! a little, so the membrane's stiff directions turn by a little, and a
-//! stiffness `(L/h)^2` times the bending one amplifies that: a factorization
-//! one step old, used as the Newton matrix, does not reduce the residual at
-//! all. Its error is nevertheless confined to few directions, and conjugate
-//! gradients remove those in two or three iterations; a triangular solve
-//! costs about a twentieth of a numeric factorization.
+//! On a stiff membrane (B3) a factorization one step old, as the Newton
+//! matrix, does not reduce the residual at all: between two steps the
+//! plate bends a little, its stiff membrane directions turn a little, and
+//! a membrane stiffness `(L/h)^2` times the bending one amplifies that.
+//! The error of the old factorization is nevertheless confined to few
+//! directions, which conjugate gradients remove in two to four iterations.
+//! When that is cheaper than a new factorization is measured in
+//! [`super::generalized_alpha`].
 
 use super::linear::Factor;
 use super::rotation::{NodalBlocks, Rotation};
