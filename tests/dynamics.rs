@@ -62,6 +62,16 @@ impl Case {
         rho_inf: f64,
         change: impl FnOnce(&mut Model),
     ) -> (DynamicStats, Trace) {
+        self.run_opts(integrator, DynamicOptions { dt, every, rho_inf, ..Default::default() }, change)
+    }
+
+    /// [`Case::run_with`] with all the options (`t_end` from the scenario).
+    fn run_opts(
+        &self,
+        integrator: &str,
+        opts: DynamicOptions,
+        change: impl FnOnce(&mut Model),
+    ) -> (DynamicStats, Trace) {
         let s = &self.scenario;
         let Analysis::Dynamic { t_end, .. } = s.analysis else { panic!("dynamic") };
         let mut model = s.build_model();
@@ -71,7 +81,7 @@ impl Case {
         let n = model.n_free();
         let (mut x, mut v) = (vec![0.0; n], vec![0.0; n]);
         model.dofs.restrict(&s.initial.coordinates(&model.mesh), &mut v);
-        let opts = DynamicOptions { t_end, dt, every, rho_inf, ..Default::default() };
+        let opts = DynamicOptions { t_end, ..opts };
         let mut rec = Recorder { model: &model, sensors: &s.sensors, trace: Trace::default() };
         let stats = match integrator {
             "verlet" => verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut rec),
@@ -252,6 +262,41 @@ fn generalized_alpha_accepts_a_residual_at_its_round_off_floor() {
         let moved = ((q[0] - 0.3).powi(2) + (q[1] - 0.3).powi(2) + q[2].powi(2)).sqrt();
         assert!(d <= 1e-6 * moved.max(1e-3), "t = {t}: {d} m from the exact force's path (moved {moved} m)");
     }
+}
+
+#[test]
+fn generalized_alpha_auto_step_follows_its_error_tolerance() {
+    // B3 on 6 x 6 over 0.3 s against a fixed step of 1e-4 s (second order:
+    // its own error is 100 times below that of 1e-3 s). The local error
+    // is O(h^3), so the controller's step goes as tol^(1/3) and the global
+    // error as tol^(2/3): a tenth of the tolerance must cut it by more
+    // than 2 (4.6 in theory), and take more, smaller steps; every output
+    // lands on its time.
+    let case = Case::new("b3", FormulationKind::LocalCauchy, (6, 6), 0.3);
+    let (_, reference) = case.run("generalized-alpha", Some(1e-4), Some(0.01), 0.9);
+    let mut errors = Vec::new();
+    let mut steps = Vec::new();
+    for tol in [1e-5, 1e-6] {
+        let opts = DynamicOptions { dt: None, every: Some(0.01), error_tolerance: tol, ..Default::default() };
+        let (stats, trace) = case.run_opts("generalized-alpha", opts, |_| {});
+        assert_eq!(trace.t.len(), reference.t.len(), "one output per 0.01 s");
+        let mut worst = 0.0f64;
+        for ((t, p), (tr, q)) in trace.t.iter().zip(&trace.pos).zip(reference.t.iter().zip(&reference.pos)) {
+            assert!((t - tr).abs() <= 1e-12, "output at {t}, not {tr}");
+            worst = worst.max(((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt());
+        }
+        println!(
+            "B3 6x6 dt = auto, tolerance {tol:e} m: {} steps ({} rejected), dt {:.2e} .. {:.2e} s, largest corner \
+             error {worst:.2e} m",
+            stats.steps, stats.rejected_steps, stats.dt_min, stats.dt_max
+        );
+        assert!(stats.dt_min < stats.dt_max, "the step adapts");
+        assert!(worst < 1e-3, "tolerance {tol:e}: corner {worst:e} m off");
+        errors.push(worst);
+        steps.push(stats.steps);
+    }
+    assert!(errors[0] > 2.0 * errors[1], "errors {errors:?}");
+    assert!(steps[1] > steps[0], "steps {steps:?}");
 }
 
 #[test]

@@ -23,18 +23,23 @@ impl Progress for Never {}
 
 /// Verlet: B2 with von Karman, whose step controller rejects steps and
 /// changes the step from t = 0.2 s on, before and after the checkpoint kept
-/// (t = 0.25 s); generalized-alpha: B1.
+/// (t = 0.25 s); generalized-alpha: B1 at a fixed step, and
+/// "generalized-alpha-auto": B1 with dt = auto, whose step changes all along.
 fn scenario(dir: &Path, integrator: &str) -> Scenario {
     let verlet = integrator == "verlet";
-    let src = builtin(if verlet { "b2" } else { "b1" })
+    let auto = integrator == "generalized-alpha-auto";
+    let mut src = builtin(if verlet { "b2" } else { "b1" })
         .unwrap()
         .replace("plots = true", "plots = false")
         .replace("[output]\n", "[output]\ncheckpoint_every = 0.05\n");
+    if auto {
+        src = src.replace("[analysis]\n", "[analysis]\ntolerance = 1e-6\n");
+    }
     let o = Overrides {
         formulation: verlet.then(|| "local-von-karman".into()),
         elements: Some((6, 6)),
         t_end: Some(0.3),
-        integrator: Some(integrator.into()),
+        integrator: Some(if verlet { "verlet" } else { "generalized-alpha" }.into()),
         dt: (integrator == "generalized-alpha").then_some(2e-3),
         out: Some(dir.to_path_buf()),
     };
@@ -52,9 +57,14 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     // With periodic checkpoints or without: the stop writes its own, at the
     // step where the run stopped (between two output steps), for Verlet
     // while its controller is rejecting and changing steps.
-    for (integrator, periodic) in
-        [("verlet", true), ("generalized-alpha", true), ("verlet", false), ("generalized-alpha", false)]
-    {
+    for (integrator, periodic) in [
+        ("verlet", true),
+        ("generalized-alpha", true),
+        ("generalized-alpha-auto", true),
+        ("verlet", false),
+        ("generalized-alpha", false),
+        ("generalized-alpha-auto", false),
+    ] {
         let case = |dir: &Path| {
             let mut s = scenario(dir, integrator);
             if !periodic {
@@ -89,11 +99,15 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
             (resumed.rejected_steps, resumed.dt_min, resumed.dt_max),
             "{integrator}"
         );
-        if integrator == "verlet" {
+        if integrator != "generalized-alpha" {
             // The step changed before the checkpoint and after it.
-            let h = state["h"].as_f64().unwrap();
+            let h = if integrator == "verlet" { state["h"].as_f64() } else { state["controller"]["h"].as_f64() };
+            let h = h.unwrap();
             let (lo, hi) = (whole.dt_min.unwrap(), whole.dt_max.unwrap());
-            assert!(whole.rejected_steps > Some(0) && h < hi && lo < h, "{h} in {lo} .. {hi}");
+            assert!(h < hi && lo < h, "{integrator}: {h} in {lo} .. {hi}");
+            if integrator == "verlet" {
+                assert!(whole.rejected_steps > Some(0));
+            }
         }
         let (ea, eb) = (whole.energy.unwrap(), resumed.energy.unwrap());
         assert_eq!((ea.r#final, ea.max_abs_drift), (eb.r#final, eb.max_abs_drift), "{integrator}");

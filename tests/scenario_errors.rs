@@ -240,6 +240,21 @@ fn options_that_contradict_each_other_are_rejected() {
     // The same lift of the free edge is fine, and so is holding x0 at zero twice.
     Scenario::parse(&BASE.replacen("[[load]]", &lift.replacen("\"x0\"", "\"x1\"", 1), 1), "case.toml").unwrap();
     Scenario::parse(&BASE.replacen("[[load]]", &lift.replacen("0.01", "0.0", 1), 1), "case.toml").unwrap();
+    // The error tolerance of the implicit automatic step: accepted there,
+    // rejected where it would be ignored (verlet, a fixed step) and when
+    // not a positive length.
+    let dynamic = |rest: &str| {
+        BASE.replacen("kind = \"static\"\nload_steps = 2", &format!("kind = \"dynamic\"\nt_end = 0.1\n{rest}"), 1)
+    };
+    let ga = "integrator = \"generalized-alpha\"\n";
+    Scenario::parse(&dynamic(&format!("{ga}dt = \"auto\"\ntolerance = 1e-4")), "case.toml").unwrap();
+    Scenario::parse(&dynamic(&format!("{ga}dt = \"auto\"")), "case.toml").unwrap();
+    let e = Scenario::parse(&dynamic("integrator = \"verlet\"\ntolerance = 1e-4"), "case.toml").unwrap_err();
+    check(&e, 23, "analysis.tolerance", "not to verlet");
+    let e = Scenario::parse(&dynamic(&format!("{ga}dt = 1e-3\ntolerance = 1e-4")), "case.toml").unwrap_err();
+    check(&e, 24, "analysis.tolerance", "no effect");
+    let e = Scenario::parse(&dynamic(&format!("{ga}dt = \"auto\"\ntolerance = -1.0")), "case.toml").unwrap_err();
+    check(&e, 24, "analysis.tolerance", "positive length");
 }
 
 #[test]

@@ -121,9 +121,19 @@ pub const MAX_GROWTH: f64 = 2.0;
 pub const GROW_MARGIN: f64 = 1.25;
 /// ...shrinking after a rejection by at most this factor...
 pub const MIN_SHRINK: f64 = 0.25;
-/// ...a step within this factor of the next output time is stretched (or
-/// shortened) to land on it...
-pub const LAND_STRETCH: f64 = 1.1;
+/// ...and only after a step whose Newton iteration took at most this many
+/// corrections...
+pub const EASY_ITERATIONS: usize = 6;
+/// ...never above a ceiling that a Newton failure sets to this fraction of
+/// the failed step (the step is limited by the convergence of Newton as
+/// well as by its error: on B3, whose stiff membrane makes the iteration
+/// more nonlinear as the step grows, Newton fails from about 4e-3 s on,
+/// where the error would allow more)...
+pub const CEILING_AFTER_FAILURE: f64 = 0.75;
+/// ...which rises by this factor...
+pub const CEILING_RISE: f64 = 1.25;
+/// ...after this many steps kept without a failure...
+pub const CALM_STEPS: usize = 10;
 /// ...and a step below this fraction of the run is a failure.
 pub const MIN_STEP: f64 = 1e-10;
 /// Halvings of a step allowed before giving up.
@@ -529,8 +539,11 @@ impl Stepper<'_, '_> {
     /// reached (`t` itself after a rejection).
     fn adaptive_step(&mut self, ctl: &mut Controller, t: f64, target: f64) -> Result<f64, DynamicError> {
         let remaining = target - t;
-        let h = if remaining <= LAND_STRETCH * ctl.h { remaining } else { ctl.h };
+        // The steps left to the target, made equal (no sliver before it).
+        let left = (remaining / ctl.h - 1e-9).ceil().max(1.0);
+        let h = if left <= 1.0 { remaining } else { remaining / left };
         let tol = self.opts.error_tolerance;
+        let iterations = self.stats.newton_iterations;
         match self.attempt(h) {
             Ok(s) => {
                 let error = self.local_error(h);
@@ -543,20 +556,33 @@ impl Stepper<'_, '_> {
                     self.commit(h, &s);
                     self.stats.dt_min = if self.stats.dt_min > 0.0 { self.stats.dt_min.min(h) } else { h };
                     self.stats.dt_max = self.stats.dt_max.max(h);
+                    // The ceiling left by a Newton failure rises again
+                    // after CALM_STEPS steps without one.
+                    ctl.calm += 1;
+                    if ctl.calm >= CALM_STEPS {
+                        ctl.calm = 0;
+                        ctl.ceiling = (CEILING_RISE * ctl.ceiling).min(ctl.h_max);
+                    }
                     // Grow only by a worthwhile factor (a new step size
                     // ends the reuse of the factorization as the Newton
-                    // matrix); shrink at once when the error came close.
-                    if ideal >= GROW_MARGIN * ctl.h || ideal < ctl.h {
-                        ctl.h = ideal.min(ctl.h_max);
+                    // matrix) and when Newton converged easily; shrink at
+                    // once when the error came close.
+                    let easy = self.stats.newton_iterations - iterations <= EASY_ITERATIONS;
+                    if (easy && ideal >= GROW_MARGIN * ctl.h) || ideal < ctl.h {
+                        ctl.h = ideal.min(ctl.ceiling);
                     }
-                    return Ok(if h == remaining { target } else { t + h });
+                    return Ok(if left <= 1.0 { target } else { t + h });
                 }
             }
             Err(_) => {
+                // Newton did not converge: halve, and try nothing above
+                // CEILING_AFTER_FAILURE of this step for a while.
                 self.stats.rejected_steps += 1;
                 self.stats.cutbacks += 1;
                 self.factor = None;
                 ctl.h = 0.5 * h;
+                ctl.ceiling = CEILING_AFTER_FAILURE * h;
+                ctl.calm = 0;
             }
         }
         if ctl.h < MIN_STEP * self.opts.t_end {
@@ -580,6 +606,10 @@ pub struct Controller {
     pub h_max: f64,
     /// Outputs written after `t = 0`.
     pub outputs: usize,
+    /// No step above this is tried [s]: lowered by a Newton failure.
+    pub ceiling: f64,
+    /// Steps kept since the ceiling last moved.
+    pub calm: usize,
 }
 
 /// The integrator's state after a step: with it,
@@ -703,7 +733,7 @@ pub fn integrate_from(
         stats: DynamicStats { dt: h, ..Default::default() },
         sys,
     };
-    let fresh = Controller { h, h_max, outputs: 0 };
+    let fresh = Controller { h, h_max, outputs: 0, ceiling: h_max, calm: 0 };
     let (mut t, mut step, mut e, mut monitor, mut ctl) = match resume {
         Some(s) => {
             (st.acc, st.a, st.power, st.load_power, st.elastic) = (s.acc, s.a, s.power, s.load_power, s.elastic);
