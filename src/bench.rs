@@ -126,6 +126,14 @@ pub struct RunCase {
     pub newton_iterations: usize,
     /// Numeric factorizations (implicit).
     pub factorizations: usize,
+    /// Conjugate-gradient iterations (implicit).
+    pub krylov_iterations: usize,
+    /// Run with `dt = "auto"`.
+    pub auto: bool,
+    /// Steps rejected (`dt = auto`).
+    pub rejected_steps: usize,
+    /// The `corner` sensor's position at the end [m].
+    pub corner: Option<[f64; 3]>,
     /// Where the time went (implicit).
     pub timings: Option<Timings>,
 }
@@ -246,8 +254,16 @@ impl Progress for Budget {
 }
 
 /// The B1 scenario (or `name`) with VTK and plots off, outputs under `dir`.
-fn scenario(name: &str, overrides: Overrides) -> Result<Scenario, String> {
-    let mut s = Scenario::parse_with(builtin(name).expect("built in"), name, &overrides).map_err(|e| e.to_string())?;
+/// The shipped benchmark `name` with `overrides`, outputs off; `auto` sets
+/// `dt = "auto"`.
+fn scenario(name: &str, overrides: Overrides, auto: bool) -> Result<Scenario, String> {
+    let src = builtin(name).expect("built in");
+    let src = if auto {
+        src.lines().map(|l| if l.starts_with("dt = ") { "dt = \"auto\"" } else { l }).collect::<Vec<_>>().join("\n")
+    } else {
+        src.to_string()
+    };
+    let mut s = Scenario::parse_with(&src, name, &overrides).map_err(|e| e.to_string())?;
     s.output.vtk = false;
     s.output.plots = false;
     Ok(s)
@@ -293,7 +309,7 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 pub fn element_costs() -> Result<Vec<ElementCost>, String> {
     let mut out = Vec::new();
     for kind in FormulationKind::ALL {
-        let s = scenario("b1", Overrides { formulation: Some(kind.name().into()), ..Default::default() })?;
+        let s = scenario("b1", Overrides { formulation: Some(kind.name().into()), ..Default::default() }, false)?;
         let model = s.build_model();
         let u = deformed_state(&model);
         let mut f = vec![0.0; u.len()];
@@ -327,7 +343,7 @@ pub fn element_costs() -> Result<Vec<ElementCost>, String> {
 
 /// The Kronecker and sparse mass solves on B1 (25 x 25) [us].
 pub fn mass_solves() -> Result<(f64, f64), String> {
-    let s = scenario("b1", Overrides::default())?;
+    let s = scenario("b1", Overrides::default(), false)?;
     let model = s.build_model();
     let mut sys = System::new(&model, Damping::default()).map_err(|e| e.to_string())?;
     assert!(sys.kronecker_mass(), "B1's hinged edge keeps the Kronecker form");
@@ -346,22 +362,26 @@ pub fn mass_solves() -> Result<(f64, f64), String> {
 }
 
 /// One whole run of a shipped benchmark.
+/// `dt`: the step; `None` runs with `dt = "auto"`.
+#[allow(clippy::too_many_arguments)]
 pub fn whole_run(
     bench: &str,
     kind: FormulationKind,
     integrator: &str,
     threads: usize,
+    dt: Option<f64>,
     t_end: f64,
     budget: f64,
     scratch: &Path,
 ) -> RunCase {
     let name = bench.to_lowercase();
-    let dir = scratch.join(format!("{name}-{}-{integrator}-{threads}", kind.name()));
+    let step = dt.map_or("auto".to_string(), |d| format!("{d:e}"));
+    let dir = scratch.join(format!("{name}-{}-{integrator}-{threads}-{step}", kind.name()));
     let overrides = Overrides {
         formulation: Some(kind.name().into()),
         integrator: Some(integrator.into()),
         t_end: Some(t_end),
-        dt: (integrator == "generalized-alpha").then_some(IMPLICIT_DT),
+        dt,
         out: Some(dir),
         ..Default::default()
     };
@@ -377,9 +397,13 @@ pub fn whole_run(
         dt: 0.0,
         newton_iterations: 0,
         factorizations: 0,
+        krylov_iterations: 0,
+        auto: dt.is_none(),
+        rejected_steps: 0,
+        corner: None,
         timings: None,
     };
-    let s = match scenario(&name, overrides) {
+    let s = match scenario(&name, overrides, dt.is_none()) {
         Ok(s) => s,
         Err(e) => {
             case.status = e;
@@ -396,6 +420,9 @@ pub fn whole_run(
             case.dt = summary.dt.unwrap_or(0.0);
             case.newton_iterations = summary.newton_iterations.unwrap_or(0);
             case.factorizations = summary.factorizations.unwrap_or(0);
+            case.krylov_iterations = summary.krylov_iterations.unwrap_or(0);
+            case.rejected_steps = summary.rejected_steps.unwrap_or(0);
+            case.corner = summary.sensors.get("corner").map(|r| r.position);
             case.timings = summary.timings;
         }
         Err(e) => {
@@ -430,7 +457,7 @@ impl Observer for Quiet {
 pub fn scaling_case(n: usize, threads: usize) -> Result<ScalingCase, String> {
     let elements = n * n;
     let steps = (2_500_000 / elements).max(40);
-    let s = scenario("b1", Overrides { elements: Some((n as i64, n as i64)), ..Default::default() })?;
+    let s = scenario("b1", Overrides { elements: Some((n as i64, n as i64)), ..Default::default() }, false)?;
     let model = s.build_model();
     pool(threads).install(|| {
         let mut sys = System::new(&model, Damping::default()).map_err(|e| e.to_string())?;
@@ -507,17 +534,22 @@ pub fn measure(
     let mut explicit = Vec::new();
     for kind in FormulationKind::ALL {
         for threads in THREADS {
-            explicit.push(whole_run("B1", kind, "verlet", threads, t_end, budget, scratch));
+            explicit.push(whole_run("B1", kind, "verlet", threads, None, t_end, budget, scratch));
             log(&format!("B1 verlet {} {threads} thread(s)", kind.name()));
         }
     }
     let mut implicit = Vec::new();
+    let ga = "generalized-alpha";
     for bench in ["B1", "B3"] {
         for kind in FormulationKind::ALL {
-            implicit.push(whole_run(bench, kind, "generalized-alpha", 2, t_end, budget, scratch));
+            implicit.push(whole_run(bench, kind, ga, 2, Some(IMPLICIT_DT), t_end, budget, scratch));
             log(&format!("{bench} generalized-alpha {}", kind.name()));
         }
+        implicit.push(whole_run(bench, FormulationKind::LocalCauchy, ga, 1, Some(IMPLICIT_DT), t_end, budget, scratch));
+        log(&format!("{bench} generalized-alpha local-cauchy, 1 thread"));
     }
+    implicit.push(whole_run("B3", FormulationKind::LocalCauchy, ga, 2, None, t_end, budget, scratch));
+    log("B3 generalized-alpha local-cauchy, dt = auto");
     let mut scaling = Vec::new();
     for n in SCALING {
         for threads in THREADS {
@@ -579,26 +611,57 @@ pub fn targets(r: &Report) -> Vec<Target> {
     push("B1 default run, wall time with outputs on / off".into(), r.outputs.ratio, 1.15, true);
     let peak = r.scaling.iter().filter(|c| c.n == 200).map(|c| c.peak_mib).fold(0.0, f64::max);
     push("peak memory on 200 x 200 [MiB]".into(), peak, 1024.0, true);
-    for bench in ["B1", "B3"] {
-        if let Some(c) = r.implicit.iter().find(|c| c.benchmark == bench && c.formulation == "local-cauchy") {
+    for (bench, formulation, limit) in [
+        ("B1", "local-cauchy", 30.0),
+        ("B3", "local-cauchy", 30.0),
+        ("B3", "continuum", 90.0),
+        ("B1", "continuum", 45.0),
+    ] {
+        if let Some(c) = implicit_case(r, bench, formulation, 2, false) {
             push(
-                format!("{bench} implicit (generalized-alpha, dt = 1e-3), local-cauchy: wall time [s]"),
+                format!("{bench} implicit (generalized-alpha, dt = 1e-3), {formulation}: wall time [s]"),
                 full(c),
-                30.0,
+                limit,
                 true,
             );
         }
     }
+    if let (Some(a), Some(f)) =
+        (implicit_case(r, "B3", "local-cauchy", 2, true), implicit_case(r, "B3", "local-cauchy", 2, false))
+    {
+        push(
+            "B3 local-cauchy, dt = auto: corner apart from dt = 1e-3 [mm]".into(),
+            corner_gap(a, f).map_or(f64::INFINITY, |d| 1e3 * d),
+            2.0,
+            true,
+        );
+        push("B3 local-cauchy, dt = auto / dt = 1e-3: wall time".into(), full(a) / full(f), 0.6, true);
+    }
     out
+}
+
+/// The implicit run of `bench` with `formulation` on `threads` threads,
+/// with `dt = auto` or the fixed step.
+fn implicit_case<'a>(r: &'a Report, bench: &str, formulation: &str, threads: usize, auto: bool) -> Option<&'a RunCase> {
+    r.implicit
+        .iter()
+        .find(|c| c.benchmark == bench && c.formulation == formulation && c.threads == threads && c.auto == auto)
+}
+
+/// The distance between the corners of two runs at their end [m].
+fn corner_gap(a: &RunCase, b: &RunCase) -> Option<f64> {
+    let (p, q) = (a.corner?, b.corner?);
+    (a.status == "ok" && b.status == "ok")
+        .then(|| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt())
 }
 
 fn run_rows(cases: &[RunCase]) -> String {
     let mut s = String::from(
-        "| benchmark | formulation | integrator | threads | wall time [s] | t reached [s] | steps | dt [s] | Newton iterations | factorizations | status |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|\n",
+        "| benchmark | formulation | integrator | threads | wall time [s] | t reached [s] | steps (rejected) | dt [s] | Newton iterations | factorizations | CG iterations | status |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n",
     );
     for c in cases {
         s += &format!(
-            "| {} | {} | {} | {} | {:.2} | {:.3} | {} | {:.3e} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {:.2} | {:.3} | {} ({}) | {} | {} | {} | {} | {} |\n",
             c.benchmark,
             c.formulation,
             c.integrator,
@@ -606,9 +669,11 @@ fn run_rows(cases: &[RunCase]) -> String {
             c.wall_s,
             c.t_reached,
             c.steps,
-            c.dt,
+            c.rejected_steps,
+            if c.auto && c.integrator != "verlet" { "auto".to_string() } else { format!("{:.3e}", c.dt) },
             c.newton_iterations,
             c.factorizations,
+            c.krylov_iterations,
             c.status
         );
     }
@@ -661,16 +726,34 @@ pub fn markdown(r: &Report) -> String {
     );
     s += "\n## B1, explicit (Verlet, dt = auto)\n\n";
     s += &run_rows(&r.explicit);
-    s += "\n## B1 and B3, implicit (generalized-alpha, dt = 1e-3, 2 threads)\n\n";
+    s += "\n## B1 and B3, implicit (generalized-alpha, dt = 1e-3 unless auto)\n\n";
     s += &run_rows(&r.implicit);
-    s += "\nWhere the implicit wall time went [s]:\n\n| benchmark | formulation | tangents | factorizations | solves | forces |\n|---|---|---:|---:|---:|---:|\n";
+    s += "\nWhere the implicit wall time went [s] (solves: direct and conjugate gradients):\n\n| benchmark | formulation | threads | dt | tangents | factorizations | solves | forces |\n|---|---|---:|---|---:|---:|---:|---:|\n";
     for c in &r.implicit {
         if let Some(t) = &c.timings {
             s += &format!(
-                "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
-                c.benchmark, c.formulation, t.tangent_s, t.factorization_s, t.solve_s, t.force_s
+                "| {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+                c.benchmark,
+                c.formulation,
+                c.threads,
+                if c.auto { "auto" } else { "1e-3" },
+                t.tangent_s,
+                t.factorization_s,
+                t.solve_s,
+                t.force_s
             );
         }
+    }
+    if let (Some(a), Some(f)) =
+        (implicit_case(r, "B3", "local-cauchy", 2, true), implicit_case(r, "B3", "local-cauchy", 2, false))
+    {
+        s += &format!(
+            "\nB3, local-cauchy: dt = auto (analysis.tolerance default) against dt = 1e-3: {:.2} s against {:.2} s ({:.2}x), the corner {} apart at the end.\n",
+            a.wall_s,
+            f.wall_s,
+            a.wall_s / f.wall_s,
+            corner_gap(a, f).map_or("(not reached)".to_string(), |d| format!("{:.3} mm", 1e3 * d))
+        );
     }
     s += "\n## Mesh scaling of the explicit step (B1 plate, local-cauchy)\n\n| mesh | threads | steps timed | cost per element-step [ns] | peak memory [MiB] |\n|---|---:|---:|---:|---:|\n";
     for c in &r.scaling {
@@ -705,18 +788,24 @@ const READING: &str = "
   (mass solve, vector updates, the stability estimate refreshed every 200
   steps) is what keeps 2 threads from halving the time.
 - **Implicit path.** Generalized-alpha keeps the symbolic factorization for
-  the run and reuses numeric factorizations while Newton converges (rule in
+  the run (nested dissection of the node grid, supernodal Cholesky,
+  `solver::linear`) and reuses numeric factorizations (rule in
   `solver::generalized_alpha`). B1's soft plate carries factorizations over
-  many steps; B3's stiff membrane turns its tangent with the plate, so a
-  factorization carried over from the last step does not reduce the residual
-  at all, it needs one or more fresh tangents and factorizations per step
-  (counts in the table), and those dominate its time. A residual that
-  stalls at its round-off floor above the tolerance is accepted (below
-  1e-5) once two corrections in a row on a tangent of the step no longer
-  cut it. faer's
-  parallel factorization was slower than the sequential one on this machine.
-  The continuum formulation's tangent is a Gauss-point Hessian and is the
-  slowest.
+  many steps, turned by the Kabsch rotation of the plate. B3's stiff
+  membrane turns its stiff directions with every step, so that a
+  factorization one step old does not reduce the residual at all: each
+  step factorizes its tangent at the predictor, and a second tangent in a
+  step is solved by conjugate gradients preconditioned by the first (a
+  factorization costs about 14 triangular solves here, so conjugate
+  gradients in every step lost on 25 x 25; they win on 50 x 50). What is
+  left per B3 step is one tangent, one factorization and five to six
+  Newton corrections (a triangular solve and a force each). `dt = auto`
+  on B3 is limited by Newton, not by its error: the iteration needs more
+  corrections and tangents per step as the step grows, so that the step
+  the error allows saves little. A residual that stalls at its round-off
+  floor above the tolerance is accepted (below 1e-5) once two corrections
+  in a row on a tangent of the step no longer cut it. faer's parallel
+  factorization was slower than the sequential one on this machine.
 - **Mass solve.** Its banded substitutions run over all right-hand sides
   at once; what is left is the scatter into the Kronecker arrangement, one
   transposition and the gather, memory-bound passes over the vector.

@@ -165,7 +165,7 @@ fn bad_dynamic_values_are_rejected() {
         ("dt = \"auto\"", "dt = \"fast\"", "analysis.dt"),
         ("dt = \"auto\"", "dt = 0.5", "analysis.dt"),
         ("integrator = \"verlet\"", "integrator = \"euler\"", "analysis.integrator"),
-        ("integrator = \"verlet\"", "integrator = \"generalized-alpha\"", "analysis.dt"),
+        ("dt = \"auto\"", "dt = \"auto\"\ntolerance = 1e-4", "analysis.tolerance"),
         ("dt = \"auto\"", "dt = 0.001\nrho_inf = 1.5", "analysis.rho_inf"),
         ("every = 0.01", "every = 0.0", "output.every"),
         ("density = 7810.0", "density = 7810.0\ndamping_mass = -1.0", "material.damping_mass"),

@@ -299,16 +299,11 @@ impl Stepper<'_, '_> {
     /// (conjugate gradients that fail or grow costly factorize `S`).
     fn correction(&mut self, mode: &mut Matrix, x1: &[f64], h: f64, res: &mut [f64]) -> Result<(), String> {
         let clock = Instant::now();
-        if *mode != Matrix::Direct {
+        if *mode == Matrix::Krylov {
             let model = self.sys.model;
             model.dofs.expand(x1, &mut self.iterate_full);
             let rotation = best_fit_rotation(model, &self.factor_full, &self.iterate_full);
             let (f, _) = self.factor.as_ref().expect("a factorization to reuse");
-            if *mode == Matrix::Carried {
-                self.blocks.solve(f, &rotation, res).map_err(|e| e.to_string())?;
-                self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
-                return Ok(());
-            }
             let pre = Preconditioner { factor: f, blocks: &self.blocks, rotation };
             let done =
                 krylov::solve(&self.iteration, &pre, res, KRYLOV_TOLERANCE, KRYLOV_MAX_ITERATIONS, &mut self.krylov);
@@ -470,8 +465,15 @@ impl Stepper<'_, '_> {
                     it = 0;
                     continue;
                 }
-                // The matrix at this iterate.
-                mode = self.fresh_matrix(x1, h)?;
+                // The matrix at this iterate: by conjugate gradients, unless
+                // a correction by conjugate gradients fell short already
+                // (a hard iteration gets exact corrections).
+                mode = if mode == Matrix::Krylov {
+                    self.refresh(x1, h)?;
+                    Matrix::Direct
+                } else {
+                    self.fresh_matrix(x1, h)?
+                };
             }
             last = rn;
             for v in res.iter_mut() {
