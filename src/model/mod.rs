@@ -20,6 +20,19 @@ use crate::mesh::Mesh;
 /// [`Model::elastic_tangent`].
 pub const TANGENT_CHUNK: usize = 256;
 
+/// The element tangents, forces and energies of one chunk of
+/// [`Model::elastic_tangent`], kept per thread between calls.
+#[derive(Default)]
+struct TangentWork {
+    ke: Vec<f64>,
+    fe: Vec<[f64; NE]>,
+    energy: Vec<f64>,
+}
+
+thread_local! {
+    static TANGENT_WORK: std::cell::RefCell<TangentWork> = std::cell::RefCell::new(TangentWork::default());
+}
+
 /// Fewest nodes per task of the parallel node gather: below this the gather
 /// runs on the calling thread (cheaper than waking a worker).
 const GATHER_MIN_NODES: usize = 128;
@@ -173,39 +186,49 @@ impl Model {
     /// The element tangents are computed in parallel, a chunk of
     /// [`TANGENT_CHUNK`] elements at a time, and added to `k` in element
     /// order: the same bits for any number of threads, and a bounded
-    /// buffer (18 kB per element of the chunk) on any mesh.
+    /// buffer (18 kB per element of the chunk) on any mesh, kept per
+    /// thread: assembling a tangent allocates nothing after the first.
     pub fn elastic_tangent(&self, q: &[f64], f: &mut [f64], k: &mut SparseTangent) -> f64 {
         use rayon::prelude::*;
         f.fill(0.0);
         k.clear();
         let n = self.mesh.n_elements();
         let chunk = TANGENT_CHUNK.min(n).max(1);
-        let mut ke = vec![0.0; chunk * NE * NE];
-        let mut fe = vec![[0.0; NE]; chunk];
-        let mut energy = vec![0.0; chunk];
-        let mut u = 0.0;
-        for start in (0..n).step_by(chunk) {
-            let len = chunk.min(n - start);
-            ke[..len * NE * NE]
-                .par_chunks_mut(NE * NE)
-                .zip(fe[..len].par_iter_mut())
-                .zip(energy[..len].par_iter_mut())
-                .enumerate()
-                .for_each(|(i, ((ke, fe), energy))| {
-                    let mut qe = [0.0; NE];
-                    self.mesh.gather(start + i, q, &mut qe);
-                    let ke: &mut [f64; NE * NE] = ke.try_into().expect("48 x 48");
-                    *energy = self.formulation.tangent(&qe, fe, ke);
-                });
-            for i in 0..len {
-                let e = start + i;
-                u += energy[i];
-                for (v, &d) in fe[i].iter().zip(self.mesh.element_dofs(e).iter()) {
-                    f[d] += v;
+        // Taken out of the thread's cell for the call (a nested call, from
+        // a job that rayon runs on this thread meanwhile, starts a new one).
+        let mut work = TANGENT_WORK.take();
+        let u = {
+            let TangentWork { ke, fe, energy } = &mut work;
+            // Sized on the first call: no allocation per tangent after it.
+            ke.resize(chunk * NE * NE, 0.0);
+            fe.resize(chunk, [0.0; NE]);
+            energy.resize(chunk, 0.0);
+            let mut u = 0.0;
+            for start in (0..n).step_by(chunk) {
+                let len = chunk.min(n - start);
+                ke[..len * NE * NE]
+                    .par_chunks_mut(NE * NE)
+                    .zip(fe[..len].par_iter_mut())
+                    .zip(energy[..len].par_iter_mut())
+                    .enumerate()
+                    .for_each(|(i, ((ke, fe), energy))| {
+                        let mut qe = [0.0; NE];
+                        self.mesh.gather(start + i, q, &mut qe);
+                        let ke: &mut [f64; NE * NE] = ke.try_into().expect("48 x 48");
+                        *energy = self.formulation.tangent(&qe, fe, ke);
+                    });
+                for i in 0..len {
+                    let e = start + i;
+                    u += energy[i];
+                    for (v, &d) in fe[i].iter().zip(self.mesh.element_dofs(e).iter()) {
+                        f[d] += v;
+                    }
+                    k.add_element(e, &ke[i * NE * NE..(i + 1) * NE * NE], 1.0);
                 }
-                k.add_element(e, &ke[i * NE * NE..(i + 1) * NE * NE], 1.0);
             }
-        }
+            u
+        };
+        TANGENT_WORK.set(work);
         u
     }
 

@@ -23,9 +23,10 @@
 //! A numeric factorization of `S` is reused across iterations and steps,
 //! in three ways, tried in this order in every step:
 //! - *carried* (modified Newton): the factorization of an earlier step is
-//!   the Newton matrix, turned by the best-fit rotation of the plate since
-//!   it was made ([`super::rotation`]). Cheapest, and enough for a soft
-//!   plate (B1). When its first correction does not cut the residual by
+//!   the Newton matrix. Cheapest, and enough for a soft plate (B1). (Turned
+//!   by the best-fit rotation of the plate it saved 7 % of B1's
+//!   factorizations, but it changed which hard steps converge, so it is
+//!   not turned.) When its first correction does not cut the residual by
 //!   [`REFRESH_RATIO`], it is undone, the step starts again from the
 //!   predictor, and the next [`SKIP_CARRY`] steps do not carry;
 //! - *direct*: otherwise the exact iteration matrix is assembled at the
@@ -217,7 +218,7 @@ struct Stepper<'s, 'm> {
 enum Matrix {
     /// None chosen yet in this step.
     Unset,
-    /// The factorization of an earlier step, turned (modified Newton).
+    /// The factorization of an earlier step (modified Newton).
     Carried,
     /// The exact iteration matrix of this step, by conjugate gradients
     /// preconditioned by an earlier factorization, turned.
