@@ -82,6 +82,20 @@
 //! line search the run goes through).
 //! **Cut-back.** A step whose Newton iteration fails is redone as two half
 //! steps, recursively (at most [`MAX_HALVINGS`] times).
+//!
+//! **`dt = auto`** ([`Controller`]). The local error of a converged step is
+//! estimated on the nodal positions as
+//! `e = h^2 |beta - 1/6| max_i |x''_{n+1,i} - x''_{n,i}|` [m]: the method
+//! updates the displacement with `h^2 beta x''_{n+1}` where a third-order
+//! expansion has `h^2/6` (Zienkiewicz & Xie 1991 for Newmark), so `e` is
+//! `O(h^3)`. A step with `e` above `analysis.tolerance` is redone with
+//! `ERROR_SAFETY h (tol / e)^(1/3)`, at least [`MIN_SHRINK`] `h`; a kept
+//! step proposes the same, at most [`MAX_GROWTH`] `h`, taken when it
+//! shrinks the step or grows it by [`GROW_MARGIN`] after an easy Newton
+//! iteration ([`EASY_ITERATIONS`]); a Newton failure halves the step and
+//! caps the next ones ([`CEILING_AFTER_FAILURE`], [`CEILING_RISE`],
+//! [`CALM_STEPS`]). The steps up to the next output are made equal, so that
+//! outputs land on their times.
 
 use super::dynamics::{
     schedule, DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, IntegratorState, Observer, System,
