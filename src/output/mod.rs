@@ -64,14 +64,15 @@ pub struct Summary {
     /// Dynamic: the time step [s].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dt: Option<f64>,
-    /// Dynamic, explicit: the smallest step taken and kept [s].
+    /// Dynamic, `dt = auto`: the smallest step taken and kept [s].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dt_min: Option<f64>,
-    /// Dynamic, explicit: the largest step taken and kept [s].
+    /// Dynamic, `dt = auto`: the largest step taken and kept [s].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dt_max: Option<f64>,
-    /// Dynamic, explicit: steps discarded by a rollback of `dt = auto`
-    /// (not counted in `steps`).
+    /// Dynamic, `dt = auto`: steps discarded (explicit: by a rollback;
+    /// implicit: for their error or a Newton failure; not counted in
+    /// `steps`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rejected_steps: Option<usize>,
     /// Dynamic: the time reached [s].

@@ -128,7 +128,8 @@ pub const DEFAULT_ERROR_TOLERANCE: f64 = 1e-5;
 pub struct DynamicOptions {
     /// End time [s].
     pub t_end: f64,
-    /// Time step [s]; `None`: estimated from the highest frequency (explicit).
+    /// Time step [s]; `None`: `dt = auto` (explicit: from the highest
+    /// frequency; implicit: from the local error, `error_tolerance`).
     pub dt: Option<f64>,
     /// Output interval [s]; `None`: every step.
     pub every: Option<f64>,
@@ -170,12 +171,14 @@ pub struct DynamicStats {
     /// step chosen at the start (it changes as the run goes, see `dt_min`,
     /// `dt_max`).
     pub dt: f64,
-    /// Smallest step taken and kept [s] (explicit).
+    /// Smallest step taken and kept [s] (`dt = auto`).
     pub dt_min: f64,
-    /// Largest step taken and kept [s] (explicit).
+    /// Largest step taken and kept [s] (`dt = auto`).
     pub dt_max: f64,
-    /// Explicit steps taken and then discarded by a rollback of `dt = auto`
-    /// to its last good state (`solver::verlet`), not counted in `steps`.
+    /// Steps of `dt = auto` taken and then discarded, not counted in
+    /// `steps`: explicit, by a rollback to the last good state
+    /// (`solver::verlet`); implicit, for a local error above the tolerance
+    /// or a Newton failure (`solver::generalized_alpha`).
     pub rejected_steps: usize,
     /// Estimated highest angular frequency [rad/s] (`dt = auto` only).
     pub omega_max: Option<f64>,
