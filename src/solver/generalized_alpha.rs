@@ -324,19 +324,15 @@ impl Stepper<'_, '_> {
                 krylov::solve(&self.iteration, &pre, res, KRYLOV_TOLERANCE, KRYLOV_MAX_ITERATIONS, &mut self.krylov);
             self.stats.krylov_iterations += done.unwrap_or(KRYLOV_MAX_ITERATIONS);
             self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
-            match done {
-                Some(k) if k <= KRYLOV_REFACTOR => return Ok(()),
-                Some(_) => {
-                    // Converged, but the preconditioner has aged: factorize
-                    // for the next corrections and steps.
-                    self.factorize(h)?;
-                    *mode = Matrix::Direct;
-                    return Ok(());
-                }
-                None => {
-                    self.factorize(h)?;
-                    *mode = Matrix::Direct;
-                }
+            if done.is_some_and(|k| k <= KRYLOV_REFACTOR) {
+                return Ok(());
+            }
+            // The preconditioner has aged (a costly solve, kept) or failed
+            // (solved again below): factorize for the next corrections.
+            self.factorize(h)?;
+            *mode = Matrix::Direct;
+            if done.is_some() {
+                return Ok(());
             }
         }
         let clock = Instant::now();
