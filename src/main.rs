@@ -464,9 +464,11 @@ fn main() -> ExitCode {
                     let [ux, uy, uz] = v.displacement;
                     println!("sensor {n}: position ({x:.6e}, {y:.6e}, {z:.6e}) m, displacement ({ux:.6e}, {uy:.6e}, {uz:.6e}) m");
                 }
-                if let (Some(e), Some(kh)) = (summary.max_membrane_strain, summary.max_curvature_thickness) {
+                if let (Some(e), Some(kh), Some(l)) =
+                    (summary.max_membrane_strain, summary.max_curvature_thickness, summary.min_membrane_stretch)
+                {
                     println!(
-                        "largest membrane strain {:.3} %, largest curvature x thickness {:.3e}",
+                        "largest membrane strain {:.3} %, largest curvature x thickness {:.3e}, smallest stretch {l:.4}",
                         100.0 * e,
                         kh
                     );

@@ -265,6 +265,7 @@ fn run_on_pool(
         modal: None,
         max_membrane_strain: None,
         max_curvature_thickness: None,
+        min_membrane_stretch: None,
         warnings: Vec::new(),
     };
     let start = Instant::now();
@@ -326,7 +327,11 @@ fn run_on_pool(
                 report_range(&mut summary, e, scenario, "t");
             }
             stopped = r.stopped;
-            r.error.map_or(Ok(()), Err)
+            // A failed step names what the states before it showed (a
+            // crushed element explains a Newton failure).
+            r.error.map_or(Ok(()), |e| {
+                Err(summary.warnings.iter().fold(e, |acc, w| format!("{acc}; the run had warned: {w}")))
+            })
         }
         Analysis::Modal { modes, about, method, shift_hz, load_steps } => {
             let mopts = ModalOptions {
@@ -437,6 +442,7 @@ pub fn mode_displacement(model: &Model, u: &[f64], phi: &[f64], amplitude: f64) 
 fn report_range(summary: &mut Summary, extremes: &StrainExtremes, scenario: &Scenario, when: &str) {
     summary.max_membrane_strain = Some(extremes.membrane);
     summary.max_curvature_thickness = Some(extremes.curvature_thickness);
+    summary.min_membrane_stretch = Some(extremes.min_stretch);
     summary.warnings.extend(extremes.warnings(scenario.formulation, when));
 }
 

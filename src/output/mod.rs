@@ -112,6 +112,11 @@ pub struct Summary {
     /// thickness, `|kappa| h`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_curvature_thickness: Option<f64>,
+    /// Static and dynamic: the smallest principal membrane stretch
+    /// `sqrt(1 + 2 E_min)` (1 unstrained; below `1/sqrt(3)` the continuum
+    /// material softens in compression, see [`crate::model::range`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_membrane_stretch: Option<f64>,
     /// What the user should know about the results: a small-strain
     /// formulation taken past its range, for one (empty if nothing).
     pub warnings: Vec<String>,
