@@ -1,9 +1,17 @@
 //! Sparse linear solves on the tangent, with the symbolic analysis done once
 //! per pattern and reused for every numeric factorization (faer).
 //!
-//! Symmetric tangents are factorized by sparse Cholesky (`L L^T`); when that
-//! fails (an indefinite tangent, near a limit point) or when the tangent is
-//! not symmetric (follower loads), sparse LU with partial pivoting is used.
+//! Symmetric tangents are factorized by sparse Cholesky (`L L^T`). When that
+//! fails (an indefinite tangent: near a limit point, or an element crushed
+//! past the material's compressive limit, see [`crate::model::range`]) the
+//! same supernodal analysis gives a symmetric indefinite `L B L^T`
+//! factorization (faer's intranodal Bunch–Kaufman pivoting, `B` with 1 x 1
+//! and 2 x 2 blocks), at the cost of a Cholesky one. Sparse LU with partial
+//! pivoting is left for unsymmetric tangents (follower loads) and for a
+//! `L B L^T` whose solve is not finite (a pivot the in-node pivoting could
+//! not avoid). On B1 with the continuum formulation, where elements are
+//! crushed from t = 0.9 s on, LU took about 150 ms per factorization
+//! against about 20 ms for `L B L^T`.
 //!
 //! **The Cholesky path.** The elimination order is the tangent's own
 //! [`SparseTangent::fill_order`], a nested dissection of the node grid, and
@@ -37,9 +45,13 @@
 //! of threads.
 
 use crate::model::SparseTangent;
+use faer::dyn_stack::StackReq;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering};
+use faer::perm::PermRef;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, IntranodeLbltRef, LltRef, SymbolicCholesky, SymmetricOrdering,
+};
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::linalg::LltError;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
@@ -130,18 +142,26 @@ struct CholeskyWork {
 impl CholeskyWork {
     fn new(a: &SparseTangent) -> Result<Self, LinearError> {
         let pattern = CholeskyPattern::new(a)?;
-        let stack =
-            MemBuffer::try_new(pattern.symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()))
-                .map_err(|e| LinearError::Factorization(format!("{e:?}")))?;
+        let symbolic = &pattern.symbolic;
+        let scratch = StackReq::any_of(&[
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.factorize_numeric_intranode_lblt_scratch::<f64>(Par::Seq, Default::default()),
+        ]);
+        let stack = MemBuffer::try_new(scratch).map_err(|e| LinearError::Factorization(format!("{e:?}")))?;
         Ok(Self { pattern: Arc::new(pattern), values: Vec::new(), stack })
+    }
+
+    /// Gather the lower triangle of `P a P^T` into `values`.
+    fn gather(&mut self, a: &SparseTangent) {
+        self.values.clear();
+        self.values.extend(self.pattern.source.iter().map(|&k| a.values[k]));
     }
 
     /// The numeric factorization of `a` (same pattern), an error if `a` is
     /// not numerically positive definite.
     fn factor(&mut self, a: &SparseTangent) -> Result<Cholesky, LltError> {
+        self.gather(a);
         let p = &self.pattern;
-        self.values.clear();
-        self.values.extend(p.source.iter().map(|&k| a.values[k]));
         let lower = SparseColMatRef::new(p.lower.as_ref(), &self.values);
         let mut l = vec![0.0; p.symbolic.len_val()];
         p.symbolic.factorize_numeric_llt(
@@ -154,6 +174,29 @@ impl CholeskyWork {
             Default::default(),
         )?;
         Ok(Cholesky { pattern: Arc::clone(p), l })
+    }
+
+    /// The symmetric indefinite factorization `P a P^T = L B L^T` (same
+    /// pattern, pivoting within supernodes).
+    fn factor_indefinite(&mut self, a: &SparseTangent) -> Lblt {
+        self.gather(a);
+        let p = &self.pattern;
+        let n = a.n;
+        let lower = SparseColMatRef::new(p.lower.as_ref(), &self.values);
+        let (mut l, mut subdiag) = (vec![0.0; p.symbolic.len_val()], vec![0.0; n]);
+        let (mut forward, mut inverse) = (vec![0usize; n], vec![0usize; n]);
+        p.symbolic.factorize_numeric_intranode_lblt(
+            &mut l,
+            &mut subdiag,
+            &mut forward,
+            &mut inverse,
+            lower,
+            Side::Lower,
+            Par::Seq,
+            MemStack::new(&mut self.stack),
+            Default::default(),
+        );
+        Lblt { pattern: Arc::clone(p), l, subdiag, forward, inverse }
     }
 }
 
@@ -178,19 +221,26 @@ impl SparseSolver {
         Self::default()
     }
 
-    /// Factorize `a`: Cholesky first when `symmetric`, sparse LU when that
-    /// fails or the matrix is not symmetric. The symbolic analyses are kept
-    /// for the next call with the same pattern.
+    /// Factorize `a`: when `symmetric`, Cholesky, or `L B L^T` if that
+    /// fails; else sparse LU. The symbolic analyses are kept for the next
+    /// call with the same pattern.
     pub fn factor(&mut self, a: &SparseTangent, symmetric: bool) -> Result<Factor, LinearError> {
         self.factorizations += 1;
         if symmetric {
             if self.llt.is_none() {
                 self.llt = Some(CholeskyWork::new(a)?);
             }
-            if let Ok(f) = self.llt.as_mut().expect("set above").factor(a) {
-                return Ok(Factor::Llt(f));
-            }
+            let work = self.llt.as_mut().expect("set above");
+            return Ok(match work.factor(a) {
+                Ok(f) => Factor::Llt(f),
+                Err(_) => Factor::Lblt(work.factor_indefinite(a)),
+            });
         }
+        self.factor_lu(a)
+    }
+
+    /// Factorize `a` by sparse LU (any square matrix).
+    fn factor_lu(&mut self, a: &SparseTangent) -> Result<Factor, LinearError> {
         let sym = SymbolicSparseColMatRef::new_checked(a.n, a.n, &a.col_ptr, None, &a.row_idx);
         let mat = SparseColMatRef::new(sym, &a.values);
         if self.lu.is_none() {
@@ -202,7 +252,7 @@ impl SparseSolver {
     }
 
     /// Solve `A x = b` in place (`rhs` holds `b` on entry, `x` on exit).
-    /// `symmetric` selects Cholesky first; a Cholesky solve that is not
+    /// `symmetric` selects Cholesky first; a symmetric solve that is not
     /// finite is retried with LU.
     pub fn solve(&mut self, a: &SparseTangent, symmetric: bool, rhs: &mut [f64]) -> Result<(), LinearError> {
         let b = rhs.to_vec();
@@ -210,9 +260,9 @@ impl SparseSolver {
         if f.solve(rhs).is_ok() {
             return Ok(());
         }
-        if matches!(f, Factor::Llt(_)) {
+        if !matches!(f, Factor::Lu(_)) {
             rhs.copy_from_slice(&b);
-            return self.factor(a, false)?.solve(rhs);
+            return self.factor_lu(a)?.solve(rhs);
         }
         Err(LinearError::NotFinite)
     }
@@ -226,18 +276,47 @@ pub struct Cholesky {
 
 impl Cholesky {
     /// Solve `A X = B` in place (`rhs` holds `B` on entry, `X` on exit).
-    pub fn solve_in_place(&self, mut rhs: MatMut<'_, f64>) {
+    pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
+        self.pattern.solve_permuted(rhs, |x, stack| {
+            LltRef::new(&self.pattern.symbolic, &self.l).solve_in_place_with_conj(Conj::No, x, Par::Seq, stack)
+        });
+    }
+}
+
+/// A sparse symmetric indefinite factorization `P A P^T = L B L^T` (see the
+/// module docs), on the Cholesky analysis of the pattern.
+pub struct Lblt {
+    pattern: Arc<CholeskyPattern>,
+    l: Vec<f64>,
+    subdiag: Vec<f64>,
+    forward: Vec<usize>,
+    inverse: Vec<usize>,
+}
+
+impl Lblt {
+    /// Solve `A X = B` in place (`rhs` holds `B` on entry, `X` on exit).
+    pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
         let p = &self.pattern;
-        let mut x = Mat::from_fn(rhs.nrows(), rhs.ncols(), |i, j| rhs[(p.perm[i], j)]);
-        let mut stack = MemBuffer::new(p.symbolic.solve_in_place_scratch::<f64>(rhs.ncols(), Par::Seq));
-        LltRef::new(&p.symbolic, &self.l).solve_in_place_with_conj(
-            Conj::No,
-            x.as_mut(),
-            Par::Seq,
-            MemStack::new(&mut stack),
-        );
+        let perm = PermRef::new_checked(&self.forward, &self.inverse, self.forward.len());
+        p.solve_permuted(rhs, |x, stack| {
+            IntranodeLbltRef::new(&p.symbolic, &self.l, &self.subdiag, perm).solve_in_place_with_conj(
+                Conj::No,
+                x,
+                Par::Seq,
+                stack,
+            )
+        });
+    }
+}
+
+impl CholeskyPattern {
+    /// `rhs <- P^T S(P rhs)`, with `S` the solve of the permuted system.
+    fn solve_permuted(&self, mut rhs: MatMut<'_, f64>, solve: impl FnOnce(MatMut<'_, f64>, &mut MemStack)) {
+        let mut x = Mat::from_fn(rhs.nrows(), rhs.ncols(), |i, j| rhs[(self.perm[i], j)]);
+        let mut stack = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(rhs.ncols(), Par::Seq));
+        solve(x.as_mut(), MemStack::new(&mut stack));
         for j in 0..rhs.ncols() {
-            for (k, &i) in p.perm.iter().enumerate() {
+            for (k, &i) in self.perm.iter().enumerate() {
                 rhs[(i, j)] = x[(k, j)];
             }
         }
@@ -248,6 +327,8 @@ impl Cholesky {
 pub enum Factor {
     /// Sparse Cholesky.
     Llt(Cholesky),
+    /// Sparse symmetric indefinite `L B L^T`.
+    Lblt(Lblt),
     /// Sparse LU with partial pivoting.
     Lu(Box<Lu<usize, f64>>),
 }
@@ -256,6 +337,7 @@ impl std::fmt::Debug for Factor {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {
             Self::Llt(_) => "Factor::Llt",
+            Self::Lblt(_) => "Factor::Lblt",
             Self::Lu(_) => "Factor::Lu",
         })
     }
@@ -264,12 +346,18 @@ impl std::fmt::Debug for Factor {
 impl Factor {
     /// Solve `A x = b` in place.
     pub fn solve(&self, rhs: &mut [f64]) -> Result<(), LinearError> {
-        let m = faer::ColMut::from_slice_mut(rhs).as_mat_mut();
+        self.solve_columns(faer::ColMut::from_slice_mut(rhs).as_mat_mut())
+    }
+
+    /// Solve `A X = B` in place for the columns of `rhs`; an error if the
+    /// solution is not finite.
+    pub fn solve_columns(&self, mut rhs: MatMut<'_, f64>) -> Result<(), LinearError> {
         match self {
-            Self::Llt(f) => f.solve_in_place(m),
-            Self::Lu(f) => f.solve_in_place(m),
+            Self::Llt(f) => f.solve_in_place(rhs.as_mut()),
+            Self::Lblt(f) => f.solve_in_place(rhs.as_mut()),
+            Self::Lu(f) => f.solve_in_place(rhs.as_mut()),
         }
-        if rhs.iter().all(|v| v.is_finite()) {
+        if (0..rhs.ncols()).all(|j| (0..rhs.nrows()).all(|i| rhs[(i, j)].is_finite())) {
             Ok(())
         } else {
             Err(LinearError::NotFinite)
@@ -284,4 +372,58 @@ pub fn cholesky(a: &SparseTangent) -> Result<Factor, LinearError> {
         .factor(a)
         .map_err(|e| LinearError::Factorization(format!("not positive definite ({e:?})")))?;
     Ok(Factor::Llt(f))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::formulation::{FormulationKind, Material};
+    use crate::mesh::{Mesh, Placement};
+    use crate::model::Model;
+
+    /// `K - sigma M` of a free 3 x 2 plate with `sigma` between its
+    /// eigenvalues: symmetric, indefinite (the rigid modes and the lowest
+    /// elastic ones are below `sigma`), nonsingular.
+    fn shifted() -> SparseTangent {
+        let m = Material { youngs_modulus: 2.0e7, poisson_ratio: 0.3, density: 1000.0, thickness: 0.01 };
+        let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
+        let f = FormulationKind::LocalCauchy.build(mesh.element(), &m, 5, (mesh.placement.e1, mesh.placement.e2));
+        let model = Model::new(mesh, m, f, vec![], &[]);
+        let mut a = crate::solver::modal::stiffness_about(&model, &vec![0.0; model.mesh.n_coords()], 0.0);
+        let mass = model.mass_matrix();
+        assert_eq!((&a.col_ptr, &a.row_idx), (&mass.col_ptr, &mass.row_idx));
+        let sigma = (2.0 * std::f64::consts::PI * 40.0f64).powi(2);
+        for (k, mk) in a.values.iter_mut().zip(&mass.values) {
+            *k -= sigma * mk;
+        }
+        a
+    }
+
+    /// `|A y - b| / |b|` (max norms).
+    fn residual(a: &SparseTangent, y: &[f64], b: &[f64]) -> f64 {
+        let mut ay = vec![0.0; a.n];
+        a.mul_vec(y, &mut ay);
+        let big = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        ay.iter().zip(b).fold(0.0f64, |m, (p, q)| m.max((p - q).abs())) / big
+    }
+
+    #[test]
+    fn an_indefinite_symmetric_matrix_is_solved_by_lblt() {
+        let a = shifted();
+        let x: Vec<f64> = (0..a.n).map(|i| ((i * 37) % 11) as f64 - 5.0).collect();
+        let mut b = vec![0.0; a.n];
+        a.mul_vec(&x, &mut b);
+        let mut solver = SparseSolver::new();
+        let f = solver.factor(&a, true).expect("factorized");
+        assert!(matches!(f, Factor::Lblt(_)), "{f:?}: Cholesky should fail on an indefinite matrix");
+        let mut y = b.clone();
+        f.solve(&mut y).expect("finite");
+        let r = residual(&a, &y, &b);
+        assert!(r < 1e-13, "L B L^T solve leaves a residual of {r:e}");
+        // LU of the same matrix: a residual as small.
+        let mut z = b.clone();
+        solver.factor(&a, false).expect("LU").solve(&mut z).expect("finite");
+        let r = residual(&a, &z, &b);
+        assert!(r < 1e-13, "LU solve leaves a residual of {r:e}");
+    }
 }

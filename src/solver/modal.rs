@@ -94,7 +94,6 @@
 use super::linear::{Factor, LinearError, SparseSolver};
 use super::statics::{self, StaticError, StaticOptions};
 use crate::model::{Model, SparseTangent};
-use faer::linalg::solvers::Solve;
 use faer::linalg::triangular_solve::{solve_lower_triangular_in_place, solve_upper_triangular_in_place};
 use faer::{Col, Mat, MatRef, Par, Side};
 
@@ -660,14 +659,7 @@ impl Basis {
 
 /// `rhs <- (K - sigma M)^-1 rhs` with the factorization of `K - sigma M`.
 fn solve_in_place(factor: &Factor, rhs: &mut Mat<f64>) -> Result<(), ModalError> {
-    match factor {
-        Factor::Llt(f) => f.solve_in_place(rhs.as_mut()),
-        Factor::Lu(f) => f.solve_in_place(rhs.as_mut()),
-    }
-    if (0..rhs.ncols()).any(|j| rhs.col_as_slice(j).iter().any(|v| !v.is_finite())) {
-        return Err(LinearError::NotFinite.into());
-    }
-    Ok(())
+    Ok(factor.solve_columns(rhs.as_mut())?)
 }
 
 /// The shift-invert block Krylov iteration (module docs); the `modes`
