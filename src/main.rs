@@ -274,8 +274,21 @@ fn load(path: Option<&PathBuf>, overrides: &Overrides) -> Result<(Scenario, Opti
 fn describe(s: &Scenario) -> String {
     let model_free = lamina::model::DofMap::new(&s.mesh(), &s.supports).n_free();
     let (nx, ny) = s.elements;
+    let parts = if s.bodies.is_empty() && s.joints.is_empty() {
+        String::new()
+    } else {
+        format!(", {} bodies, {} joints", s.bodies.len(), s.joints.len())
+    };
+    if !s.plate {
+        return format!(
+            "{} analysis, no plate{parts} ({} coordinates), {} loads",
+            s.analysis.name(),
+            12 * s.bodies.len(),
+            s.loads.len()
+        );
+    }
     format!(
-        "{} analysis, formulation {}, {} x {} elements, {} nodes, {} coordinates ({} free), {} supports, {} loads, {} sensors",
+        "{} analysis, formulation {}, {} x {} elements, {} nodes, {} coordinates ({} free), {} supports, {} loads, {} sensors{parts}",
         s.analysis.name(),
         s.formulation.name(),
         nx,
@@ -464,8 +477,8 @@ fn main() -> ExitCode {
                     let [ux, uy, uz] = v.displacement;
                     println!("sensor {n}: position ({x:.6e}, {y:.6e}, {z:.6e}) m, displacement ({ux:.6e}, {uy:.6e}, {uz:.6e}) m");
                 }
-                if let (Some(e), Some(kh), Some(l)) =
-                    (summary.max_membrane_strain, summary.max_curvature_thickness, summary.min_membrane_stretch)
+                if let (Some(e), Some(kh), Some(l), true) =
+                    (summary.max_membrane_strain, summary.max_curvature_thickness, summary.min_membrane_stretch, s.plate)
                 {
                     println!(
                         "largest membrane strain {:.3} %, largest curvature x thickness {:.3e}, smallest stretch {l:.4}",

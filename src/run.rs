@@ -7,12 +7,17 @@
 //! run in the same directory is removed before anything else, so it can
 //! never vouch for this one.
 
+use crate::model::body::RigidBody;
 use crate::model::range::{StrainExtremes, StrainProbe};
 use crate::model::Model;
 use crate::output::csv::CsvWriter;
+use crate::output::multibody::{Momentum, MultibodyProbe, Snapshot};
 use crate::output::vtk::VtkWriter;
 use crate::output::writer::{OutputFiles, OutputStep, OutputThread, Written};
-use crate::output::{self, EnergySummary, LoadStepSummary, ModalSummary, SensorReadings, SensorValue, Summary};
+use crate::output::{
+    self, ConstraintSummary, EnergySummary, LoadStepSummary, ModalSummary, MomentumSummary, SensorReadings,
+    SensorValue, Summary,
+};
 use crate::scenario::{Analysis, Overrides, Scenario, Sensor};
 use crate::solver::dynamics::{
     Damping, DynamicError, DynamicOptions, DynamicStats, Energies, IntegratorState, Observer, System,
@@ -158,6 +163,23 @@ pub struct RecorderState {
     /// The largest strains of the output steps so far.
     #[serde(default)]
     pub extremes: StrainExtremes,
+    /// Bodies and joints: each joint's last angle (continued across +-pi),
+    /// the momentum at the first output and the largest drifts so far.
+    #[serde(default)]
+    pub multibody: MultibodyTrack,
+}
+
+/// What the recorder keeps of bodies and joints between output steps.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MultibodyTrack {
+    /// Each joint's last angle [rad] (`None` for joints without one).
+    pub angles: Vec<Option<f64>>,
+    /// The momentum at the first output.
+    pub initial: Option<Momentum>,
+    /// Largest linear and angular momentum drifts (see [`MomentumSummary`]).
+    pub drift: (f64, f64),
+    /// The last output step's bodies, joints and momentum.
+    pub last: Option<Snapshot>,
 }
 
 /// Go on with the dynamic run whose outputs are in `dir`, from its last
@@ -243,8 +265,8 @@ fn run_on_pool(
     let mut summary = Summary {
         analysis: scenario.analysis.name().to_string(),
         formulation: scenario.formulation.name().to_string(),
-        elements: [scenario.elements.0, scenario.elements.1],
-        coordinates: model.n_free(),
+        elements: if scenario.plate { [scenario.elements.0, scenario.elements.1] } else { [0, 0] },
+        coordinates: model.n_system(),
         wall_time_s: 0.0,
         status: "ok".to_string(),
         sensors: SensorReadings::new(),
@@ -266,6 +288,11 @@ fn run_on_pool(
         max_membrane_strain: None,
         max_curvature_thickness: None,
         min_membrane_stretch: None,
+        bodies: None,
+        joints: None,
+        constraints: None,
+        momentum: None,
+        initial_projection: None,
         warnings: Vec::new(),
     };
     let start = Instant::now();
@@ -322,8 +349,22 @@ fn run_on_pool(
             if let Some(stats) = &r.stats {
                 fill_dynamic(&mut summary, stats);
             }
+            if let Some((track, held)) = &r.multibody {
+                if let Some(last) = &track.last {
+                    summary.bodies = Some(last.bodies.clone());
+                    summary.joints = Some(last.joints.clone());
+                    summary.momentum = track.initial.map(|initial| MomentumSummary {
+                        initial,
+                        r#final: last.momentum,
+                        max_linear_drift: track.drift.0,
+                        max_angular_drift: track.drift.1,
+                    });
+                }
+                summary.constraints = Some(*held);
+                summary.initial_projection = r.stats.as_ref().map(|s| s.initial_projection);
+            }
             summary.sensors = r.sensors;
-            if let Some(e) = &r.extremes {
+            if let (Some(e), true) = (&r.extremes, scenario.plate) {
                 report_range(&mut summary, e, scenario, "t");
             }
             stopped = r.stopped;
@@ -494,6 +535,10 @@ struct Recorder<'a> {
     scenario: &'a Scenario,
     dir: PathBuf,
     next_checkpoint: f64,
+    /// Bodies and joints: the probe, the last multipliers, and the track.
+    probe: Option<MultibodyProbe>,
+    lambda: Vec<f64>,
+    track: MultibodyTrack,
 }
 
 impl Recorder<'_> {
@@ -518,6 +563,7 @@ impl Recorder<'_> {
                 vtk_series: Vec::new(),
                 next_checkpoint: self.next_checkpoint,
                 extremes: StrainExtremes::default(),
+                multibody: self.track.clone(),
             },
             integrator: state,
         };
@@ -569,6 +615,31 @@ impl Observer for Recorder<'_> {
                 self.energy_scale
             )));
         }
+        let multibody = match &self.probe {
+            None => None,
+            Some(p) => {
+                let mut track = self.track.clone();
+                let (bodies, joints, snap) = p.rows(self.model, t, x, v, &self.lambda, &mut track.angles);
+                if bodies.iter().chain(&joints).any(|z| !z.is_finite()) {
+                    return Err(diverged("a body or joint value is not finite".into()));
+                }
+                let m0 = *track.initial.get_or_insert(snap.momentum);
+                let drift = |now: &[f64; 3], then: &[f64; 3]| {
+                    let d = crate::math::norm(&crate::math::sub(now, then));
+                    let size = crate::math::norm(then);
+                    if size > 0.0 {
+                        d / size
+                    } else {
+                        d
+                    }
+                };
+                track.drift.0 = track.drift.0.max(drift(&snap.momentum.linear, &m0.linear));
+                track.drift.1 = track.drift.1.max(drift(&snap.momentum.angular, &m0.angular));
+                track.last = Some(snap);
+                self.track = track;
+                Some((bodies, joints))
+            }
+        };
         self.energy_scale = self.energy_scale.max(present);
         let step = OutputStep {
             t,
@@ -577,6 +648,7 @@ impl Observer for Recorder<'_> {
             sensors: row,
             energy: energy_row,
             readings: readings.clone(),
+            multibody,
         };
         self.writer.step(step)?;
         self.last = readings;
@@ -585,6 +657,11 @@ impl Observer for Recorder<'_> {
         self.max_drift = self.max_drift.max((e.balance() - first).abs());
         self.last_energies = *e;
         Ok(())
+    }
+
+    fn multipliers(&mut self, lambda: &[f64]) {
+        self.lambda.clear();
+        self.lambda.extend_from_slice(lambda);
     }
 
     fn checkpoint(&mut self, t: f64, state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
@@ -619,12 +696,24 @@ struct DynamicOutcome {
     /// [`Observer::stopped`] before they stop; had the checkpoint failed,
     /// the run would have ended with that error instead).
     stopped: Option<f64>,
+    /// Bodies and joints: what the recorder tracked, and how well the
+    /// joints held.
+    multibody: Option<(MultibodyTrack, ConstraintSummary)>,
 }
 
 /// The files a dynamic run writes into its directory (`plate_NNNNNN.vtu`
 /// besides these).
-const DYNAMIC_FILES: [&str; 7] =
-    ["plate.pvd", "sensors.csv", "energy.csv", "sensors.png", "energy.png", "plate.png", CHECKPOINT];
+const DYNAMIC_FILES: [&str; 9] = [
+    "plate.pvd",
+    "sensors.csv",
+    "energy.csv",
+    "bodies.csv",
+    "joints.csv",
+    "sensors.png",
+    "energy.png",
+    "plate.png",
+    CHECKPOINT,
+];
 
 /// Remove what an earlier dynamic run left in `dir`: the files of
 /// [`DYNAMIC_FILES`] (unless `keep_files`, when resuming) and every
@@ -662,6 +751,7 @@ fn dynamic(
         extremes: None,
         error: Some(e),
         stopped: None,
+        multibody: None,
     };
     let (recorded, state) = match checkpoint {
         Some(ck) => (ck.recorder, Some(ck.integrator)),
@@ -697,7 +787,19 @@ fn dynamic(
         Ok(w) => w,
         Err(e) => return fail(format!("cannot write energy.csv: {e}")),
     };
-    let vtk = scenario.output.vtk.then(|| {
+    let probe = MultibodyProbe::new(model);
+    let multibody_csv = match &probe {
+        None => None,
+        Some(_) => {
+            let bodies = open("bodies.csv", &MultibodyProbe::body_columns(model));
+            let joints = open("joints.csv", &MultibodyProbe::joint_columns(model));
+            match (bodies, joints) {
+                (Ok(b), Ok(j)) => Some((b, j)),
+                (Err(e), _) | (_, Err(e)) => return fail(format!("cannot write bodies.csv or joints.csv: {e}")),
+            }
+        }
+    };
+    let vtk = (scenario.output.vtk && scenario.plate).then(|| {
         let mut w = VtkWriter::new(&model.mesh, dir).precision(scenario.output.vtk_precision);
         w.restore_series(recorded.vtk_series);
         w
@@ -707,8 +809,10 @@ fn dynamic(
         thickness: model.material.thickness,
         sensors_csv,
         energy_csv,
+        multibody_csv,
         vtk,
         plots: scenario.output.plots,
+        plate: scenario.plate,
         dir: dir.to_path_buf(),
         t_end: opts.t_end,
         written: Written {
@@ -725,9 +829,15 @@ fn dynamic(
         Ok(w) => w,
         Err(e) => return fail(e),
     };
-    let mut x = vec![0.0; model.n_free()];
-    let mut v = vec![0.0; model.n_free()];
-    model.dofs.restrict(&scenario.initial.coordinates(&model.mesh), &mut v);
+    let (nf, ns) = (model.n_free(), model.n_system());
+    let mut x = vec![0.0; ns];
+    let mut v = vec![0.0; ns];
+    model.dofs.restrict(&scenario.initial.coordinates(&model.mesh), &mut v[..nf]);
+    for (k, b) in scenario.bodies.iter().enumerate() {
+        let vb = RigidBody::velocities(&b.body.q0, &b.velocity, &b.angular_velocity);
+        v[nf + 12 * k..nf + 12 * (k + 1)].copy_from_slice(&vb);
+    }
+    let lambda = vec![0.0; sys.constraints.as_ref().map_or(0, |c| c.len())];
     let mut rec = Recorder {
         model,
         sensors: &scenario.sensors,
@@ -744,6 +854,9 @@ fn dynamic(
         scenario,
         dir: dir.to_path_buf(),
         next_checkpoint: recorded.next_checkpoint,
+        probe,
+        lambda,
+        track: recorded.multibody,
     };
     let result = match (integrator, state) {
         ("generalized-alpha", None) => generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
@@ -757,12 +870,27 @@ fn dynamic(
         _ => Err(DynamicError::Options("the checkpoint was written by another integrator".into())),
     };
     // Whatever happened, what was handed over is written and the series closed.
-    let Recorder { writer, last, last_t, stats: mut partial, first_balance, max_drift, last_energies, .. } = rec;
+    let Recorder { writer, last, last_t, stats: mut partial, first_balance, max_drift, last_energies, track, .. } = rec;
+    let multibody = sys.constraints.as_ref().map(|c| {
+        let held = ConstraintSummary {
+            max_position_violation: c.max_position_violation,
+            max_orientation_violation: c.max_orientation_violation,
+            max_velocity_violation: c.max_velocity_violation,
+        };
+        (track, held)
+    });
     let (written, post) = writer.finish();
     let extremes = written.as_ref().map(|w| w.extremes);
     let error = match (result, post) {
         (Ok(stats), None) => {
-            return DynamicOutcome { stats: Some(stats), sensors: last, extremes, error: None, stopped: None };
+            return DynamicOutcome {
+                stats: Some(stats),
+                sensors: last,
+                extremes,
+                error: None,
+                stopped: None,
+                multibody,
+            };
         }
         (Ok(_), Some(p)) => Err(p),
         (Err(e), None) => Ok(e),
@@ -788,5 +916,5 @@ fn dynamic(
         Ok(e) => (e.to_string(), None),
         Err(e) => (e, None),
     };
-    DynamicOutcome { stats: Some(partial), sensors, extremes, error: Some(message), stopped }
+    DynamicOutcome { stats: Some(partial), sensors, extremes, error: Some(message), stopped, multibody }
 }

@@ -7,8 +7,8 @@ use lamina::scenario::Scenario;
 /// Arbitrary bytes, read as UTF-8 (invalid sequences replaced), through the
 /// scenario parser: a scenario or a clean error — a non-empty, one-line
 /// message naming the file — never a panic. A small accepted scenario is
-/// also built into a model (mesh, formulation, supports, loads), which must
-/// not panic either.
+/// also built into a model (mesh, formulation, supports, loads, bodies and
+/// joints), which must not panic either.
 pub fn check(data: &[u8]) {
     let text = String::from_utf8_lossy(data);
     match Scenario::parse(&text, "fuzz.toml") {
@@ -16,7 +16,9 @@ pub fn check(data: &[u8]) {
             let (nx, ny) = s.elements;
             if nx * ny <= 64 {
                 let model = s.build_model();
-                assert!(model.n_free() > 0, "validation lets no all-fixed model through");
+                // Something moves: the plate, or (a file of bodies alone) the bodies.
+                let moving = if s.plate { model.n_free() } else { model.n_system() };
+                assert!(moving > 0, "validation lets no all-fixed model through");
             }
         }
         Err(e) => {

@@ -3,6 +3,8 @@
 //! force and tangent, energies).
 
 pub mod assembly;
+pub mod body;
+pub mod joint;
 pub mod loads;
 pub mod mass;
 pub mod range;
@@ -72,6 +74,28 @@ pub struct Model {
     pub loads: LoadSet,
     /// Reference coordinates (full).
     pub q_ref: Vec<f64>,
+    /// Rigid bodies and joints (none for a plate alone).
+    pub multibody: Multibody,
+}
+
+/// Rigid bodies and the joints between them, the plate and the ground
+/// (MULTIBODY.md). Their coordinates follow the plate's free ones in the
+/// solvers' vectors, 12 per body ([`body`]).
+#[derive(Clone, Debug, Default)]
+pub struct Multibody {
+    /// The bodies.
+    pub bodies: Vec<body::RigidBody>,
+    /// The joints.
+    pub joints: Vec<joint::Joint>,
+    /// Gravity acting on the bodies [m/s^2].
+    pub gravity: crate::math::Vec3,
+}
+
+impl Multibody {
+    /// `true` if there is nothing but the plate.
+    pub fn is_empty(&self) -> bool {
+        self.bodies.is_empty() && self.joints.is_empty()
+    }
 }
 
 impl Model {
@@ -86,7 +110,32 @@ impl Model {
         let q_ref = mesh.reference_coordinates();
         let dofs = DofMap::new(&mesh, &supports);
         let loads = LoadSet::new(&mesh, material.areal_density(), loads);
-        Self { mesh, material, formulation, supports, dofs, loads, q_ref }
+        Self { mesh, material, formulation, supports, dofs, loads, q_ref, multibody: Multibody::default() }
+    }
+
+    /// Where the system's coordinates are (plate, then bodies).
+    pub fn layout(&self) -> joint::Layout<'_> {
+        joint::Layout { mesh: &self.mesh, dofs: &self.dofs, q_ref: &self.q_ref }
+    }
+
+    /// Number of the system's coordinates: the plate's free ones and 12 per body.
+    pub fn n_system(&self) -> usize {
+        self.n_free() + body::BODY_COORDS * self.multibody.bodies.len()
+    }
+
+    /// All constraint equations of the system: the bodies' orthonormality,
+    /// then the joints' in order, with the range of each joint's.
+    pub fn constraint_equations(&self) -> (Vec<joint::Equation>, Vec<std::ops::Range<usize>>) {
+        let layout = self.layout();
+        let mut eqs: Vec<joint::Equation> =
+            (0..self.multibody.bodies.len()).flat_map(|b| joint::orthonormality(&layout, b)).collect();
+        let mut ranges = Vec::new();
+        for j in &self.multibody.joints {
+            let start = eqs.len();
+            eqs.extend(j.equations.iter().cloned());
+            ranges.push(start..eqs.len());
+        }
+        (eqs, ranges)
     }
 
     /// Number of free coordinates.

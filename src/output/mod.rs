@@ -7,6 +7,7 @@
 //! output step: complete up to the last output step at any time.
 
 pub mod csv;
+pub mod multibody;
 pub mod plots;
 pub mod vtk;
 pub mod writer;
@@ -117,9 +118,51 @@ pub struct Summary {
     /// material softens in compression, see [`crate::model::range`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub min_membrane_stretch: Option<f64>,
+    /// Bodies at the end (MULTIBODY.md).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bodies: Option<std::collections::BTreeMap<String, multibody::BodySummary>>,
+    /// Joint reactions at the end.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub joints: Option<std::collections::BTreeMap<String, multibody::JointSummary>>,
+    /// How well the joints held.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub constraints: Option<ConstraintSummary>,
+    /// The whole system's momentum.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub momentum: Option<MomentumSummary>,
+    /// Largest change of an initial velocity coordinate when projected
+    /// onto the joints [m/s].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub initial_projection: Option<f64>,
     /// What the user should know about the results: a small-strain
     /// formulation taken past its range, for one (empty if nothing).
     pub warnings: Vec<String>,
+}
+
+/// How well the joints held over a run (largest residuals after the
+/// projections, `solver::constraints`).
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct ConstraintSummary {
+    /// Points that should coincide [m].
+    pub max_position_violation: f64,
+    /// Directions that should be orthonormal, perpendicular or equal [-].
+    pub max_orientation_violation: f64,
+    /// `|G v|` after the velocity projections [m/s].
+    pub max_velocity_violation: f64,
+}
+
+/// The whole system's momentum over a run (about the global origin).
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct MomentumSummary {
+    /// At the first output.
+    pub initial: multibody::Momentum,
+    /// At the last.
+    pub r#final: multibody::Momentum,
+    /// Largest `|P - P0|` over the outputs, relative to `|P0|` (absolute
+    /// where that is zero).
+    pub max_linear_drift: f64,
+    /// The same for the angular momentum.
+    pub max_angular_drift: f64,
 }
 
 /// How a modal analysis was computed (`solver::modal`).

@@ -45,6 +45,9 @@ pub struct OutputStep {
     pub energy: Vec<f64>,
     /// The sensor readings (what the summary reports of the last step).
     pub readings: SensorReadings,
+    /// The rows of `bodies.csv` and `joints.csv` (`t` first), when the
+    /// model has bodies or joints.
+    pub multibody: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 /// What the writer has done so far: the part of a checkpoint that it owns.
@@ -86,10 +89,14 @@ pub struct OutputFiles {
     pub sensors_csv: CsvWriter,
     /// `energy.csv`.
     pub energy_csv: CsvWriter,
+    /// `bodies.csv` and `joints.csv`, when the model has bodies or joints.
+    pub multibody_csv: Option<(CsvWriter, CsvWriter)>,
     /// The VTK series, if written.
     pub vtk: Option<VtkWriter>,
     /// Draw `sensors.png`, `energy.png` and `plate.png` at the end.
     pub plots: bool,
+    /// `false` for a file of bodies alone: no plate snapshots.
+    pub plate: bool,
     /// The output directory.
     pub dir: PathBuf,
     /// End time of the run [s] (spaces the snapshots).
@@ -213,8 +220,14 @@ fn write_step(f: &mut OutputFiles, probe: &StrainProbe, s: &OutputStep) -> Resul
     f.energy_csv.row(&s.energy).map_err(|e| io(e, &f.energy_csv))?;
     f.sensors_csv.flush().map_err(|e| io(e, &f.sensors_csv))?;
     f.energy_csv.flush().map_err(|e| io(e, &f.energy_csv))?;
+    if let (Some((bodies, joints)), Some((b, j))) = (&mut f.multibody_csv, &s.multibody) {
+        for (csv, row) in [(bodies, b), (joints, j)] {
+            csv.row(row).map_err(|e| io(e, csv))?;
+            csv.flush().map_err(|e| io(e, csv))?;
+        }
+    }
     let next = w.shapes.len() as f64 * f.t_end / (SNAPSHOTS - 1) as f64;
-    if w.shapes.len() < SNAPSHOTS && s.t >= next - 1e-9 * f.t_end {
+    if f.plate && w.shapes.len() < SNAPSHOTS && s.t >= next - 1e-9 * f.t_end {
         w.shapes.push((s.t, lines(&f.mesh, &s.q)));
     }
     w.extremes.merge(&probe.extremes(&f.mesh, &s.q, s.t));
@@ -255,6 +268,8 @@ mod tests {
             sensors_csv: CsvWriter::create(&dir.join("sensors.csv"), &cols(2)).unwrap(),
             energy_csv: CsvWriter::create(&dir.join("energy.csv"), &cols(2)).unwrap(),
             vtk: vtk.then(|| VtkWriter::new(&mesh, dir)),
+            multibody_csv: None,
+            plate: true,
             thickness: 0.01,
             plots: false,
             dir: dir.to_path_buf(),
@@ -267,7 +282,15 @@ mod tests {
     fn step(f: &OutputFiles, t: f64) -> OutputStep {
         let q = f.mesh.reference_coordinates();
         let v = vec![0.0; q.len()];
-        OutputStep { t, q, v, sensors: vec![t, 1.0], energy: vec![t, 2.0], readings: SensorReadings::new() }
+        OutputStep {
+            t,
+            q,
+            v,
+            sensors: vec![t, 1.0],
+            energy: vec![t, 2.0],
+            readings: SensorReadings::new(),
+            multibody: None,
+        }
     }
 
     fn scratch(tag: &str) -> PathBuf {

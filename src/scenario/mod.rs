@@ -10,10 +10,12 @@ pub mod schema;
 
 use crate::formulation::{Continuum, FormulationKind, Material};
 use crate::mesh::{Edge, Mesh, Placement};
+use crate::model::body::{inertia_tensor, BodyError, RigidBody};
+use crate::model::joint::{Joint, JointKind, JointSpec, Layout, Side};
 use crate::model::{Load, Model, Slot, Support};
 use crate::output::vtk::Precision;
 use crate::solver::modal::{About, Method, DENSE_MAX};
-use schema::{AnalysisSpec, FileSpec, LoadSpec, SupportSpec};
+use schema::{AnalysisSpec, FileSpec, LoadSpec, SideSpec, SupportSpec};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
@@ -158,6 +160,17 @@ impl InitialVelocity {
     }
 }
 
+/// A rigid body of the scenario and its motion at `t = 0`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyStart {
+    /// The body.
+    pub body: RigidBody,
+    /// Velocity of its centre of mass [m/s].
+    pub velocity: crate::math::Vec3,
+    /// Angular velocity, global [rad/s].
+    pub angular_velocity: crate::math::Vec3,
+}
+
 /// A checked scenario: every value physical, every reference on the plate.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scenario {
@@ -191,6 +204,13 @@ pub struct Scenario {
     pub output: OutputSpec,
     /// Initial velocity field (dynamic analyses).
     pub initial: InitialVelocity,
+    /// `false` for a file of bodies alone (its model holds a 1 x 1 plate
+    /// with no free coordinate and writes no plate output).
+    pub plate: bool,
+    /// Rigid bodies with their initial velocities (MULTIBODY.md).
+    pub bodies: Vec<BodyStart>,
+    /// Joints, as given (built into equations by [`Scenario::build_model`]).
+    pub joints: Vec<JointSpec>,
     /// The text it was parsed from and the command-line overrides applied
     /// (a checkpoint keeps both, so that a run resumes from its directory
     /// alone).
@@ -220,6 +240,12 @@ struct Checker<'a> {
 
 /// Span given to values that come from the command line, not the file.
 const OVERRIDE: usize = usize::MAX;
+
+/// A value that comes from elsewhere than the file (an override, or the
+/// stand-in plate of a file of bodies alone).
+fn over<T>(x: T) -> Spanned<T> {
+    Spanned::new(OVERRIDE..OVERRIDE, x)
+}
 
 /// `text` fit for a one-line message: control characters (a line break
 /// inside a quoted value, a stray `\r` in a header) escaped, and at most
@@ -352,9 +378,71 @@ impl Scenario {
             let key = schema::key_path(src, e.span().map(|s| s.start), &message);
             ck.err(e.span(), &key, message)
         })?;
+        // A file of bodies alone (MULTIBODY.md): no plate takes part. The
+        // model still holds one, 1 x 1 and clamped on two edges, which has
+        // no free coordinate and writes no plate output.
+        let plate = spec.plate.is_some();
+        if !plate {
+            if spec.body.is_empty() {
+                return Err(ck.err(Some(0..0), "plate", "missing field `plate`"));
+            }
+            let table = spec
+                .support
+                .first()
+                .map(|s| ("support[0]", s.kind.span()))
+                .or_else(|| spec.sensor.first().map(|s| ("sensor[0]", s.name.span())))
+                .or_else(|| {
+                    spec.load
+                        .iter()
+                        .position(|l| l.kind.get_ref() != "gravity")
+                        .map(|i| ("load", spec.load[i].kind.span()))
+                });
+            if let Some((key, span)) = table {
+                return Err(ck.err(
+                    Some(span),
+                    key,
+                    "this file has no [plate]: only gravity loads and body sensors apply",
+                ));
+            }
+            if let Some(m) = &spec.material {
+                return Err(ck.err(
+                    Some(m.density.span()),
+                    "material",
+                    "this file has no [plate]: [material] has nothing to apply to",
+                ));
+            }
+            spec.plate = Some(schema::PlateSpec {
+                size: over([1.0, 1.0]),
+                thickness: over(0.01),
+                elements: over([1, 1]),
+                origin: None,
+                x_axis: None,
+                y_axis: None,
+            });
+            spec.material = Some(schema::MaterialSpec {
+                youngs_modulus: over(1.0e9),
+                poisson_ratio: over(0.3),
+                density: over(1000.0),
+                damping_mass: None,
+                damping_stiffness: None,
+            });
+            for edge in ["x0", "x1"] {
+                spec.support.push(SupportSpec {
+                    kind: over("clamped".to_string()),
+                    edge: Some(over(edge.to_string())),
+                    point: None,
+                    slots: None,
+                    components: None,
+                    offsets: None,
+                });
+            }
+        }
+        if spec.material.is_none() {
+            return Err(ck.err(Some(0..0), "material", "missing field `material`"));
+        }
         overrides.apply(&mut spec);
         // [plate]
-        let p = &spec.plate;
+        let p = spec.plate.as_ref().expect("set above");
         let [lx, ly] = ck.finite(&p.size, "plate.size")?;
         if lx <= 0.0 || ly <= 0.0 {
             return Err(ck.err(
@@ -392,7 +480,7 @@ impl Scenario {
             ck.err(span, "plate.y_axis", "x_axis and y_axis must be non-zero and not parallel")
         })?;
         // [material]
-        let m = &spec.material;
+        let m = spec.material.as_ref().expect("checked above");
         let youngs_modulus = ck.positive(&m.youngs_modulus, "material.youngs_modulus", "Pa")?;
         let nu = *m.poisson_ratio.get_ref();
         if !(nu > -1.0 && nu < 0.5) {
@@ -589,6 +677,7 @@ impl Scenario {
             }
         }
         consistency(&ck, &spec, &mesh, &supports, &analysis, formulation)?;
+        let (bodies, joints) = multibody(&ck, &spec, &mesh, &supports, &analysis, &initial)?;
         let output = match &spec.output {
             None => OutputSpec {
                 dir: PathBuf::from("out"),
@@ -645,6 +734,9 @@ impl Scenario {
             sensors,
             output,
             initial,
+            plate,
+            bodies,
+            joints,
             source: src.to_string(),
             overrides: overrides.clone(),
         })
@@ -664,8 +756,219 @@ impl Scenario {
             self.quadrature,
             (self.placement.e1, self.placement.e2),
         );
-        Model::new(mesh, self.material, formulation, self.supports.clone(), &self.loads)
+        let mut model = Model::new(mesh, self.material, formulation, self.supports.clone(), &self.loads);
+        if !self.bodies.is_empty() || !self.joints.is_empty() {
+            let bodies: Vec<RigidBody> = self.bodies.iter().map(|b| b.body.clone()).collect();
+            let layout = model.layout();
+            let joints = self
+                .joints
+                .iter()
+                .map(|j| Joint::new(j.clone(), &layout, &bodies).expect("checked when the scenario was read"))
+                .collect();
+            let gravity = self.loads.iter().fold([0.0; 3], |g, l| match l {
+                crate::model::Load::Gravity(a) => crate::math::add(&g, a),
+                _ => g,
+            });
+            model.multibody = crate::model::Multibody { bodies, joints, gravity };
+        }
+        model
     }
+}
+
+/// `[[body]]` and `[[joint]]` (MULTIBODY.md): checked, each joint built once
+/// on the plate's supports so that a joint whose sides do not meet, or that
+/// names what is not there, is an error with its line.
+fn multibody(
+    ck: &Checker,
+    spec: &FileSpec,
+    mesh: &Mesh,
+    supports: &[Support],
+    analysis: &Analysis,
+    initial: &InitialVelocity,
+) -> Result<(Vec<BodyStart>, Vec<JointSpec>), ScenarioError> {
+    if spec.body.is_empty() && spec.joint.is_empty() {
+        return Ok((Vec::new(), Vec::new()));
+    }
+    match analysis {
+        Analysis::Dynamic { integrator, dt, .. } => {
+            let span = spec.analysis.integrator.as_ref().map(|i| i.span()).or(Some(spec.analysis.kind.span()));
+            if integrator != "verlet" {
+                return Err(ck.err(
+                    span,
+                    "analysis.integrator",
+                    "bodies and joints run with integrator = \"verlet\" for now (generalized-alpha with joints is not implemented yet)",
+                ));
+            }
+            if dt.is_none() {
+                return Err(ck.err(
+                    spec.analysis.dt.as_ref().map(|d| d.span()).or(span),
+                    "analysis.dt",
+                    "dt = \"auto\" is not supported with bodies or joints yet: give a step [s]",
+                ));
+            }
+        }
+        _ => {
+            return Err(ck.err(
+                Some(spec.analysis.kind.span()),
+                "analysis.kind",
+                "bodies and joints take dynamic analyses only for now (static and modal analyses with joints are not implemented yet)",
+            ))
+        }
+    }
+    let name_ok = |n: &str| !n.is_empty() && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    let mut bodies: Vec<BodyStart> = Vec::new();
+    for (i, b) in spec.body.iter().enumerate() {
+        let key = format!("body[{i}]");
+        let name = b.name.get_ref().clone();
+        if !name_ok(&name) {
+            return Err(ck.err(
+                Some(b.name.span()),
+                &format!("{key}.name"),
+                "must be letters, digits, '_' or '-' (it names CSV columns)",
+            ));
+        }
+        if bodies.iter().any(|o| o.body.name == name) {
+            return Err(ck.err(
+                Some(b.name.span()),
+                &format!("{key}.name"),
+                format!("body name '{name}' is used twice"),
+            ));
+        }
+        let values = b.inertia.get_ref();
+        let inertia = inertia_tensor(values).ok_or_else(|| {
+            ck.err(
+                Some(b.inertia.span()),
+                &format!("{key}.inertia"),
+                format!("needs 3 principal values or [Ixx, Iyy, Izz, Ixy, Iyz, Ixz], got {} values", values.len()),
+            )
+        })?;
+        let position = ck.finite(&b.position, &format!("{key}.position"))?;
+        let rv = b.rotation.as_ref().map(|r| ck.finite(r, &format!("{key}.rotation"))).transpose()?.unwrap_or([0.0; 3]);
+        let angle = crate::math::norm(&rv);
+        let rotation = match crate::math::normalized(&rv) {
+            Some(axis) if angle > 0.0 => crate::math::rotation(&axis, angle),
+            _ => crate::math::rotation(&[0.0, 0.0, 1.0], 0.0),
+        };
+        let box_size = b.box_size.as_ref().map(|v| ck.finite(v, &format!("{key}.box"))).transpose()?;
+        if let (Some(v), Some(bs)) = (box_size, &b.box_size) {
+            if v.iter().any(|x| *x <= 0.0) {
+                return Err(ck.err(Some(bs.span()), &format!("{key}.box"), "must be three positive lengths [m]"));
+            }
+        }
+        let body =
+            RigidBody::new(&name, *b.mass.get_ref(), inertia, position, &rotation, box_size).map_err(|e| match e {
+                BodyError::Mass => ck.err(
+                    Some(b.mass.span()),
+                    &format!("{key}.mass"),
+                    format!("must be a positive number [kg], got {}", b.mass.get_ref()),
+                ),
+                BodyError::Inertia(m) => ck.err(Some(b.inertia.span()), &format!("{key}.inertia"), m),
+            })?;
+        let own = b.velocity.is_some() || b.angular_velocity.is_some();
+        let (velocity, angular_velocity) = if own {
+            (
+                b.velocity.as_ref().map(|v| ck.finite(v, &format!("{key}.velocity"))).transpose()?.unwrap_or([0.0; 3]),
+                b.angular_velocity
+                    .as_ref()
+                    .map(|v| ck.finite(v, &format!("{key}.angular_velocity")))
+                    .transpose()?
+                    .unwrap_or([0.0; 3]),
+            )
+        } else {
+            let w = initial.angular_velocity;
+            let spin = crate::math::cross(&w, &crate::math::sub(&position, &initial.center));
+            (crate::math::add(&initial.velocity, &spin), w)
+        };
+        bodies.push(BodyStart { body, velocity, angular_velocity });
+    }
+    let dofs = crate::model::DofMap::new(mesh, supports);
+    let q_ref = mesh.reference_coordinates();
+    let layout = Layout { mesh, dofs: &dofs, q_ref: &q_ref };
+    let rigid: Vec<RigidBody> = bodies.iter().map(|b| b.body.clone()).collect();
+    let mut joints: Vec<JointSpec> = Vec::new();
+    for (i, j) in spec.joint.iter().enumerate() {
+        let key = format!("joint[{i}]");
+        let name = j.name.get_ref().clone();
+        if !name_ok(&name) {
+            return Err(ck.err(
+                Some(j.name.span()),
+                &format!("{key}.name"),
+                "must be letters, digits, '_' or '-' (it names CSV columns)",
+            ));
+        }
+        if joints.iter().any(|o| o.name == name) {
+            return Err(ck.err(
+                Some(j.name.span()),
+                &format!("{key}.name"),
+                format!("joint name '{name}' is used twice"),
+            ));
+        }
+        let kind = JointKind::parse(j.kind.get_ref()).ok_or_else(|| {
+            ck.err(
+                Some(j.kind.span()),
+                &format!("{key}.kind"),
+                format!(
+                    "unknown joint kind '{}'; expected spherical, revolute, fixed, hinge or clamp",
+                    j.kind.get_ref()
+                ),
+            )
+        })?;
+        for (k, span) in [
+            ("stiffness", j.stiffness.as_ref().map(|v| v.span())),
+            ("damping", j.damping.as_ref().map(|v| v.span())),
+            ("angle0", j.angle0.as_ref().map(|v| v.span())),
+            ("drive", j.drive.as_ref().map(|v| v.span())),
+        ] {
+            if let Some(span) = span {
+                return Err(ck.err(
+                    Some(span),
+                    &format!("{key}.{k}"),
+                    "torsion springs, dampers and drives are not implemented yet",
+                ));
+            }
+        }
+        let side = |s: &Spanned<SideSpec>, which: &str| -> Result<Side, ScenarioError> {
+            let k = format!("{key}.{which}");
+            let v = s.get_ref();
+            if let Some(p) = &v.plate {
+                if p.get_ref() != "plate" {
+                    return Err(ck.err(
+                        Some(p.span()),
+                        &format!("{k}.plate"),
+                        format!("unknown plate '{}'; this file has one plate, named \"plate\"", p.get_ref()),
+                    ));
+                }
+            }
+            match (&v.body, &v.edge, &v.point) {
+                (Some(b), None, None) if v.plate.is_none() => {
+                    bodies.iter().position(|o| o.body.name == *b.get_ref()).map(Side::Body).ok_or_else(|| {
+                        ck.err(Some(b.span()), &format!("{k}.body"), format!("unknown body '{}'", b.get_ref()))
+                    })
+                }
+                (None, Some(e), None) => Ok(Side::PlateEdge(ck.edge(e, &format!("{k}.edge"))?)),
+                (None, None, Some(p)) => {
+                    let [x, y] = ck.finite(p, &format!("{k}.point"))?;
+                    if !mesh.contains(x, y) {
+                        return Err(ck.err(Some(p.span()), &format!("{k}.point"), off_plate(x, y, mesh.lx, mesh.ly)));
+                    }
+                    Ok(Side::PlatePoint(x, y))
+                }
+                _ => Err(ck.err(
+                    Some(s.span()),
+                    &k,
+                    "must be { body = NAME }, { plate = NAME, edge = EDGE } or { plate = NAME, point = [X, Y] }",
+                )),
+            }
+        };
+        let a = side(&j.a, "a")?;
+        let b = j.b.as_ref().map(|b| side(b, "b")).transpose()?.unwrap_or(Side::Ground);
+        let at = j.at.as_ref().map(|v| ck.finite(v, &format!("{key}.at"))).transpose()?;
+        let axis = j.axis.as_ref().map(|v| ck.finite(v, &format!("{key}.axis"))).transpose()?;
+        let js = JointSpec { name, kind, a, b, at, axis };
+        Joint::new(js.clone(), &layout, &rigid).map_err(|m| ck.err(Some(j.name.span()), &key, m))?;
+        joints.push(js);
+    }
+    Ok((bodies, joints))
 }
 
 /// Checks across tables: values each fine on their own that do not go
@@ -679,10 +982,11 @@ fn consistency(
     formulation: FormulationKind,
 ) -> Result<(), ScenarioError> {
     // A thin plate: thicker than it is wide is a unit slip (mm for m).
-    let h = *spec.plate.thickness.get_ref();
+    let plate = spec.plate.as_ref().expect("set when parsed");
+    let h = *plate.thickness.get_ref();
     if h >= mesh.lx.min(mesh.ly) {
         return Err(ck.err(
-            Some(spec.plate.thickness.span()),
+            Some(plate.thickness.span()),
             "plate.thickness",
             format!("{h} m is not thin: it must be smaller than both sides of the plate ({} x {} m)", mesh.lx, mesh.ly),
         ));
@@ -717,7 +1021,7 @@ fn consistency(
     let last = spec.support.len().saturating_sub(1);
     let last_span = spec.support.last().map(|s| s.kind.span());
     // Supports that fix everything: nothing left to solve for.
-    if !supports.is_empty() && crate::model::DofMap::new(mesh, supports).n_free() == 0 {
+    if !supports.is_empty() && crate::model::DofMap::new(mesh, supports).n_free() == 0 && spec.body.is_empty() {
         return Err(ck.err(
             last_span,
             &format!("support[{last}]"),
@@ -1118,7 +1422,9 @@ impl Overrides {
             m.formulation = Some(sp(f.clone()));
         }
         if let Some((nx, ny)) = self.elements {
-            spec.plate.elements = Spanned::new(OVERRIDE..OVERRIDE, [nx, ny]);
+            if let Some(p) = spec.plate.as_mut() {
+                p.elements = Spanned::new(OVERRIDE..OVERRIDE, [nx, ny]);
+            }
         }
         if let Some(dt) = self.dt {
             spec.analysis.dt = Some(Spanned::new(OVERRIDE..OVERRIDE, schema::Dt::Value(dt)));

@@ -10,10 +10,10 @@ use toml::Spanned;
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FileSpec {
-    /// `[plate]`
-    pub plate: PlateSpec,
-    /// `[material]`
-    pub material: MaterialSpec,
+    /// `[plate]` (may be left out in a file of bodies alone)
+    pub plate: Option<PlateSpec>,
+    /// `[material]` (the same)
+    pub material: Option<MaterialSpec>,
     /// `[model]`
     pub model: Option<ModelSpec>,
     /// `[[support]]`
@@ -31,6 +31,76 @@ pub struct FileSpec {
     pub output: Option<OutputTable>,
     /// `[initial]`
     pub initial: Option<InitialSpec>,
+    /// `[[body]]` (MULTIBODY.md)
+    #[serde(default)]
+    pub body: Vec<BodySpec>,
+    /// `[[joint]]` (MULTIBODY.md)
+    #[serde(default)]
+    pub joint: Vec<JointTable>,
+}
+
+/// `[[body]]`: a rigid body.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySpec {
+    /// unique name
+    pub name: Spanned<String>,
+    /// [kg]
+    pub mass: Spanned<f64>,
+    /// about the centre of mass, body axes [kg m^2]: 3 principal values or
+    /// `[Ixx, Iyy, Izz, Ixy, Iyz, Ixz]`
+    pub inertia: Spanned<Vec<f64>>,
+    /// centre of mass at t = 0 [m]
+    pub position: Spanned<[f64; 3]>,
+    /// body axes at t = 0, a rotation vector from the global axes [rad]
+    pub rotation: Option<Spanned<[f64; 3]>>,
+    /// [m/s]
+    pub velocity: Option<Spanned<[f64; 3]>>,
+    /// global components [rad/s]
+    pub angular_velocity: Option<Spanned<[f64; 3]>>,
+    /// drawn as this box [m]
+    #[serde(rename = "box")]
+    pub box_size: Option<Spanned<[f64; 3]>>,
+}
+
+/// `[[joint]]`: a joint between two sides.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointTable {
+    /// unique name
+    pub name: Spanned<String>,
+    /// `"spherical" | "revolute" | "fixed" | "hinge" | "clamp"`
+    pub kind: Spanned<String>,
+    /// side a
+    pub a: Spanned<SideSpec>,
+    /// side b (left out: the ground)
+    pub b: Option<Spanned<SideSpec>>,
+    /// the joint point at t = 0 [m]
+    pub at: Option<Spanned<[f64; 3]>>,
+    /// revolute axis at t = 0
+    pub axis: Option<Spanned<[f64; 3]>>,
+    /// torsion spring [N m / rad] (not yet)
+    pub stiffness: Option<Spanned<f64>>,
+    /// torsion damper [N m s / rad] (not yet)
+    pub damping: Option<Spanned<f64>>,
+    /// unstressed angle [rad] (not yet)
+    pub angle0: Option<Spanned<f64>>,
+    /// a drive (not yet)
+    pub drive: Option<Spanned<toml::Value>>,
+}
+
+/// A joint side: `{ plate, edge }`, `{ plate, point = [X, Y] }` or `{ body }`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SideSpec {
+    /// plate name
+    pub plate: Option<Spanned<String>>,
+    /// plate edge
+    pub edge: Option<Spanned<String>>,
+    /// plate material point [m]
+    pub point: Option<Spanned<[f64; 2]>>,
+    /// body name
+    pub body: Option<Spanned<String>>,
 }
 
 /// `[initial]`: the velocity field at `t = 0` of a dynamic run, a rigid

@@ -24,6 +24,7 @@
 use super::linear::{cholesky, Factor, LinearError};
 use crate::model::mass::KroneckerMass;
 use crate::model::{ForceWork, Model, SparseTangent};
+use crate::solver::constraints::Constraints;
 use serde::{Deserialize, Serialize};
 
 /// How `M` and `M^-1` are applied.
@@ -37,6 +38,8 @@ enum MassOperator {
         /// Its factor.
         factor: Factor,
     },
+    /// No free plate coordinate (a file of bodies alone).
+    Empty,
 }
 
 /// Damping coefficients.
@@ -100,6 +103,9 @@ pub trait Observer {
     /// Called at `t = 0` and at every output time with the free
     /// displacements `x`, velocities `v` and the energies.
     fn output(&mut self, t: f64, x: &[f64], v: &[f64], energies: &Energies) -> Result<(), String>;
+    /// Called before [`Observer::output`] in a system with constraints:
+    /// their multipliers at that time (the default ignores them).
+    fn multipliers(&mut self, _lambda: &[f64]) {}
     /// Called after every output but the first: `state()` gives the
     /// integrator's state there, for a checkpoint (the default keeps none).
     fn checkpoint(&mut self, _t: f64, _state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
@@ -192,6 +198,10 @@ pub struct DynamicStats {
     pub krylov_iterations: usize,
     /// Steps cut back (implicit).
     pub cutbacks: usize,
+    /// Largest change of a velocity coordinate when the initial velocities
+    /// were projected onto the joints [m/s] (bodies or joints only).
+    #[serde(default)]
+    pub initial_projection: f64,
     /// Total energy at the start [J].
     pub energy_initial: f64,
     /// Total energy at the end [J].
@@ -281,6 +291,14 @@ pub struct System<'a> {
     /// Largest `|f_el|`, `|f_ext|` over the free coordinates at the last
     /// force evaluation: the force scale of residual tests.
     pub force_scale: f64,
+    /// The plate's free coordinates (the bodies' follow).
+    nf: usize,
+    /// The bodies' orthonormality and the joints, if there are any.
+    pub constraints: Option<Constraints>,
+    /// The range of each joint's equations in `constraints`.
+    pub joint_ranges: Vec<std::ops::Range<usize>>,
+    /// The step's starting state, for the position projection.
+    x_start: Vec<f64>,
 }
 
 /// The full mass operator and the six rigid velocity fields, for
@@ -318,9 +336,11 @@ impl<'a> System<'a> {
     /// matrix and its Cholesky factor otherwise.
     pub fn new(model: &'a Model, damping: Damping) -> Result<Self, DynamicError> {
         let rho_h = model.material.areal_density();
-        let mass = match KroneckerMass::new(&model.mesh, &model.dofs, rho_h) {
-            Some(k) => MassOperator::Kronecker(k),
-            None => {
+        let kronecker = || KroneckerMass::new(&model.mesh, &model.dofs, rho_h);
+        let mass = match (model.n_free() > 0).then(kronecker) {
+            None => MassOperator::Empty,
+            Some(Some(k)) => MassOperator::Kronecker(k),
+            Some(None) => {
                 let matrix = model.mass_matrix();
                 let factor = cholesky(&matrix).map_err(DynamicError::Mass)?;
                 MassOperator::Sparse { matrix, factor }
@@ -338,7 +358,15 @@ impl<'a> System<'a> {
             }
             RigidProjection { mass, ones, phi: std::array::from_fn(|_| z()), mphi: std::array::from_fn(|_| z()) }
         });
-        let zf = || vec![0.0; nf];
+        let ns = model.n_system();
+        let zf = || vec![0.0; ns];
+        let (constraints, joint_ranges) = if model.multibody.is_empty() {
+            (None, Vec::new())
+        } else {
+            let (eqs, ranges) = model.constraint_equations();
+            let reference = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
+            (Some(Constraints::new(eqs, reference)), ranges)
+        };
         Ok(Self {
             model,
             damping,
@@ -351,25 +379,39 @@ impl<'a> System<'a> {
             work: ForceWork::new(model),
             rigid,
             power: PowerIteration {
-                y: (0..nf).map(|i| 1.0 + 0.5 * ((i as f64) * 0.618).sin()).collect(),
+                y: (0..ns).map(|i| 1.0 + 0.5 * ((i as f64) * 0.618).sin()).collect(),
                 r0: zf(),
                 xp: zf(),
                 ky: zf(),
                 my: zf(),
             },
             force_scale: 0.0,
+            nf,
+            constraints,
+            joint_ranges,
+            x_start: Vec::new(),
         })
     }
 
-    /// Number of free coordinates.
+    /// Number of unknowns: the plate's free coordinates, then 12 per body.
     pub fn n(&self) -> usize {
-        self.model.n_free()
+        self.model.n_system()
     }
 
     /// The free force `r(x, v)` into `out`, with the elastic energy at `x`
     /// and the powers of damping and of the follower loads.
     pub fn force(&mut self, x: &[f64], v: &[f64], out: &mut [f64]) -> ForceInfo {
         let m = self.model;
+        let nf = self.nf;
+        // Bodies: gravity on the centres of mass.
+        for (b, body) in m.multibody.bodies.iter().enumerate() {
+            let o = &mut out[nf + 12 * b..nf + 12 * (b + 1)];
+            o.fill(0.0);
+            for c in 0..3 {
+                o[c] = body.mass * m.multibody.gravity[c];
+            }
+        }
+        let (x, v, out) = (&x[..nf], &v[..nf], &mut out[..nf]);
         m.dofs.expand(x, &mut self.u);
         let elastic = m.elastic_force_with(&self.u, &mut self.f_el, &mut self.work);
         m.external_force(&self.u, &mut self.f_ext);
@@ -477,6 +519,11 @@ impl<'a> System<'a> {
 
     /// `M^-1 b` in place.
     pub fn solve_mass(&mut self, b: &mut [f64]) -> Result<(), LinearError> {
+        let nf = self.nf;
+        for (k, body) in self.model.multibody.bodies.iter().enumerate() {
+            body.solve_mass(&mut b[nf + 12 * k..nf + 12 * (k + 1)]);
+        }
+        let b = &mut b[..nf];
         match &mut self.mass {
             MassOperator::Kronecker(k) => {
                 k.solve(b);
@@ -487,14 +534,22 @@ impl<'a> System<'a> {
                 }
             }
             MassOperator::Sparse { factor, .. } => factor.solve(b),
+            MassOperator::Empty => Ok(()),
         }
     }
 
     /// `y = M x` over the free coordinates.
     pub fn mul_mass(&mut self, x: &[f64], y: &mut [f64]) {
+        let nf = self.nf;
+        for (k, body) in self.model.multibody.bodies.iter().enumerate() {
+            let r = nf + 12 * k..nf + 12 * (k + 1);
+            body.mul_mass(&x[r.clone()], &mut y[r]);
+        }
+        let (x, y) = (&x[..nf], &mut y[..nf]);
         match &mut self.mass {
             MassOperator::Kronecker(k) => k.mul(x, y),
             MassOperator::Sparse { matrix, .. } => matrix.mul_vec(x, y),
+            MassOperator::Empty => {}
         }
     }
 
@@ -524,8 +579,83 @@ impl<'a> System<'a> {
 
     /// Potential of the dead loads at `x`.
     pub fn potential(&mut self, x: &[f64]) -> f64 {
-        self.model.dofs.expand(x, &mut self.u);
-        self.model.loads.dead_potential(&self.u)
+        let m = self.model;
+        let nf = self.nf;
+        self.model.dofs.expand(&x[..nf], &mut self.u);
+        let bodies: f64 = m
+            .multibody
+            .bodies
+            .iter()
+            .enumerate()
+            .map(|(k, b)| {
+                let c: [f64; 3] = std::array::from_fn(|i| b.q0[i] + x[nf + 12 * k + i]);
+                -b.mass * crate::math::dot(&m.multibody.gravity, &c)
+            })
+            .sum();
+        self.model.loads.dead_potential(&self.u) + bodies
+    }
+
+    /// RATTLE's position projection (see [`crate::solver::constraints`]):
+    /// `x` drifted from the start kept by [`System::keep_start`] with the
+    /// half-step velocities `v`, step `h`. Nothing without constraints.
+    pub fn project_positions(&mut self, x: &mut [f64], v: &mut [f64], h: f64) -> Result<(), String> {
+        let Some(mut c) = self.constraints.take() else { return Ok(()) };
+        let x0 = std::mem::take(&mut self.x_start);
+        let out = c.project_positions(&x0, x, v, h, &mut |b| self.solve_mass(b).map_err(|e| e.to_string()));
+        self.x_start = x0;
+        self.constraints = Some(c);
+        out
+    }
+
+    /// RATTLE's velocity projection at the step's end; the multipliers
+    /// there become the constraints' `multipliers`. Nothing without
+    /// constraints.
+    pub fn project_velocities(&mut self, x: &[f64], v: &mut [f64], h: f64) -> Result<(), String> {
+        let Some(mut c) = self.constraints.take() else { return Ok(()) };
+        let out = c.project_velocities(x, v, h, &mut |b| self.solve_mass(b).map_err(|e| e.to_string()));
+        self.constraints = Some(c);
+        out
+    }
+
+    /// Keep `x` as the start of a step (for [`System::project_positions`]).
+    pub fn keep_start(&mut self, x: &[f64]) {
+        if self.constraints.is_some() {
+            self.x_start.clear();
+            self.x_start.extend_from_slice(x);
+        }
+    }
+
+    /// At `t = 0`: project the velocities onto the joints (returns the
+    /// largest change [m/s or 1/s]) and set the multipliers from the
+    /// accelerations `a = M^-1 f`. An error names redundant or conflicting
+    /// joints.
+    pub fn start_constraints(&mut self, x: &[f64], v: &mut [f64], a: &[f64]) -> Result<f64, String> {
+        let Some(mut c) = self.constraints.take() else { return Ok(0.0) };
+        let out = self.start_with(&mut c, x, v, a);
+        self.constraints = Some(c);
+        out
+    }
+
+    fn start_with(&mut self, c: &mut Constraints, x: &[f64], v: &mut [f64], a: &[f64]) -> Result<f64, String> {
+        let dependent = c.dependent(x, &mut |b| self.solve_mass(b).map_err(|e| e.to_string()))?;
+        if !dependent.is_empty() {
+            let joints = &self.model.multibody.joints;
+            let names: std::collections::BTreeSet<&str> = dependent
+                .iter()
+                .filter_map(|&k| self.joint_ranges.iter().position(|r| r.contains(&k)))
+                .map(|j| joints[j].spec.name.as_str())
+                .collect();
+            let names: Vec<&str> = names.into_iter().collect();
+            return Err(format!(
+                "the joints leave the system singular: {} adds constraints that are redundant with, or conflict with, those before it (joints are taken in file order)",
+                names.join(", ")
+            ));
+        }
+        let before = v.to_vec();
+        c.project_velocities(x, v, 1.0, &mut |b| self.solve_mass(b).map_err(|e| e.to_string()))?;
+        let change = v.iter().zip(&before).fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+        c.acceleration_multipliers(x, v, a, &mut |b| self.solve_mass(b).map_err(|e| e.to_string()))?;
+        Ok(change)
     }
 
     /// Estimate the highest angular frequency `omega_max` [rad/s] of the

@@ -12,6 +12,7 @@
 //! - [`modal`]: natural frequencies and mode shapes (dense, or sparse
 //!   shift-invert block Krylov), about the reference or a static equilibrium.
 
+pub mod constraints;
 pub mod dynamics;
 pub mod generalized_alpha;
 pub mod krylov;

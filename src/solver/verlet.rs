@@ -269,6 +269,13 @@ impl Kept {
     }
 }
 
+/// Give the observer the constraints' multipliers, if there are any.
+fn hand_multipliers(sys: &System, obs: &mut dyn Observer) {
+    if let Some(c) = &sys.constraints {
+        obs.multipliers(&c.multipliers);
+    }
+}
+
 /// Integrate from `(x, v)` at `t = 0` to `opts.t_end`.
 pub fn integrate(
     sys: &mut System,
@@ -294,6 +301,11 @@ pub fn integrate_from(
 ) -> Result<DynamicStats, DynamicError> {
     let n = sys.n();
     let auto = opts.dt.is_none();
+    if auto && sys.constraints.is_some() {
+        return Err(DynamicError::Options(
+            "dt = auto is not supported with bodies or joints yet: give analysis.dt".into(),
+        ));
+    }
     let beta = sys.damping.stiffness;
     let limit_of = |w: f64| opts.safety * stable_step(w, beta);
     let mut r = vec![0.0; n];
@@ -329,8 +341,10 @@ pub fn integrate_from(
             let elastic = sys.force(x, v, &mut r).elastic;
             a.copy_from_slice(&r);
             sys.solve_mass(&mut a).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
+            stats.initial_projection = sys.start_constraints(x, v, &a).map_err(DynamicError::Options)?;
             let e = Energies { kinetic: sys.kinetic(v), elastic, potential: sys.potential(x), ..Default::default() };
             let monitor = EnergyMonitor::new(&e);
+            hand_multipliers(sys, obs);
             obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
             let ctl = Control::new(&e, v, &a, &r, opts.every.unwrap_or(REFRESH_STEPS as f64 * h));
             (0.0, h, a, 1usize, 0usize, ctl, e, monitor, stats)
@@ -353,12 +367,14 @@ pub fn integrate_from(
         let landed = parts == 1.0;
         let hs = if landed { target - t } else { (target - t) / parts };
         ctl.kinetic += 0.5 * hs * ctl.v_dot_r + 0.125 * hs * hs * ctl.a_dot_r;
+        sys.keep_start(x);
         for (vi, ai) in v.iter_mut().zip(&a) {
             *vi += 0.5 * hs * ai;
         }
         for (xi, vi) in x.iter_mut().zip(v.iter()) {
             *xi += hs * vi;
         }
+        sys.project_positions(x, v, hs).map_err(|why| DynamicError::Diverged { t: t + hs, why })?;
         let info = sys.force(x, v, &mut r);
         e.dissipated += hs * info.damping_power;
         e.external_work += hs * info.load_power;
@@ -384,6 +400,7 @@ pub fn integrate_from(
             for (vi, ai) in v.iter_mut().zip(&a) {
                 *vi += 0.5 * hs * ai;
             }
+            sys.project_velocities(x, v, hs).map_err(|why| DynamicError::Diverged { t, why })?;
             ctl.v_dot_r = dot(v, &r);
             ctl.a_dot_r = dot(&a, &r);
         }
@@ -456,6 +473,7 @@ pub fn integrate_from(
                 k_out += 1;
             }
             monitor.record(t, &e)?;
+            hand_multipliers(sys, obs);
             obs.output(t, x, v, &e).map_err(DynamicError::Output)?;
         }
         ctl.since_refresh += 1;

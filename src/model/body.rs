@@ -1,0 +1,360 @@
+//! Rigid bodies in natural (fully Cartesian) coordinates.
+//!
+//! A body's configuration is its centre of mass `x` and its three body
+//! axes `e1, e2, e3` as global vectors: 12 coordinates, stored
+//! `[x, e1, e2, e3]` like the 12 of an ANCF node (`R, R_X, R_Y, R_XY`). A
+//! material point with body coordinates `X` (about the centre of mass) is at
+//!
+//! ```text
+//! r(X) = x + X_1 e1 + X_2 e2 + X_3 e3        (linear in the coordinates)
+//! ```
+//!
+//! so the kinetic energy is `T = 1/2 m |x'|^2 + 1/2 sum_ij J_ij e_i' . e_j'`
+//! with the second moments `J = integral X X^T dm = tr(I)/2 1 - I` (`I` the
+//! inertia tensor about the centre of mass, in body axes). The mass matrix
+//! `diag(m I_3, J (x) I_3)` is **constant**, as the ANCF plate's is, and gravity
+//! is a constant force on `x`; the price is six quadratic constraints that
+//! keep the axes orthonormal, `(e_i . e_i - 1)/2 = 0` and `e_i . e_j = 0`,
+//! enforced with Lagrange multipliers like the joints (García de Jalón &
+//! Bayo 1994, "Kinematic and Dynamic Simulation of Multibody Systems",
+//! ch. 3; the choice keeps both integrators' structure: a constant mass
+//! solve, and constraints at most quadratic, whose Jacobians are exact and
+//! cheap). Rotation vectors on a Lie group would need a configuration-
+//! dependent mass matrix and a non-additive update of the coordinates.
+//!
+//! `J` must be positive definite: every principal moment strictly below
+//! the sum of the other two. A flat body (equality) has `J_33 = 0` and a
+//! singular mass matrix in these coordinates; it is refused for now with an
+//! error that says so.
+
+use crate::math::{cross, dot, Vec3};
+
+/// Coordinates of one rigid body.
+pub const BODY_COORDS: usize = 12;
+
+/// Orthonormality constraints of one body.
+pub const BODY_CONSTRAINTS: usize = 6;
+
+/// A 3 x 3 matrix, row-major.
+pub type Mat3 = [[f64; 3]; 3];
+
+/// A rigid body: its inertia and its configuration at `t = 0`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RigidBody {
+    /// Its name in the scenario.
+    pub name: String,
+    /// Mass [kg].
+    pub mass: f64,
+    /// Inertia tensor about the centre of mass, body axes [kg m^2].
+    pub inertia: Mat3,
+    /// Second moments `J = tr(I)/2 1 - I` [kg m^2].
+    pub second_moments: Mat3,
+    /// `J^-1`.
+    j_inv: Mat3,
+    /// Coordinates at `t = 0`: centre of mass, then the body axes.
+    pub q0: [f64; BODY_COORDS],
+    /// Box drawn in VTK [m] (body axes), if given.
+    pub box_size: Option<Vec3>,
+}
+
+/// Why a body cannot be built.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum BodyError {
+    /// The mass is not a positive number.
+    #[error("the mass must be a positive number [kg]")]
+    Mass,
+    /// The inertia is not a physical one.
+    #[error("{0}")]
+    Inertia(String),
+}
+
+impl RigidBody {
+    /// A body of `mass` and `inertia` (about its centre of mass, body axes),
+    /// its centre of mass at `position` and its axes the columns of
+    /// `rotation` at `t = 0`.
+    pub fn new(
+        name: &str,
+        mass: f64,
+        inertia: Mat3,
+        position: Vec3,
+        rotation: &Mat3,
+        box_size: Option<Vec3>,
+    ) -> Result<Self, BodyError> {
+        if !(mass > 0.0 && mass.is_finite()) {
+            return Err(BodyError::Mass);
+        }
+        if inertia.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(BodyError::Inertia("the inertia must be finite".into()));
+        }
+        let trace = inertia[0][0] + inertia[1][1] + inertia[2][2];
+        let mut j = [[0.0; 3]; 3];
+        for a in 0..3 {
+            for b in 0..3 {
+                j[a][b] = if a == b { 0.5 * trace } else { 0.0 } - inertia[a][b];
+            }
+        }
+        // J positive definite <=> every principal moment below the sum of
+        // the other two (Sylvester: leading minors).
+        let m1 = j[0][0];
+        let m2 = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        let m3 = det3(&j);
+        let scale = trace.abs().max(f64::MIN_POSITIVE);
+        let tol = 1e-12;
+        if m1 < -tol * scale || m2 < -tol * scale * scale || m3 < -tol * scale.powi(3) || trace <= 0.0 {
+            return Err(BodyError::Inertia(
+                "not a physical inertia: every principal moment must be at most the sum of the other two".into(),
+            ));
+        }
+        if m1 <= tol * scale || m2 <= tol * scale * scale || m3 <= tol * scale.powi(3) {
+            return Err(BodyError::Inertia(
+                "a flat body (one principal moment equal to the sum of the other two) has a singular mass matrix in natural coordinates and is not supported yet; give it some thickness".into(),
+            ));
+        }
+        let j_inv = inverse3(&j, m3);
+        let mut q0 = [0.0; BODY_COORDS];
+        q0[..3].copy_from_slice(&position);
+        for i in 0..3 {
+            for c in 0..3 {
+                q0[3 + 3 * i + c] = rotation[c][i];
+            }
+        }
+        Ok(Self { name: name.to_string(), mass, inertia, second_moments: j, j_inv, q0, box_size })
+    }
+
+    /// `y = M v` for the body's 12 coordinates.
+    pub fn mul_mass(&self, v: &[f64], y: &mut [f64]) {
+        for c in 0..3 {
+            y[c] = self.mass * v[c];
+        }
+        for i in 0..3 {
+            for c in 0..3 {
+                y[3 + 3 * i + c] = (0..3).map(|k| self.second_moments[i][k] * v[3 + 3 * k + c]).sum();
+            }
+        }
+    }
+
+    /// `b <- M^-1 b` for the body's 12 coordinates.
+    pub fn solve_mass(&self, b: &mut [f64]) {
+        for v in &mut b[..3] {
+            *v /= self.mass;
+        }
+        for c in 0..3 {
+            let r: Vec3 = std::array::from_fn(|k| b[3 + 3 * k + c]);
+            for i in 0..3 {
+                b[3 + 3 * i + c] = (0..3).map(|k| self.j_inv[i][k] * r[k]).sum();
+            }
+        }
+    }
+
+    /// Kinetic energy `1/2 v^T M v` [J].
+    pub fn kinetic(&self, v: &[f64]) -> f64 {
+        let mut mv = [0.0; BODY_COORDS];
+        self.mul_mass(v, &mut mv);
+        0.5 * v.iter().zip(&mv).map(|(a, b)| a * b).sum::<f64>()
+    }
+
+    /// The centre of mass.
+    pub fn center(q: &[f64]) -> Vec3 {
+        [q[0], q[1], q[2]]
+    }
+
+    /// Body axis `i` (0, 1, 2) as a global vector.
+    pub fn axis(q: &[f64], i: usize) -> Vec3 {
+        [q[3 + 3 * i], q[4 + 3 * i], q[5 + 3 * i]]
+    }
+
+    /// The rotation matrix whose columns are the body axes.
+    pub fn rotation(q: &[f64]) -> Mat3 {
+        std::array::from_fn(|r| std::array::from_fn(|c| q[3 + 3 * c + r]))
+    }
+
+    /// The global position of the body point `x` (body axes, about the
+    /// centre of mass): `r = x_c + X_i e_i`.
+    pub fn point(q: &[f64], x: &Vec3) -> Vec3 {
+        std::array::from_fn(|c| q[c] + (0..3).map(|i| x[i] * q[3 + 3 * i + c]).sum::<f64>())
+    }
+
+    /// The global vector of the body vector `a` (body axes): `a_i e_i`.
+    pub fn vector(q: &[f64], a: &Vec3) -> Vec3 {
+        std::array::from_fn(|c| (0..3).map(|i| a[i] * q[3 + 3 * i + c]).sum::<f64>())
+    }
+
+    /// Angular velocity `w = 1/2 sum_i e_i x e_i'` (global), exact for
+    /// orthonormal axes moving rigidly (`e_i' = w x e_i`).
+    pub fn angular_velocity(q: &[f64], v: &[f64]) -> Vec3 {
+        let mut w = [0.0; 3];
+        for i in 0..3 {
+            let c = cross(&Self::axis(q, i), &Self::axis(v, i));
+            for k in 0..3 {
+                w[k] += 0.5 * c[k];
+            }
+        }
+        w
+    }
+
+    /// The coordinate velocities of a body at `q` moving with centre
+    /// velocity `vc` and angular velocity `w`: `e_i' = w x e_i`.
+    pub fn velocities(q: &[f64], vc: &Vec3, w: &Vec3) -> [f64; BODY_COORDS] {
+        let mut v = [0.0; BODY_COORDS];
+        v[..3].copy_from_slice(vc);
+        for i in 0..3 {
+            v[3 + 3 * i..6 + 3 * i].copy_from_slice(&cross(w, &Self::axis(q, i)));
+        }
+        v
+    }
+
+    /// Linear momentum `m x'` and angular momentum about the global origin,
+    /// `x x m x' + sum_ij J_ij e_i x e_j'`.
+    pub fn momentum(&self, q: &[f64], v: &[f64]) -> (Vec3, Vec3) {
+        let p: Vec3 = std::array::from_fn(|c| self.mass * v[c]);
+        let mut l = cross(&Self::center(q), &p);
+        for i in 0..3 {
+            for j in 0..3 {
+                let c = cross(&Self::axis(q, i), &Self::axis(v, j));
+                for k in 0..3 {
+                    l[k] += self.second_moments[i][j] * c[k];
+                }
+            }
+        }
+        (p, l)
+    }
+
+    /// The unit quaternion `(w, x, y, z)` of the body axes (Shepperd's
+    /// method on the rotation matrix; `w >= 0`).
+    pub fn quaternion(q: &[f64]) -> [f64; 4] {
+        let r = Self::rotation(q);
+        let t = r[0][0] + r[1][1] + r[2][2];
+        let cands = [t, r[0][0], r[1][1], r[2][2]];
+        let k = (0..4).max_by(|&a, &b| cands[a].total_cmp(&cands[b])).unwrap_or(0);
+        let mut out = match k {
+            0 => {
+                let s = 2.0 * (1.0 + t).sqrt();
+                [0.25 * s, (r[2][1] - r[1][2]) / s, (r[0][2] - r[2][0]) / s, (r[1][0] - r[0][1]) / s]
+            }
+            1 => {
+                let s = 2.0 * (1.0 + r[0][0] - r[1][1] - r[2][2]).sqrt();
+                [(r[2][1] - r[1][2]) / s, 0.25 * s, (r[0][1] + r[1][0]) / s, (r[0][2] + r[2][0]) / s]
+            }
+            2 => {
+                let s = 2.0 * (1.0 - r[0][0] + r[1][1] - r[2][2]).sqrt();
+                [(r[0][2] - r[2][0]) / s, (r[0][1] + r[1][0]) / s, 0.25 * s, (r[1][2] + r[2][1]) / s]
+            }
+            _ => {
+                let s = 2.0 * (1.0 - r[0][0] - r[1][1] + r[2][2]).sqrt();
+                [(r[1][0] - r[0][1]) / s, (r[0][2] + r[2][0]) / s, (r[1][2] + r[2][1]) / s, 0.25 * s]
+            }
+        };
+        let n = out.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let sign = if out[0] < 0.0 { -1.0 } else { 1.0 };
+        for v in &mut out {
+            *v *= sign / n;
+        }
+        out
+    }
+
+    /// The six orthonormality residuals: `(e_i . e_i - 1)/2` for i = 1..3,
+    /// then `e1 . e2`, `e2 . e3`, `e1 . e3`.
+    pub fn orthonormality(q: &[f64]) -> [f64; BODY_CONSTRAINTS] {
+        let e: [Vec3; 3] = std::array::from_fn(|i| Self::axis(q, i));
+        [
+            0.5 * (dot(&e[0], &e[0]) - 1.0),
+            0.5 * (dot(&e[1], &e[1]) - 1.0),
+            0.5 * (dot(&e[2], &e[2]) - 1.0),
+            dot(&e[0], &e[1]),
+            dot(&e[1], &e[2]),
+            dot(&e[0], &e[2]),
+        ]
+    }
+
+    /// The pairs of axes of each orthonormality residual.
+    pub const ORTHONORMAL_PAIRS: [(usize, usize); BODY_CONSTRAINTS] = [(0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2)];
+}
+
+fn det3(a: &Mat3) -> f64 {
+    a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+        + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+}
+
+fn inverse3(a: &Mat3, det: f64) -> Mat3 {
+    let c = |r0: usize, c0: usize, r1: usize, c1: usize| a[r0][c0] * a[r1][c1] - a[r0][c1] * a[r1][c0];
+    [
+        [c(1, 1, 2, 2) / det, -c(0, 1, 2, 2) / det, c(0, 1, 1, 2) / det],
+        [-c(1, 0, 2, 2) / det, c(0, 0, 2, 2) / det, -c(0, 0, 1, 2) / det],
+        [c(1, 0, 2, 1) / det, -c(0, 0, 2, 1) / det, c(0, 0, 1, 1) / det],
+    ]
+}
+
+/// The inertia tensor of a scenario's `inertia`: three principal values,
+/// or `[Ixx, Iyy, Izz, Ixy, Iyz, Ixz]` (tensor entries).
+pub fn inertia_tensor(values: &[f64]) -> Option<Mat3> {
+    match *values {
+        [a, b, c] => Some([[a, 0.0, 0.0], [0.0, b, 0.0], [0.0, 0.0, c]]),
+        [xx, yy, zz, xy, yz, xz] => Some([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::{normalized, rotation};
+
+    fn body() -> RigidBody {
+        let r = rotation(&normalized(&[0.2, -0.4, 0.9]).expect("axis"), 0.8);
+        let inertia = inertia_tensor(&[0.3, 0.5, 0.6, 0.02, -0.01, 0.03]).expect("six values");
+        RigidBody::new("b", 2.0, inertia, [0.1, 0.2, -0.3], &r, None).expect("a physical body")
+    }
+
+    #[test]
+    fn kinetic_energy_is_that_of_the_rigid_motion() {
+        // T = m |v|^2 / 2 + w . I_global w / 2 with I_global = R I R^T.
+        let b = body();
+        let (vc, w) = ([0.3, -0.2, 0.5], [1.5, -0.7, 2.0]);
+        let v = RigidBody::velocities(&b.q0, &vc, &w);
+        let r = RigidBody::rotation(&b.q0);
+        let wb: Vec3 = std::array::from_fn(|i| (0..3).map(|k| r[k][i] * w[k]).sum());
+        let iw: Vec3 = std::array::from_fn(|i| (0..3).map(|k| b.inertia[i][k] * wb[k]).sum());
+        let expect = 0.5 * b.mass * dot(&vc, &vc) + 0.5 * dot(&wb, &iw);
+        assert!((b.kinetic(&v) - expect).abs() < 1e-13 * expect, "{} vs {expect}", b.kinetic(&v));
+        // The angular velocity is read back.
+        let back = RigidBody::angular_velocity(&b.q0, &v);
+        assert!((0..3).all(|k| (back[k] - w[k]).abs() < 1e-14), "{back:?}");
+        // Angular momentum about the centre: R I R^T w.
+        let (p, l) = b.momentum(&b.q0, &v);
+        let c = RigidBody::center(&b.q0);
+        let spin: Vec3 = std::array::from_fn(|i| (0..3).map(|k| r[i][k] * iw[k]).sum());
+        let orbit = cross(&c, &p);
+        assert!((0..3).all(|k| (l[k] - orbit[k] - spin[k]).abs() < 1e-13), "{l:?}");
+    }
+
+    #[test]
+    fn the_mass_solve_inverts_the_mass_product() {
+        let b = body();
+        let v: Vec<f64> = (0..12).map(|i| (i as f64 * 0.37).sin()).collect();
+        let mut y = [0.0; 12];
+        b.mul_mass(&v, &mut y);
+        b.solve_mass(&mut y);
+        assert!(y.iter().zip(&v).all(|(a, b)| (a - b).abs() < 1e-12), "{y:?}");
+    }
+
+    #[test]
+    fn the_quaternion_of_a_known_rotation() {
+        // 120 degrees about (1, 1, 1)/sqrt(3): q = (1/2, 1/2, 1/2, 1/2).
+        let r = rotation(&normalized(&[1.0, 1.0, 1.0]).expect("axis"), 2.0 * std::f64::consts::PI / 3.0);
+        let b = RigidBody::new("b", 1.0, inertia_tensor(&[1.0, 1.0, 1.0]).expect("three"), [0.0; 3], &r, None)
+            .expect("body");
+        let q = RigidBody::quaternion(&b.q0);
+        assert!(q.iter().all(|v| (v - 0.5).abs() < 1e-14), "{q:?}");
+        assert!(RigidBody::orthonormality(&b.q0).iter().all(|g| g.abs() < 1e-15));
+    }
+
+    #[test]
+    fn unphysical_and_flat_inertias_are_refused() {
+        let id = rotation(&[0.0, 0.0, 1.0], 0.0);
+        let new = |i: &[f64]| RigidBody::new("b", 1.0, inertia_tensor(i).expect("values"), [0.0; 3], &id, None);
+        assert!(matches!(new(&[1.0, 1.0, 3.0]), Err(BodyError::Inertia(m)) if m.contains("not a physical")));
+        assert!(matches!(new(&[1.0, 1.0, 2.0]), Err(BodyError::Inertia(m)) if m.contains("flat")));
+        assert!(new(&[1.0, 1.0, 1.9]).is_ok());
+        assert_eq!(RigidBody::new("b", 0.0, [[1.0, 0.0, 0.0]; 3], [0.0; 3], &id, None), Err(BodyError::Mass));
+    }
+}

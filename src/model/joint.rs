@@ -1,0 +1,694 @@
+//! Joints as constraint equations `g(z) = 0` on the system's coordinates
+//! (MULTIBODY.md), with the reactions read from their multipliers.
+//!
+//! The system's unknowns are the plates' free coordinates followed by 12
+//! per rigid body ([`crate::model::body`]); `z` is their absolute value
+//! (reference plus displacement). Every position and direction a joint
+//! needs is **affine** in `z`: a plate's material point `r = sum_k N_k q_k`
+//! (ANCF: positions are interpolated, not rotated), a body point
+//! `x + X_i e_i`, a body vector `a_i e_i`, a ground point or vector (a
+//! constant; a plate coordinate held by a support is a constant too). A joint
+//! equation is then a difference of two such vectors (coincident points,
+//! equal slopes: linear in `z`) or a dot product of two (perpendicular
+//! directions: bilinear). Every equation is at most quadratic, so its
+//! Jacobian is exact and its Hessian constant ([`Equation`]).
+//!
+//! The kinds (MULTIBODY.md, "Meaning"):
+//! - **spherical** (3): the point of side a and the point of side b coincide;
+//! - **revolute** (5): spherical, and the axis fixed in a stays perpendicular
+//!   to two directions fixed in b that are perpendicular to it at t = 0;
+//! - **fixed** (6): spherical, and `e1_a . f2_b = e2_a . f3_b = e3_a . f1_b = 0`
+//!   with `f_i` a's axes at t = 0 carried by b (relative rotation frozen);
+//! - **hinge** (6 per edge node): the node's `R` and its slope along the
+//!   edge follow side b (the hinged support, carried by b);
+//! - **clamp** (8 per edge node): hinge, and the slope across the edge and
+//!   the twist stay perpendicular to b's copy of the plate normal at t = 0.
+
+use crate::math::{cross, dot, sub, Vec3};
+use crate::mesh::{Edge, Mesh};
+use crate::model::body::{RigidBody, BODY_COORDS};
+use crate::model::supports::DofMap;
+
+/// An affine form `constant + sum c_i z_i`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Affine {
+    /// `(i, c_i)`.
+    pub terms: Vec<(usize, f64)>,
+    /// The constant.
+    pub constant: f64,
+}
+
+impl Affine {
+    fn constant(c: f64) -> Self {
+        Self { terms: Vec::new(), constant: c }
+    }
+
+    /// Its value at `z`.
+    pub fn value(&self, z: &[f64]) -> f64 {
+        self.constant + self.terms.iter().map(|&(i, c)| c * z[i]).sum::<f64>()
+    }
+
+    fn add_scaled(&mut self, s: f64, other: &Affine) {
+        self.constant += s * other.constant;
+        self.terms.extend(other.terms.iter().map(|&(i, c)| (i, s * c)));
+    }
+}
+
+/// A vector whose components are affine in `z`.
+pub type AffineVec = [Affine; 3];
+
+/// One constraint equation `g(z) = constant + sum c_i z_i + sum h_ij z_i z_j`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Equation {
+    /// `(i, c_i)`.
+    pub linear: Vec<(usize, f64)>,
+    /// `(i, j, h_ij)`.
+    pub bilinear: Vec<(usize, usize, f64)>,
+    /// The constant.
+    pub constant: f64,
+    /// `true` if `g` is a length [m] (points that coincide), `false` if
+    /// dimensionless (directions).
+    pub length: bool,
+}
+
+impl Equation {
+    /// `g(z)`.
+    pub fn value(&self, z: &[f64]) -> f64 {
+        self.constant
+            + self.linear.iter().map(|&(i, c)| c * z[i]).sum::<f64>()
+            + self.bilinear.iter().map(|&(i, j, h)| h * z[i] * z[j]).sum::<f64>()
+    }
+
+    /// Append `dg/dz` at `z` to `out` as `(i, value)` pairs (an index may
+    /// repeat; the pairs are to be summed).
+    pub fn gradient(&self, z: &[f64], out: &mut Vec<(usize, f64)>) {
+        out.extend(self.linear.iter().copied());
+        for &(i, j, h) in &self.bilinear {
+            out.push((i, h * z[j]));
+            out.push((j, h * z[i]));
+        }
+    }
+
+    /// `true` if the gradient does not depend on `z`.
+    pub fn is_linear(&self) -> bool {
+        self.bilinear.is_empty()
+    }
+
+    /// `u - v` component `c`.
+    fn difference(u: &Affine, v: &Affine) -> Self {
+        let mut a = u.clone();
+        a.add_scaled(-1.0, v);
+        Self { linear: a.terms, bilinear: Vec::new(), constant: a.constant, length: false }
+    }
+
+    /// `u . v`.
+    fn dot(u: &AffineVec, v: &AffineVec) -> Self {
+        let mut e = Self::default();
+        for c in 0..3 {
+            let (a, b) = (&u[c], &v[c]);
+            e.constant += a.constant * b.constant;
+            e.linear.extend(a.terms.iter().map(|&(i, ci)| (i, ci * b.constant)));
+            e.linear.extend(b.terms.iter().map(|&(j, cj)| (j, cj * a.constant)));
+            for &(i, ci) in &a.terms {
+                for &(j, cj) in &b.terms {
+                    e.bilinear.push((i, j, ci * cj));
+                }
+            }
+        }
+        e
+    }
+}
+
+/// Where the system's coordinates are: the plate's free coordinates first,
+/// then 12 per body.
+#[derive(Clone, Copy, Debug)]
+pub struct Layout<'a> {
+    /// The plate mesh.
+    pub mesh: &'a Mesh,
+    /// Its free / prescribed split.
+    pub dofs: &'a DofMap,
+    /// Its reference coordinates (full).
+    pub q_ref: &'a [f64],
+}
+
+impl Layout<'_> {
+    /// Index of body `b`'s first coordinate.
+    pub fn body(&self, b: usize) -> usize {
+        self.dofs.n_free() + BODY_COORDS * b
+    }
+
+    /// Plate coordinate `d` (full index) as an affine form.
+    fn plate_coord(&self, d: usize) -> Affine {
+        match self.dofs.full_to_free[d] {
+            Some(i) => Affine { terms: vec![(i, 1.0)], constant: 0.0 },
+            None => Affine::constant(self.q_ref[d] + self.dofs.prescribed[d]),
+        }
+    }
+
+    /// Nodal vector `slot` (0 position, 1 `R_X`, 2 `R_Y`, 3 `R_XY`) of `node`.
+    pub fn node_vector(&self, node: usize, slot: usize) -> AffineVec {
+        std::array::from_fn(|c| self.plate_coord(12 * node + 3 * slot + c))
+    }
+
+    /// The position of the plate's material point `(X, Y)`, or `None` off
+    /// the plate.
+    pub fn plate_point(&self, x: f64, y: f64) -> Option<AffineVec> {
+        let (e, lx, ly) = self.mesh.locate(x, y)?;
+        let s = self.mesh.element().shape(lx, ly);
+        let dofs = self.mesh.element_dofs(e);
+        let mut r: AffineVec = Default::default();
+        for k in 0..16 {
+            let n = s.d[crate::element::D_N][k];
+            if n == 0.0 {
+                continue;
+            }
+            for (c, rc) in r.iter_mut().enumerate() {
+                rc.add_scaled(n, &self.plate_coord(dofs[3 * k + c]));
+            }
+        }
+        Some(r)
+    }
+
+    /// Body `b`'s point with body coordinates `x`.
+    pub fn body_point(&self, b: usize, x: &Vec3) -> AffineVec {
+        let base = self.body(b);
+        std::array::from_fn(|c| {
+            let mut terms = vec![(base + c, 1.0)];
+            terms.extend((0..3).map(|i| (base + 3 + 3 * i + c, x[i])));
+            Affine { terms, constant: 0.0 }
+        })
+    }
+
+    /// Body `b`'s vector with body components `a`.
+    pub fn body_vector(&self, b: usize, a: &Vec3) -> AffineVec {
+        let base = self.body(b);
+        std::array::from_fn(|c| Affine { terms: (0..3).map(|i| (base + 3 + 3 * i + c, a[i])).collect(), constant: 0.0 })
+    }
+}
+
+/// A constant vector.
+pub fn fixed_vector(v: &Vec3) -> AffineVec {
+    std::array::from_fn(|c| Affine::constant(v[c]))
+}
+
+/// The rate of an affine vector at coordinate velocities `zdot`.
+pub fn rate(v: &AffineVec, zdot: &[f64]) -> Vec3 {
+    std::array::from_fn(|c| v[c].terms.iter().map(|&(i, k)| k * zdot[i]).sum())
+}
+
+/// The value of an affine vector at `z`.
+pub fn value(v: &AffineVec, z: &[f64]) -> Vec3 {
+    std::array::from_fn(|c| v[c].value(z))
+}
+
+/// One side of a joint, as the model sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Side {
+    /// The ground.
+    Ground,
+    /// A rigid body (its index).
+    Body(usize),
+    /// The plate's material point `(X, Y)`.
+    PlatePoint(f64, f64),
+    /// A plate edge.
+    PlateEdge(Edge),
+}
+
+/// The joint kinds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointKind {
+    /// Points coincide (3 equations).
+    Spherical,
+    /// Spherical and a common axis (5).
+    Revolute,
+    /// Relative position and orientation frozen (6).
+    Fixed,
+    /// A plate edge carried by side b, free to turn about it (6 per node).
+    Hinge,
+    /// A plate edge carried by side b, its turn frozen too (8 per node).
+    Clamp,
+}
+
+impl JointKind {
+    /// Parse a scenario's `kind`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "spherical" => Some(Self::Spherical),
+            "revolute" => Some(Self::Revolute),
+            "fixed" => Some(Self::Fixed),
+            "hinge" => Some(Self::Hinge),
+            "clamp" => Some(Self::Clamp),
+            _ => None,
+        }
+    }
+
+    /// Its name in the scenario.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Spherical => "spherical",
+            Self::Revolute => "revolute",
+            Self::Fixed => "fixed",
+            Self::Hinge => "hinge",
+            Self::Clamp => "clamp",
+        }
+    }
+
+    /// `true` for the kinds with an angle (revolute, hinge).
+    pub fn has_angle(self) -> bool {
+        matches!(self, Self::Revolute | Self::Hinge)
+    }
+}
+
+/// A joint as given: kind, sides, and the data its kind needs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointSpec {
+    /// Its name.
+    pub name: String,
+    /// Its kind.
+    pub kind: JointKind,
+    /// Side a.
+    pub a: Side,
+    /// Side b (`Side::Ground` when left out).
+    pub b: Side,
+    /// The joint point at t = 0 [m] (spherical, revolute, fixed with a body
+    /// or ground side).
+    pub at: Option<Vec3>,
+    /// The revolute axis at t = 0.
+    pub axis: Option<Vec3>,
+}
+
+/// A joint built into equations.
+#[derive(Clone, Debug)]
+pub struct Joint {
+    /// As given.
+    pub spec: JointSpec,
+    /// Its equations.
+    pub equations: Vec<Equation>,
+    /// The point (affine in `z`) about which its reaction moment is given:
+    /// side a's joint point, or the midpoint of a's edge.
+    pub reaction_point: AffineVec,
+    /// Side a's nodal vectors and body vectors: `(vector, is a position)`,
+    /// each with the system indices of its components (`None`: held).
+    pub a_blocks: Vec<(AffineVec, bool, [Option<usize>; 3])>,
+    /// For the angle of a revolute: a direction fixed in a and one fixed in b
+    /// (equal at t = 0), the axis in b; for a hinge: the plate normal's
+    /// pieces are read by [`Joint::angle`].
+    pub angle_vectors: Option<(AffineVec, AffineVec, AffineVec)>,
+}
+
+/// Why a joint cannot be built.
+pub type JointError = String;
+
+/// Two unit vectors perpendicular to `n` and to each other.
+fn perpendiculars(n: &Vec3) -> (Vec3, Vec3) {
+    let t = if n[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+    let p = crate::math::normalized(&cross(n, &t)).expect("n is not along t");
+    (p, cross(n, &p))
+}
+
+/// The body components of the global vector `v` for body `b` at t = 0.
+fn in_body(body: &RigidBody, v: &Vec3) -> Vec3 {
+    std::array::from_fn(|i| dot(&RigidBody::axis(&body.q0, i), v))
+}
+
+impl Joint {
+    /// Build the equations of `spec` on `layout`, with the bodies at t = 0.
+    pub fn new(spec: JointSpec, layout: &Layout, bodies: &[RigidBody]) -> Result<Self, JointError> {
+        let z0 = reference(layout, bodies);
+        // Side a's blocks, for the reactions.
+        let blocks = |side: Side| -> Vec<(AffineVec, bool, [Option<usize>; 3])> {
+            match side {
+                Side::Body(b) => {
+                    let base = layout.body(b);
+                    (0..4)
+                        .map(|k| {
+                            let idx = std::array::from_fn(|c| Some(base + 3 * k + c));
+                            let v =
+                                std::array::from_fn(|c| Affine { terms: vec![(base + 3 * k + c, 1.0)], constant: 0.0 });
+                            (v, k == 0, idx)
+                        })
+                        .collect()
+                }
+                Side::PlatePoint(..) | Side::PlateEdge(_) => (0..layout.mesh.n_nodes())
+                    .flat_map(|n| (0..4).map(move |s| (n, s)))
+                    .map(|(n, s)| {
+                        let idx = std::array::from_fn(|c| layout.dofs.full_to_free[12 * n + 3 * s + c]);
+                        (layout.node_vector(n, s), s == 0, idx)
+                    })
+                    .filter(|(_, _, idx)| idx.iter().any(Option::is_some))
+                    .collect(),
+                Side::Ground => Vec::new(),
+            }
+        };
+        // A side's point for the at-kinds.
+        let point_of = |side: Side, at: Option<Vec3>| -> Result<AffineVec, JointError> {
+            match side {
+                Side::Ground => at
+                    .map(|p| fixed_vector(&p))
+                    .ok_or_else(|| "`at` is needed to place the joint on the ground".to_string()),
+                Side::Body(b) => {
+                    let p = at.ok_or("`at` is needed to place the joint on a body")?;
+                    let x = in_body(&bodies[b], &sub(&p, &RigidBody::center(&bodies[b].q0)));
+                    Ok(layout.body_point(b, &x))
+                }
+                Side::PlatePoint(x, y) => {
+                    layout.plate_point(x, y).ok_or_else(|| format!("the point [{x}, {y}] is off the plate"))
+                }
+                Side::PlateEdge(_) => Err(format!("a {} joint takes points or bodies, not an edge", spec.kind.name())),
+            }
+        };
+        // A direction fixed in a side (global `v` at t = 0).
+        let direction_of = |side: Side, v: &Vec3| -> Result<AffineVec, JointError> {
+            match side {
+                Side::Ground => Ok(fixed_vector(v)),
+                Side::Body(b) => Ok(layout.body_vector(b, &in_body(&bodies[b], v))),
+                _ => Err(format!(
+                    "a {} joint turns bodies or the ground; its sides cannot be plate points (use spherical)",
+                    spec.kind.name()
+                )),
+            }
+        };
+        let mut equations = Vec::new();
+        let mut angle_vectors = None;
+        let reaction_point;
+        match spec.kind {
+            JointKind::Spherical | JointKind::Revolute | JointKind::Fixed => {
+                let (pa, pb) = (point_of(spec.a, spec.at)?, point_of(spec.b, spec.at)?);
+                let gap = crate::math::norm(&sub(&value(&pa, &z0), &value(&pb, &z0)));
+                let size = layout.mesh.lx.max(layout.mesh.ly);
+                if gap > 1e-9 * size.max(1.0) {
+                    return Err(format!("the sides of the joint do not meet at t = 0: they are {gap:.3e} m apart"));
+                }
+                for c in 0..3 {
+                    equations.push(Equation { length: true, ..Equation::difference(&pa[c], &pb[c]) });
+                }
+                if spec.kind == JointKind::Revolute {
+                    let axis = spec.axis.ok_or("`axis` is needed by a revolute joint")?;
+                    let axis = crate::math::normalized(&axis).ok_or("`axis` must not be zero")?;
+                    let (p1, p2) = perpendiculars(&axis);
+                    let on_a = direction_of(spec.a, &axis)?;
+                    let (b1, b2) = (direction_of(spec.b, &p1)?, direction_of(spec.b, &p2)?);
+                    equations.push(Equation::dot(&on_a, &b1));
+                    equations.push(Equation::dot(&on_a, &b2));
+                    angle_vectors = Some((direction_of(spec.a, &p1)?, b1, direction_of(spec.b, &axis)?));
+                }
+                if spec.kind == JointKind::Fixed {
+                    let e: [Vec3; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+                    let (a, b): (Vec<_>, Vec<_>) = e
+                        .iter()
+                        .map(|v| Ok((direction_of(spec.a, v)?, direction_of(spec.b, v)?)))
+                        .collect::<Result<Vec<_>, JointError>>()?
+                        .into_iter()
+                        .unzip();
+                    for (i, j) in [(0, 1), (1, 2), (2, 0)] {
+                        equations.push(Equation::dot(&a[i], &b[j]));
+                    }
+                }
+                reaction_point = pa;
+            }
+            JointKind::Hinge | JointKind::Clamp => {
+                let Side::PlateEdge(edge) = spec.a else {
+                    return Err(format!(
+                        "side a of a {} joint must be a plate edge, {{ plate, edge }}",
+                        spec.kind.name()
+                    ));
+                };
+                let (along, across) = if edge.runs_along_y() { (2, 1) } else { (1, 2) };
+                let nodes = layout.mesh.edge_nodes(edge);
+                // The plate normal at t = 0, for the clamp.
+                let n0 = layout.mesh.placement.normal();
+                for &node in &nodes {
+                    let r = layout.node_vector(node, 0);
+                    let t = layout.node_vector(node, along);
+                    let (r0, t0) = (value(&r, &z0), value(&t, &z0));
+                    let (rb, tb) = match spec.b {
+                        Side::Ground => (fixed_vector(&r0), fixed_vector(&t0)),
+                        Side::Body(b) => {
+                            let x = in_body(&bodies[b], &sub(&r0, &RigidBody::center(&bodies[b].q0)));
+                            (layout.body_point(b, &x), layout.body_vector(b, &in_body(&bodies[b], &t0)))
+                        }
+                        _ => return Err("side b of a hinge or clamp must be a body or the ground (edge to edge needs several plates)".into()),
+                    };
+                    for c in 0..3 {
+                        equations.push(Equation { length: true, ..Equation::difference(&r[c], &rb[c]) });
+                    }
+                    for c in 0..3 {
+                        equations.push(Equation::difference(&t[c], &tb[c]));
+                    }
+                    if spec.kind == JointKind::Clamp {
+                        let nb = match spec.b {
+                            Side::Body(b) => layout.body_vector(b, &in_body(&bodies[b], &n0)),
+                            _ => fixed_vector(&n0),
+                        };
+                        equations.push(Equation::dot(&layout.node_vector(node, across), &nb));
+                        equations.push(Equation::dot(&layout.node_vector(node, 3), &nb));
+                    }
+                }
+                // The angle: the slope across the edge at its middle node
+                // against b's copy of it at t = 0, about b's copy of the
+                // slope along it.
+                let middle = nodes[nodes.len() / 2];
+                let (c0, t0) =
+                    (value(&layout.node_vector(middle, across), &z0), value(&layout.node_vector(middle, along), &z0));
+                let carried = |v: &Vec3| match spec.b {
+                    Side::Body(b) => layout.body_vector(b, &in_body(&bodies[b], v)),
+                    _ => fixed_vector(v),
+                };
+                if spec.kind == JointKind::Hinge {
+                    angle_vectors = Some((layout.node_vector(middle, across), carried(&c0), carried(&t0)));
+                }
+                // Reactions about the edge midpoint.
+                let (x0, y0) = layout.mesh.node_material(nodes[0]);
+                let (x1, y1) = layout.mesh.node_material(nodes[nodes.len() - 1]);
+                reaction_point = layout
+                    .plate_point(0.5 * (x0 + x1), 0.5 * (y0 + y1))
+                    .expect("the midpoint of an edge is on the plate");
+            }
+        }
+        // Drop equations that hold trivially (both sides held by supports).
+        equations
+            .retain(|e| !(e.linear.iter().all(|t| t.1 == 0.0) && e.bilinear.is_empty()) || e.constant.abs() > 1e-12);
+        Ok(Self { a_blocks: blocks(spec.a), spec, equations, reaction_point, angle_vectors })
+    }
+
+    /// The angle of a revolute or hinge [rad] in `(-pi, pi]` and its rate
+    /// [rad/s] at `(z, z')`: with `u` fixed in a, `p` fixed in b (equal at
+    /// t = 0) and the axis `n` carried by b, `theta = atan2(n . (p x u), p . u)`
+    /// (right-handed about the axis, a relative to b). `None` for other kinds.
+    pub fn angle(&self, z: &[f64], zdot: &[f64]) -> Option<(f64, f64)> {
+        let (u, p, n) = self.angle_vectors.as_ref()?;
+        let (uv, pv, nv) = (value(u, z), value(p, z), value(n, z));
+        let (ud, pd, nd) = (rate(u, zdot), rate(p, zdot), rate(n, zdot));
+        let pu = cross(&pv, &uv);
+        let s = dot(&nv, &pu);
+        let c = dot(&pv, &uv);
+        let sd = dot(&nd, &pu) + dot(&nv, &cross(&pd, &uv)) + dot(&nv, &cross(&pv, &ud));
+        let cd = dot(&pd, &uv) + dot(&pv, &ud);
+        let r2 = s * s + c * c;
+        Some((s.atan2(c), if r2 > 0.0 { (c * sd - s * cd) / r2 } else { 0.0 }))
+    }
+
+    /// The force and moment (about [`Joint::reaction_point`]) that side b
+    /// exerts on side a, for the joint's multipliers `lambda` (equations of
+    /// motion `M z'' = f - G^T lambda`).
+    pub fn reaction(&self, z: &[f64], lambda: &[f64]) -> (Vec3, Vec3) {
+        // The generalized constraint force on side a's coordinates.
+        let mut q: std::collections::HashMap<usize, f64> = std::collections::HashMap::new();
+        let mut grad = Vec::new();
+        for (e, l) in self.equations.iter().zip(lambda) {
+            grad.clear();
+            e.gradient(z, &mut grad);
+            for &(i, g) in &grad {
+                *q.entry(i).or_insert(0.0) -= g * l;
+            }
+        }
+        let p = value(&self.reaction_point, z);
+        let (mut f, mut m) = ([0.0; 3], [0.0; 3]);
+        for (v, is_position, idx) in &self.a_blocks {
+            let qv: Vec3 = std::array::from_fn(|c| idx[c].and_then(|i| q.get(&i).copied()).unwrap_or(0.0));
+            if qv == [0.0; 3] {
+                continue;
+            }
+            let vv = value(v, z);
+            let arm = if *is_position {
+                for c in 0..3 {
+                    f[c] += qv[c];
+                }
+                sub(&vv, &p)
+            } else {
+                vv
+            };
+            let mc = cross(&arm, &qv);
+            for c in 0..3 {
+                m[c] += mc[c];
+            }
+        }
+        (f, m)
+    }
+}
+
+/// The six orthonormality equations of body `b` (see [`crate::model::body`]):
+/// `(e_i . e_i - 1)/2`, then `e_i . e_j`.
+pub fn orthonormality(layout: &Layout, b: usize) -> Vec<Equation> {
+    let e: [AffineVec; 3] = std::array::from_fn(|i| {
+        let mut unit = [0.0; 3];
+        unit[i] = 1.0;
+        layout.body_vector(b, &unit)
+    });
+    RigidBody::ORTHONORMAL_PAIRS
+        .iter()
+        .map(|&(i, j)| {
+            let mut eq = Equation::dot(&e[i], &e[j]);
+            if i == j {
+                for t in &mut eq.bilinear {
+                    t.2 *= 0.5;
+                }
+                eq.constant -= 0.5;
+            }
+            eq
+        })
+        .collect()
+}
+
+/// The absolute system coordinates at t = 0: the plate's free reference
+/// coordinates, then the bodies'.
+pub fn reference(layout: &Layout, bodies: &[RigidBody]) -> Vec<f64> {
+    let mut z: Vec<f64> = layout.dofs.free.iter().map(|&d| layout.q_ref[d]).collect();
+    for b in bodies {
+        z.extend_from_slice(&b.q0);
+    }
+    z
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::{normalized, rotation};
+    use crate::mesh::Placement;
+    use crate::model::body::inertia_tensor;
+
+    fn finite_difference_check(e: &Equation, z: &[f64]) {
+        let mut g = Vec::new();
+        e.gradient(z, &mut g);
+        let mut dense = vec![0.0; z.len()];
+        for (i, v) in g {
+            dense[i] += v;
+        }
+        for i in 0..z.len() {
+            let h = 1e-6;
+            let (mut zp, mut zm) = (z.to_vec(), z.to_vec());
+            zp[i] += h;
+            zm[i] -= h;
+            let fd = (e.value(&zp) - e.value(&zm)) / (2.0 * h);
+            assert!((fd - dense[i]).abs() < 1e-8, "coordinate {i}: {fd} vs {}", dense[i]);
+        }
+    }
+
+    #[test]
+    fn joint_equations_hold_at_the_start_and_their_gradients_are_exact() {
+        let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
+        let dofs = DofMap::new(&mesh, &[]);
+        let q_ref = mesh.reference_coordinates();
+        let layout = Layout { mesh: &mesh, dofs: &dofs, q_ref: &q_ref };
+        let r = rotation(&normalized(&[0.3, 0.4, 0.5]).expect("axis"), 0.6);
+        let body =
+            RigidBody::new("hub", 2.0, inertia_tensor(&[0.1, 0.2, 0.25]).expect("three"), [-0.1, 0.1, 0.05], &r, None)
+                .expect("body");
+        let bodies = vec![body];
+        let z0 = reference(&layout, &bodies);
+        let specs = [
+            JointSpec {
+                name: "s".into(),
+                kind: JointKind::Spherical,
+                a: Side::PlatePoint(0.3, 0.2),
+                b: Side::Ground,
+                at: Some([0.3, 0.2, 0.0]),
+                axis: None,
+            },
+            JointSpec {
+                name: "r".into(),
+                kind: JointKind::Revolute,
+                a: Side::Body(0),
+                b: Side::Ground,
+                at: Some([0.0, 0.1, 0.0]),
+                axis: Some([0.0, 1.0, 0.0]),
+            },
+            JointSpec {
+                name: "f".into(),
+                kind: JointKind::Fixed,
+                a: Side::Body(0),
+                b: Side::Ground,
+                at: Some([0.0, 0.0, 0.0]),
+                axis: None,
+            },
+            JointSpec {
+                name: "c".into(),
+                kind: JointKind::Clamp,
+                a: Side::PlateEdge(Edge::X0),
+                b: Side::Body(0),
+                at: None,
+                axis: None,
+            },
+        ];
+        // Perturbed coordinates, for the gradients.
+        let z: Vec<f64> = z0.iter().enumerate().map(|(i, v)| v + 0.01 * ((i * 31 % 17) as f64 - 8.0)).collect();
+        for spec in specs {
+            let j = Joint::new(spec.clone(), &layout, &bodies).unwrap_or_else(|e| panic!("{}: {e}", spec.name));
+            let expect = match spec.kind {
+                JointKind::Spherical => 3,
+                JointKind::Revolute => 5,
+                JointKind::Fixed => 6,
+                _ => 8 * 3,
+            };
+            assert_eq!(j.equations.len(), expect, "{}", spec.name);
+            for e in &j.equations {
+                assert!(e.value(&z0).abs() < 1e-12, "{}: g = {} at t = 0", spec.name, e.value(&z0));
+                finite_difference_check(e, &z);
+            }
+        }
+        // Sides that do not meet are refused.
+        let apart = JointSpec {
+            name: "x".into(),
+            kind: JointKind::Spherical,
+            a: Side::PlatePoint(0.3, 0.2),
+            b: Side::Ground,
+            at: Some([0.3, 0.2, 0.1]),
+            axis: None,
+        };
+        assert!(Joint::new(apart, &layout, &bodies).unwrap_err().contains("do not meet"));
+    }
+
+    #[test]
+    fn the_reaction_of_a_spherical_joint_on_a_body() {
+        // Body point X = (0.1, 0, 0) at the joint: multipliers lambda give the
+        // force -lambda on the body (g = r_a - r_b) and no moment about the point.
+        let mesh = Mesh::new(0.3, 0.2, 1, 1, Placement::identity());
+        let dofs =
+            DofMap::new(&mesh, &[crate::model::Support::Clamped(Edge::X0), crate::model::Support::Clamped(Edge::X1)]);
+        let q_ref = mesh.reference_coordinates();
+        let layout = Layout { mesh: &mesh, dofs: &dofs, q_ref: &q_ref };
+        let id = rotation(&[0.0, 0.0, 1.0], 0.0);
+        let bodies = vec![RigidBody::new(
+            "b",
+            1.0,
+            inertia_tensor(&[1.0, 1.0, 1.0]).expect("three"),
+            [1.0, 0.0, 0.0],
+            &id,
+            None,
+        )
+        .expect("body")];
+        let spec = JointSpec {
+            name: "s".into(),
+            kind: JointKind::Spherical,
+            a: Side::Body(0),
+            b: Side::Ground,
+            at: Some([1.1, 0.0, 0.0]),
+            axis: None,
+        };
+        let j = Joint::new(spec, &layout, &bodies).expect("joint");
+        let z0 = reference(&layout, &bodies);
+        let (f, m) = j.reaction(&z0, &[1.0, -2.0, 3.0]);
+        assert_eq!(f, [-1.0, 2.0, -3.0]);
+        assert!(m.iter().all(|v| v.abs() < 1e-15), "{m:?}");
+    }
+}

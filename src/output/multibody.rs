@@ -1,0 +1,190 @@
+//! What a run with bodies and joints writes besides the plate's outputs
+//! (MULTIBODY.md, "What a run writes"): the rows of `bodies.csv` and
+//! `joints.csv`, and the summary's `bodies`, `joints` and `momentum`.
+//!
+//! Reactions come from the multipliers (`M z'' = f - G^T lambda`): the force
+//! and moment that side b exerts on side a ([`crate::model::joint::Joint::reaction`]).
+//! Momentum of the whole system about the global origin: a body's from
+//! [`RigidBody::momentum`]; the plate's `phi^T M q'` with `phi` the rigid
+//! translation and rotation fields at the current configuration, exact for
+//! ANCF (a rigid motion moves every nodal vector rigidly; `M` is constant).
+//! With supports the free coordinates' part is reported (a supported plate
+//! exchanges momentum with the ground anyway).
+
+use crate::model::body::RigidBody;
+use crate::model::joint::reference;
+use crate::model::{Model, SparseTangent};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::ops::Range;
+
+/// A body at an output step (`summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BodySummary {
+    /// Centre of mass [m].
+    pub position: [f64; 3],
+    /// Orientation quaternion `(w, x, y, z)`.
+    pub rotation: [f64; 4],
+    /// Velocity of the centre of mass [m/s].
+    pub velocity: [f64; 3],
+    /// Angular velocity, global [rad/s].
+    pub angular_velocity: [f64; 3],
+}
+
+/// A joint's reaction at an output step (`summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JointSummary {
+    /// Force of side b on side a [N].
+    pub force: [f64; 3],
+    /// Its moment about the joint point [N m].
+    pub moment: [f64; 3],
+}
+
+/// The whole system's momentum.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Momentum {
+    /// Linear [kg m/s].
+    pub linear: [f64; 3],
+    /// Angular, about the global origin [kg m^2/s].
+    pub angular: [f64; 3],
+}
+
+/// The multibody part of one output step.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    /// Bodies by name.
+    pub bodies: BTreeMap<String, BodySummary>,
+    /// Joints by name.
+    pub joints: BTreeMap<String, JointSummary>,
+    /// Momentum.
+    pub momentum: Momentum,
+}
+
+/// Evaluates the multibody outputs of a model.
+pub struct MultibodyProbe {
+    mass: SparseTangent,
+    reference: Vec<f64>,
+    /// Each joint's equations in the multiplier vector.
+    ranges: Vec<Range<usize>>,
+}
+
+impl MultibodyProbe {
+    /// The probe of `model`, or `None` without bodies and joints.
+    pub fn new(model: &Model) -> Option<Self> {
+        if model.multibody.is_empty() {
+            return None;
+        }
+        let (_, ranges) = model.constraint_equations();
+        Some(Self { mass: model.mass_matrix(), reference: reference(&model.layout(), &model.multibody.bodies), ranges })
+    }
+
+    /// Columns of `bodies.csv`.
+    pub fn body_columns(model: &Model) -> Vec<String> {
+        let mut c = vec!["t".to_string()];
+        for b in &model.multibody.bodies {
+            for k in ["x", "y", "z", "qw", "qx", "qy", "qz", "wx", "wy", "wz"] {
+                c.push(format!("{}.{k}", b.name));
+            }
+        }
+        c
+    }
+
+    /// Columns of `joints.csv`.
+    pub fn joint_columns(model: &Model) -> Vec<String> {
+        let mut c = vec!["t".to_string()];
+        for j in &model.multibody.joints {
+            for k in ["fx", "fy", "fz", "mx", "my", "mz"] {
+                c.push(format!("{}.{k}", j.spec.name));
+            }
+            if j.spec.kind.has_angle() {
+                c.push(format!("{}.angle", j.spec.name));
+                c.push(format!("{}.rate", j.spec.name));
+            }
+        }
+        c
+    }
+
+    /// The rows of `bodies.csv` and `joints.csv` at `t` for the system state
+    /// `(x, v)` and multipliers `lambda`, and the snapshot for the summary.
+    /// `angles` holds each joint's last angle and receives the new one,
+    /// continued across +-pi (`None`: start from the principal value).
+    pub fn rows(
+        &self,
+        model: &Model,
+        t: f64,
+        x: &[f64],
+        v: &[f64],
+        lambda: &[f64],
+        angles: &mut Vec<Option<f64>>,
+    ) -> (Vec<f64>, Vec<f64>, Snapshot) {
+        let z: Vec<f64> = self.reference.iter().zip(x).map(|(r, xi)| r + xi).collect();
+        let nf = model.n_free();
+        let mut snap = Snapshot::default();
+        let mut brow = vec![t];
+        let mut momentum = self.plate_momentum(model, &z[..nf], &v[..nf]);
+        for (k, b) in model.multibody.bodies.iter().enumerate() {
+            let r = nf + 12 * k..nf + 12 * (k + 1);
+            let (q, qd) = (&z[r.clone()], &v[r]);
+            let s = BodySummary {
+                position: RigidBody::center(q),
+                rotation: RigidBody::quaternion(q),
+                velocity: [qd[0], qd[1], qd[2]],
+                angular_velocity: RigidBody::angular_velocity(q, qd),
+            };
+            brow.extend(s.position.iter().chain(&s.rotation).chain(&s.angular_velocity));
+            let (p, l) = b.momentum(q, qd);
+            for c in 0..3 {
+                momentum.linear[c] += p[c];
+                momentum.angular[c] += l[c];
+            }
+            snap.bodies.insert(b.name.clone(), s);
+        }
+        let mut jrow = vec![t];
+        angles.resize(model.multibody.joints.len(), None);
+        for (k, (j, range)) in model.multibody.joints.iter().zip(&self.ranges).enumerate() {
+            let (force, moment) = j.reaction(&z, &lambda[range.clone()]);
+            jrow.extend(force.iter().chain(&moment));
+            if let Some((angle, rate)) = j.angle(&z, v) {
+                let turns = angles[k].map_or(0.0, |last| ((last - angle) / std::f64::consts::TAU).round());
+                let continued = angle + turns * std::f64::consts::TAU;
+                angles[k] = Some(continued);
+                jrow.push(continued);
+                jrow.push(rate);
+            }
+            snap.joints.insert(j.spec.name.clone(), JointSummary { force, moment });
+        }
+        snap.momentum = momentum;
+        (brow, jrow, snap)
+    }
+
+    /// `phi^T M q'` for the rigid fields `phi` of the plate at `zp` (its
+    /// free coordinates).
+    fn plate_momentum(&self, model: &Model, zp: &[f64], vp: &[f64]) -> Momentum {
+        let mut mv = vec![0.0; vp.len()];
+        self.mass.mul_vec(vp, &mut mv);
+        let mut m = Momentum::default();
+        for (i, &d) in model.dofs.free.iter().enumerate() {
+            let (node_slot, c) = (d / 3, d % 3);
+            let slot = node_slot % 4;
+            if slot == 0 {
+                m.linear[c] += mv[i];
+            }
+            // Angular: L_a = sum (M q')_c (e_a x q)_c over the nodal vectors q.
+            let vecs = |k: usize| {
+                // The three components of this nodal vector, where free.
+                model.dofs.full_to_free[3 * node_slot + k].map(|j| zp[j]).unwrap_or(model.q_ref[3 * node_slot + k])
+            };
+            let q = [vecs(0), vecs(1), vecs(2)];
+            // L_a += mv_c (e_a x q)_c
+            let e = |a: usize| {
+                let mut u = [0.0; 3];
+                u[a] = 1.0;
+                crate::math::cross(&u, &q)
+            };
+            for a in 0..3 {
+                m.angular[a] += mv[i] * e(a)[c];
+            }
+        }
+        m
+    }
+}

@@ -1,0 +1,419 @@
+//! Bodies and joints (MULTIBODY.md) with the constrained explicit step
+//! (RATTLE): the reference problems that need only it, against their
+//! closed-form values, and the bad input the joints bring.
+
+mod common;
+
+use lamina::run::{run, RunOptions, Silent};
+use lamina::scenario::Scenario;
+use std::path::Path;
+
+fn out_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("lamina-mb-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn run_file(src: &str, dir: &Path) -> serde_json::Value {
+    let src = src.replace("OUT", &dir.display().to_string());
+    let s = Scenario::parse(&src, "case.toml").unwrap_or_else(|e| panic!("{e}"));
+    run(&s, &RunOptions::default(), &mut Silent).unwrap_or_else(|e| panic!("{e}"));
+    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).expect("summary")).expect("json")
+}
+
+/// Complete elliptic integral of the first kind `K(k)` by the
+/// arithmetic-geometric mean: `K = pi / (2 agm(1, sqrt(1 - k^2)))`.
+fn elliptic_k(k: f64) -> f64 {
+    let (mut a, mut b) = (1.0f64, (1.0 - k * k).sqrt());
+    for _ in 0..30 {
+        (a, b) = (0.5 * (a + b), (a * b).sqrt());
+    }
+    std::f64::consts::PI / (2.0 * a)
+}
+
+/// Times at which `series` (rows `t, value`) crosses zero upward, by
+/// linear interpolation.
+fn upward_crossings(rows: &[(f64, f64)]) -> Vec<f64> {
+    rows.windows(2)
+        .filter(|w| w[0].1 < 0.0 && w[1].1 >= 0.0)
+        .map(|w| w[0].0 + (w[1].0 - w[0].0) * (-w[0].1) / (w[1].1 - w[0].1))
+        .collect()
+}
+
+/// A file of bodies alone starts with gravity (no [plate], no [material]).
+const HELD_PLATE: &str = r#"[[load]]
+kind = "gravity"
+acceleration = [0.0, 0.0, -9.81]
+"#;
+
+#[test]
+fn mb1_rigid_pendulum_period_energy_and_joint() {
+    // m = 2 kg, a 0.1 m cube (I = m s^2 / 6), on a spherical joint 0.5 m
+    // from its centre of mass, released at rest with the arm horizontal.
+    let (m, s, d, g): (f64, f64, f64, f64) = (2.0, 0.1, 0.5, 9.81);
+    let i = m * s * s / 6.0;
+    let src = format!(
+        r#"{HELD_PLATE}
+[[body]]
+name = "bob"
+mass = {m}
+inertia = [{i}, {i}, {i}]
+position = [{d}, 0.0, 0.0]
+box = [0.1, 0.1, 0.1]
+
+[[joint]]
+name = "pivot"
+kind = "spherical"
+a = {{ body = "bob" }}
+at = [0.0, 0.0, 0.0]
+
+[analysis]
+kind = "dynamic"
+integrator = "verlet"
+t_end = 3.5
+dt = 1.0e-3
+
+[output]
+dir = "OUT"
+every = 1.0e-3
+"#
+    );
+    let dir = out_dir("mb1");
+    let summary = run_file(&src, &dir);
+    let header = "t,bob.x,bob.y,bob.z,bob.qw,bob.qx,bob.qy,bob.qz,bob.wx,bob.wy,bob.wz";
+    let rows = common::csv_rows(&dir.join("bodies.csv"), header);
+    // The period: between upward zero crossings of x (the arm swings from
+    // +90 deg through the bottom to -90 deg and back).
+    let crossings = upward_crossings(&rows.iter().map(|r| (r[0], r[1])).collect::<Vec<_>>());
+    assert!(crossings.len() >= 2, "{crossings:?}");
+    let period = crossings[1] - crossings[0];
+    let io = i + m * d * d;
+    let exact = 4.0 * (io / (m * g * d)).sqrt() * elliptic_k((std::f64::consts::FRAC_PI_4).sin());
+    let err = (period / exact - 1.0).abs();
+    println!("MB1: period {period:.6} s, exact {exact:.6} s, relative error {err:.2e}");
+    assert!(err < 1e-4, "period {period} against {exact}: {err:.2e}");
+    // Energy drift against m g d, and the joint held.
+    let drift = summary["energy"]["max_abs_drift"].as_f64().expect("drift");
+    println!("MB1: energy drift {:.2e} of m g d", drift / (m * g * d));
+    assert!(drift < 1e-4 * m * g * d, "energy drift {drift} J");
+    let violation = summary["constraints"]["max_position_violation"].as_f64().expect("violation");
+    assert!(violation < 1e-9, "position violation {violation} m");
+    // The body stays a rigid body: its quaternion is a unit one.
+    for r in &rows {
+        let q2: f64 = r[4..8].iter().map(|v| v * v).sum();
+        assert!((q2 - 1.0).abs() < 1e-9, "quaternion norm^2 {q2}");
+    }
+    // At the bottom the joint carries the weight and the centripetal force:
+    // released from rest at 90 deg, m w^2 d = 2 m g d (I_o terms: m g (1 + 2 m d^2 / I_o)).
+    let joints = common::csv_rows(&dir.join("joints.csv"), "t,pivot.fx,pivot.fy,pivot.fz,pivot.mx,pivot.my,pivot.mz");
+    let bottom = rows
+        .iter()
+        .zip(&joints)
+        .take_while(|(r, _)| r[0] <= crossings[0])
+        .min_by(|a, b| a.0[1].abs().total_cmp(&b.0[1].abs()))
+        .expect("a row");
+    // The force on the body at the bottom is upward: weight plus m w^2 d,
+    // with w^2 = 2 m g d / I_o from the energy.
+    let w2 = 2.0 * m * g * d / io;
+    let expect_fz = m * g + m * w2 * d;
+    let fz = bottom.1[3];
+    println!("MB1: joint force at the bottom {fz:.4} N, expected {expect_fz:.4} N");
+    assert!((fz / expect_fz - 1.0).abs() < 1e-2, "{fz} against {expect_fz}");
+}
+
+/// B1's plate on 8 x 8, the edge x0 hinged `how`.
+fn b1_hinged(how: &str, dir: &Path) -> Vec<Vec<f64>> {
+    let src = format!(
+        r#"[plate]
+size = [0.3, 0.3]
+thickness = 0.01
+elements = [8, 8]
+
+[material]
+youngs_modulus = 1.0e5
+poisson_ratio = 0.3
+density = 7810.0
+
+[model]
+formulation = "local-cauchy"
+
+{how}
+
+[[load]]
+kind = "gravity"
+acceleration = [0.0, 0.0, -9.81]
+
+[analysis]
+kind = "dynamic"
+integrator = "verlet"
+t_end = 0.3
+dt = 2.0e-4
+
+[[sensor]]
+name = "corner"
+point = [0.3, 0.3]
+
+[output]
+dir = "{}"
+every = 0.01
+"#,
+        dir.display()
+    );
+    let s = Scenario::parse(&src, "case.toml").unwrap_or_else(|e| panic!("{e}"));
+    run(&s, &RunOptions::default(), &mut Silent).unwrap_or_else(|e| panic!("{e}"));
+    common::csv_rows(&dir.join("sensors.csv"), "t,corner.x,corner.y,corner.z")
+}
+
+#[test]
+fn mb2_same_support_two_ways_with_verlet() {
+    let (d1, d2) = (out_dir("mb2-support"), out_dir("mb2-joint"));
+    let support = b1_hinged("[[support]]\nkind = \"hinged\"\nedge = \"x0\"", &d1);
+    let joint =
+        b1_hinged("[[joint]]\nname = \"hinge\"\nkind = \"hinge\"\na = { plate = \"plate\", edge = \"x0\" }", &d2);
+    assert_eq!(support.len(), joint.len());
+    let mut worst = 0.0f64;
+    for (a, b) in support.iter().zip(&joint) {
+        for c in 1..4 {
+            worst = worst.max((a[c] - b[c]).abs());
+        }
+    }
+    let fall = support.last().expect("rows")[3].abs();
+    println!("MB2 (verlet): corners differ by at most {worst:.2e} m (the corner fell {fall:.3} m)");
+    assert!(fall > 0.05, "the plate falls");
+    assert!(worst < 1e-6, "corners differ by {worst} m");
+}
+
+#[test]
+fn a_body_clamped_to_the_plate_keeps_the_momentum_of_a_free_system() {
+    // No gravity, no support: a plate with a body clamped to its edge x0,
+    // given a drift and a spin. RATTLE conserves linear and angular
+    // momentum (MB4's claims for Verlet).
+    let src = r#"[plate]
+size = [0.3, 0.2]
+thickness = 0.002
+elements = [3, 2]
+
+[material]
+youngs_modulus = 1.0e7
+poisson_ratio = 0.3
+density = 2700.0
+
+[initial]
+velocity = [0.2, -0.1, 0.05]
+angular_velocity = [0.3, 0.5, 1.0]
+center = [0.0, 0.1, 0.0]
+
+[[body]]
+name = "bus"
+mass = 0.5
+inertia = [0.002, 0.003, 0.004]
+position = [-0.05, 0.1, 0.0]
+
+[[joint]]
+name = "root"
+kind = "clamp"
+a = { plate = "plate", edge = "x0" }
+b = { body = "bus" }
+
+[analysis]
+kind = "dynamic"
+integrator = "verlet"
+t_end = 0.5
+dt = 2.0e-5
+
+[output]
+dir = "OUT"
+every = 0.01
+"#;
+    let dir = out_dir("mb4");
+    let summary = run_file(src, &dir);
+    let m = &summary["momentum"];
+    let lin = m["max_linear_drift"].as_f64().expect("linear");
+    let ang = m["max_angular_drift"].as_f64().expect("angular");
+    let pos = summary["constraints"]["max_position_violation"].as_f64().expect("violation");
+    println!("free flight: linear drift {lin:.2e}, angular drift {ang:.2e}, position violation {pos:.2e} m");
+    assert!(lin < 1e-9, "linear momentum drifts by {lin:e}");
+    assert!(ang < 1e-9, "angular momentum drifts by {ang:e}");
+    assert!(pos < 1e-8, "{pos}");
+    // The body turns with the plate: its spin stays near the initial one.
+    let w = &summary["bodies"]["bus"]["angular_velocity"];
+    assert!(w[2].as_f64().expect("wz").abs() > 0.1, "{w}");
+}
+
+/// A pendulum file with `joint` as its joint table (line 1 of the table is
+/// the `[[joint]]` header).
+fn pendulum_with(joint: &str) -> String {
+    format!(
+        r#"{HELD_PLATE}
+[[body]]
+name = "bob"
+mass = 2.0
+inertia = [0.01, 0.01, 0.01]
+position = [0.5, 0.0, 0.0]
+
+{joint}
+
+[analysis]
+kind = "dynamic"
+integrator = "verlet"
+t_end = 0.01
+dt = 1.0e-3
+"#
+    )
+}
+
+#[test]
+fn bad_joints_are_named_with_their_line() {
+    let cases = [
+        // The sides do not meet at t = 0: the body point `at` is not where
+        // the plate point is.
+        (
+            "[[joint]]\nname = \"j\"\nkind = \"spherical\"\na = { plate = \"plate\", point = [0.1, 0.1] }\nb = { body = \"bob\" }\nat = [0.5, 0.0, 0.0]",
+            "joint[0]",
+            "do not meet",
+        ),
+        ("[[joint]]\nname = \"j\"\nkind = \"spherical\"\na = { body = \"rob\" }\nat = [0.0, 0.0, 0.0]", "joint[0].a.body", "unknown body 'rob'"),
+        (
+            "[[joint]]\nname = \"j\"\nkind = \"hinge\"\na = { plate = \"panel\", edge = \"x0\" }\nb = { body = \"bob\" }",
+            "joint[0].a.plate",
+            "unknown plate 'panel'",
+        ),
+        ("[[joint]]\nname = \"j\"\nkind = \"spherical\"\na = { body = \"bob\" }", "joint[0]", "`at` is needed"),
+        (
+            "[[joint]]\nname = \"j\"\nkind = \"revolute\"\na = { body = \"bob\" }\nat = [0.0, 0.0, 0.0]",
+            "joint[0]",
+            "`axis` is needed",
+        ),
+        (
+            "[[joint]]\nname = \"j\"\nkind = \"spherical\"\na = { body = \"bob\" }\nat = [0.0, 0.0, 0.0]\ndrive = { law = \"constant-rate\", rate = 1.0 }",
+            "joint[0].drive",
+            "not implemented yet",
+        ),
+        ("[[joint]]\nname = \"j\"\nkind = \"weld\"\na = { body = \"bob\" }", "joint[0].kind", "unknown joint kind"),
+        (
+            "[[joint]]\nname = \"j\"\nkind = \"spherical\"\na = { body = \"bob\", edge = \"x0\" }\nat = [0.0, 0.0, 0.0]",
+            "joint[0].a",
+            "must be { body = NAME }",
+        ),
+    ];
+    for (joint, key, message) in cases {
+        let src = pendulum_with(joint);
+        let e = Scenario::parse(&src, "case.toml").expect_err(joint);
+        let line = src.lines().position(|l| l.starts_with("[[joint]]")).expect("joint") + 1;
+        assert_eq!(e.key, key, "{joint}: {e}");
+        assert!(e.message.contains(message), "{joint}: {e}");
+        let at = e.line.expect("a line");
+        assert!(at >= line && at <= line + 6, "{joint}: line {at}, the table starts at {line}: {e}");
+    }
+    // A flat body is refused with its reason; so is an unphysical one.
+    let flat = pendulum_with("").replace("inertia = [0.01, 0.01, 0.01]", "inertia = [0.01, 0.01, 0.02]");
+    let e = Scenario::parse(&flat, "case.toml").expect_err("flat");
+    assert!(e.key == "body[0].inertia" && e.message.contains("flat"), "{e}");
+    // Joints with a static analysis, or with generalized-alpha, are refused (not yet).
+    let stat = pendulum_with("")
+        .replace("kind = \"dynamic\"\nintegrator = \"verlet\"\nt_end = 0.01\ndt = 1.0e-3", "kind = \"static\"");
+    let e = Scenario::parse(&stat, "case.toml").expect_err("static");
+    assert!(e.key == "analysis.kind" && e.message.contains("not implemented yet"), "{e}");
+}
+
+#[test]
+fn redundant_joints_are_refused_before_the_run_naming_the_joint() {
+    let two = "[[joint]]\nname = \"pivot\"\nkind = \"spherical\"\na = { body = \"bob\" }\nat = [0.0, 0.0, 0.0]\n\n\
+               [[joint]]\nname = \"again\"\nkind = \"spherical\"\na = { body = \"bob\" }\nat = [0.0, 0.0, 0.0]";
+    let dir = out_dir("redundant");
+    let src = format!("{}\n[output]\ndir = \"{}\"\n", pendulum_with(two), dir.display());
+    let s = Scenario::parse(&src, "case.toml").expect("each joint is fine on its own");
+    let e = run(&s, &RunOptions::default(), &mut Silent).expect_err("redundant");
+    let text = e.to_string();
+    assert!(text.contains("again") && text.contains("singular") && !text.contains("pivot,"), "{text}");
+}
+
+/// Stops a run at the first step at or after `at` [s].
+struct StopAt(f64);
+
+impl lamina::run::Progress for StopAt {
+    fn update(&mut self, t: f64, _steps: usize) -> bool {
+        t < self.0
+    }
+}
+
+#[test]
+fn a_resumed_multibody_run_equals_an_uninterrupted_one() {
+    // A plate clamped to a body on a revolute joint to ground (bilinear
+    // constraints: no cached projection), stopped between checkpoints.
+    let src = r#"[plate]
+size = [0.2, 0.1]
+thickness = 0.002
+elements = [2, 1]
+
+[material]
+youngs_modulus = 1.0e6
+poisson_ratio = 0.3
+density = 1000.0
+
+[[load]]
+kind = "gravity"
+acceleration = [0.0, 0.0, -9.81]
+
+[[body]]
+name = "hub"
+mass = 0.2
+inertia = [1.0e-4, 1.0e-4, 1.5e-4]
+position = [0.0, 0.05, 0.0]
+
+[[joint]]
+name = "root"
+kind = "clamp"
+a = { plate = "plate", edge = "x0" }
+b = { body = "hub" }
+
+[[joint]]
+name = "axle"
+kind = "revolute"
+a = { body = "hub" }
+at = [0.0, 0.05, 0.0]
+axis = [0.0, 1.0, 0.0]
+
+[analysis]
+kind = "dynamic"
+integrator = "verlet"
+t_end = 0.2
+dt = 5.0e-5
+
+[output]
+dir = "OUT"
+every = 0.01
+checkpoint_every = 0.05
+"#;
+    let (whole, parted) = (out_dir("resume-whole"), out_dir("resume-parted"));
+    let summary = run_file(src, &whole);
+    let s = Scenario::parse(&src.replace("OUT", &parted.display().to_string()), "case.toml").expect("scenario");
+    let stopped = run(&s, &RunOptions::default(), &mut StopAt(0.123));
+    assert!(stopped.is_err(), "the run stops");
+    lamina::run::resume(&parted, &RunOptions::default(), &mut Silent).unwrap_or_else(|e| panic!("{e}"));
+    for file in ["bodies.csv", "joints.csv", "sensors.csv", "energy.csv"] {
+        let (a, b) = (std::fs::read(whole.join(file)).expect(file), std::fs::read(parted.join(file)).expect(file));
+        assert!(a == b, "{file} differs after the resume");
+    }
+    // The hinge angle of the revolute follows the fall: the plate swings
+    // down about the axle (negative about +Y for a plate along +X falling -Z).
+    let angle = common::csv_rows(&whole.join("joints.csv"), &joint_header(&["root"], &["axle"]))
+        .last()
+        .map(|r| r[r.len() - 2])
+        .expect("rows");
+    println!("revolute angle at t = 0.2 s: {angle:.4} rad");
+    assert!(angle > 0.05, "the plate swings down about +Y: angle {angle}");
+    assert!(summary["constraints"]["max_position_violation"].as_f64().expect("violation") < 1e-9);
+}
+
+/// The header of `joints.csv` for joints without and with an angle.
+fn joint_header(plain: &[&str], turning: &[&str]) -> String {
+    let mut h = vec!["t".to_string()];
+    for n in plain {
+        h.extend(["fx", "fy", "fz", "mx", "my", "mz"].iter().map(|k| format!("{n}.{k}")));
+    }
+    for n in turning {
+        h.extend(["fx", "fy", "fz", "mx", "my", "mz", "angle", "rate"].iter().map(|k| format!("{n}.{k}")));
+    }
+    h.join(",")
+}
