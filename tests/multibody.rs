@@ -121,8 +121,9 @@ every = 1.0e-3
     assert!((fz / expect_fz - 1.0).abs() < 1e-2, "{fz} against {expect_fz}");
 }
 
-/// B1's plate on 8 x 8, the edge x0 hinged `how`.
-fn b1_hinged(how: &str, dir: &Path) -> Vec<Vec<f64>> {
+/// B1's plate on 8 x 8, the edge x0 hinged `how`, with `integrator`.
+fn b1_hinged(how: &str, integrator: &str, dir: &Path) -> Vec<Vec<f64>> {
+    let dt = if integrator == "verlet" { 2.0e-4 } else { 1.0e-3 };
     let src = format!(
         r#"[plate]
 size = [0.3, 0.3]
@@ -145,9 +146,9 @@ acceleration = [0.0, 0.0, -9.81]
 
 [analysis]
 kind = "dynamic"
-integrator = "verlet"
+integrator = "{integrator}"
 t_end = 0.3
-dt = 2.0e-4
+dt = {dt}
 
 [[sensor]]
 name = "corner"
@@ -165,29 +166,34 @@ every = 0.01
 }
 
 #[test]
-fn mb2_same_support_two_ways_with_verlet() {
-    let (d1, d2) = (out_dir("mb2-support"), out_dir("mb2-joint"));
-    let support = b1_hinged("[[support]]\nkind = \"hinged\"\nedge = \"x0\"", &d1);
-    let joint =
-        b1_hinged("[[joint]]\nname = \"hinge\"\nkind = \"hinge\"\na = { plate = \"plate\", edge = \"x0\" }", &d2);
-    assert_eq!(support.len(), joint.len());
-    let mut worst = 0.0f64;
-    for (a, b) in support.iter().zip(&joint) {
-        for c in 1..4 {
-            worst = worst.max((a[c] - b[c]).abs());
+fn mb2_same_support_two_ways() {
+    for integrator in ["verlet", "generalized-alpha"] {
+        let (d1, d2) = (out_dir(&format!("mb2-support-{integrator}")), out_dir(&format!("mb2-joint-{integrator}")));
+        let support = b1_hinged("[[support]]\nkind = \"hinged\"\nedge = \"x0\"", integrator, &d1);
+        let joint = b1_hinged(
+            "[[joint]]\nname = \"hinge\"\nkind = \"hinge\"\na = { plate = \"plate\", edge = \"x0\" }",
+            integrator,
+            &d2,
+        );
+        assert_eq!(support.len(), joint.len());
+        let mut worst = 0.0f64;
+        for (a, b) in support.iter().zip(&joint) {
+            for c in 1..4 {
+                worst = worst.max((a[c] - b[c]).abs());
+            }
         }
+        let fall = support.last().expect("rows")[3].abs();
+        println!("MB2 ({integrator}): corners differ by at most {worst:.2e} m (the corner fell {fall:.3} m)");
+        assert!(fall > 0.05, "the plate falls");
+        assert!(worst < 1e-6, "{integrator}: corners differ by {worst} m");
     }
-    let fall = support.last().expect("rows")[3].abs();
-    println!("MB2 (verlet): corners differ by at most {worst:.2e} m (the corner fell {fall:.3} m)");
-    assert!(fall > 0.05, "the plate falls");
-    assert!(worst < 1e-6, "corners differ by {worst} m");
 }
 
+/// MB4's claims on a plate with a body clamped to its edge x0, no gravity,
+/// no support, given a drift and a spin: momentum conserved (RATTLE exactly;
+/// generalized-alpha with rho_inf = 1 to its tolerances), joints held.
 #[test]
 fn a_body_clamped_to_the_plate_keeps_the_momentum_of_a_free_system() {
-    // No gravity, no support: a plate with a body clamped to its edge x0,
-    // given a drift and a spin. RATTLE conserves linear and angular
-    // momentum (MB4's claims for Verlet).
     let src = r#"[plate]
 size = [0.3, 0.2]
 thickness = 0.002
@@ -217,27 +223,123 @@ b = { body = "bus" }
 
 [analysis]
 kind = "dynamic"
-integrator = "verlet"
+INTEGRATOR
 t_end = 0.5
-dt = 2.0e-5
 
 [output]
 dir = "OUT"
 every = 0.01
 "#;
-    let dir = out_dir("mb4");
-    let summary = run_file(src, &dir);
-    let m = &summary["momentum"];
-    let lin = m["max_linear_drift"].as_f64().expect("linear");
-    let ang = m["max_angular_drift"].as_f64().expect("angular");
-    let pos = summary["constraints"]["max_position_violation"].as_f64().expect("violation");
-    println!("free flight: linear drift {lin:.2e}, angular drift {ang:.2e}, position violation {pos:.2e} m");
-    assert!(lin < 1e-9, "linear momentum drifts by {lin:e}");
-    assert!(ang < 1e-9, "angular momentum drifts by {ang:e}");
-    assert!(pos < 1e-8, "{pos}");
-    // The body turns with the plate: its spin stays near the initial one.
-    let w = &summary["bodies"]["bus"]["angular_velocity"];
-    assert!(w[2].as_f64().expect("wz").abs() > 0.1, "{w}");
+    for (integrator, setting, lin_tol, ang_tol) in [
+        ("verlet", "integrator = \"verlet\"\ndt = 2.0e-5", 1e-9, 1e-9),
+        ("generalized-alpha", "integrator = \"generalized-alpha\"\nrho_inf = 1.0\ndt = 1.0e-3", 1e-7, 1e-4),
+    ] {
+        let dir = out_dir(&format!("mb4-{integrator}"));
+        let summary = run_file(&src.replace("INTEGRATOR", setting), &dir);
+        let m = &summary["momentum"];
+        let lin = m["max_linear_drift"].as_f64().expect("linear");
+        let ang = m["max_angular_drift"].as_f64().expect("angular");
+        let pos = summary["constraints"]["max_position_violation"].as_f64().expect("violation");
+        let e = &summary["energy"];
+        let drift = e["max_abs_drift"].as_f64().expect("drift");
+        let kinetic0 = {
+            let rows = common::csv_rows(&dir.join("energy.csv"), "t,kinetic,elastic,potential,total,dissipated");
+            rows[0][1]
+        };
+        println!(
+            "free flight ({integrator}): linear drift {lin:.2e}, angular drift {ang:.2e}, energy drift {:.2e} of the kinetic energy, position violation {pos:.2e} m",
+            drift / kinetic0
+        );
+        assert!(lin < lin_tol, "{integrator}: linear momentum drifts by {lin:e}");
+        assert!(ang < ang_tol, "{integrator}: angular momentum drifts by {ang:e}");
+        assert!(drift < 1e-4 * kinetic0, "{integrator}: energy drifts by {drift:e} J of {kinetic0:e} J");
+        assert!(pos < 1e-8, "{integrator}: {pos}");
+        // The body turns with the plate.
+        let w = &summary["bodies"]["bus"]["angular_velocity"];
+        assert!(w[2].as_f64().expect("wz").abs() > 0.1, "{w}");
+    }
+}
+
+/// MB3, the rigid limit: a stiff steel plate clamped at x0 to a body whose
+/// centre of mass is on the edge line, the body on a revolute joint to
+/// ground about that line (global Y), hanging 5 deg from straight down:
+/// the period of the compound pendulum within 0.5 %.
+#[test]
+fn mb3_rigid_limit_is_a_compound_pendulum() {
+    let (l, h, rho, g): (f64, f64, f64, f64) = (0.3, 0.01, 7850.0, 9.81);
+    let theta0 = 5f64.to_radians();
+    let mp = rho * l * l * h;
+    // The plate hangs down from the edge line along Y through the origin:
+    // x_axis along (sin th0, 0, -cos th0).
+    let (s0, c0) = (theta0.sin(), theta0.cos());
+    let src = format!(
+        r#"[plate]
+size = [{l}, {l}]
+thickness = {h}
+elements = [2, 2]
+x_axis = [{s0}, 0.0, {mc0}]
+y_axis = [0.0, 1.0, 0.0]
+
+[material]
+youngs_modulus = 2.1e11
+poisson_ratio = 0.3
+density = {rho}
+
+[[load]]
+kind = "gravity"
+acceleration = [0.0, 0.0, -{g}]
+
+[[body]]
+name = "shaft"
+mass = 1.0
+inertia = [0.01, 0.01, 0.01]
+position = [0.0, {half}, 0.0]
+
+[[joint]]
+name = "root"
+kind = "clamp"
+a = {{ plate = "plate", edge = "x0" }}
+b = {{ body = "shaft" }}
+
+[[joint]]
+name = "axle"
+kind = "revolute"
+a = {{ body = "shaft" }}
+at = [0.0, {half}, 0.0]
+axis = [0.0, 1.0, 0.0]
+
+[analysis]
+kind = "dynamic"
+integrator = "generalized-alpha"
+rho_inf = 1.0
+t_end = 2.5
+dt = 2.0e-3
+
+[output]
+dir = "OUT"
+every = 2.0e-3
+"#,
+        mc0 = -c0,
+        half = 0.5 * l
+    );
+    let dir = out_dir("mb3");
+    run_file(&src, &dir);
+    let rows = common::csv_rows(&dir.join("joints.csv"), &joint_header(&["root"], &["axle"]));
+    // The angle is 0 at the start and swings to about -2 theta0 and back:
+    // the period between crossings of the middle of its range.
+    let angle: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[r.len() - 2])).collect();
+    let (lo, hi) = angle.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    println!("MB3: the revolute angle swings over [{lo:.5}, {hi:.5}] rad (2 theta0 = {:.5})", 2.0 * theta0);
+    assert!(((hi - lo) / (2.0 * theta0) - 1.0).abs() < 0.02, "swing {lo}..{hi}");
+    let mid = 0.5 * (lo + hi);
+    let ups = upward_crossings(&angle.iter().map(|&(t, a)| (t, a - mid)).collect::<Vec<_>>());
+    assert!(ups.len() >= 2, "{ups:?}");
+    let period = (ups[ups.len() - 1] - ups[0]) / (ups.len() - 1) as f64;
+    let io = mp * l * l / 3.0 + 0.01;
+    let exact = 4.0 * (io / (mp * g * l / 2.0)).sqrt() * elliptic_k((theta0 / 2.0).sin());
+    let err = (period / exact - 1.0).abs();
+    println!("MB3: period {period:.5} s, compound pendulum {exact:.5} s, error {:.3} %", 100.0 * err);
+    assert!(err < 5e-3, "period {period} against {exact}");
 }
 
 /// A pendulum file with `joint` as its joint table (line 1 of the table is

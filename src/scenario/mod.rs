@@ -790,15 +790,8 @@ fn multibody(
         return Ok((Vec::new(), Vec::new()));
     }
     match analysis {
-        Analysis::Dynamic { integrator, dt, .. } => {
+        Analysis::Dynamic { dt, .. } => {
             let span = spec.analysis.integrator.as_ref().map(|i| i.span()).or(Some(spec.analysis.kind.span()));
-            if integrator != "verlet" {
-                return Err(ck.err(
-                    span,
-                    "analysis.integrator",
-                    "bodies and joints run with integrator = \"verlet\" for now (generalized-alpha with joints is not implemented yet)",
-                ));
-            }
             if dt.is_none() {
                 return Err(ck.err(
                     spec.analysis.dt.as_ref().map(|d| d.span()).or(span),

@@ -338,6 +338,38 @@ impl Constraints {
         Ok(())
     }
 
+    /// The residuals `g` and the rows of `G` (sparse, indices may repeat)
+    /// at `reference + x`.
+    pub fn linearize(&mut self, x: &[f64]) -> (Vec<f64>, Vec<Vec<(usize, f64)>>) {
+        self.set_z(x);
+        let g = self.equations.iter().map(|e| e.value(&self.z)).collect();
+        let rows = self
+            .equations
+            .iter()
+            .map(|e| {
+                let mut r = Vec::new();
+                e.gradient(&self.z, &mut r);
+                r
+            })
+            .collect();
+        (g, rows)
+    }
+
+    /// Keep the largest residuals `g` of a converged implicit step and its
+    /// `|G v|` (the implicit step holds the positions; velocities follow
+    /// to the order of the method).
+    pub fn record(&mut self, x: &[f64], v: &[f64]) {
+        self.set_z(x);
+        for k in 0..self.len() {
+            let e = &self.equations[k];
+            let g = e.value(&self.z).abs();
+            let slot = if e.length { &mut self.max_position_violation } else { &mut self.max_orientation_violation };
+            *slot = slot.max(g);
+        }
+        let gv = self.mul_g(v).iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        self.max_velocity_violation = self.max_velocity_violation.max(gv);
+    }
+
     /// `|G v|` largest, at `x` (for the initial projection's report).
     pub fn velocity_violation(&mut self, x: &[f64], v: &[f64]) -> f64 {
         self.set_z(x);

@@ -224,6 +224,9 @@ struct Stepper<'s, 'm> {
     /// Steps that start with a fresh factorization before one is carried
     /// over again.
     skip_carry: usize,
+    /// The constraints' multipliers at the current state (bodies and
+    /// joints; empty without).
+    lambda: Vec<f64>,
     stats: DynamicStats,
 }
 
@@ -380,8 +383,140 @@ impl Stepper<'_, '_> {
         h * h * (self.c.beta - 1.0 / 6.0).abs() * jump
     }
 
+    /// The predictor-corrector relations of the method: `a1, x1, v1` of the
+    /// step of size `h` from the acceleration iterate `acc1`.
+    fn predict(&self, h: f64, acc1: &[f64], a1: &mut [f64], x1: &mut [f64], v1: &mut [f64]) {
+        let c = self.c;
+        for i in 0..acc1.len() {
+            a1[i] = (c.alpha_f * self.acc[i] + (1.0 - c.alpha_f) * acc1[i] - c.alpha_m * self.a[i]) / (1.0 - c.alpha_m);
+            x1[i] = self.x[i] + h * self.v[i] + h * h * ((0.5 - c.beta) * self.a[i] + c.beta * a1[i]);
+            v1[i] = self.v[i] + h * ((1.0 - c.gamma) * self.a[i] + c.gamma * a1[i]);
+        }
+    }
+
+    /// `S^-1 y` in place with the iteration matrix `S`: the plate's
+    /// factorization on its coordinates, the bodies' mass (they have no
+    /// stiffness) on theirs.
+    fn solve_iteration(&mut self, y: &mut [f64]) -> Result<(), String> {
+        let nf = self.sys.model.n_free();
+        let (f, _) = self.factor.as_ref().expect("factorized");
+        if nf > 0 {
+            f.solve(&mut y[..nf]).map_err(|e| e.to_string())?;
+        }
+        for (k, b) in self.sys.model.multibody.bodies.iter().enumerate() {
+            b.solve_mass(&mut y[nf + 12 * k..nf + 12 * (k + 1)]);
+        }
+        Ok(())
+    }
+
+    /// The Newton iteration of a step with constraints (bodies, joints):
+    /// index 3 with the scaling of Bottasso, Bauchau & Cardona (2007),
+    ///
+    /// ```text
+    /// M acc1 + G(x1)^T lambda - f(x1, v1) = 0,      g(x1) / c = 0,
+    /// [ S  G^T ] [ d acc    ]   [ -r   ]
+    /// [ G  0   ] [ d lambda ] = [ -g/c ]     c = h^2 beta (1 - alpha_f) / (1 - alpha_m)
+    /// ```
+    ///
+    /// solved by its Schur complement `G S^-1 G^T` (dense, of the size of
+    /// the constraint count) with the plate's factorization of `S`. The
+    /// constraints' Hessian `lambda . g''` is left out of `S` (the residual
+    /// is exact; Newton converges linearly instead of quadratically when
+    /// the multipliers are large). The matrix is refactorized when a
+    /// correction does not cut the residual by [`REFRESH_RATIO`].
+    fn iterate_constrained(&mut self, h: f64, w: &mut Work) -> Result<Step, String> {
+        use crate::solver::constraints::POSITION_TOLERANCE;
+        use faer::linalg::solvers::Solve;
+        let c = self.c;
+        let n = self.x.len();
+        let Work { x1, v1, a1, acc1, r, res, ma, da } = w;
+        acc1.copy_from_slice(&self.acc);
+        let mut lambda = self.lambda.clone();
+        let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
+        let mut last = f64::INFINITY;
+        for it in 0..=self.opts.max_iterations {
+            self.predict(h, acc1, a1, x1, v1);
+            let clock = Instant::now();
+            let info = self.sys.force(x1, v1, r);
+            self.stats.timings.force_s += clock.elapsed().as_secs_f64();
+            self.sys.mul_mass(acc1, ma);
+            let cons = self.sys.constraints.as_mut().expect("constrained");
+            let (g, rows) = cons.linearize(x1);
+            let mut scale = self.sys.force_scale;
+            for i in 0..n {
+                res[i] = ma[i] - r[i];
+            }
+            for (row, l) in rows.iter().zip(&lambda) {
+                for &(i, gi) in row {
+                    res[i] += gi * l;
+                }
+            }
+            let mut rn = 0.0f64;
+            for i in 0..n {
+                scale = scale.max(ma[i].abs()).max(r[i].abs());
+                rn = rn.max(res[i].abs());
+            }
+            let rn = rn / scale.max(1e-300);
+            let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if !rn.is_finite() || !gmax.is_finite() {
+                return Err("the residual is not finite".into());
+            }
+            if rn <= self.opts.tolerance && gmax <= POSITION_TOLERANCE {
+                self.stats.newton_iterations += it;
+                self.lambda = lambda;
+                cons.record(x1, v1);
+                return Ok(Step { elastic: info.elastic, power: info.damping_power, load_power: info.load_power });
+            }
+            if it == self.opts.max_iterations {
+                break;
+            }
+            let progress = rn.max(gmax);
+            if it == 0 || progress > REFRESH_RATIO * last {
+                self.refresh(x1, h)?;
+            }
+            last = progress;
+            // W = S^-1 G^T by columns, y = -S^-1 res.
+            let clock = Instant::now();
+            let mut cols = Vec::with_capacity(rows.len());
+            for row in &rows {
+                let mut col = vec![0.0; n];
+                for &(i, gi) in row {
+                    col[i] += gi;
+                }
+                self.solve_iteration(&mut col)?;
+                cols.push(col);
+            }
+            for (d, rv) in da.iter_mut().zip(res.iter()) {
+                *d = -rv;
+            }
+            self.solve_iteration(da)?;
+            let nc = rows.len();
+            let schur = faer::Mat::<f64>::from_fn(nc, nc, |i, j| rows[i].iter().map(|&(k, gk)| gk * cols[j][k]).sum());
+            let mut rhs = faer::Mat::<f64>::from_fn(nc, 1, |i, _| {
+                rows[i].iter().map(|&(k, gk)| gk * da[k]).sum::<f64>() + g[i] / bp
+            });
+            schur.full_piv_lu().solve_in_place(rhs.as_mut());
+            for (k, col) in cols.iter().enumerate() {
+                let dl = rhs[(k, 0)];
+                lambda[k] += dl;
+                for (d, ci) in da.iter_mut().zip(col) {
+                    *d -= dl * ci;
+                }
+            }
+            for (ai, di) in acc1.iter_mut().zip(da.iter()) {
+                *ai += di;
+            }
+            self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
+        }
+        self.stats.newton_iterations += self.opts.max_iterations;
+        Err(format!("no convergence in {} Newton iterations (with the joints)", self.opts.max_iterations))
+    }
+
     /// The Newton iteration of a step of size `h`, in the arrays of `w`.
     fn iterate(&mut self, h: f64, w: &mut Work) -> Result<Step, String> {
+        if self.sys.constraints.is_some() {
+            return self.iterate_constrained(h, w);
+        }
         let c = self.c;
         let n = self.x.len();
         let Work { x1, v1, a1, acc1, r, res, ma, da } = w;
@@ -404,12 +539,7 @@ impl Stepper<'_, '_> {
         let mut alpha = 1.0;
         let mut it = 0;
         while it <= self.opts.max_iterations {
-            for i in 0..n {
-                a1[i] =
-                    (c.alpha_f * self.acc[i] + (1.0 - c.alpha_f) * acc1[i] - c.alpha_m * self.a[i]) / (1.0 - c.alpha_m);
-                x1[i] = self.x[i] + h * self.v[i] + h * h * ((0.5 - c.beta) * self.a[i] + c.beta * a1[i]);
-                v1[i] = self.v[i] + h * ((1.0 - c.gamma) * self.a[i] + c.gamma * a1[i]);
-            }
+            self.predict(h, acc1, a1, x1, v1);
             if it == 0 && mode == Matrix::Unset {
                 // The exact iteration matrix at the predictor, factorized.
                 self.refresh(x1, h)?;
@@ -655,6 +785,9 @@ pub struct State {
     /// The step controller (`dt = auto`).
     #[serde(default)]
     pub controller: Option<Controller>,
+    /// The constraints' multipliers (bodies and joints).
+    #[serde(default)]
+    pub lambda: Vec<f64>,
     /// Statistics so far.
     pub stats: DynamicStats,
     /// Energies at the last output.
@@ -743,6 +876,7 @@ pub fn integrate_from(
         full_u: vec![0.0; sys.model.mesh.n_coords()],
         full_f: vec![0.0; sys.model.mesh.n_coords()],
         skip_carry: 0,
+        lambda: vec![0.0; sys.constraints.as_ref().map_or(0, |c| c.len())],
         stats: DynamicStats { dt: h, ..Default::default() },
         sys,
     };
@@ -754,6 +888,10 @@ pub fn integrate_from(
                 st.refresh(&xf, hf).map_err(|why| DynamicError::Diverged { t: s.t, why })?;
             }
             (st.skip_carry, st.stats) = (s.skip_carry, s.stats);
+            if st.lambda.len() != s.lambda.len() && !st.lambda.is_empty() {
+                return Err(DynamicError::Options("the saved state does not fit this model".into()));
+            }
+            st.lambda.clone_from(&s.lambda);
             if opts.dt.is_none() != s.controller.is_some() {
                 return Err(DynamicError::Options("the saved state is of the other kind of time step".into()));
             }
@@ -763,7 +901,23 @@ pub fn integrate_from(
             let mut acc = vec![0.0; n];
             let info = st.sys.force(x, v, &mut acc);
             (st.elastic, st.power, st.load_power) = (info.elastic, info.damping_power, info.load_power);
+            let f = acc.clone();
             st.sys.solve_mass(&mut acc).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
+            st.stats.initial_projection = st.sys.start_constraints(x, v, &acc).map_err(DynamicError::Options)?;
+            if let Some(c) = st.sys.constraints.as_mut() {
+                // The constrained acceleration M^-1 (f - G^T lambda).
+                st.lambda.clone_from(&c.multipliers);
+                let (_, rows) = c.linearize(x);
+                acc.copy_from_slice(&f);
+                for (row, l) in rows.iter().zip(&st.lambda) {
+                    for &(i, gi) in row {
+                        acc[i] -= gi * l;
+                    }
+                }
+                st.sys.solve_mass(&mut acc).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
+                st.x.copy_from_slice(x);
+                st.v.copy_from_slice(v);
+            }
             (st.a, st.acc) = (acc.clone(), acc);
             let e = Energies {
                 kinetic: st.sys.kinetic(v),
@@ -772,6 +926,7 @@ pub fn integrate_from(
                 ..Default::default()
             };
             let monitor = EnergyMonitor::new(&e);
+            obs.multipliers(&st.lambda);
             obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
             (0.0, 1, e, monitor, opts.dt.is_none().then_some(fresh))
         }
@@ -815,6 +970,9 @@ pub fn integrate_from(
                 external_work: st.stats.external_work,
             };
             monitor.record(t, &e)?;
+            if !st.lambda.is_empty() {
+                obs.multipliers(&st.lambda);
+            }
             obs.output(t, &st.x, &st.v, &e).map_err(DynamicError::Output)?;
         }
         let state = || {
@@ -831,6 +989,7 @@ pub fn integrate_from(
                 factor_at: st.factor.as_ref().map(|(_, hf)| (st.factor_x.clone(), *hf)),
                 skip_carry: st.skip_carry,
                 controller: ctl.clone(),
+                lambda: st.lambda.clone(),
                 stats: st.stats.clone(),
                 energies: e,
                 monitor: monitor.clone(),
