@@ -58,6 +58,8 @@ pub struct Report {
     pub scaling: Vec<ScalingCase>,
     /// The cost of the outputs.
     pub outputs: OutputCost,
+    /// The cost of bodies and joints in the explicit step.
+    pub joints: JointCost,
     /// The targets of issue 5.
     pub targets: Vec<Target>,
 }
@@ -151,6 +153,81 @@ pub struct ScalingCase {
     pub ns_per_element_step: f64,
     /// Peak resident memory of the process [MiB] (`VmHWM`).
     pub peak_mib: f64,
+}
+
+/// The explicit step of B1 (local-cauchy, 2 threads, dt = 5e-5 s fixed)
+/// with bodies and joints against plain B1: medians of [`OUTPUT_REPEATS`]
+/// in-process runs of [`JOINT_STEPS`] steps each, taken in turn.
+#[derive(Clone, Debug, Serialize)]
+pub struct JointCost {
+    /// Plain B1, per step [us].
+    pub plain_us: f64,
+    /// B1 and a body on a revolute joint to ground, per step [us].
+    pub body_us: f64,
+    /// B1 hinged at x0 to a body (a hinge joint in place of the support),
+    /// the body on a revolute joint to ground about the edge line, per step [us].
+    pub hinged_us: f64,
+    /// `body_us / plain_us`.
+    pub body_ratio: f64,
+    /// `hinged_us / plain_us`.
+    pub hinged_ratio: f64,
+}
+
+/// The [`JointCost`] table as Markdown.
+pub fn joint_markdown(j: &JointCost) -> String {
+    format!(
+        "B1, local-cauchy, 2 threads, dt = 5e-5 s, {JOINT_STEPS} steps, medians of {OUTPUT_REPEATS} runs:\n\n\
+         | run | per step [us] | against plain B1 |\n|---|---:|---:|\n\
+         | plain B1 | {:.1} | 1.000 |\n\
+         | B1 and a body on a revolute joint to ground | {:.1} | {:.3} |\n\
+         | B1 hinged to a body on a revolute joint (a hinge joint on 26 nodes in place of the support) | {:.1} | {:.3} |\n",
+        j.plain_us, j.body_us, j.body_ratio, j.hinged_us, j.hinged_ratio
+    )
+}
+
+/// Steps of each run of [`joint_cost`].
+pub const JOINT_STEPS: usize = 2000;
+
+/// Measure [`JointCost`].
+pub fn joint_cost(scratch: &Path) -> Result<JointCost, String> {
+    let dt = 5.0e-5;
+    let base = builtin("b1")
+        .expect("b1 is built in")
+        .replace("dt = \"auto\"", &format!("dt = {dt:e}"))
+        .replace("vtk = true", "vtk = false")
+        .replace("plots = true", "plots = false");
+    let support = "[[support]]\nkind = \"hinged\"\nedge = \"x0\"\n";
+    if !base.contains(support) {
+        return Err("the B1 file has changed: its hinged support is not where the joint cost expects it".into());
+    }
+    let body = "\n[[body]]\nname = \"arm\"\nmass = 0.5\ninertia = [1.0e-3, 1.0e-3, 1.0e-3]\nposition = [-0.2, 0.15, -0.1]\n\n\
+                [[joint]]\nname = \"axle\"\nkind = \"revolute\"\na = { body = \"arm\" }\nat = [-0.2, 0.15, 0.0]\naxis = [0.0, 1.0, 0.0]\n\n";
+    let hinged = "\n[[body]]\nname = \"shaft\"\nmass = 0.5\ninertia = [1.0e-3, 1.0e-3, 1.0e-3]\nposition = [0.0, 0.15, 0.0]\n\n\
+                  [[joint]]\nname = \"root\"\nkind = \"hinge\"\na = { plate = \"plate\", edge = \"x0\" }\nb = { body = \"shaft\" }\n\n\
+                  [[joint]]\nname = \"axle\"\nkind = \"revolute\"\na = { body = \"shaft\" }\nat = [0.0, 0.15, 0.0]\naxis = [0.0, 1.0, 0.0]\n\n";
+    let variants = [base.clone(), base.replace(support, &format!("{support}{body}")), base.replace(support, hinged)];
+    let t_end = JOINT_STEPS as f64 * dt;
+    let mut times = vec![Vec::new(); variants.len()];
+    for _ in 0..OUTPUT_REPEATS {
+        for (k, text) in variants.iter().enumerate() {
+            let o = Overrides {
+                formulation: Some("local-cauchy".into()),
+                t_end: Some(t_end),
+                out: Some(scratch.join(format!("joint-cost-{k}"))),
+                ..Default::default()
+            };
+            let s = Scenario::parse_with(text, "b1", &o).map_err(|e| e.to_string())?;
+            let summary = run(&s, &RunOptions { threads: Some(2), ..Default::default() }, &mut crate::run::Silent)
+                .map_err(|e| e.to_string())?;
+            times[k].push(summary.wall_time_s / summary.steps.unwrap_or(1).max(1) as f64 * 1e6);
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (plain_us, body_us, hinged_us) = (median(&mut times[0]), median(&mut times[1]), median(&mut times[2]));
+    Ok(JointCost { plain_us, body_us, hinged_us, body_ratio: body_us / plain_us, hinged_ratio: hinged_us / plain_us })
 }
 
 /// The default B1 run (25 x 25, 1 s, local-cauchy, Verlet) as a whole
@@ -559,6 +636,8 @@ pub fn measure(
     }
     let outputs = output_cost(exe, &scratch.join("outputs"))?;
     log("output cost");
+    let joints = joint_cost(&scratch.join("joints"))?;
+    log("joint cost");
     let step = explicit
         .iter()
         .find(|c| c.formulation == "local-cauchy" && c.threads == 2 && c.steps > 0)
@@ -574,6 +653,7 @@ pub fn measure(
         implicit,
         scaling,
         outputs,
+        joints,
         targets: Vec::new(),
     };
     report.targets = targets(&report);
@@ -609,6 +689,7 @@ pub fn targets(r: &Report) -> Vec<Target> {
         push(format!("explicit cost per element-step, 200² / 25², {threads} thread(s)"), at(200) / at(25), 1.5, true);
     }
     push("B1 default run, wall time with outputs on / off".into(), r.outputs.ratio, 1.15, true);
+    push("B1 explicit with a body on a revolute joint / plain, time per step".into(), r.joints.body_ratio, 1.3, true);
     let peak = r.scaling.iter().filter(|c| c.n == 200).map(|c| c.peak_mib).fold(0.0, f64::max);
     push("peak memory on 200 x 200 [MiB]".into(), peak, 1024.0, true);
     for (bench, formulation, limit) in [
@@ -764,6 +845,8 @@ pub fn markdown(r: &Report) -> String {
     }
     s += "\n## Output cost (issue 10)\n\n";
     s += &output_markdown(&r.outputs);
+    s += "\n## Bodies and joints in the explicit step (issue 12)\n\n";
+    s += &joint_markdown(&r.joints);
     s += READING;
     s
 }

@@ -75,9 +75,10 @@ enum Command {
         #[arg(long, hide = true, default_value_t = 1)]
         threads: usize,
         /// Measure one part only and print its table: "outputs" (the
-        /// default B1 run with and without VTK and plots) or "elements"
-        /// (elastic force and tangent per element on the B1 plate).
-        #[arg(long, value_parser = ["outputs", "elements"])]
+        /// default B1 run with and without VTK and plots), "elements"
+        /// (elastic force and tangent per element on the B1 plate) or
+        /// "joints" (the explicit step with bodies and joints).
+        #[arg(long, value_parser = ["outputs", "elements", "joints"])]
         only: Option<String>,
     },
     /// Mesh convergence of benchmarks S4 and S5 for every formulation
@@ -325,6 +326,12 @@ fn main() -> ExitCode {
         }),
         Command::Bench { only: Some(part), .. } if part == "elements" => {
             lamina::bench::element_costs().map(|c| print!("{}", lamina::bench::element_markdown(&c)))
+        }
+        Command::Bench { only: Some(part), .. } if part == "joints" => {
+            let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
+            let cost = lamina::bench::joint_cost(&scratch);
+            let _ = std::fs::remove_dir_all(&scratch);
+            cost.map(|c| print!("{}", lamina::bench::joint_markdown(&c)))
         }
         Command::Bench { only: Some(_), .. } => {
             let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));

@@ -19,9 +19,14 @@
 //! the reactions.
 //!
 //! The matrices `G W` are dense of the size of the constraint count (not of
-//! the system) and `W` has one column per constraint, each a mass solve
-//! (O(N) for a plate in the Kronecker form); when every equation is linear
-//! `W` and the factorization of `G W` are made once.
+//! the system) and `W` has one column per constraint, each a mass solve:
+//! O(N) for an equation on plate coordinates (the Kronecker form), a 12 x 12
+//! block for one on bodies alone, whose column stays on the body's
+//! coordinates. A linear equation's column is made once; the others' once
+//! per step, at its end, where the velocity projection needs them and the
+//! next position projection starts (`G(z_n)`). The position Newton keeps
+//! the factorization of `G W` of the step's start unless the residual stops
+//! falling by half (a quasi-Newton iteration, as SHAKE's).
 
 use crate::model::joint::Equation;
 use faer::linalg::solvers::{FullPivLu, Solve};
@@ -37,6 +42,19 @@ pub const MAX_ITERATIONS: usize = 25;
 /// A pivot of `G M^-1 G^T` scaled to a unit diagonal below this marks
 /// redundant (or conflicting) constraints.
 pub const RANK_TOLERANCE: f64 = 1e-10;
+
+/// The mass solve the projections use: `b <- M^-1 b`; the flag says whether
+/// `b` has plate entries (else only the bodies' blocks are solved).
+pub type MassSolve<'a> = dyn FnMut(&mut [f64], bool) -> Result<(), String> + 'a;
+
+/// One column `M^-1 g_k^T` of `W`, dense, with where it is not zero.
+#[derive(Clone, Debug, Default)]
+struct Column {
+    dense: Vec<f64>,
+    support: Vec<usize>,
+    /// Made (and, for a linear equation, good for ever).
+    ready: bool,
+}
 
 /// The constraints of a system and the work arrays of their projections.
 pub struct Constraints {
@@ -54,10 +72,13 @@ pub struct Constraints {
     pub max_orientation_violation: f64,
     /// Largest `|G v|` after a velocity projection so far.
     pub max_velocity_violation: f64,
-    linear: bool,
-    /// `W = M^-1 G^T` (columns) and the factorization of `G W`, kept when
-    /// every equation is linear.
-    cached: Option<(Vec<Vec<f64>>, FullPivLu<f64>)>,
+    /// Coordinates below this index are the plate's.
+    n_plate: usize,
+    w: Vec<Column>,
+    /// The factorization of `G W` in use.
+    lu: Option<FullPivLu<f64>>,
+    /// `W` was made at the state the next position projection starts from.
+    w_at_start: bool,
     z: Vec<f64>,
     grad: Vec<(usize, f64)>,
 }
@@ -66,19 +87,22 @@ pub struct Constraints {
 pub type ConstraintError = String;
 
 impl Constraints {
-    /// The constraints `equations` about `reference`.
-    pub fn new(equations: Vec<Equation>, reference: Vec<f64>) -> Self {
-        let linear = equations.iter().all(Equation::is_linear);
+    /// The constraints `equations` about `reference`; the first `n_plate`
+    /// coordinates are the plate's.
+    pub fn new(equations: Vec<Equation>, reference: Vec<f64>, n_plate: usize) -> Self {
         let n = reference.len();
+        let nc = equations.len();
         Self {
-            multipliers: vec![0.0; equations.len()],
+            multipliers: vec![0.0; nc],
             equations,
             reference,
             max_position_violation: 0.0,
             max_orientation_violation: 0.0,
             max_velocity_violation: 0.0,
-            linear,
-            cached: None,
+            n_plate,
+            w: vec![Column::default(); nc],
+            lu: None,
+            w_at_start: false,
             z: vec![0.0; n],
             grad: Vec::new(),
         }
@@ -106,16 +130,6 @@ impl Constraints {
         self.equations.iter().map(|e| e.value(&self.z)).collect()
     }
 
-    /// Row `k` of `G` at the current `z`, dense into `row` (zeroed first).
-    fn row(&mut self, k: usize, row: &mut [f64]) {
-        row.fill(0.0);
-        self.grad.clear();
-        self.equations[k].gradient(&self.z, &mut self.grad);
-        for &(i, g) in &self.grad {
-            row[i] += g;
-        }
-    }
-
     /// `G(z) y` at the current `z`.
     fn mul_g(&mut self, y: &[f64]) -> Vec<f64> {
         (0..self.len())
@@ -127,33 +141,87 @@ impl Constraints {
             .collect()
     }
 
-    /// `W = M^-1 G(z)^T` at the current `z`, by columns.
-    fn columns(
-        &mut self,
-        solve_mass: &mut dyn FnMut(&mut [f64]) -> Result<(), String>,
-    ) -> Result<Vec<Vec<f64>>, String> {
+    /// Make the columns of `W = M^-1 G(z)^T` at the current `z` that need it
+    /// (all at first; then those of nonlinear equations).
+    fn update_columns(&mut self, solve: &mut MassSolve) -> Result<(), String> {
         let n = self.z.len();
-        let mut w = Vec::with_capacity(self.len());
         for k in 0..self.len() {
-            let mut c = vec![0.0; n];
-            self.row(k, &mut c);
-            solve_mass(&mut c)?;
-            w.push(c);
+            if self.w[k].ready && self.equations[k].is_linear() {
+                continue;
+            }
+            self.grad.clear();
+            self.equations[k].gradient(&self.z, &mut self.grad);
+            let col = &mut self.w[k];
+            col.dense.resize(n, 0.0);
+            for &i in &col.support {
+                col.dense[i] = 0.0;
+            }
+            col.support.clear();
+            for &(i, g) in &self.grad {
+                col.dense[i] += g;
+            }
+            let plate = self.grad.iter().any(|&(i, _)| i < self.n_plate);
+            solve(&mut col.dense, plate)?;
+            if plate {
+                col.support.extend((0..n).filter(|&i| col.dense[i] != 0.0));
+            } else {
+                // A body's block stays a body's block.
+                let mut blocks: Vec<usize> = self.grad.iter().map(|&(i, _)| (i - self.n_plate) / 12).collect();
+                blocks.sort_unstable();
+                blocks.dedup();
+                for b in blocks {
+                    col.support.extend(self.n_plate + 12 * b..self.n_plate + 12 * (b + 1));
+                }
+            }
+            col.ready = true;
         }
-        Ok(w)
+        self.lu = None;
+        Ok(())
     }
 
-    /// `G(z) W` at the current `z`, factorized.
-    fn factor(&mut self, w: &[Vec<f64>]) -> FullPivLu<f64> {
+    /// `G(z) W` at the current `z`, dense.
+    fn schur(&mut self) -> Mat<f64> {
         let nc = self.len();
         let mut a = Mat::<f64>::zeros(nc, nc);
-        for (j, col) in w.iter().enumerate() {
-            let gw = self.mul_g(col);
-            for (i, v) in gw.into_iter().enumerate() {
-                a[(i, j)] = v;
+        for i in 0..nc {
+            self.grad.clear();
+            self.equations[i].gradient(&self.z, &mut self.grad);
+            for j in 0..nc {
+                let col = &self.w[j].dense;
+                a[(i, j)] = self.grad.iter().map(|&(k, g)| g * col[k]).sum();
             }
         }
-        a.full_piv_lu()
+        a
+    }
+
+    /// Factorize `G(z) W` at the current `z` unless a factorization is in use.
+    fn ensure_lu(&mut self) {
+        if self.lu.is_none() {
+            self.lu = Some(self.schur().full_piv_lu());
+        }
+    }
+
+    /// `(G W)^-1 rhs` with the factorization in use.
+    fn solve_schur(&self, rhs: &[f64]) -> Vec<f64> {
+        let mut m = Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
+        self.lu.as_ref().expect("factorized").solve_in_place(m.as_mut());
+        (0..rhs.len()).map(|i| m[(i, 0)]).collect()
+    }
+
+    /// `y -= sum_k c_k W_k` (and `y2 -= s sum_k c_k W_k`).
+    fn subtract(&self, coef: &[f64], y: &mut [f64], mut y2: Option<(&mut [f64], f64)>) {
+        for (col, &c) in self.w.iter().zip(coef) {
+            if c == 0.0 {
+                continue;
+            }
+            for &i in &col.support {
+                let d = c * col.dense[i];
+                y[i] -= d;
+                if let Some((y2, s)) = y2.as_mut() {
+                    y2[i] -= *s * d;
+                }
+            }
+        }
     }
 
     /// Which equations make `G M^-1 G^T` at `x` singular: for each
@@ -162,20 +230,11 @@ impl Constraints {
     /// first scaled to a unit diagonal (`A_ij / sqrt(A_ii A_jj)`), so that
     /// the test does not depend on how light a coordinate is (an ANCF twist
     /// has a mass some 1e-8 of a position's).
-    pub fn dependent(
-        &mut self,
-        x: &[f64],
-        solve_mass: &mut dyn FnMut(&mut [f64]) -> Result<(), String>,
-    ) -> Result<Vec<usize>, String> {
+    pub fn dependent(&mut self, x: &[f64], solve: &mut MassSolve) -> Result<Vec<usize>, String> {
         self.set_z(x);
-        let w = self.columns(solve_mass)?;
+        self.update_columns(solve)?;
+        let a = self.schur();
         let nc = self.len();
-        let mut a = Mat::<f64>::zeros(nc, nc);
-        for (j, col) in w.iter().enumerate() {
-            for (i, v) in self.mul_g(col).into_iter().enumerate() {
-                a[(i, j)] = v;
-            }
-        }
         let scale: Vec<f64> = (0..nc).map(|i| a[(i, i)].abs().sqrt()).collect();
         let mut kept: Vec<usize> = Vec::new();
         let mut out = Vec::new();
@@ -212,22 +271,21 @@ impl Constraints {
         x: &mut [f64],
         v: &mut [f64],
         h: f64,
-        solve_mass: &mut dyn FnMut(&mut [f64]) -> Result<(), String>,
+        solve: &mut MassSolve,
     ) -> Result<(), ConstraintError> {
         if self.is_empty() {
             return Ok(());
         }
-        let (w, mut lu) = match self.cached.take() {
-            Some(c) => c,
-            None => {
-                self.set_z(x0);
-                let w = self.columns(solve_mass)?;
-                self.set_z(x);
-                let lu = self.factor(&w);
-                (w, lu)
-            }
-        };
+        if !self.w_at_start {
+            // As the velocity projection at the end of a step leaves them
+            // (a resumed run takes the same iterates).
+            self.set_z(x0);
+            self.update_columns(solve)?;
+            self.ensure_lu();
+        }
+        self.w_at_start = false;
         let mut worst = f64::INFINITY;
+        let mut last = f64::INFINITY;
         for it in 0..=MAX_ITERATIONS {
             let g = self.residual(x);
             worst = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -240,29 +298,20 @@ impl Constraints {
                         if e.length { &mut self.max_position_violation } else { &mut self.max_orientation_violation };
                     *slot = slot.max(gi.abs());
                 }
-                if self.linear {
-                    self.cached = Some((w, lu));
-                }
                 return Ok(());
             }
             if it == MAX_ITERATIONS {
                 break;
             }
-            if it > 0 && !self.linear {
-                lu = self.factor(&w);
+            // A stale factorization that no longer halves the residual is
+            // redone here (z is at x).
+            if worst > 0.5 * last {
+                self.lu = None;
             }
-            let mut rhs = Mat::<f64>::from_fn(g.len(), 1, |i, _| g[i]);
-            lu.solve_in_place(rhs.as_mut());
-            for (k, col) in w.iter().enumerate() {
-                let nu = rhs[(k, 0)];
-                if nu == 0.0 {
-                    continue;
-                }
-                for ((xi, vi), c) in x.iter_mut().zip(v.iter_mut()).zip(col) {
-                    *xi -= nu * c;
-                    *vi -= nu * c / h;
-                }
-            }
+            last = worst;
+            self.ensure_lu();
+            let nu = self.solve_schur(&g);
+            self.subtract(&nu, x, Some((v, 1.0 / h)));
         }
         Err(format!(
             "the joints could not be satisfied: the constraint residual is {worst:.3e} after {MAX_ITERATIONS} Newton iterations (time step too large?)"
@@ -276,38 +325,29 @@ impl Constraints {
         x: &[f64],
         v: &mut [f64],
         h: f64,
-        solve_mass: &mut dyn FnMut(&mut [f64]) -> Result<(), String>,
+        solve: &mut MassSolve,
     ) -> Result<(), ConstraintError> {
         if self.is_empty() {
             return Ok(());
         }
         self.set_z(x);
-        let (w, lu) = match self.cached.take() {
-            Some(c) => c,
-            None => {
-                let w = self.columns(solve_mass)?;
-                let lu = self.factor(&w);
-                (w, lu)
-            }
-        };
+        let all_linear = self.equations.iter().all(Equation::is_linear);
+        if !(all_linear && self.lu.is_some() && self.w.iter().all(|c| c.ready)) {
+            self.update_columns(solve)?;
+            self.ensure_lu();
+        }
         let gv = self.mul_g(v);
-        let mut rhs = Mat::<f64>::from_fn(gv.len(), 1, |i, _| gv[i]);
-        lu.solve_in_place(rhs.as_mut());
-        for (k, col) in w.iter().enumerate() {
-            let mu = rhs[(k, 0)];
-            self.multipliers[k] = 2.0 * mu / h;
-            for (vi, c) in v.iter_mut().zip(col) {
-                *vi -= mu * c;
-            }
+        let mu = self.solve_schur(&gv);
+        self.subtract(&mu, v, None);
+        for (m, u) in self.multipliers.iter_mut().zip(&mu) {
+            *m = 2.0 * u / h;
         }
         if v.iter().any(|x| !x.is_finite()) {
             return Err("the velocity projection onto the joints is not finite (redundant joints?)".into());
         }
         let left = self.mul_g(v).iter().fold(0.0f64, |m, x| m.max(x.abs()));
         self.max_velocity_violation = self.max_velocity_violation.max(left);
-        if self.linear {
-            self.cached = Some((w, lu));
-        }
+        self.w_at_start = true;
         Ok(())
     }
 
@@ -319,22 +359,20 @@ impl Constraints {
         x: &[f64],
         v: &[f64],
         a: &[f64],
-        solve_mass: &mut dyn FnMut(&mut [f64]) -> Result<(), String>,
+        solve: &mut MassSolve,
     ) -> Result<(), ConstraintError> {
         if self.is_empty() {
             return Ok(());
         }
         self.set_z(x);
-        let w = self.columns(solve_mass)?;
-        let lu = self.factor(&w);
+        self.update_columns(solve)?;
+        self.ensure_lu();
         let ga = self.mul_g(a);
-        let mut rhs = Mat::<f64>::from_fn(ga.len(), 1, |k, _| {
-            ga[k] + self.equations[k].bilinear.iter().map(|&(i, j, h)| 2.0 * h * v[i] * v[j]).sum::<f64>()
-        });
-        lu.solve_in_place(rhs.as_mut());
-        for (k, m) in self.multipliers.iter_mut().enumerate() {
-            *m = rhs[(k, 0)];
-        }
+        let rhs: Vec<f64> = (0..ga.len())
+            .map(|k| ga[k] + self.equations[k].bilinear.iter().map(|&(i, j, h)| 2.0 * h * v[i] * v[j]).sum::<f64>())
+            .collect();
+        self.multipliers = self.solve_schur(&rhs);
+        self.w_at_start = true;
         Ok(())
     }
 

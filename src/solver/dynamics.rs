@@ -365,7 +365,7 @@ impl<'a> System<'a> {
         } else {
             let (eqs, ranges) = model.constraint_equations();
             let reference = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
-            (Some(Constraints::new(eqs, reference)), ranges)
+            (Some(Constraints::new(eqs, reference, nf)), ranges)
         };
         Ok(Self {
             model,
@@ -538,6 +538,19 @@ impl<'a> System<'a> {
         }
     }
 
+    /// `M^-1 b` in place, the plate's part only if `plate` (else it must be
+    /// zero and stays so).
+    fn solve_mass_part(&mut self, b: &mut [f64], plate: bool) -> Result<(), String> {
+        if plate {
+            return self.solve_mass(b).map_err(|e| e.to_string());
+        }
+        let nf = self.nf;
+        for (k, body) in self.model.multibody.bodies.iter().enumerate() {
+            body.solve_mass(&mut b[nf + 12 * k..nf + 12 * (k + 1)]);
+        }
+        Ok(())
+    }
+
     /// `y = M x` over the free coordinates.
     pub fn mul_mass(&mut self, x: &[f64], y: &mut [f64]) {
         let nf = self.nf;
@@ -601,7 +614,7 @@ impl<'a> System<'a> {
     pub fn project_positions(&mut self, x: &mut [f64], v: &mut [f64], h: f64) -> Result<(), String> {
         let Some(mut c) = self.constraints.take() else { return Ok(()) };
         let x0 = std::mem::take(&mut self.x_start);
-        let out = c.project_positions(&x0, x, v, h, &mut |b| self.solve_mass(b).map_err(|e| e.to_string()));
+        let out = c.project_positions(&x0, x, v, h, &mut |b, plate| self.solve_mass_part(b, plate));
         self.x_start = x0;
         self.constraints = Some(c);
         out
@@ -612,7 +625,7 @@ impl<'a> System<'a> {
     /// constraints.
     pub fn project_velocities(&mut self, x: &[f64], v: &mut [f64], h: f64) -> Result<(), String> {
         let Some(mut c) = self.constraints.take() else { return Ok(()) };
-        let out = c.project_velocities(x, v, h, &mut |b| self.solve_mass(b).map_err(|e| e.to_string()));
+        let out = c.project_velocities(x, v, h, &mut |b, plate| self.solve_mass_part(b, plate));
         self.constraints = Some(c);
         out
     }
@@ -637,7 +650,7 @@ impl<'a> System<'a> {
     }
 
     fn start_with(&mut self, c: &mut Constraints, x: &[f64], v: &mut [f64], a: &[f64]) -> Result<f64, String> {
-        let dependent = c.dependent(x, &mut |b| self.solve_mass(b).map_err(|e| e.to_string()))?;
+        let dependent = c.dependent(x, &mut |b, plate| self.solve_mass_part(b, plate))?;
         if !dependent.is_empty() {
             let joints = &self.model.multibody.joints;
             let names: std::collections::BTreeSet<&str> = dependent
@@ -652,9 +665,9 @@ impl<'a> System<'a> {
             ));
         }
         let before = v.to_vec();
-        c.project_velocities(x, v, 1.0, &mut |b| self.solve_mass(b).map_err(|e| e.to_string()))?;
+        c.project_velocities(x, v, 1.0, &mut |b, plate| self.solve_mass_part(b, plate))?;
         let change = v.iter().zip(&before).fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
-        c.acceleration_multipliers(x, v, a, &mut |b| self.solve_mass(b).map_err(|e| e.to_string()))?;
+        c.acceleration_multipliers(x, v, a, &mut |b, plate| self.solve_mass_part(b, plate))?;
         Ok(change)
     }
 
