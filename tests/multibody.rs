@@ -327,7 +327,7 @@ every = 2.0e-3
     let rows = common::csv_rows(&dir.join("joints.csv"), &joint_header(&["root"], &["axle"]));
     // The angle is 0 at the start and swings to about -2 theta0 and back:
     // the period between crossings of the middle of its range.
-    let angle: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[r.len() - 2])).collect();
+    let angle: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[r.len() - 3])).collect();
     let (lo, hi) = angle.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
     println!("MB3: the revolute angle swings over [{lo:.5}, {hi:.5}] rad (2 theta0 = {:.5})", 2.0 * theta0);
     assert!(((hi - lo) / (2.0 * theta0) - 1.0).abs() < 0.02, "swing {lo}..{hi}");
@@ -501,7 +501,7 @@ checkpoint_every = 0.05
     // down about the axle (negative about +Y for a plate along +X falling -Z).
     let angle = common::csv_rows(&whole.join("joints.csv"), &joint_header(&["root"], &["axle"]))
         .last()
-        .map(|r| r[r.len() - 2])
+        .map(|r| r[r.len() - 3])
         .expect("rows");
     println!("revolute angle at t = 0.2 s: {angle:.4} rad");
     assert!(angle > 0.05, "the plate swings down about +Y: angle {angle}");
@@ -515,7 +515,72 @@ fn joint_header(plain: &[&str], turning: &[&str]) -> String {
         h.extend(["fx", "fy", "fz", "mx", "my", "mz"].iter().map(|k| format!("{n}.{k}")));
     }
     for n in turning {
-        h.extend(["fx", "fy", "fz", "mx", "my", "mz", "angle", "rate"].iter().map(|k| format!("{n}.{k}")));
+        h.extend(["fx", "fy", "fz", "mx", "my", "mz", "angle", "rate", "spring"].iter().map(|k| format!("{n}.{k}")));
     }
     h.join(",")
+}
+
+#[test]
+fn a_torsion_spring_on_a_revolute_is_a_torsional_oscillator() {
+    // A body (I = 0.02 kg m^2 about the axis) on a revolute with a spring of
+    // k = 2 N m/rad, spun at 1 rad/s about the axis from the unstressed
+    // angle: theta = (w0 / w) sin(w t), w = sqrt(k / I) = 10 rad/s. With a
+    // damper the energy it took is the dissipated energy.
+    for integrator in ["verlet", "generalized-alpha"] {
+        let src = format!(
+            r#"[[body]]
+name = "wheel"
+mass = 1.0
+inertia = [0.011, 0.012, 0.02]
+position = [0.0, 0.0, 0.0]
+angular_velocity = [0.0, 0.0, 1.0]
+
+[[joint]]
+name = "axle"
+kind = "revolute"
+a = {{ body = "wheel" }}
+at = [0.0, 0.0, 0.0]
+axis = [0.0, 0.0, 1.0]
+stiffness = 2.0
+DAMPING
+
+[analysis]
+kind = "dynamic"
+integrator = "{integrator}"
+t_end = 1.3
+dt = 1.0e-3
+
+[output]
+dir = "OUT"
+every = 1.0e-3
+"#
+        );
+        let dir = out_dir(&format!("spring-{integrator}"));
+        let summary = run_file(&src.replace("DAMPING", ""), &dir);
+        let rows = common::csv_rows(&dir.join("joints.csv"), &joint_header(&[], &["axle"]));
+        let w: f64 = 10.0;
+        let mut worst = 0.0f64;
+        for r in &rows {
+            let (t, angle, spring) = (r[0], r[7], r[9]);
+            worst = worst.max((angle - 0.1 * (w * t).sin()).abs());
+            assert!((spring + 2.0 * angle).abs() < 1e-12, "spring moment {spring} at angle {angle}");
+        }
+        let drift = summary["energy"]["max_abs_drift"].as_f64().expect("drift");
+        println!("torsional oscillator ({integrator}): angle off by at most {worst:.2e} rad of 0.1, energy drift {drift:.2e} J of 0.01 J");
+        // Second order in w dt = 0.01 over 2 periods.
+        assert!(worst < 2e-4, "{integrator}: {worst}");
+        assert!(drift < 1e-5 * 0.01 * 10.0, "{integrator}: {drift}");
+        // Damped: the balance holds with the dissipated energy.
+        let dir = out_dir(&format!("damper-{integrator}"));
+        let summary = run_file(&src.replace("DAMPING", "damping = 0.05"), &dir);
+        let e = &summary["energy"];
+        let (drift, dissipated) = (e["max_abs_drift"].as_f64().expect("drift"), e["dissipated"].as_f64().expect("d"));
+        println!("damped ({integrator}): dissipated {dissipated:.4e} J, balance off by {drift:.2e} J");
+        assert!(dissipated > 0.3 * 0.01, "{integrator}: the damper takes energy: {dissipated}");
+        // The dissipated power is integrated with the step's velocities: its
+        // quadrature error is first order, about zeta w h of the energy
+        // dissipated (zeta = c / (2 sqrt(k I)) = 0.125, w h = 0.01).
+        let zeta_w_h = 0.05 / (2.0 * (2.0f64 * 0.02).sqrt()) * w * 1.0e-3;
+        assert!(drift < 2.0 * zeta_w_h * dissipated, "{integrator}: {drift} against {dissipated}");
+    }
 }

@@ -275,6 +275,25 @@ pub struct JointSpec {
     pub at: Option<Vec3>,
     /// The revolute axis at t = 0.
     pub axis: Option<Vec3>,
+    /// A torsion spring and damper about the axis (revolute, hinge).
+    pub spring: Option<TorsionSpring>,
+}
+
+/// A torsion spring and damper on a revolute or hinge: the moment about
+/// the axis on side a (its opposite on b) is
+/// `tau = -stiffness (theta - angle0) - damping theta'`, applied as the
+/// generalized force `tau d theta / dz` (virtual work `tau d theta`), with
+/// the potential `stiffness (theta - angle0)^2 / 2`. `theta` is the joint's
+/// angle ([`Joint::angle`]), in `(-pi, pi]`: a spring is meant for turns of
+/// less than half a revolution from the start.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TorsionSpring {
+    /// [N m / rad]
+    pub stiffness: f64,
+    /// [N m s / rad]
+    pub damping: f64,
+    /// Unstressed angle [rad].
+    pub angle0: f64,
 }
 
 /// A joint built into equations.
@@ -488,6 +507,42 @@ impl Joint {
         Some((s.atan2(c), if r2 > 0.0 { (c * sd - s * cd) / r2 } else { 0.0 }))
     }
 
+    /// `d theta / dz` at `z` (see [`Joint::angle`]), appended to `out` as
+    /// `(i, value)` pairs (indices may repeat), with `theta`. `None` for
+    /// joints without an angle.
+    pub fn angle_gradient(&self, z: &[f64], out: &mut Vec<(usize, f64)>) -> Option<f64> {
+        let (u, p, n) = self.angle_vectors.as_ref()?;
+        let (uv, pv, nv) = (value(u, z), value(p, z), value(n, z));
+        let s = dot(&nv, &cross(&pv, &uv));
+        let c = dot(&pv, &uv);
+        let r2 = s * s + c * c;
+        if r2 <= 0.0 {
+            return Some(0.0);
+        }
+        // s = n . (p x u): ds/du = n x p, ds/dp = u x n, ds/dn = p x u;
+        // c = p . u: dc/du = p, dc/dp = u.
+        let (su, sp, sn) = (cross(&nv, &pv), cross(&uv, &nv), cross(&pv, &uv));
+        let mut push = |v: &AffineVec, dsv: &Vec3, dcv: &Vec3| {
+            for k in 0..3 {
+                let d = (c * dsv[k] - s * dcv[k]) / r2;
+                out.extend(v[k].terms.iter().map(|&(i, coef)| (i, d * coef)));
+            }
+        };
+        push(u, &su, &pv);
+        push(p, &sp, &uv);
+        push(n, &sn, &[0.0; 3]);
+        Some(s.atan2(c))
+    }
+
+    /// The spring and damper moment about the axis at `(z, z')` [N m]
+    /// (0 without a spring).
+    pub fn spring_moment(&self, z: &[f64], zdot: &[f64]) -> f64 {
+        match (self.spec.spring, self.angle(z, zdot)) {
+            (Some(sp), Some((theta, rate))) => -sp.stiffness * (theta - sp.angle0) - sp.damping * rate,
+            _ => 0.0,
+        }
+    }
+
     /// The force and moment (about [`Joint::reaction_point`]) that side b
     /// exerts on side a, for the joint's multipliers `lambda` (equations of
     /// motion `M z'' = f - G^T lambda`).
@@ -604,6 +659,7 @@ mod tests {
                 b: Side::Ground,
                 at: Some([0.3, 0.2, 0.0]),
                 axis: None,
+                spring: None,
             },
             JointSpec {
                 name: "r".into(),
@@ -612,6 +668,7 @@ mod tests {
                 b: Side::Ground,
                 at: Some([0.0, 0.1, 0.0]),
                 axis: Some([0.0, 1.0, 0.0]),
+                spring: None,
             },
             JointSpec {
                 name: "f".into(),
@@ -620,6 +677,7 @@ mod tests {
                 b: Side::Ground,
                 at: Some([0.0, 0.0, 0.0]),
                 axis: None,
+                spring: None,
             },
             JointSpec {
                 name: "c".into(),
@@ -628,6 +686,7 @@ mod tests {
                 b: Side::Body(0),
                 at: None,
                 axis: None,
+                spring: None,
             },
         ];
         // Perturbed coordinates, for the gradients.
@@ -646,6 +705,45 @@ mod tests {
                 finite_difference_check(e, &z);
             }
         }
+        // The angle's gradient, by central differences, for a revolute and a hinge.
+        for spec in [
+            JointSpec {
+                name: "r".into(),
+                kind: JointKind::Revolute,
+                a: Side::Body(0),
+                b: Side::Ground,
+                at: Some([0.0, 0.1, 0.0]),
+                axis: Some([0.0, 1.0, 0.0]),
+                spring: None,
+            },
+            JointSpec {
+                name: "h".into(),
+                kind: JointKind::Hinge,
+                a: Side::PlateEdge(Edge::X0),
+                b: Side::Body(0),
+                at: None,
+                axis: None,
+                spring: None,
+            },
+        ] {
+            let j = Joint::new(spec, &layout, &bodies).expect("joint");
+            let mut g = Vec::new();
+            j.angle_gradient(&z, &mut g).expect("an angle");
+            let mut dense = vec![0.0; z.len()];
+            for (i, v) in g {
+                dense[i] += v;
+            }
+            let zero = vec![0.0; z.len()];
+            let theta = |zz: &[f64]| j.angle(zz, &zero).expect("an angle").0;
+            for i in 0..z.len() {
+                let h = 1e-6;
+                let (mut zp, mut zm) = (z.clone(), z.clone());
+                zp[i] += h;
+                zm[i] -= h;
+                let fd = (theta(&zp) - theta(&zm)) / (2.0 * h);
+                assert!((fd - dense[i]).abs() < 1e-7, "{}: coordinate {i}: {fd} vs {}", j.spec.name, dense[i]);
+            }
+        }
         // Sides that do not meet are refused.
         let apart = JointSpec {
             name: "x".into(),
@@ -654,6 +752,7 @@ mod tests {
             b: Side::Ground,
             at: Some([0.3, 0.2, 0.1]),
             axis: None,
+            spring: None,
         };
         assert!(Joint::new(apart, &layout, &bodies).unwrap_err().contains("do not meet"));
     }
@@ -684,6 +783,7 @@ mod tests {
             b: Side::Ground,
             at: Some([1.1, 0.0, 0.0]),
             axis: None,
+            spring: None,
         };
         let j = Joint::new(spec, &layout, &bodies).expect("joint");
         let z0 = reference(&layout, &bodies);

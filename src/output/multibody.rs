@@ -99,6 +99,7 @@ impl MultibodyProbe {
             if j.spec.kind.has_angle() {
                 c.push(format!("{}.angle", j.spec.name));
                 c.push(format!("{}.rate", j.spec.name));
+                c.push(format!("{}.spring", j.spec.name));
             }
         }
         c
@@ -150,6 +151,7 @@ impl MultibodyProbe {
                 angles[k] = Some(continued);
                 jrow.push(continued);
                 jrow.push(rate);
+                jrow.push(j.spring_moment(&z, v));
             }
             snap.joints.insert(j.spec.name.clone(), JointSummary { force, moment });
         }

@@ -11,7 +11,7 @@ pub mod schema;
 use crate::formulation::{Continuum, FormulationKind, Material};
 use crate::mesh::{Edge, Mesh, Placement};
 use crate::model::body::{inertia_tensor, BodyError, RigidBody};
-use crate::model::joint::{Joint, JointKind, JointSpec, Layout, Side};
+use crate::model::joint::{Joint, JointKind, JointSpec, Layout, Side, TorsionSpring};
 use crate::model::{Load, Model, Slot, Support};
 use crate::output::vtk::Precision;
 use crate::solver::modal::{About, Method, DENSE_MAX};
@@ -906,20 +906,40 @@ fn multibody(
                 ),
             )
         })?;
-        for (k, span) in [
-            ("stiffness", j.stiffness.as_ref().map(|v| v.span())),
-            ("damping", j.damping.as_ref().map(|v| v.span())),
-            ("angle0", j.angle0.as_ref().map(|v| v.span())),
-            ("drive", j.drive.as_ref().map(|v| v.span())),
-        ] {
-            if let Some(span) = span {
+        if let Some(d) = &j.drive {
+            return Err(ck.err(Some(d.span()), &format!("{key}.drive"), "drives are not implemented yet"));
+        }
+        let spring = if j.stiffness.is_some() || j.damping.is_some() || j.angle0.is_some() {
+            if !kind.has_angle() {
+                let span = j.stiffness.as_ref().or(j.damping.as_ref()).or(j.angle0.as_ref()).map(|v| v.span());
                 return Err(ck.err(
-                    Some(span),
-                    &format!("{key}.{k}"),
-                    "torsion springs, dampers and drives are not implemented yet",
+                    span,
+                    &key,
+                    format!(
+                        "a torsion spring or damper applies to revolute and hinge joints, not to a {} joint",
+                        kind.name()
+                    ),
                 ));
             }
-        }
+            let angle0 = match &j.angle0 {
+                None => 0.0,
+                Some(a) if a.get_ref().is_finite() && a.get_ref().abs() < std::f64::consts::PI => *a.get_ref(),
+                Some(a) => {
+                    return Err(ck.err(
+                        Some(a.span()),
+                        &format!("{key}.angle0"),
+                        format!("must lie within (-pi, pi) [rad] of the angle at t = 0, got {}", a.get_ref()),
+                    ))
+                }
+            };
+            Some(TorsionSpring {
+                stiffness: ck.non_negative(&j.stiffness, &format!("{key}.stiffness"), "N m/rad")?,
+                damping: ck.non_negative(&j.damping, &format!("{key}.damping"), "N m s/rad")?,
+                angle0,
+            })
+        } else {
+            None
+        };
         let side = |s: &Spanned<SideSpec>, which: &str| -> Result<Side, ScenarioError> {
             let k = format!("{key}.{which}");
             let v = s.get_ref();
@@ -957,7 +977,7 @@ fn multibody(
         let b = j.b.as_ref().map(|b| side(b, "b")).transpose()?.unwrap_or(Side::Ground);
         let at = j.at.as_ref().map(|v| ck.finite(v, &format!("{key}.at"))).transpose()?;
         let axis = j.axis.as_ref().map(|v| ck.finite(v, &format!("{key}.axis"))).transpose()?;
-        let js = JointSpec { name, kind, a, b, at, axis };
+        let js = JointSpec { name, kind, a, b, at, axis, spring };
         Joint::new(js.clone(), &layout, &rigid).map_err(|m| ck.err(Some(j.name.span()), &key, m))?;
         joints.push(js);
     }

@@ -299,6 +299,9 @@ pub struct System<'a> {
     pub joint_ranges: Vec<std::ops::Range<usize>>,
     /// The step's starting state, for the position projection.
     x_start: Vec<f64>,
+    /// Absolute coordinates and a gradient, for the springs.
+    z: Vec<f64>,
+    grad: Vec<(usize, f64)>,
 }
 
 /// The full mass operator and the six rigid velocity fields, for
@@ -390,6 +393,8 @@ impl<'a> System<'a> {
             constraints,
             joint_ranges,
             x_start: Vec::new(),
+            z: Vec::new(),
+            grad: Vec::new(),
         })
     }
 
@@ -401,6 +406,13 @@ impl<'a> System<'a> {
     /// The free force `r(x, v)` into `out`, with the elastic energy at `x`
     /// and the powers of damping and of the follower loads.
     pub fn force(&mut self, x: &[f64], v: &[f64], out: &mut [f64]) -> ForceInfo {
+        let mut info = self.plate_and_body_force(x, v, out);
+        info.damping_power += self.springs(x, v, out);
+        info
+    }
+
+    /// [`System::force`] without the joints' springs.
+    fn plate_and_body_force(&mut self, x: &[f64], v: &[f64], out: &mut [f64]) -> ForceInfo {
         let m = self.model;
         let nf = self.nf;
         // Bodies: gravity on the centres of mass.
@@ -451,6 +463,48 @@ impl<'a> System<'a> {
             }
         }
         info
+    }
+
+    /// Add the torsion springs' and dampers' generalized forces
+    /// ([`crate::model::joint::TorsionSpring`]) at `(x, v)` to `out`; returns
+    /// the dampers' dissipated power [W].
+    fn springs(&mut self, x: &[f64], v: &[f64], out: &mut [f64]) -> f64 {
+        let Some(c) = &self.constraints else { return 0.0 };
+        let mut power = 0.0;
+        for j in self.model.multibody.joints.iter().filter(|j| j.spec.spring.is_some()) {
+            self.z.clear();
+            self.z.extend(c.reference.iter().zip(x).map(|(r, xi)| r + xi));
+            let tau = j.spring_moment(&self.z, v);
+            self.grad.clear();
+            if j.angle_gradient(&self.z, &mut self.grad).is_some() {
+                for &(i, g) in &self.grad {
+                    out[i] += tau * g;
+                }
+                let sp = j.spec.spring.expect("filtered");
+                let rate = j.angle(&self.z, v).map_or(0.0, |a| a.1);
+                power += sp.damping * rate * rate;
+            }
+        }
+        power
+    }
+
+    /// The torsion springs' potential at `x` [J].
+    fn spring_potential(&mut self, x: &[f64]) -> f64 {
+        let Some(c) = &self.constraints else { return 0.0 };
+        self.z.clear();
+        self.z.extend(c.reference.iter().zip(x).map(|(r, xi)| r + xi));
+        let zero = vec![0.0; x.len()];
+        let z = &self.z;
+        self.model
+            .multibody
+            .joints
+            .iter()
+            .filter_map(|j| {
+                let sp = j.spec.spring?;
+                let (theta, _) = j.angle(z, &zero)?;
+                Some(0.5 * sp.stiffness * (theta - sp.angle0).powi(2))
+            })
+            .sum()
     }
 
     /// Replace the full velocity `self.v` by its deformation part
@@ -605,7 +659,7 @@ impl<'a> System<'a> {
                 -b.mass * crate::math::dot(&m.multibody.gravity, &c)
             })
             .sum();
-        self.model.loads.dead_potential(&self.u) + bodies
+        self.model.loads.dead_potential(&self.u) + bodies + self.spring_potential(x)
     }
 
     /// RATTLE's position projection (see [`crate::solver::constraints`]):
