@@ -11,7 +11,7 @@ use crate::model::body::RigidBody;
 use crate::model::range::{StrainExtremes, StrainProbe};
 use crate::model::Model;
 use crate::output::csv::CsvWriter;
-use crate::output::multibody::{Momentum, MultibodyProbe, Snapshot};
+use crate::output::multibody::{BodiesVtk, Momentum, MultibodyProbe, Snapshot};
 use crate::output::vtk::VtkWriter;
 use crate::output::writer::{OutputFiles, OutputStep, OutputThread, Written};
 use crate::output::{
@@ -158,6 +158,9 @@ pub struct RecorderState {
     pub first_net: Option<f64>,
     /// VTK steps written.
     pub vtk_series: Vec<(f64, String)>,
+    /// The bodies' VTK steps written.
+    #[serde(default)]
+    pub bodies_vtk_series: Vec<(f64, String)>,
     /// Time of the next checkpoint [s].
     pub next_checkpoint: f64,
     /// The largest strains of the output steps so far.
@@ -561,6 +564,7 @@ impl Recorder<'_> {
                 energy_scale: self.energy_scale,
                 first_net: self.first_net,
                 vtk_series: Vec::new(),
+                bodies_vtk_series: Vec::new(),
                 next_checkpoint: self.next_checkpoint,
                 extremes: StrainExtremes::default(),
                 multibody: self.track.clone(),
@@ -572,6 +576,7 @@ impl Recorder<'_> {
             ck.recorder.outputs = w.outputs;
             ck.recorder.shapes = w.shapes.clone();
             ck.recorder.vtk_series = w.vtk_series.clone();
+            ck.recorder.bodies_vtk_series = w.bodies_vtk_series.clone();
             ck.recorder.extremes = w.extremes;
             let json = serde_json::to_vec(&ck).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
             output::write_atomic(&path, &json).map_err(|e| format!("cannot write {}: {e}", path.display()))
@@ -703,8 +708,11 @@ struct DynamicOutcome {
 
 /// The files a dynamic run writes into its directory (`plate_NNNNNN.vtu`
 /// besides these).
-const DYNAMIC_FILES: [&str; 9] = [
+const DYNAMIC_FILES: [&str; 12] = [
     "plate.pvd",
+    "bodies.pvd",
+    "joints.png",
+    "bodies.png",
     "sensors.csv",
     "energy.csv",
     "bodies.csv",
@@ -723,7 +731,7 @@ fn remove_stale_outputs(dir: &Path, keep_files: bool, keep_vtu: &[(f64, String)]
     let Ok(entries) = std::fs::read_dir(dir) else { return };
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
-        let stale = if name.starts_with("plate_") && name.ends_with(".vtu") {
+        let stale = if (name.starts_with("plate_") || name.starts_with("bodies_")) && name.ends_with(".vtu") {
             !keep_vtu.iter().any(|(_, kept)| *kept == name)
         } else {
             !keep_files && DYNAMIC_FILES.contains(&name.as_str())
@@ -766,7 +774,8 @@ fn dynamic(
         Ok(s) => s,
         Err(e) => return fail(e.to_string()),
     };
-    remove_stale_outputs(dir, state.is_some(), &recorded.vtk_series);
+    let kept: Vec<(f64, String)> = recorded.vtk_series.iter().chain(&recorded.bodies_vtk_series).cloned().collect();
+    remove_stale_outputs(dir, state.is_some(), &kept);
     let mut columns = vec!["t".to_string()];
     for s in &scenario.sensors {
         for c in ["x", "y", "z"] {
@@ -810,6 +819,11 @@ fn dynamic(
         sensors_csv,
         energy_csv,
         multibody_csv,
+        bodies_vtk: (scenario.output.vtk && !model.multibody.bodies.is_empty()).then(|| {
+            let mut b = BodiesVtk::new(model, dir);
+            b.series = recorded.bodies_vtk_series.clone();
+            b
+        }),
         vtk,
         plots: scenario.output.plots,
         plate: scenario.plate,
@@ -819,6 +833,7 @@ fn dynamic(
             outputs: recorded.outputs,
             shapes: recorded.shapes,
             vtk_series: Vec::new(),
+            bodies_vtk_series: Vec::new(),
             extremes: recorded.extremes,
             last_t: recorded.last_t,
             last_sensors: recorded.last.clone(),

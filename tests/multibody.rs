@@ -584,3 +584,34 @@ every = 1.0e-3
         assert!(drift < 2.0 * zeta_w_h * dissipated, "{integrator}: {drift} against {dissipated}");
     }
 }
+
+#[test]
+fn bodies_are_drawn_as_their_boxes_in_vtk() {
+    // MB1's pendulum for 0.1 s with VTK: bodies.pvd lists one box per
+    // output step, and an independent reader (meshio) finds the box around
+    // the centre of mass that bodies.csv gives.
+    let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/mb1.toml")).expect("mb1");
+    let dir = out_dir("vtk");
+    let src =
+        src.replace("t_end = 3.5", "t_end = 0.1").replace("dir = \"out/mb1\"", &format!("dir = \"{}\"", dir.display()));
+    let s = Scenario::parse(&src, "mb1.toml").expect("mb1");
+    run(&s, &RunOptions::default(), &mut Silent).expect("run");
+    let pvd = std::fs::read_to_string(dir.join("bodies.pvd")).expect("bodies.pvd");
+    assert_eq!(pvd.matches("<DataSet").count(), 11, "{pvd}");
+    let rows = common::csv_rows(
+        &dir.join("bodies.csv"),
+        "t,bob.x,bob.y,bob.z,bob.qw,bob.qx,bob.qy,bob.qz,bob.wx,bob.wy,bob.wz",
+    );
+    let last = rows.last().expect("rows");
+    let vtu = common::read_vtu(&dir.join("bodies_000010.vtu"));
+    assert_eq!(vtu.points.len(), 8 * 3);
+    assert_eq!(vtu.cells[0].kind, "hexahedron");
+    for c in 0..3 {
+        let mean: f64 = (0..8).map(|k| vtu.points[3 * k + c]).sum::<f64>() / 8.0;
+        assert!((mean - last[1 + c]).abs() < 1e-8, "box centre {mean} against {}", last[1 + c]);
+    }
+    for k in 0..8 {
+        let d: f64 = (0..3).map(|c| (vtu.points[3 * k + c] - last[1 + c]).powi(2)).sum::<f64>().sqrt();
+        assert!((d - 0.05 * 3f64.sqrt()).abs() < 1e-8, "corner {k} at {d} m from the centre");
+    }
+}

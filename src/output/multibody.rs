@@ -190,3 +190,102 @@ impl MultibodyProbe {
         m
     }
 }
+
+/// The bodies drawn as boxes for ParaView: `bodies_NNNNNN.vtu` (one
+/// hexahedron per body, with its index as cell data) at every output step
+/// and `bodies.pvd` listing them. A body without a `box` is drawn as the
+/// cube of its mass and mean moment of inertia (`side^2 = 6 I / m`).
+#[derive(Clone, Debug)]
+pub struct BodiesVtk {
+    dir: std::path::PathBuf,
+    /// Half sides of each body's box, body axes [m].
+    half: Vec<[f64; 3]>,
+    /// `(t, file)` of the steps written.
+    pub series: Vec<(f64, String)>,
+}
+
+impl BodiesVtk {
+    /// The writer of `model`'s bodies into `dir`.
+    pub fn new(model: &Model, dir: &std::path::Path) -> Self {
+        let half = model
+            .multibody
+            .bodies
+            .iter()
+            .map(|b| {
+                b.box_size.map(|s| [0.5 * s[0], 0.5 * s[1], 0.5 * s[2]]).unwrap_or_else(|| {
+                    let mean = (b.inertia[0][0] + b.inertia[1][1] + b.inertia[2][2]) / 3.0;
+                    let side = (6.0 * mean / b.mass).sqrt();
+                    [0.5 * side; 3]
+                })
+            })
+            .collect();
+        Self { dir: dir.to_path_buf(), half, series: Vec::new() }
+    }
+
+    /// Write step `index` at `t` from a row of `bodies.csv` (`t` first,
+    /// then per body centre, quaternion, angular velocity).
+    pub fn write(&mut self, index: usize, t: f64, row: &[f64]) -> Result<(), String> {
+        let n = self.half.len();
+        let mut points = String::new();
+        for (k, h) in self.half.iter().enumerate() {
+            let b = &row[1 + 10 * k..1 + 10 * (k + 1)];
+            let [w, x, y, z] = [b[3], b[4], b[5], b[6]];
+            // Rotation matrix of the unit quaternion.
+            let r = [
+                [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+                [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+                [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+            ];
+            // VTK_HEXAHEDRON corner order: bottom face, then top face.
+            for (sx, sy, sz) in [
+                (-1., -1., -1.),
+                (1., -1., -1.),
+                (1., 1., -1.),
+                (-1., 1., -1.),
+                (-1., -1., 1.),
+                (1., -1., 1.),
+                (1., 1., 1.),
+                (-1., 1., 1.),
+            ] {
+                let local = [sx * h[0], sy * h[1], sz * h[2]];
+                for c in 0..3 {
+                    let p = b[c] + (0..3).map(|i| r[c][i] * local[i]).sum::<f64>();
+                    points += &format!("{p:.9e} ");
+                }
+            }
+        }
+        let connectivity: Vec<String> = (0..8 * n).map(|i| i.to_string()).collect();
+        let offsets: Vec<String> = (1..=n).map(|k| (8 * k).to_string()).collect();
+        let ids: Vec<String> = (0..n).map(|k| k.to_string()).collect();
+        let vtu = format!(
+            "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{n}\">\n\
+             <Points><DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">{points}</DataArray></Points>\n\
+             <Cells><DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">{}</DataArray>\n\
+             <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">{}</DataArray>\n\
+             <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">{}</DataArray></Cells>\n\
+             <CellData><DataArray type=\"Int32\" Name=\"body\" format=\"ascii\">{}</DataArray></CellData>\n\
+             </Piece>\n</UnstructuredGrid>\n</VTKFile>\n",
+            8 * n,
+            connectivity.join(" "),
+            offsets.join(" "),
+            vec!["12"; n].join(" "),
+            ids.join(" ")
+        );
+        let name = format!("bodies_{index:06}.vtu");
+        crate::output::write_atomic(&self.dir.join(&name), vtu.as_bytes())
+            .map_err(|e| format!("cannot write {name}: {e}"))?;
+        self.series.push((t, name));
+        Ok(())
+    }
+
+    /// Write `bodies.pvd` listing the steps written.
+    pub fn finish(&self) -> Result<(), String> {
+        let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <Collection>\n");
+        for (t, name) in &self.series {
+            s += &format!("    <DataSet timestep=\"{t:.9e}\" group=\"\" part=\"0\" file=\"{name}\"/>\n");
+        }
+        s += "  </Collection>\n</VTKFile>\n";
+        crate::output::write_atomic(&self.dir.join("bodies.pvd"), s.as_bytes())
+            .map_err(|e| format!("cannot write bodies.pvd: {e}"))
+    }
+}

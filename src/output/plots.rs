@@ -87,6 +87,21 @@ pub fn time_series(dir: &Path) -> Result<(), String> {
         let cols: Vec<usize> = (1..h.len()).collect();
         lines(&dir.join("energy.png"), "Energy", "energy [J]", &h, &rows, &cols)?;
     }
+    // Bodies and joints: the joint angles and the bodies' paths.
+    if dir.join("joints.csv").exists() {
+        let (h, rows) = super::csv::read(&dir.join("joints.csv")).map_err(err)?;
+        let angles: Vec<usize> = (1..h.len()).filter(|&i| h[i].ends_with(".angle")).collect();
+        if !angles.is_empty() && !rows.is_empty() {
+            lines(&dir.join("joints.png"), "Joint angles", "angle [rad]", &h, &rows, &angles)?;
+        }
+    }
+    if dir.join("bodies.csv").exists() {
+        let (h, rows) = super::csv::read(&dir.join("bodies.csv")).map_err(err)?;
+        let path: Vec<usize> = (1..h.len()).filter(|&i| [".x", ".y", ".z"].iter().any(|s| h[i].ends_with(s))).collect();
+        if !path.is_empty() && !rows.is_empty() {
+            lines(&dir.join("bodies.png"), "Body paths (centres of mass)", "position [m]", &h, &rows, &path)?;
+        }
+    }
     Ok(())
 }
 

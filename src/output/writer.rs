@@ -60,6 +60,8 @@ pub struct Written {
     /// VTK steps written, `(t, file name)` (filled in for the jobs of
     /// [`OutputThread::after_written`] and by [`OutputThread::finish`]).
     pub vtk_series: Vec<(f64, String)>,
+    /// The same for the bodies' VTK steps.
+    pub bodies_vtk_series: Vec<(f64, String)>,
     /// The largest strains of the steps written.
     pub extremes: StrainExtremes,
     /// Time of the last step written [s].
@@ -91,6 +93,8 @@ pub struct OutputFiles {
     pub energy_csv: CsvWriter,
     /// `bodies.csv` and `joints.csv`, when the model has bodies or joints.
     pub multibody_csv: Option<(CsvWriter, CsvWriter)>,
+    /// The bodies' VTK series, when written.
+    pub bodies_vtk: Option<super::multibody::BodiesVtk>,
     /// The VTK series, if written.
     pub vtk: Option<VtkWriter>,
     /// Draw `sensors.png`, `energy.png` and `plate.png` at the end.
@@ -188,6 +192,7 @@ fn writer(mut f: OutputFiles, rx: Receiver<Job>) -> (Written, Option<String>) {
             Job::Run(job) => {
                 let mut w = f.written.clone();
                 w.vtk_series = f.vtk.as_ref().map(|v| v.series().to_vec()).unwrap_or_default();
+                w.bodies_vtk_series = f.bodies_vtk.as_ref().map(|v| v.series.clone()).unwrap_or_default();
                 job(&w)
             }
         };
@@ -200,6 +205,9 @@ fn writer(mut f: OutputFiles, rx: Receiver<Job>) -> (Written, Option<String>) {
     if let Some(vtk) = &f.vtk {
         errors.extend(vtk.finish().err());
     }
+    if let Some(vtk) = &f.bodies_vtk {
+        errors.extend(vtk.finish().err());
+    }
     if f.plots {
         errors.extend(super::plots::time_series(&f.dir).err());
         if f.written.shapes.len() > 1 {
@@ -207,6 +215,7 @@ fn writer(mut f: OutputFiles, rx: Receiver<Job>) -> (Written, Option<String>) {
         }
     }
     f.written.vtk_series = f.vtk.as_ref().map(|v| v.series().to_vec()).unwrap_or_default();
+    f.written.bodies_vtk_series = f.bodies_vtk.as_ref().map(|v| v.series.clone()).unwrap_or_default();
     (f.written, (!errors.is_empty()).then(|| errors.join("; ")))
 }
 
@@ -220,6 +229,9 @@ fn write_step(f: &mut OutputFiles, probe: &StrainProbe, s: &OutputStep) -> Resul
     f.energy_csv.row(&s.energy).map_err(|e| io(e, &f.energy_csv))?;
     f.sensors_csv.flush().map_err(|e| io(e, &f.sensors_csv))?;
     f.energy_csv.flush().map_err(|e| io(e, &f.energy_csv))?;
+    if let (Some(vtk), Some((b, _))) = (&mut f.bodies_vtk, &s.multibody) {
+        vtk.write(w.outputs, s.t, b)?;
+    }
     if let (Some((bodies, joints)), Some((b, j))) = (&mut f.multibody_csv, &s.multibody) {
         for (csv, row) in [(bodies, b), (joints, j)] {
             csv.row(row).map_err(|e| io(e, csv))?;
@@ -269,6 +281,7 @@ mod tests {
             energy_csv: CsvWriter::create(&dir.join("energy.csv"), &cols(2)).unwrap(),
             vtk: vtk.then(|| VtkWriter::new(&mesh, dir)),
             multibody_csv: None,
+            bodies_vtk: None,
             plate: true,
             thickness: 0.01,
             plots: false,
