@@ -398,11 +398,7 @@ impl Scenario {
                         .map(|i| ("load", spec.load[i].kind.span()))
                 });
             if let Some((key, span)) = table {
-                return Err(ck.err(
-                    Some(span),
-                    key,
-                    "this file has no [plate]: only gravity loads and body sensors apply",
-                ));
+                return Err(ck.err(Some(span), key, "this file has no [plate]: only gravity loads apply"));
             }
             if let Some(m) = &spec.material {
                 return Err(ck.err(
