@@ -507,12 +507,18 @@ fn fill_dynamic(summary: &mut Summary, stats: &DynamicStats) {
         max_abs_drift: stats.max_abs_drift,
         dissipated: stats.dissipated,
         follower_work: stats.external_work,
+        driver_work: (stats.driver_work != 0.0).then_some(stats.driver_work),
     });
 }
 
 /// The row of `energy.csv` at time `t`.
-fn energy_row(t: f64, e: &Energies) -> Vec<f64> {
-    vec![t, e.kinetic, e.elastic, e.potential, e.total(), e.dissipated]
+/// With `drives`, `driver_work` is the last column.
+fn energy_row(t: f64, e: &Energies, drives: bool) -> Vec<f64> {
+    let mut row = vec![t, e.kinetic, e.elastic, e.potential, e.total(), e.dissipated];
+    if drives {
+        row.push(e.driver_work);
+    }
+    row
 }
 
 /// Receives the integrator's output steps: checks them, and hands them to
@@ -538,6 +544,8 @@ struct Recorder<'a> {
     scenario: &'a Scenario,
     dir: PathBuf,
     next_checkpoint: f64,
+    /// `energy.csv` has the `driver_work` column.
+    drives: bool,
     /// Bodies and joints: the probe, the last multipliers, and the track.
     probe: Option<MultibodyProbe>,
     lambda: Vec<f64>,
@@ -602,7 +610,7 @@ impl Observer for Recorder<'_> {
         if row.iter().any(|v| !v.is_finite()) {
             return Err(format!("non-finite sensor values at t = {t}"));
         }
-        let energy_row = energy_row(t, e);
+        let energy_row = energy_row(t, e, self.drives);
         if energy_row.iter().any(|v| !v.is_finite()) {
             return Err(diverged("the energy is not finite".into()));
         }
@@ -611,8 +619,13 @@ impl Observer for Recorder<'_> {
         // all the energy present before — energy out of nothing, which no
         // stable step produces. (Damping only ever takes energy away; its
         // estimate, coarse over long steps, is left out.)
-        let present = e.kinetic + e.elastic + e.potential.abs() + e.dissipated.abs() + e.external_work.abs();
-        let net = e.total() - e.external_work;
+        let present = e.kinetic
+            + e.elastic
+            + e.potential.abs()
+            + e.dissipated.abs()
+            + e.external_work.abs()
+            + e.driver_work.abs();
+        let net = e.total() - e.external_work - e.driver_work;
         let gain = net - *self.first_net.get_or_insert(net);
         if gain > 0.5 * present && gain > self.energy_scale {
             return Err(diverged(format!(
@@ -790,8 +803,12 @@ fn dynamic(
         Ok(w) => w,
         Err(e) => return fail(format!("cannot write sensors.csv: {e}")),
     };
-    let energy_cols: Vec<String> =
+    let drives = model.multibody.joints.iter().any(|j| j.drive.is_some());
+    let mut energy_cols: Vec<String> =
         ["t", "kinetic", "elastic", "potential", "total", "dissipated"].iter().map(|s| s.to_string()).collect();
+    if drives {
+        energy_cols.push("driver_work".into());
+    }
     let energy_csv = match open("energy.csv", &energy_cols) {
         Ok(w) => w,
         Err(e) => return fail(format!("cannot write energy.csv: {e}")),
@@ -837,7 +854,7 @@ fn dynamic(
             extremes: recorded.extremes,
             last_t: recorded.last_t,
             last_sensors: recorded.last.clone(),
-            last_energy: energy_row(recorded.last_t, &recorded.last_energies),
+            last_energy: energy_row(recorded.last_t, &recorded.last_energies, drives),
         },
     };
     let writer = match OutputThread::spawn(files) {
@@ -869,6 +886,7 @@ fn dynamic(
         scenario,
         dir: dir.to_path_buf(),
         next_checkpoint: recorded.next_checkpoint,
+        drives,
         probe,
         lambda,
         track: recorded.multibody,
@@ -926,6 +944,7 @@ fn dynamic(
     partial.max_abs_drift = max_drift;
     partial.dissipated = dissipated;
     partial.external_work = last_energies.external_work;
+    partial.driver_work = last_energies.driver_work;
     let (message, stopped) = match error {
         Ok(DynamicError::Stopped(t)) => (DynamicError::Stopped(t).to_string(), Some(t)),
         Ok(e) => (e.to_string(), None),

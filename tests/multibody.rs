@@ -389,7 +389,7 @@ fn bad_joints_are_named_with_their_line() {
         (
             "[[joint]]\nname = \"j\"\nkind = \"spherical\"\na = { body = \"bob\" }\nat = [0.0, 0.0, 0.0]\ndrive = { law = \"constant-rate\", rate = 1.0 }",
             "joint[0].drive",
-            "not implemented yet",
+            "prescribes the angle of a revolute",
         ),
         ("[[joint]]\nname = \"j\"\nkind = \"weld\"\na = { body = \"bob\" }", "joint[0].kind", "unknown joint kind"),
         (
@@ -614,4 +614,86 @@ fn bodies_are_drawn_as_their_boxes_in_vtk() {
         let d: f64 = (0..3).map(|c| (vtu.points[3 * k + c] - last[1 + c]).powi(2)).sum::<f64>().sqrt();
         assert!((d - 0.05 * 3f64.sqrt()).abs() < 1e-8, "corner {k} at {d} m from the centre");
     }
+}
+
+/// MB5, the spin-up of Simo & Vu-Quoc (1986): a strip (L = 10 m, EA = 2.8e7 N,
+/// EI = 1.4e4 N m^2, rho A = 1.2 kg/m) clamped to a hub on a revolute about
+/// Z driven by the spin-up law (6 rad/s after a 15 s ramp). After the ramp
+/// the tip's mean radial stretch is rho A w^2 L^3 / (3 EA) = 5.14e-4 m
+/// (within 5 %), and the energy balance with the drive's work closes within
+/// 1e-3 of the final kinetic energy (about 7200 J). (MB5's comparison of the
+/// tip lag with an independent beam solution is not made here.)
+#[test]
+fn mb5_spin_up_stretch_and_energy_with_the_drive() {
+    let src = r#"[plate]
+size = [10.0, 0.5]
+thickness = 0.0774597
+elements = [10, 1]
+x_axis = [1.0, 0.0, 0.0]
+y_axis = [0.0, 0.0, 1.0]
+
+[material]
+youngs_modulus = 7.2295e8
+poisson_ratio = 0.0
+density = 30.984
+
+[model]
+formulation = "local-cauchy"
+
+[[body]]
+name = "hub"
+mass = 1.0
+inertia = [0.06, 0.06, 0.1]
+position = [0.0, 0.0, 0.25]
+
+[[joint]]
+name = "root"
+kind = "clamp"
+a = { plate = "plate", edge = "x0" }
+b = { body = "hub" }
+
+[[joint]]
+name = "motor"
+kind = "revolute"
+a = { body = "hub" }
+at = [0.0, 0.0, 0.25]
+axis = [0.0, 0.0, 1.0]
+drive = { law = "spin-up", rate = 6.0, ramp = 15.0 }
+
+[[sensor]]
+name = "tip"
+point = [10.0, 0.25]
+
+[analysis]
+kind = "dynamic"
+integrator = "generalized-alpha"
+t_end = 20.0
+dt = 5.0e-3
+
+[output]
+dir = "OUT"
+every = 0.05
+"#;
+    let dir = out_dir("mb5");
+    let summary = run_file(src, &dir);
+    let rows = common::csv_rows(&dir.join("sensors.csv"), "t,tip.x,tip.y,tip.z");
+    let after: Vec<f64> =
+        rows.iter().filter(|r| r[0] >= 15.0).map(|r| (r[1] * r[1] + r[2] * r[2]).sqrt() - 10.0).collect();
+    let mean = after.iter().sum::<f64>() / after.len() as f64;
+    let exact = 1.2 * 36.0 * 1000.0 / (3.0 * 2.8e7);
+    println!("MB5: mean radial stretch of the tip after the ramp {mean:.4e} m, reference {exact:.4e} m");
+    assert!((mean / exact - 1.0).abs() < 0.05, "{mean} against {exact}");
+    // The energy balance with the driver's work.
+    let energy = common::csv_rows(&dir.join("energy.csv"), "t,kinetic,elastic,potential,total,dissipated,driver_work");
+    let last = energy.last().expect("rows");
+    let drift = summary["energy"]["max_abs_drift"].as_f64().expect("drift");
+    println!("MB5: final kinetic energy {:.1} J, driver work {:.1} J, balance off by {drift:.3e} J", last[1], last[6]);
+    assert!((last[1] - 7200.0).abs() < 0.01 * 7200.0, "kinetic {}", last[1]);
+    assert!(drift < 1e-3 * last[1], "balance {drift}");
+    // The drive's torque: it does the driver's work (and spins up the hub too).
+    let joints = common::csv_rows(
+        &dir.join("joints.csv"),
+        &format!("{},motor.drive_torque", joint_header(&["root"], &["motor"])),
+    );
+    assert!(joints.iter().any(|r| r[r.len() - 1].abs() > 10.0), "the drive torque is felt");
 }

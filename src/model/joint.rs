@@ -101,6 +101,16 @@ impl Equation {
         Self { linear: a.terms, bilinear: Vec::new(), constant: a.constant, length: false }
     }
 
+    /// `a e + b f`.
+    pub fn combine(a: f64, e: &Equation, b: f64, f: &Equation) -> Self {
+        let mut out = Self { constant: a * e.constant + b * f.constant, ..Self::default() };
+        for (s, x) in [(a, e), (b, f)] {
+            out.linear.extend(x.linear.iter().map(|&(i, c)| (i, s * c)));
+            out.bilinear.extend(x.bilinear.iter().map(|&(i, j, h)| (i, j, s * h)));
+        }
+        out
+    }
+
     /// `u . v`.
     fn dot(u: &AffineVec, v: &AffineVec) -> Self {
         let mut e = Self::default();
@@ -277,6 +287,76 @@ pub struct JointSpec {
     pub axis: Option<Vec3>,
     /// A torsion spring and damper about the axis (revolute, hinge).
     pub spring: Option<TorsionSpring>,
+    /// A prescribed angle (revolute).
+    pub drive: Option<DriveLaw>,
+}
+
+/// A drive's law: the revolute angle `theta_d(t)` [rad] (MULTIBODY.md).
+#[derive(Clone, Debug, PartialEq)]
+pub enum DriveLaw {
+    /// `w t`.
+    ConstantRate {
+        /// `w` [rad/s]
+        rate: f64,
+    },
+    /// Simo & Vu-Quoc (1986): `(w/T)(t^2/2 + (T/2pi)^2 (cos(2 pi t/T) - 1))`
+    /// for `t <= T`, `w (t - T/2)` after.
+    SpinUp {
+        /// `w` [rad/s]
+        rate: f64,
+        /// `T` [s]
+        ramp: f64,
+    },
+    /// `A sin(2 pi f t)`.
+    Harmonic {
+        /// `A` [rad]
+        amplitude: f64,
+        /// `f` [Hz]
+        frequency: f64,
+    },
+    /// Linear between the rows `(t, angle)`, the last value held.
+    Table {
+        /// Times [s], increasing.
+        t: Vec<f64>,
+        /// Angles [rad].
+        angle: Vec<f64>,
+    },
+}
+
+impl DriveLaw {
+    /// `(theta, theta', theta'')` at `t`.
+    pub fn at(&self, t: f64) -> (f64, f64, f64) {
+        use std::f64::consts::TAU;
+        match self {
+            Self::ConstantRate { rate } => (rate * t, *rate, 0.0),
+            Self::SpinUp { rate, ramp } => {
+                let (w, big_t) = (*rate, *ramp);
+                if t <= big_t {
+                    let k = TAU / big_t;
+                    (
+                        w / big_t * (0.5 * t * t + ((k * t).cos() - 1.0) / (k * k)),
+                        w / big_t * (t - (k * t).sin() / k),
+                        w / big_t * (1.0 - (k * t).cos()),
+                    )
+                } else {
+                    (w * (t - 0.5 * big_t), w, 0.0)
+                }
+            }
+            Self::Harmonic { amplitude, frequency } => {
+                let k = TAU * frequency;
+                (amplitude * (k * t).sin(), amplitude * k * (k * t).cos(), -amplitude * k * k * (k * t).sin())
+            }
+            Self::Table { t: ts, angle } => {
+                let last = ts.len() - 1;
+                if t >= ts[last] {
+                    return (angle[last], 0.0, 0.0);
+                }
+                let i = ts.partition_point(|&x| x <= t).max(1) - 1;
+                let slope = (angle[i + 1] - angle[i]) / (ts[i + 1] - ts[i]);
+                (angle[i] + slope * (t - ts[i]), slope, 0.0)
+            }
+        }
+    }
 }
 
 /// A torsion spring and damper on a revolute or hinge: the moment about
@@ -309,6 +389,12 @@ pub struct Joint {
     /// Side a's nodal vectors and body vectors: `(vector, is a position)`,
     /// each with the system indices of its components (`None`: held).
     pub a_blocks: Vec<(AffineVec, bool, [Option<usize>; 3])>,
+    /// A driven revolute: `u . q` and `u . p` (`u` fixed in a; `p` fixed in
+    /// b, equal to `u` at t = 0; `q = n x p`, `n` the axis): the drive's
+    /// equation at `t` is `cos theta_d (u . q) - sin theta_d (u . p) = 0`,
+    /// that is `|u| sin(theta - theta_d) = 0`, bilinear with time-dependent
+    /// coefficients. It is the joint's last equation.
+    pub drive: Option<(Equation, Equation)>,
     /// For the angle of a revolute: a direction fixed in a and one fixed in b
     /// (equal at t = 0), the axis in b; for a hinge: the plate normal's
     /// pieces are read by [`Joint::angle`].
@@ -389,6 +475,13 @@ impl Joint {
         };
         let mut equations = Vec::new();
         let mut angle_vectors = None;
+        let mut drive = None;
+        if spec.drive.is_some() && spec.kind != JointKind::Revolute {
+            return Err(format!(
+                "a drive prescribes the angle of a revolute joint, not of a {} joint",
+                spec.kind.name()
+            ));
+        }
         let reaction_point;
         match spec.kind {
             JointKind::Spherical | JointKind::Revolute | JointKind::Fixed => {
@@ -409,7 +502,14 @@ impl Joint {
                     let (b1, b2) = (direction_of(spec.b, &p1)?, direction_of(spec.b, &p2)?);
                     equations.push(Equation::dot(&on_a, &b1));
                     equations.push(Equation::dot(&on_a, &b2));
-                    angle_vectors = Some((direction_of(spec.a, &p1)?, b1, direction_of(spec.b, &axis)?));
+                    angle_vectors = Some((direction_of(spec.a, &p1)?, b1.clone(), direction_of(spec.b, &axis)?));
+                    if spec.drive.is_some() {
+                        let u = direction_of(spec.a, &p1)?;
+                        // q = n x p = axis x p1 = p2 (right-handed perpendiculars).
+                        let (uq, up) = (Equation::dot(&u, &b2), Equation::dot(&u, &b1));
+                        equations.push(uq.clone());
+                        drive = Some((uq, up));
+                    }
                 }
                 if spec.kind == JointKind::Fixed {
                     let e: [Vec3; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
@@ -487,7 +587,7 @@ impl Joint {
         // Drop equations that hold trivially (both sides held by supports).
         equations
             .retain(|e| !(e.linear.iter().all(|t| t.1 == 0.0) && e.bilinear.is_empty()) || e.constant.abs() > 1e-12);
-        Ok(Self { a_blocks: blocks(spec.a), spec, equations, reaction_point, angle_vectors })
+        Ok(Self { a_blocks: blocks(spec.a), spec, equations, reaction_point, drive, angle_vectors })
     }
 
     /// The angle of a revolute or hinge [rad] in `(-pi, pi]` and its rate
@@ -505,6 +605,44 @@ impl Joint {
         let cd = dot(&pd, &uv) + dot(&pv, &ud);
         let r2 = s * s + c * c;
         Some((s.atan2(c), if r2 > 0.0 { (c * sd - s * cd) / r2 } else { 0.0 }))
+    }
+
+    /// The drive's equation at `t`, `cos theta_d (u . q) - sin theta_d (u . p)`.
+    pub fn drive_equation(&self, t: f64) -> Option<Equation> {
+        let (uq, up) = self.drive.as_ref()?;
+        let (theta, _, _) = self.spec.drive.as_ref()?.at(t);
+        Some(Equation::combine(theta.cos(), uq, -theta.sin(), up))
+    }
+
+    /// The drive equation's explicit time derivatives at `(z, z', t)`:
+    /// `g_t = -theta_d' (s (u.q) + c (u.p))` and the part of `g''` that is
+    /// not `G z'' + z'^T H z'`:
+    /// `2 theta_d' (-s grad(u.q) - c grad(u.p)) . z' + theta_d'' (-s (u.q) - c (u.p)) - theta_d'^2 g`.
+    pub fn drive_rates(&self, z: &[f64], zdot: &[f64], t: f64) -> Option<(f64, f64)> {
+        let (uq, up) = self.drive.as_ref()?;
+        let (theta, rate, accel) = self.spec.drive.as_ref()?.at(t);
+        let (s, c) = theta.sin_cos();
+        let (eq, ep) = (uq.value(z), up.value(z));
+        let slope = |e: &Equation| {
+            let mut g = Vec::new();
+            e.gradient(z, &mut g);
+            g.iter().map(|&(i, v)| v * zdot[i]).sum::<f64>()
+        };
+        let g = c * eq - s * ep;
+        let g_t = -rate * (s * eq + c * ep);
+        let extra = 2.0 * rate * (-s * slope(uq) - c * slope(up)) + accel * (-s * eq - c * ep) - rate * rate * g;
+        Some((g_t, extra))
+    }
+
+    /// The torque about the axis that the drive exerts on side a [N m], for
+    /// its multiplier `lambda` at `(z, t)`: the constraint force `-G^T lambda`
+    /// does the virtual work `-lambda |u| cos(theta - theta_d) d theta`.
+    pub fn drive_torque(&self, z: &[f64], lambda: f64, t: f64) -> Option<f64> {
+        let (uq, up) = self.drive.as_ref()?;
+        let (theta, _, _) = self.spec.drive.as_ref()?.at(t);
+        let (s, c) = theta.sin_cos();
+        // d g / d theta = |u| cos(theta - theta_d) = c (u.p) + s (u.q).
+        Some(-lambda * (c * up.value(z) + s * uq.value(z)))
     }
 
     /// `d theta / dz` at `z` (see [`Joint::angle`]), appended to `out` as
@@ -660,6 +798,7 @@ mod tests {
                 at: Some([0.3, 0.2, 0.0]),
                 axis: None,
                 spring: None,
+                drive: None,
             },
             JointSpec {
                 name: "r".into(),
@@ -669,6 +808,7 @@ mod tests {
                 at: Some([0.0, 0.1, 0.0]),
                 axis: Some([0.0, 1.0, 0.0]),
                 spring: None,
+                drive: None,
             },
             JointSpec {
                 name: "f".into(),
@@ -678,6 +818,7 @@ mod tests {
                 at: Some([0.0, 0.0, 0.0]),
                 axis: None,
                 spring: None,
+                drive: None,
             },
             JointSpec {
                 name: "c".into(),
@@ -687,6 +828,7 @@ mod tests {
                 at: None,
                 axis: None,
                 spring: None,
+                drive: None,
             },
         ];
         // Perturbed coordinates, for the gradients.
@@ -715,6 +857,7 @@ mod tests {
                 at: Some([0.0, 0.1, 0.0]),
                 axis: Some([0.0, 1.0, 0.0]),
                 spring: None,
+                drive: None,
             },
             JointSpec {
                 name: "h".into(),
@@ -724,6 +867,7 @@ mod tests {
                 at: None,
                 axis: None,
                 spring: None,
+                drive: None,
             },
         ] {
             let j = Joint::new(spec, &layout, &bodies).expect("joint");
@@ -753,6 +897,7 @@ mod tests {
             at: Some([0.3, 0.2, 0.1]),
             axis: None,
             spring: None,
+            drive: None,
         };
         assert!(Joint::new(apart, &layout, &bodies).unwrap_err().contains("do not meet"));
     }
@@ -784,6 +929,7 @@ mod tests {
             at: Some([1.1, 0.0, 0.0]),
             axis: None,
             spring: None,
+            drive: None,
         };
         let j = Joint::new(spec, &layout, &bodies).expect("joint");
         let z0 = reference(&layout, &bodies);

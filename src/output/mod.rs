@@ -193,7 +193,7 @@ pub struct EnergySummary {
     pub initial: f64,
     /// Total at the end.
     pub r#final: f64,
-    /// Largest `|total + dissipated - follower_work - initial|` over the
+    /// Largest `|total + dissipated - follower_work - driver_work - initial|` over the
     /// output steps (the balance; equals the drift of the total when there
     /// is neither damping nor a follower load).
     pub max_abs_drift: f64,
@@ -201,6 +201,10 @@ pub struct EnergySummary {
     pub dissipated: f64,
     /// Work done by follower loads.
     pub follower_work: f64,
+    /// Work done by the drives of revolute joints (MULTIBODY.md; the
+    /// balance is `total + dissipated - follower_work - driver_work`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub driver_work: Option<f64>,
 }
 
 /// Write `contents` to `path` atomically (temporary file, then rename).

@@ -101,6 +101,9 @@ impl MultibodyProbe {
                 c.push(format!("{}.rate", j.spec.name));
                 c.push(format!("{}.spring", j.spec.name));
             }
+            if j.drive.is_some() {
+                c.push(format!("{}.drive_torque", j.spec.name));
+            }
         }
         c
     }
@@ -152,6 +155,9 @@ impl MultibodyProbe {
                 jrow.push(continued);
                 jrow.push(rate);
                 jrow.push(j.spring_moment(&z, v));
+            }
+            if let Some(torque) = j.drive_torque(&z, lambda[range.end - 1], t) {
+                jrow.push(torque);
             }
             snap.joints.insert(j.spec.name.clone(), JointSummary { force, moment });
         }

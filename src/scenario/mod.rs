@@ -11,7 +11,7 @@ pub mod schema;
 use crate::formulation::{Continuum, FormulationKind, Material};
 use crate::mesh::{Edge, Mesh, Placement};
 use crate::model::body::{inertia_tensor, BodyError, RigidBody};
-use crate::model::joint::{Joint, JointKind, JointSpec, Layout, Side, TorsionSpring};
+use crate::model::joint::{DriveLaw, Joint, JointKind, JointSpec, Layout, Side, TorsionSpring};
 use crate::model::{Load, Model, Slot, Support};
 use crate::output::vtk::Precision;
 use crate::solver::modal::{About, Method, DENSE_MAX};
@@ -771,6 +771,98 @@ impl Scenario {
     }
 }
 
+/// A joint's `drive = { law = ..., ... }` (MULTIBODY.md): the law and its
+/// parameters, each checked; a table file is read relative to the scenario
+/// file's directory.
+fn drive_law(ck: &Checker, d: &Spanned<toml::Value>, key: &str) -> Result<DriveLaw, ScenarioError> {
+    let span = Some(d.span());
+    let err = |m: String| ck.err(span.clone(), key, m);
+    let table = d.get_ref().as_table().ok_or_else(|| err("must be a table { law = ..., ... }".into()))?;
+    let law = table
+        .get("law")
+        .and_then(|v| v.as_str())
+        .ok_or_else(|| err("needs law = \"constant-rate\" | \"spin-up\" | \"harmonic\" | \"table\"".into()))?;
+    let allowed: &[&str] = match law {
+        "constant-rate" => &["law", "rate"],
+        "spin-up" => &["law", "rate", "ramp"],
+        "harmonic" => &["law", "amplitude", "frequency"],
+        "table" => &["law", "file"],
+        other => {
+            return Err(err(format!("unknown drive law '{other}'; expected constant-rate, spin-up, harmonic or table")))
+        }
+    };
+    if let Some(k) = table.keys().find(|k| !allowed.contains(&k.as_str())) {
+        return Err(err(format!("'{k}' does not apply to the {law} law (it takes {})", allowed[1..].join(", "))));
+    }
+    let number = |name: &str| -> Result<f64, ScenarioError> {
+        let v = table.get(name).ok_or_else(|| err(format!("the {law} law needs {name}")))?;
+        let x = v
+            .as_float()
+            .or_else(|| v.as_integer().map(|i| i as f64))
+            .ok_or_else(|| err(format!("{name} must be a number")))?;
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(err(format!("{name} must be finite")))
+        }
+    };
+    Ok(match law {
+        "constant-rate" => DriveLaw::ConstantRate { rate: number("rate")? },
+        "spin-up" => {
+            let ramp = number("ramp")?;
+            if ramp <= 0.0 {
+                return Err(err(format!("ramp must be a positive time [s], got {ramp}")));
+            }
+            DriveLaw::SpinUp { rate: number("rate")?, ramp }
+        }
+        "harmonic" => DriveLaw::Harmonic { amplitude: number("amplitude")?, frequency: number("frequency")? },
+        _ => {
+            let name = table
+                .get("file")
+                .and_then(|v| v.as_str())
+                .ok_or_else(|| err("the table law needs file = \"...csv\"".into()))?;
+            let base = Path::new(ck.file).parent().unwrap_or(Path::new("."));
+            let path = base.join(name);
+            let text =
+                std::fs::read_to_string(&path).map_err(|e| err(format!("cannot read {}: {e}", path.display())))?;
+            let (mut t, mut angle) = (Vec::new(), Vec::new());
+            for (n, line) in text.lines().enumerate() {
+                let line = line.trim();
+                if line.is_empty() || (n == 0 && line.starts_with('t')) {
+                    continue;
+                }
+                let vals: Vec<f64> = line.split(',').map(|v| v.trim().parse::<f64>().unwrap_or(f64::NAN)).collect();
+                if vals.len() != 2 || vals.iter().any(|v| !v.is_finite()) {
+                    return Err(err(format!(
+                        "{}:{}: expected two numbers t,angle, got '{line}'",
+                        path.display(),
+                        n + 1
+                    )));
+                }
+                if t.last().is_some_and(|&l: &f64| vals[0] <= l) {
+                    return Err(err(format!("{}:{}: the times must increase", path.display(), n + 1)));
+                }
+                t.push(vals[0]);
+                angle.push(vals[1]);
+            }
+            if t.len() < 2 || t[0] > 0.0 {
+                return Err(err(format!("{}: needs at least two rows, the first at t <= 0", path.display())));
+            }
+            DriveLaw::Table { t, angle }
+        }
+    })
+    .and_then(|l| {
+        let (a0, _, _) = l.at(0.0);
+        if a0.abs() > 1e-12 {
+            Err(err(format!(
+                "the drive's angle at t = 0 is {a0}, but the joint's angle is 0 there (the angle counts from t = 0)"
+            )))
+        } else {
+            Ok(l)
+        }
+    })
+}
+
 /// `[[body]]` and `[[joint]]` (MULTIBODY.md): checked, each joint built once
 /// on the plate's supports so that a joint whose sides do not meet, or that
 /// names what is not there, is an error with its line.
@@ -902,9 +994,19 @@ fn multibody(
                 ),
             )
         })?;
-        if let Some(d) = &j.drive {
-            return Err(ck.err(Some(d.span()), &format!("{key}.drive"), "drives are not implemented yet"));
-        }
+        let drive = match &j.drive {
+            None => None,
+            Some(d) => {
+                if kind != JointKind::Revolute {
+                    return Err(ck.err(
+                        Some(d.span()),
+                        &format!("{key}.drive"),
+                        format!("a drive prescribes the angle of a revolute joint, not of a {} joint", kind.name()),
+                    ));
+                }
+                Some(drive_law(ck, d, &format!("{key}.drive"))?)
+            }
+        };
         let spring = if j.stiffness.is_some() || j.damping.is_some() || j.angle0.is_some() {
             if !kind.has_angle() {
                 let span = j.stiffness.as_ref().or(j.damping.as_ref()).or(j.angle0.as_ref()).map(|v| v.span());
@@ -973,7 +1075,7 @@ fn multibody(
         let b = j.b.as_ref().map(|b| side(b, "b")).transpose()?.unwrap_or(Side::Ground);
         let at = j.at.as_ref().map(|v| ck.finite(v, &format!("{key}.at"))).transpose()?;
         let axis = j.axis.as_ref().map(|v| ck.finite(v, &format!("{key}.axis"))).transpose()?;
-        let js = JointSpec { name, kind, a, b, at, axis, spring };
+        let js = JointSpec { name, kind, a, b, at, axis, spring, drive };
         Joint::new(js.clone(), &layout, &rigid).map_err(|m| ck.err(Some(j.name.span()), &key, m))?;
         joints.push(js);
     }

@@ -28,7 +28,7 @@
 //! the factorization of `G W` of the step's start unless the residual stops
 //! falling by half (a quasi-Newton iteration, as SHAKE's).
 
-use crate::model::joint::Equation;
+use crate::model::joint::{Equation, Joint};
 use faer::linalg::solvers::{FullPivLu, Solve};
 use faer::Mat;
 
@@ -56,6 +56,16 @@ struct Column {
     ready: bool,
 }
 
+/// A driven revolute's equation: `cos theta_d (u . q) - sin theta_d (u . p)`
+/// at the time set ([`crate::model::joint::Joint::drive_equation`]).
+#[derive(Clone, Debug)]
+pub struct Driven {
+    /// Its index among the equations.
+    pub index: usize,
+    /// The joint it drives.
+    pub joint: Joint,
+}
+
 /// The constraints of a system and the work arrays of their projections.
 pub struct Constraints {
     /// All equations: bodies' orthonormality first, then the joints'.
@@ -74,6 +84,9 @@ pub struct Constraints {
     pub max_velocity_violation: f64,
     /// Coordinates below this index are the plate's.
     n_plate: usize,
+    /// The driven equations, and the time they are set for [s].
+    driven: Vec<Driven>,
+    time: f64,
     w: Vec<Column>,
     /// The factorization of `G W` in use.
     lu: Option<FullPivLu<f64>>,
@@ -100,12 +113,70 @@ impl Constraints {
             max_orientation_violation: 0.0,
             max_velocity_violation: 0.0,
             n_plate,
+            driven: Vec::new(),
+            time: 0.0,
             w: vec![Column::default(); nc],
             lu: None,
             w_at_start: false,
             z: vec![0.0; n],
             grad: Vec::new(),
         }
+    }
+
+    /// With the driven equations `driven` (set for t = 0).
+    pub fn with_drives(mut self, driven: Vec<Driven>) -> Self {
+        self.driven = driven;
+        self.set_time(0.0);
+        self
+    }
+
+    /// Set the driven equations for time `t` [s].
+    pub fn set_time(&mut self, t: f64) {
+        if self.driven.is_empty() || (t == self.time && self.w.iter().all(|c| c.ready)) {
+            self.time = t;
+            return;
+        }
+        self.time = t;
+        for d in &self.driven {
+            if let Some(e) = d.joint.drive_equation(t) {
+                self.equations[d.index] = e;
+                self.w[d.index].ready = false;
+            }
+        }
+        self.lu = None;
+    }
+
+    /// `(index, g_t, g'' extra)` of the driven equations at the current `z`
+    /// and velocities `v` (see [`crate::model::joint::Joint::drive_rates`]).
+    fn drive_rates(&self, v: &[f64]) -> Vec<(usize, f64, f64)> {
+        self.driven
+            .iter()
+            .filter_map(|d| d.joint.drive_rates(&self.z, v, self.time).map(|(gt, extra)| (d.index, gt, extra)))
+            .collect()
+    }
+
+    /// The power the drives put in, `sum lambda_d g_t,d` [W], at `(x, v)`
+    /// with the multipliers in [`Constraints::multipliers`].
+    pub fn driver_power(&mut self, x: &[f64], v: &[f64]) -> f64 {
+        if self.driven.is_empty() {
+            return 0.0;
+        }
+        self.set_z(x);
+        self.drive_rates(v).iter().map(|&(k, gt, _)| self.multipliers[k] * gt).sum()
+    }
+
+    /// The drive torque about its axis on side a of each driven joint
+    /// `(joint name, torque)` at `x` [N m].
+    pub fn drive_torques(&mut self, x: &[f64]) -> Vec<(String, f64)> {
+        self.set_z(x);
+        self.driven
+            .iter()
+            .filter_map(|d| {
+                d.joint
+                    .drive_torque(&self.z, self.multipliers[d.index], self.time)
+                    .map(|m| (d.joint.spec.name.clone(), m))
+            })
+            .collect()
     }
 
     /// Number of equations.
@@ -331,12 +402,15 @@ impl Constraints {
             return Ok(());
         }
         self.set_z(x);
-        let all_linear = self.equations.iter().all(Equation::is_linear);
+        let all_linear = self.driven.is_empty() && self.equations.iter().all(Equation::is_linear);
         if !(all_linear && self.lu.is_some() && self.w.iter().all(|c| c.ready)) {
             self.update_columns(solve)?;
             self.ensure_lu();
         }
-        let gv = self.mul_g(v);
+        let mut gv = self.mul_g(v);
+        for (k, gt, _) in self.drive_rates(v) {
+            gv[k] += gt;
+        }
         let mu = self.solve_schur(&gv);
         self.subtract(&mu, v, None);
         for (m, u) in self.multipliers.iter_mut().zip(&mu) {
@@ -345,7 +419,7 @@ impl Constraints {
         if v.iter().any(|x| !x.is_finite()) {
             return Err("the velocity projection onto the joints is not finite (redundant joints?)".into());
         }
-        let left = self.mul_g(v).iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let left = self.velocity_residual(v);
         self.max_velocity_violation = self.max_velocity_violation.max(left);
         self.w_at_start = true;
         Ok(())
@@ -368,9 +442,12 @@ impl Constraints {
         self.update_columns(solve)?;
         self.ensure_lu();
         let ga = self.mul_g(a);
-        let rhs: Vec<f64> = (0..ga.len())
+        let mut rhs: Vec<f64> = (0..ga.len())
             .map(|k| ga[k] + self.equations[k].bilinear.iter().map(|&(i, j, h)| 2.0 * h * v[i] * v[j]).sum::<f64>())
             .collect();
+        for (k, _, extra) in self.drive_rates(v) {
+            rhs[k] += extra;
+        }
         self.multipliers = self.solve_schur(&rhs);
         self.w_at_start = true;
         Ok(())
@@ -404,13 +481,16 @@ impl Constraints {
             let slot = if e.length { &mut self.max_position_violation } else { &mut self.max_orientation_violation };
             *slot = slot.max(g);
         }
-        let gv = self.mul_g(v).iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let gv = self.velocity_residual(v);
         self.max_velocity_violation = self.max_velocity_violation.max(gv);
     }
 
-    /// `|G v|` largest, at `x` (for the initial projection's report).
-    pub fn velocity_violation(&mut self, x: &[f64], v: &[f64]) -> f64 {
-        self.set_z(x);
-        self.mul_g(v).iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    /// `max |G v + g_t|` at the current `z`.
+    fn velocity_residual(&mut self, v: &[f64]) -> f64 {
+        let mut gv = self.mul_g(v);
+        for (k, gt, _) in self.drive_rates(v) {
+            gv[k] += gt;
+        }
+        gv.iter().fold(0.0f64, |m, x| m.max(x.abs()))
     }
 }

@@ -24,7 +24,7 @@
 use super::linear::{cholesky, Factor, LinearError};
 use crate::model::mass::KroneckerMass;
 use crate::model::{ForceWork, Model, SparseTangent};
-use crate::solver::constraints::Constraints;
+use crate::solver::constraints::{Constraints, Driven};
 use serde::{Deserialize, Serialize};
 
 /// How `M` and `M^-1` are applied.
@@ -64,12 +64,16 @@ pub struct Energies {
     pub dissipated: f64,
     /// Work done by the follower (non-conservative) loads since the start.
     pub external_work: f64,
+    /// Work done by the drives of revolute joints since the start.
+    #[serde(default)]
+    pub driver_work: f64,
 }
 
 impl Energies {
-    /// `total + dissipated - external_work`: constant in exact arithmetic.
+    /// `total + dissipated - external_work - driver_work`: constant in
+    /// exact arithmetic.
     pub fn balance(&self) -> f64 {
-        self.total() + self.dissipated - self.external_work
+        self.total() + self.dissipated - self.external_work - self.driver_work
     }
 
     /// `kinetic + elastic + potential`.
@@ -213,6 +217,12 @@ pub struct DynamicStats {
     pub dissipated: f64,
     /// Work of the follower loads [J].
     pub external_work: f64,
+    /// Work of the drives [J].
+    #[serde(default)]
+    pub driver_work: f64,
+    /// The drives' power at the last step [W] (for the trapezoidal rule).
+    #[serde(default)]
+    pub driver_power: f64,
     /// Time reached [s] (equals `t_end` unless stopped).
     pub t_reached: f64,
     /// Where the wall time of an implicit run went.
@@ -368,7 +378,15 @@ impl<'a> System<'a> {
         } else {
             let (eqs, ranges) = model.constraint_equations();
             let reference = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
-            (Some(Constraints::new(eqs, reference, nf)), ranges)
+            let driven = model
+                .multibody
+                .joints
+                .iter()
+                .zip(&ranges)
+                .filter(|(j, _)| j.drive.is_some())
+                .map(|(j, r)| Driven { index: r.end - 1, joint: j.clone() })
+                .collect();
+            (Some(Constraints::new(eqs, reference, nf).with_drives(driven)), ranges)
         };
         Ok(Self {
             model,
@@ -664,9 +682,11 @@ impl<'a> System<'a> {
 
     /// RATTLE's position projection (see [`crate::solver::constraints`]):
     /// `x` drifted from the start kept by [`System::keep_start`] with the
-    /// half-step velocities `v`, step `h`. Nothing without constraints.
-    pub fn project_positions(&mut self, x: &mut [f64], v: &mut [f64], h: f64) -> Result<(), String> {
+    /// half-step velocities `v`, step `h`, onto the constraints at time
+    /// `t1` (the step's end). Nothing without constraints.
+    pub fn project_positions(&mut self, x: &mut [f64], v: &mut [f64], h: f64, t1: f64) -> Result<(), String> {
         let Some(mut c) = self.constraints.take() else { return Ok(()) };
+        c.set_time(t1);
         let x0 = std::mem::take(&mut self.x_start);
         let out = c.project_positions(&x0, x, v, h, &mut |b, plate| self.solve_mass_part(b, plate));
         self.x_start = x0;
@@ -674,14 +694,21 @@ impl<'a> System<'a> {
         out
     }
 
-    /// RATTLE's velocity projection at the step's end; the multipliers
-    /// there become the constraints' `multipliers`. Nothing without
-    /// constraints.
-    pub fn project_velocities(&mut self, x: &[f64], v: &mut [f64], h: f64) -> Result<(), String> {
+    /// RATTLE's velocity projection at the step's end, time `t1`; the
+    /// multipliers there become the constraints' `multipliers`. Nothing
+    /// without constraints.
+    pub fn project_velocities(&mut self, x: &[f64], v: &mut [f64], h: f64, t1: f64) -> Result<(), String> {
         let Some(mut c) = self.constraints.take() else { return Ok(()) };
+        c.set_time(t1);
         let out = c.project_velocities(x, v, h, &mut |b, plate| self.solve_mass_part(b, plate));
         self.constraints = Some(c);
         out
+    }
+
+    /// The power the drives put in at `(x, v)` [W] (see
+    /// [`Constraints::driver_power`]); 0 without drives.
+    pub fn driver_power(&mut self, x: &[f64], v: &[f64]) -> f64 {
+        self.constraints.as_mut().map_or(0.0, |c| c.driver_power(x, v))
     }
 
     /// Keep `x` as the start of a step (for [`System::project_positions`]).
@@ -704,6 +731,7 @@ impl<'a> System<'a> {
     }
 
     fn start_with(&mut self, c: &mut Constraints, x: &[f64], v: &mut [f64], a: &[f64]) -> Result<f64, String> {
+        c.set_time(0.0);
         let dependent = c.dependent(x, &mut |b, plate| self.solve_mass_part(b, plate))?;
         if !dependent.is_empty() {
             let joints = &self.model.multibody.joints;

@@ -227,6 +227,8 @@ struct Stepper<'s, 'm> {
     /// The constraints' multipliers at the current state (bodies and
     /// joints; empty without).
     lambda: Vec<f64>,
+    /// The time of the current state [s] (the drives' clock).
+    time: f64,
     stats: DynamicStats,
 }
 
@@ -249,6 +251,8 @@ struct Step {
     elastic: f64,
     power: f64,
     load_power: f64,
+    /// The drives' power at its end [W].
+    driver_power: f64,
 }
 
 /// Work arrays of a step, allocated once: the iterate `x1, v1, a1, acc1`
@@ -369,6 +373,9 @@ impl Stepper<'_, '_> {
         self.stats.steps += 1;
         self.stats.dissipated += 0.5 * h * (self.power + s.power);
         self.stats.external_work += 0.5 * h * (self.load_power + s.load_power);
+        self.stats.driver_work += 0.5 * h * (self.stats.driver_power + s.driver_power);
+        self.stats.driver_power = s.driver_power;
+        self.time += h;
         self.load_power = s.load_power;
         self.elastic = s.elastic;
         self.power = s.power;
@@ -434,6 +441,8 @@ impl Stepper<'_, '_> {
         let mut lambda = self.lambda.clone();
         let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
         let mut last = f64::INFINITY;
+        let t1 = self.time + h;
+        self.sys.constraints.as_mut().expect("constrained").set_time(t1);
         for it in 0..=self.opts.max_iterations {
             self.predict(h, acc1, a1, x1, v1);
             let clock = Instant::now();
@@ -463,9 +472,16 @@ impl Stepper<'_, '_> {
             }
             if rn <= self.opts.tolerance && gmax <= POSITION_TOLERANCE {
                 self.stats.newton_iterations += it;
-                self.lambda = lambda;
                 cons.record(x1, v1);
-                return Ok(Step { elastic: info.elastic, power: info.damping_power, load_power: info.load_power });
+                cons.multipliers.clone_from(&lambda);
+                let driver_power = cons.driver_power(x1, v1);
+                self.lambda = lambda;
+                return Ok(Step {
+                    elastic: info.elastic,
+                    power: info.damping_power,
+                    load_power: info.load_power,
+                    driver_power,
+                });
             }
             if it == self.opts.max_iterations {
                 break;
@@ -574,7 +590,12 @@ impl Stepper<'_, '_> {
             let small = rn <= ROUND_OFF_RESIDUAL;
             if rn <= self.opts.tolerance || ((tiny || stalls >= 2) && small) {
                 self.stats.newton_iterations += it;
-                return Ok(Step { elastic: info.elastic, power: info.damping_power, load_power: info.load_power });
+                return Ok(Step {
+                    elastic: info.elastic,
+                    power: info.damping_power,
+                    load_power: info.load_power,
+                    driver_power: 0.0,
+                });
             }
             if it == self.opts.max_iterations {
                 break;
@@ -877,6 +898,7 @@ pub fn integrate_from(
         full_f: vec![0.0; sys.model.mesh.n_coords()],
         skip_carry: 0,
         lambda: vec![0.0; sys.constraints.as_ref().map_or(0, |c| c.len())],
+        time: 0.0,
         stats: DynamicStats { dt: h, ..Default::default() },
         sys,
     };
@@ -892,6 +914,7 @@ pub fn integrate_from(
                 return Err(DynamicError::Options("the saved state does not fit this model".into()));
             }
             st.lambda.clone_from(&s.lambda);
+            st.time = s.t;
             if opts.dt.is_none() != s.controller.is_some() {
                 return Err(DynamicError::Options("the saved state is of the other kind of time step".into()));
             }
@@ -917,6 +940,7 @@ pub fn integrate_from(
                 st.sys.solve_mass(&mut acc).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
                 st.x.copy_from_slice(x);
                 st.v.copy_from_slice(v);
+                st.stats.driver_power = st.sys.driver_power(x, v);
             }
             (st.a, st.acc) = (acc.clone(), acc);
             let e = Energies {
@@ -968,6 +992,7 @@ pub fn integrate_from(
                 potential: st.sys.potential(&st.x.clone()),
                 dissipated: st.stats.dissipated,
                 external_work: st.stats.external_work,
+                driver_work: st.stats.driver_work,
             };
             monitor.record(t, &e)?;
             if !st.lambda.is_empty() {

@@ -342,6 +342,7 @@ pub fn integrate_from(
             a.copy_from_slice(&r);
             sys.solve_mass(&mut a).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
             stats.initial_projection = sys.start_constraints(x, v, &a).map_err(DynamicError::Options)?;
+            stats.driver_power = sys.driver_power(x, v);
             let e = Energies { kinetic: sys.kinetic(v), elastic, potential: sys.potential(x), ..Default::default() };
             let monitor = EnergyMonitor::new(&e);
             hand_multipliers(sys, obs);
@@ -374,7 +375,8 @@ pub fn integrate_from(
         for (xi, vi) in x.iter_mut().zip(v.iter()) {
             *xi += hs * vi;
         }
-        sys.project_positions(x, v, hs).map_err(|why| DynamicError::Diverged { t: t + hs, why })?;
+        let t1 = if landed { target } else { t + hs };
+        sys.project_positions(x, v, hs, t1).map_err(|why| DynamicError::Diverged { t: t1, why })?;
         let info = sys.force(x, v, &mut r);
         e.dissipated += hs * info.damping_power;
         e.external_work += hs * info.load_power;
@@ -400,7 +402,11 @@ pub fn integrate_from(
             for (vi, ai) in v.iter_mut().zip(&a) {
                 *vi += 0.5 * hs * ai;
             }
-            sys.project_velocities(x, v, hs).map_err(|why| DynamicError::Diverged { t, why })?;
+            sys.project_velocities(x, v, hs, t).map_err(|why| DynamicError::Diverged { t, why })?;
+            // The drives' work by the trapezoidal rule.
+            let power = sys.driver_power(x, v);
+            e.driver_work += 0.5 * hs * (stats.driver_power + power);
+            stats.driver_power = power;
             ctl.v_dot_r = dot(v, &r);
             ctl.a_dot_r = dot(&a, &r);
         }
@@ -526,6 +532,7 @@ pub fn integrate_from(
     stats.max_abs_drift = monitor.max_abs_drift;
     stats.dissipated = e.dissipated;
     stats.external_work = e.external_work;
+    stats.driver_work = e.driver_work;
     stats.t_reached = t;
     Ok(stats)
 }
