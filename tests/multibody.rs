@@ -398,8 +398,12 @@ fn bad_joints_are_named_with_their_line() {
             "must be { body = NAME }",
         ),
     ];
+    // A plate for the cases that name one (0.3 x 0.3 at the origin).
+    let plate = "[plate]\nsize = [0.3, 0.3]\nthickness = 0.01\nelements = [2, 2]\n\n\
+                 [material]\nyoungs_modulus = 1.0e5\npoisson_ratio = 0.3\ndensity = 7810.0\n\n";
     for (joint, key, message) in cases {
         let src = pendulum_with(joint);
+        let src = if joint.contains("plate =") || joint.contains("edge =") { format!("{plate}{src}") } else { src };
         let e = Scenario::parse(&src, "case.toml").expect_err(joint);
         let line = src.lines().position(|l| l.starts_with("[[joint]]")).expect("joint") + 1;
         assert_eq!(e.key, key, "{joint}: {e}");
@@ -407,11 +411,15 @@ fn bad_joints_are_named_with_their_line() {
         let at = e.line.expect("a line");
         assert!(at >= line && at <= line + 6, "{joint}: line {at}, the table starts at {line}: {e}");
     }
+    // Without a [plate], a side that names one is refused.
+    let src = pendulum_with("[[joint]]\nname = \"j\"\nkind = \"hinge\"\na = { plate = \"plate\", edge = \"x0\" }");
+    let e = Scenario::parse(&src, "case.toml").expect_err("no plate");
+    assert!(e.key == "joint[0].a" && e.message.contains("no [plate]"), "{e}");
     // A flat body is refused with its reason; so is an unphysical one.
     let flat = pendulum_with("").replace("inertia = [0.01, 0.01, 0.01]", "inertia = [0.01, 0.01, 0.02]");
     let e = Scenario::parse(&flat, "case.toml").expect_err("flat");
     assert!(e.key == "body[0].inertia" && e.message.contains("flat"), "{e}");
-    // Joints with a static analysis, or with generalized-alpha, are refused (not yet).
+    // Joints with a static analysis are refused (not yet).
     let stat = pendulum_with("")
         .replace("kind = \"dynamic\"\nintegrator = \"verlet\"\nt_end = 0.01\ndt = 1.0e-3", "kind = \"static\"");
     let e = Scenario::parse(&stat, "case.toml").expect_err("static");
@@ -442,7 +450,8 @@ impl lamina::run::Progress for StopAt {
 #[test]
 fn a_resumed_multibody_run_equals_an_uninterrupted_one() {
     // A plate clamped to a body on a revolute joint to ground (bilinear
-    // constraints: no cached projection), stopped between checkpoints.
+    // constraints: no cached projection), and a body on a driven revolute
+    // (time-dependent equations), stopped between checkpoints.
     let src = r#"[plate]
 size = [0.2, 0.1]
 thickness = 0.002
@@ -476,6 +485,20 @@ a = { body = "hub" }
 at = [0.0, 0.05, 0.0]
 axis = [0.0, 1.0, 0.0]
 
+[[joint]]
+name = "motor"
+kind = "revolute"
+a = { body = "shaker" }
+at = [0.5, 0.0, 0.0]
+axis = [0.0, 0.0, 1.0]
+drive = { law = "harmonic", amplitude = 0.3, frequency = 4.0 }
+
+[[body]]
+name = "shaker"
+mass = 0.3
+inertia = [1.0e-3, 1.2e-3, 2.0e-3]
+position = [0.5, 0.0, 0.0]
+
 [analysis]
 kind = "dynamic"
 integrator = "verlet"
@@ -498,11 +521,20 @@ checkpoint_every = 0.05
         assert!(a == b, "{file} differs after the resume");
     }
     // The hinge angle of the revolute follows the fall: the plate swings
-    // down about the axle (negative about +Y for a plate along +X falling -Z).
-    let angle = common::csv_rows(&whole.join("joints.csv"), &joint_header(&["root"], &["axle"]))
-        .last()
-        .map(|r| r[r.len() - 3])
-        .expect("rows");
+    // down about the axle (positive about +Y: +X turns towards -Z).
+    let header =
+        format!("{},{}", joint_header(&["root"], &["axle"]), joint_header(&[], &["motor"]).replacen("t,", "", 1));
+    let rows = common::csv_rows(&whole.join("joints.csv"), &format!("{header},motor.drive_torque"));
+    let angle = rows.last().map(|r| r[1 + 6 + 6]).expect("rows");
+    // The driven one follows its law: 0.3 sin(2 pi 4 t).
+    for r in &rows {
+        let driven = r[r.len() - 4];
+        assert!(
+            (driven - 0.3 * (std::f64::consts::TAU * 4.0 * r[0]).sin()).abs() < 1e-9,
+            "driven angle {driven} at {}",
+            r[0]
+        );
+    }
     println!("revolute angle at t = 0.2 s: {angle:.4} rad");
     assert!(angle > 0.05, "the plate swings down about +Y: angle {angle}");
     assert!(summary["constraints"]["max_position_violation"].as_f64().expect("violation") < 1e-9);
@@ -696,4 +728,48 @@ every = 0.05
         &format!("{},motor.drive_torque", joint_header(&["root"], &["motor"])),
     );
     assert!(joints.iter().any(|r| r[r.len() - 1].abs() > 10.0), "the drive torque is felt");
+}
+
+#[test]
+fn a_joint_that_repeats_a_support_adds_nothing_and_runs() {
+    // A clamp joint to ground on an edge the supports clamp already: all its
+    // equations hold trivially and are dropped; the run is the plain one.
+    let src = r#"[plate]
+size = [0.2, 0.1]
+thickness = 0.002
+elements = [2, 1]
+
+[material]
+youngs_modulus = 1.0e6
+poisson_ratio = 0.3
+density = 1000.0
+
+[[support]]
+kind = "clamped"
+edge = "x0"
+
+[[load]]
+kind = "gravity"
+acceleration = [0.0, 0.0, -9.81]
+
+[[joint]]
+name = "again"
+kind = "clamp"
+a = { plate = "plate", edge = "x0" }
+
+[analysis]
+kind = "dynamic"
+integrator = "verlet"
+t_end = 0.01
+dt = 1.0e-4
+
+[output]
+dir = "OUT"
+every = 0.005
+"#;
+    let dir = out_dir("repeat");
+    let summary = run_file(src, &dir);
+    assert_eq!(summary["status"], "ok");
+    let j = &summary["joints"]["again"]["force"];
+    assert_eq!(j[0].as_f64(), Some(0.0), "{j}");
 }

@@ -156,7 +156,7 @@ impl MultibodyProbe {
                 jrow.push(rate);
                 jrow.push(j.spring_moment(&z, v));
             }
-            if let Some(torque) = j.drive_torque(&z, lambda[range.end - 1], t) {
+            if let Some(torque) = j.drive.as_ref().and_then(|_| j.drive_torque(&z, lambda[range.end - 1], t)) {
                 jrow.push(torque);
             }
             snap.joints.insert(j.spec.name.clone(), JointSummary { force, moment });
@@ -180,7 +180,8 @@ impl MultibodyProbe {
             // Angular: L_a = sum (M q')_c (e_a x q)_c over the nodal vectors q.
             let vecs = |k: usize| {
                 // The three components of this nodal vector, where free.
-                model.dofs.full_to_free[3 * node_slot + k].map(|j| zp[j]).unwrap_or(model.q_ref[3 * node_slot + k])
+                let d = 3 * node_slot + k;
+                model.dofs.full_to_free[d].map(|j| zp[j]).unwrap_or(model.q_ref[d] + model.dofs.prescribed[d])
             };
             let q = [vecs(0), vecs(1), vecs(2)];
             // L_a += mv_c (e_a x q)_c

@@ -580,10 +580,11 @@ impl Scenario {
                 }
             }
         };
-        // The initial velocity must leave the supported coordinates at rest.
+        // The initial velocity must leave the supported coordinates at rest
+        // (a file of bodies alone has no supports of its own).
         let v0 = initial.coordinates(&mesh);
         let vmax = v0.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if vmax > 0.0 {
+        if vmax > 0.0 && plate {
             let dofs = crate::model::DofMap::new(&mesh, &supports);
             if let Some(i) = (0..v0.len()).find(|&i| dofs.full_to_free[i].is_none() && v0[i].abs() > 1e-9 * vmax) {
                 let (x, y) = mesh.node_material(i / 12);
@@ -673,7 +674,7 @@ impl Scenario {
             }
         }
         consistency(&ck, &spec, &mesh, &supports, &analysis, formulation)?;
-        let (bodies, joints) = multibody(&ck, &spec, &mesh, &supports, &analysis, &initial)?;
+        let (bodies, joints) = multibody(&ck, &spec, &mesh, &supports, &analysis, &initial, plate)?;
         let output = match &spec.output {
             None => OutputSpec {
                 dir: PathBuf::from("out"),
@@ -873,6 +874,7 @@ fn multibody(
     supports: &[Support],
     analysis: &Analysis,
     initial: &InitialVelocity,
+    plate: bool,
 ) -> Result<(Vec<BodyStart>, Vec<JointSpec>), ScenarioError> {
     if spec.body.is_empty() && spec.joint.is_empty() {
         return Ok((Vec::new(), Vec::new()));
@@ -1041,6 +1043,13 @@ fn multibody(
         let side = |s: &Spanned<SideSpec>, which: &str| -> Result<Side, ScenarioError> {
             let k = format!("{key}.{which}");
             let v = s.get_ref();
+            if !plate && (v.plate.is_some() || v.edge.is_some() || v.point.is_some()) {
+                return Err(ck.err(
+                    Some(s.span()),
+                    &k,
+                    "this file has no [plate]: a joint's sides are bodies or the ground",
+                ));
+            }
             if let Some(p) = &v.plate {
                 if p.get_ref() != "plate" {
                     return Err(ck.err(

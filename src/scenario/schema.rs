@@ -79,13 +79,13 @@ pub struct JointTable {
     pub at: Option<Spanned<[f64; 3]>>,
     /// revolute axis at t = 0
     pub axis: Option<Spanned<[f64; 3]>>,
-    /// torsion spring [N m / rad] (not yet)
+    /// torsion spring [N m / rad] (revolute, hinge)
     pub stiffness: Option<Spanned<f64>>,
-    /// torsion damper [N m s / rad] (not yet)
+    /// torsion damper [N m s / rad] (revolute, hinge)
     pub damping: Option<Spanned<f64>>,
-    /// unstressed angle [rad] (not yet)
+    /// unstressed angle [rad] (revolute, hinge)
     pub angle0: Option<Spanned<f64>>,
-    /// a drive (not yet)
+    /// a drive `{ law, ... }` (revolute)
     pub drive: Option<Spanned<toml::Value>>,
 }
 

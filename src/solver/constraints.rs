@@ -333,6 +333,24 @@ impl Constraints {
         Ok(out)
     }
 
+    /// Make sure the directions `W` are those of the step's start `(x0, t0)`
+    /// and the factorization that of `G W` there, as the velocity
+    /// projection at the end of the previous step leaves them (a run
+    /// resumed from a checkpoint has neither; with this it takes the same
+    /// iterates as the run that wrote it). Call before setting the time of
+    /// the step's end.
+    pub fn prepare_start(&mut self, x0: &[f64], t0: f64, solve: &mut MassSolve) -> Result<(), String> {
+        if self.is_empty() || self.w_at_start {
+            return Ok(());
+        }
+        self.set_time(t0);
+        self.set_z(x0);
+        self.update_columns(solve)?;
+        self.ensure_lu();
+        self.w_at_start = true;
+        Ok(())
+    }
+
     /// Project the drifted positions `x` (and the half-step velocities
     /// `v`, step `h`) onto `g = 0`, with the directions `M^-1 G^T` at the
     /// step's start `x0`.
@@ -348,11 +366,9 @@ impl Constraints {
             return Ok(());
         }
         if !self.w_at_start {
-            // As the velocity projection at the end of a step leaves them
-            // (a resumed run takes the same iterates).
+            // Without [`Constraints::prepare_start`]: the directions at x0.
             self.set_z(x0);
             self.update_columns(solve)?;
-            self.ensure_lu();
         }
         self.w_at_start = false;
         let mut worst = f64::INFINITY;

@@ -682,13 +682,15 @@ impl<'a> System<'a> {
 
     /// RATTLE's position projection (see [`crate::solver::constraints`]):
     /// `x` drifted from the start kept by [`System::keep_start`] with the
-    /// half-step velocities `v`, step `h`, onto the constraints at time
-    /// `t1` (the step's end). Nothing without constraints.
-    pub fn project_positions(&mut self, x: &mut [f64], v: &mut [f64], h: f64, t1: f64) -> Result<(), String> {
+    /// half-step velocities `v`, step `h` from time `t0`, onto the
+    /// constraints at time `t1` (the step's end). Nothing without constraints.
+    pub fn project_positions(&mut self, x: &mut [f64], v: &mut [f64], h: f64, t0: f64, t1: f64) -> Result<(), String> {
         let Some(mut c) = self.constraints.take() else { return Ok(()) };
-        c.set_time(t1);
         let x0 = std::mem::take(&mut self.x_start);
-        let out = c.project_positions(&x0, x, v, h, &mut |b, plate| self.solve_mass_part(b, plate));
+        let out = c.prepare_start(&x0, t0, &mut |b, plate| self.solve_mass_part(b, plate)).and_then(|()| {
+            c.set_time(t1);
+            c.project_positions(&x0, x, v, h, &mut |b, plate| self.solve_mass_part(b, plate))
+        });
         self.x_start = x0;
         self.constraints = Some(c);
         out
@@ -719,18 +721,26 @@ impl<'a> System<'a> {
         }
     }
 
-    /// At `t = 0`: project the velocities onto the joints (returns the
-    /// largest change [m/s or 1/s]) and set the multipliers from the
-    /// accelerations `a = M^-1 f`. An error names redundant or conflicting
-    /// joints.
-    pub fn start_constraints(&mut self, x: &[f64], v: &mut [f64], a: &[f64]) -> Result<f64, String> {
+    /// At `t = 0`, before the first force: check that the joints leave the
+    /// system regular (an error names the joints that do not) and project
+    /// the velocities onto them; returns the largest change [m/s or 1/s].
+    pub fn start_velocities(&mut self, x: &[f64], v: &mut [f64]) -> Result<f64, String> {
         let Some(mut c) = self.constraints.take() else { return Ok(0.0) };
-        let out = self.start_with(&mut c, x, v, a);
+        let out = self.start_with(&mut c, x, v);
         self.constraints = Some(c);
         out
     }
 
-    fn start_with(&mut self, c: &mut Constraints, x: &[f64], v: &mut [f64], a: &[f64]) -> Result<f64, String> {
+    /// At `t = 0`, after the first force: the multipliers from the
+    /// unconstrained accelerations `a = M^-1 f`.
+    pub fn start_multipliers(&mut self, x: &[f64], v: &[f64], a: &[f64]) -> Result<(), String> {
+        let Some(mut c) = self.constraints.take() else { return Ok(()) };
+        let out = c.acceleration_multipliers(x, v, a, &mut |b, plate| self.solve_mass_part(b, plate));
+        self.constraints = Some(c);
+        out
+    }
+
+    fn start_with(&mut self, c: &mut Constraints, x: &[f64], v: &mut [f64]) -> Result<f64, String> {
         c.set_time(0.0);
         let dependent = c.dependent(x, &mut |b, plate| self.solve_mass_part(b, plate))?;
         if !dependent.is_empty() {
@@ -748,9 +758,7 @@ impl<'a> System<'a> {
         }
         let before = v.to_vec();
         c.project_velocities(x, v, 1.0, &mut |b, plate| self.solve_mass_part(b, plate))?;
-        let change = v.iter().zip(&before).fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
-        c.acceleration_multipliers(x, v, a, &mut |b, plate| self.solve_mass_part(b, plate))?;
-        Ok(change)
+        Ok(v.iter().zip(&before).fold(0.0f64, |m, (p, q)| m.max((p - q).abs())))
     }
 
     /// Estimate the highest angular frequency `omega_max` [rad/s] of the

@@ -227,7 +227,8 @@ struct Stepper<'s, 'm> {
     /// The constraints' multipliers at the current state (bodies and
     /// joints; empty without).
     lambda: Vec<f64>,
-    /// The time of the current state [s] (the drives' clock).
+    /// The time of the state a step starts from [s] (the drives' clock),
+    /// set by the callers of [`Stepper::attempt`].
     time: f64,
     stats: DynamicStats,
 }
@@ -375,7 +376,6 @@ impl Stepper<'_, '_> {
         self.stats.external_work += 0.5 * h * (self.load_power + s.load_power);
         self.stats.driver_work += 0.5 * h * (self.stats.driver_power + s.driver_power);
         self.stats.driver_power = s.driver_power;
-        self.time += h;
         self.load_power = s.load_power;
         self.elastic = s.elastic;
         self.power = s.power;
@@ -429,8 +429,10 @@ impl Stepper<'_, '_> {
     /// the constraint count) with the plate's factorization of `S`. The
     /// constraints' Hessian `lambda . g''` is left out of `S` (the residual
     /// is exact; Newton converges linearly instead of quadratically when
-    /// the multipliers are large). The matrix is refactorized when a
-    /// correction does not cut the residual by [`REFRESH_RATIO`].
+    /// the multipliers are large). The plate's matrix is factorized at the
+    /// predictor of every step and again when a correction does not cut the
+    /// residual by [`REFRESH_RATIO`] (no factorization is carried over
+    /// steps here, nor are corrections solved by conjugate gradients).
     fn iterate_constrained(&mut self, h: f64, w: &mut Work) -> Result<Step, String> {
         use crate::solver::constraints::POSITION_TOLERANCE;
         use faer::linalg::solvers::Solve;
@@ -676,6 +678,7 @@ impl Stepper<'_, '_> {
 
     /// Advance by `h`, halving on failure.
     fn advance(&mut self, h: f64, t: f64, depth: usize) -> Result<(), DynamicError> {
+        self.time = t;
         match self.attempt(h) {
             Ok(s) => {
                 self.commit(h, &s);
@@ -708,6 +711,7 @@ impl Stepper<'_, '_> {
         let h = if left <= 1.0 { remaining } else { remaining / left };
         let tol = self.opts.error_tolerance;
         let iterations = self.stats.newton_iterations;
+        self.time = t;
         match self.attempt(h) {
             Ok(s) => {
                 let error = self.local_error(h);
@@ -922,11 +926,12 @@ pub fn integrate_from(
         }
         None => {
             let mut acc = vec![0.0; n];
+            st.stats.initial_projection = st.sys.start_velocities(x, v).map_err(DynamicError::Options)?;
             let info = st.sys.force(x, v, &mut acc);
             (st.elastic, st.power, st.load_power) = (info.elastic, info.damping_power, info.load_power);
             let f = acc.clone();
             st.sys.solve_mass(&mut acc).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
-            st.stats.initial_projection = st.sys.start_constraints(x, v, &acc).map_err(DynamicError::Options)?;
+            st.sys.start_multipliers(x, v, &acc).map_err(DynamicError::Options)?;
             if let Some(c) = st.sys.constraints.as_mut() {
                 // The constrained acceleration M^-1 (f - G^T lambda).
                 st.lambda.clone_from(&c.multipliers);

@@ -6,10 +6,11 @@
 //! past the material's compressive limit, see [`crate::model::range`]) the
 //! same supernodal analysis gives a symmetric indefinite `L B L^T`
 //! factorization (faer's intranodal Bunch–Kaufman pivoting, `B` with 1 x 1
-//! and 2 x 2 blocks), at the cost of a Cholesky one. Sparse LU with partial
-//! pivoting is left for unsymmetric tangents (follower loads) and for a
-//! `L B L^T` whose solve is not finite (a pivot the in-node pivoting could
-//! not avoid). On B1 with the continuum formulation, where elements are
+//! and 2 x 2 blocks), at the cost of a Cholesky one. Every such
+//! factorization is checked by one solve (`A x = A 1`, residual below
+//! [`LBLT_RESIDUAL`]); sparse LU with partial pivoting is used when that
+//! check fails (a pivot the in-node pivoting could not handle) and for
+//! unsymmetric tangents (follower loads). On B1 with the continuum formulation, where elements are
 //! crushed from t = 0.9 s on, LU took about 150 ms per factorization
 //! against about 20 ms for `L B L^T`.
 //!
@@ -231,10 +232,15 @@ impl SparseSolver {
                 self.llt = Some(CholeskyWork::new(a)?);
             }
             let work = self.llt.as_mut().expect("set above");
-            return Ok(match work.factor(a) {
-                Ok(f) => Factor::Llt(f),
-                Err(_) => Factor::Lblt(work.factor_indefinite(a)),
-            });
+            match work.factor(a) {
+                Ok(f) => return Ok(Factor::Llt(f)),
+                Err(_) => {
+                    let f = Factor::Lblt(work.factor_indefinite(a));
+                    if solves_accurately(a, &f) {
+                        return Ok(f);
+                    }
+                }
+            }
         }
         self.factor_lu(a)
     }
@@ -267,6 +273,28 @@ impl SparseSolver {
         Err(LinearError::NotFinite)
     }
 }
+
+/// A solve of `A x = A 1` with `f` leaves a residual below
+/// [`LBLT_RESIDUAL`] of `|A 1|` (max norms): the check that the pivoting
+/// within supernodes of `L B L^T` was enough.
+fn solves_accurately(a: &SparseTangent, f: &Factor) -> bool {
+    let ones = vec![1.0; a.n];
+    let mut b = vec![0.0; a.n];
+    a.mul_vec(&ones, &mut b);
+    let mut x = b.clone();
+    if f.solve(&mut x).is_err() {
+        return false;
+    }
+    let mut ax = vec![0.0; a.n];
+    a.mul_vec(&x, &mut ax);
+    let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let r = ax.iter().zip(&b).fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+    r <= LBLT_RESIDUAL * scale
+}
+
+/// Largest residual of the check solve of an `L B L^T` factorization,
+/// relative; above it sparse LU is used instead.
+pub const LBLT_RESIDUAL: f64 = 1e-8;
 
 /// A sparse Cholesky factorization `P A P^T = L L^T` (see the module docs).
 pub struct Cholesky {

@@ -338,10 +338,11 @@ pub fn integrate_from(
             };
             stats.dt = h;
             let mut a = vec![0.0; n];
+            stats.initial_projection = sys.start_velocities(x, v).map_err(DynamicError::Options)?;
             let elastic = sys.force(x, v, &mut r).elastic;
             a.copy_from_slice(&r);
             sys.solve_mass(&mut a).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
-            stats.initial_projection = sys.start_constraints(x, v, &a).map_err(DynamicError::Options)?;
+            sys.start_multipliers(x, v, &a).map_err(DynamicError::Options)?;
             stats.driver_power = sys.driver_power(x, v);
             let e = Energies { kinetic: sys.kinetic(v), elastic, potential: sys.potential(x), ..Default::default() };
             let monitor = EnergyMonitor::new(&e);
@@ -376,7 +377,7 @@ pub fn integrate_from(
             *xi += hs * vi;
         }
         let t1 = if landed { target } else { t + hs };
-        sys.project_positions(x, v, hs, t1).map_err(|why| DynamicError::Diverged { t: t1, why })?;
+        sys.project_positions(x, v, hs, t, t1).map_err(|why| DynamicError::Diverged { t: t1, why })?;
         let info = sys.force(x, v, &mut r);
         e.dissipated += hs * info.damping_power;
         e.external_work += hs * info.load_power;
