@@ -833,7 +833,7 @@ mod tests {
         ];
         // Perturbed coordinates, for the gradients.
         let z: Vec<f64> = z0.iter().enumerate().map(|(i, v)| v + 0.01 * ((i * 31 % 17) as f64 - 8.0)).collect();
-        for spec in specs {
+        for spec in specs.iter().cloned() {
             let j = Joint::new(spec.clone(), &layout, &bodies).unwrap_or_else(|e| panic!("{}: {e}", spec.name));
             let expect = match spec.kind {
                 JointKind::Spherical => 3,
@@ -849,16 +849,7 @@ mod tests {
         }
         // The angle's gradient, by central differences, for a revolute and a hinge.
         for spec in [
-            JointSpec {
-                name: "r".into(),
-                kind: JointKind::Revolute,
-                a: Side::Body(0),
-                b: Side::Ground,
-                at: Some([0.0, 0.1, 0.0]),
-                axis: Some([0.0, 1.0, 0.0]),
-                spring: None,
-                drive: None,
-            },
+            specs[1].clone(),
             JointSpec {
                 name: "h".into(),
                 kind: JointKind::Hinge,
