@@ -71,3 +71,50 @@ pub const M2_LAMBDA: [f64; 6] = [35.985, 73.394, 73.394, 108.217, 131.581, 132.2
 pub fn plate_frequency_hz(lambda: f64, a: f64, m: &Material) -> f64 {
     lambda * (m.bending_stiffness() / m.areal_density()).sqrt() / (2.0 * std::f64::consts::PI * a * a)
 }
+
+/// The complete elliptic integral of the first kind `K(k)`, by the
+/// arithmetic-geometric mean: `K = pi / (2 agm(1, sqrt(1 - k^2)))`.
+pub fn elliptic_k(k: f64) -> f64 {
+    let (mut a, mut b) = (1.0f64, (1.0 - k * k).sqrt());
+    for _ in 0..30 {
+        (a, b) = (0.5 * (a + b), (a * b).sqrt());
+    }
+    std::f64::consts::PI / (2.0 * a)
+}
+
+/// The period of a rigid pendulum released at rest from `theta0` [rad]:
+/// `4 sqrt(I_o / (m g d)) K(sin(theta0 / 2))`, with `I_o` its moment of
+/// inertia about the pivot and `d` the distance of its centre of mass
+/// (MB1, MB3 of MULTIBODY.md).
+pub fn pendulum_period(i_o: f64, m: f64, g: f64, d: f64, theta0: f64) -> f64 {
+    4.0 * (i_o / (m * g * d)).sqrt() * elliptic_k((0.5 * theta0).sin())
+}
+
+/// MB1: `m = 2 kg`, a 0.1 m cube (`I = m s^2 / 6`), 0.5 m below the pivot,
+/// released at 90 deg.
+pub fn mb1_period() -> f64 {
+    let (m, s, d) = (2.0, 0.1, 0.5);
+    pendulum_period(m * s * s / 6.0 + m * d * d, m, 9.81, d, std::f64::consts::FRAC_PI_2)
+}
+
+/// MB3: the steel plate (`L = 0.3 m`, `h = 0.01 m`, `rho = 7850`) on its edge
+/// line with the body's 0.01 kg m^2, released 5 deg from straight down.
+pub fn mb3_period() -> f64 {
+    let (l, h, rho) = (0.3, 0.01, 7850.0);
+    let mp = rho * l * l * h;
+    pendulum_period(mp * l * l / 3.0 + 0.01, mp, 9.81, 0.5 * l, 5f64.to_radians())
+}
+
+/// The mean period of an oscillating series `(t, value)`: the mean
+/// interval between its upward crossings of the middle of its range
+/// (linear interpolation), `None` if it crosses fewer than twice.
+pub fn mean_period(series: &[(f64, f64)]) -> Option<f64> {
+    let (lo, hi) = series.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let mid = 0.5 * (lo + hi);
+    let ups: Vec<f64> = series
+        .windows(2)
+        .filter(|w| w[0].1 < mid && w[1].1 >= mid)
+        .map(|w| w[0].0 + (w[1].0 - w[0].0) * (mid - w[0].1) / (w[1].1 - w[0].1))
+        .collect();
+    (ups.len() >= 2).then(|| (ups[ups.len() - 1] - ups[0]) / (ups.len() - 1) as f64)
+}

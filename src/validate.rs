@@ -54,6 +54,10 @@ pub enum Check {
     /// B1, generalized-alpha with `rho_inf = 1`: the ratios of the energy
     /// errors for `dt` = 4, 2, 1 ms.
     AlphaEnergyOrder,
+    /// MB1, MB3 (the built-in scenario): the pendulum's period against the
+    /// elliptic-integral one; MB2: the largest gap between B1's corner on
+    /// 8 x 8 hinged by the support and by a hinge joint to the ground.
+    Multibody(&'static str),
     /// B1, Verlet with `dt = auto`: the corner position at the end on 4 x 4,
     /// 8 x 8 and 16 x 16 elements; the error of the finest mesh estimated
     /// from the changes (Richardson), relative to the side.
@@ -82,6 +86,11 @@ impl Check {
                 }
             }
             Self::AlphaEnergyOrder => "B1",
+            Self::Multibody(n) => match n {
+                "mb1" => "MB1",
+                "mb2" => "MB2",
+                _ => "MB3",
+            },
         }
     }
 
@@ -98,6 +107,9 @@ impl Check {
             Self::TimeOrder(_) => "order in dt of the corner position, Verlet",
             Self::AlphaEnergyOrder => "energy error order, generalized-alpha rho = 1",
             Self::MeshConvergence(_) => "mesh convergence of the corner position",
+            Self::Multibody("mb2") => "corner with a hinge joint against the hinged support, 8 x 8, 0.3 s, Verlet [m]",
+            Self::Multibody("mb1") => "period of the rigid pendulum, Verlet, dt = 1 ms",
+            Self::Multibody(_) => "period of the plate pendulum, generalized-alpha, dt = 2 ms",
         }
     }
 
@@ -109,6 +121,8 @@ impl Check {
             Self::EnergyOrder(_) | Self::AlphaEnergyOrder => "ratio 4 (second order)",
             Self::TimeOrder(_) => "order 2",
             Self::MeshConvergence(_) => "self-convergence",
+            Self::Multibody("mb2") => "gap 0",
+            Self::Multibody(_) => "elliptic integral",
             _ => "",
         }
     }
@@ -132,13 +146,15 @@ pub enum Tolerance {
     Below(f64),
     /// The value within `[lo, hi)`.
     Range(f64, f64),
+    /// A length [m] whose magnitude is below this.
+    Length(f64),
 }
 
 impl Tolerance {
     /// Whether `v` meets it (never for a value that is not finite).
     pub fn admits(self, v: f64) -> bool {
         match self {
-            Self::Below(t) => v.abs() < t,
+            Self::Below(t) | Self::Length(t) => v.abs() < t,
             Self::Range(lo, hi) => (lo..hi).contains(&v),
         }
     }
@@ -151,6 +167,7 @@ impl Tolerance {
                 format!("< {} %", p.trim_end_matches('0').trim_end_matches('.'))
             }
             Self::Range(lo, hi) => format!("{lo} to {hi}"),
+            Self::Length(t) => format!("< {t:e} m"),
         }
     }
 }
@@ -184,7 +201,9 @@ pub struct Case {
 impl Case {
     /// `"8 x 8"` or `"8 x 1"`.
     pub fn mesh_name(&self, n: usize) -> String {
-        if self.check.strip() {
+        if n == 0 {
+            "no plate".to_string()
+        } else if self.check.strip() {
             format!("{n} x 1")
         } else {
             format!("{n} x {n}")
@@ -252,9 +271,26 @@ pub fn cases(quick: bool) -> Vec<Case> {
             );
         }
     }
+    // MULTIBODY.md's problems, each with the formulation of its file (MB1
+    // has no plate).
+    let mb = "tests/multibody.rs";
+    for (name, f, mesh, tolerance) in [
+        ("mb1", F::Continuum, 0, Tolerance::Below(1e-4)),
+        ("mb2", F::LocalCauchy, 8, Tolerance::Length(1e-6)),
+        ("mb3", F::Continuum, 2, Tolerance::Below(5e-3)),
+    ] {
+        out.push(Case {
+            check: Check::Multibody(name),
+            formulation: f,
+            meshes: vec![mesh],
+            checked_mesh: mesh,
+            tolerance,
+            source: Source::Test(mb),
+        });
+    }
     // Grouped by problem, in the order of BENCHMARKS.md's tables.
     let rank = |c: &Case| {
-        let problems = ["S1", "S1p", "S2", "S3", "S4", "S5", "M1", "M2", "B1", "B2"];
+        let problems = ["S1", "S1p", "S2", "S3", "S4", "S5", "M1", "M2", "B1", "B2", "MB1", "MB2", "MB3"];
         problems.iter().position(|p| *p == c.check.problem()).unwrap_or(problems.len())
     };
     out.sort_by_key(|c| rank(c));
@@ -346,6 +382,7 @@ fn evaluate(case: Case, runs: &mut DynamicRuns) -> Outcome {
         Check::TimeOrder(name) => time_order(name, case.formulation, runs),
         Check::AlphaEnergyOrder => alpha_energy_order(case.formulation, runs),
         Check::MeshConvergence(name) => mesh_convergence(name, case.formulation, runs),
+        Check::Multibody(name) => multibody(name),
         _ => unreachable!("mesh-sequence cases are handled above"),
     };
     match r {
@@ -813,6 +850,62 @@ fn mesh_convergence(name: &'static str, f: FormulationKind, runs: &mut DynamicRu
     })
 }
 
+/// Run `src` (a scenario text) into a scratch directory and read back the
+/// CSV file `file` of its outputs.
+fn run_and_read(src: &str, name: &str, file: &str) -> Result<(Vec<String>, Vec<Vec<f64>>), String> {
+    let dir = std::env::temp_dir().join(format!("lamina-validate-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let o = Overrides { out: Some(dir.clone()), ..Default::default() };
+    let mut s = Scenario::parse_with(src, name, &o).map_err(|e| e.to_string())?;
+    s.output.vtk = false;
+    s.output.plots = false;
+    crate::run::run(&s, &crate::run::RunOptions::default(), &mut crate::run::Silent).map_err(|e| e.to_string())?;
+    let read = crate::output::csv::read(&dir.join(file)).map_err(|e| format!("{file}: {e}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    read
+}
+
+/// MB1, MB2, MB3 (see [`Check::Multibody`]).
+fn multibody(name: &'static str) -> Result<Measured, String> {
+    let column = |h: &[String], key: &str| h.iter().position(|c| c == key).ok_or(format!("no column {key}"));
+    let measured =
+        |result: String, v: f64, error: String| Measured { result, error, values: vec![v], sequence: Vec::new() };
+    match name {
+        "mb2" => {
+            let b1 = builtin("b1")
+                .expect("built in")
+                .replace("dt = \"auto\"", "dt = 2.0e-4")
+                .replace("t_end = 1.0", "t_end = 0.3")
+                .replace("elements = [25, 25]", "elements = [8, 8]");
+            let support = "[[support]]\nkind = \"hinged\"\nedge = \"x0\"\n";
+            let joint = "[[joint]]\nname = \"hinge\"\nkind = \"hinge\"\na = { plate = \"plate\", edge = \"x0\" }\n";
+            let (h1, a) = run_and_read(&b1, "mb2-support", "sensors.csv")?;
+            let (_, b) = run_and_read(&b1.replace(support, joint), "mb2-joint", "sensors.csv")?;
+            let cols: Vec<usize> = (1..h1.len()).collect();
+            let gap = a
+                .iter()
+                .zip(&b)
+                .flat_map(|(p, q)| cols.iter().map(move |&c| (p[c] - q[c]).abs()))
+                .fold(0.0f64, f64::max);
+            Ok(measured(format!("{gap:.2e} m"), gap, format!("{gap:.2e} m")))
+        }
+        _ => {
+            let (src, file, key, exact) = if name == "mb1" {
+                (builtin("mb1").expect("built in"), "bodies.csv", "bob.x", crate::benchmarks::mb1_period())
+            } else {
+                (builtin("mb3").expect("built in"), "joints.csv", "axle.angle", crate::benchmarks::mb3_period())
+            };
+            let src = src.replace("every = 0.01", "every = 0.002");
+            let (h, rows) = run_and_read(&src, name, file)?;
+            let c = column(&h, key)?;
+            let series: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[c])).collect();
+            let period = crate::benchmarks::mean_period(&series).ok_or("fewer than two periods")?;
+            let err = period / exact - 1.0;
+            Ok(measured(format!("{period:.6} s (reference {exact:.6} s)"), err, signed_percent(err)))
+        }
+    }
+}
+
 fn percent(v: f64) -> String {
     let p = 100.0 * v;
     if (0.1..1e4).contains(&p.abs()) || p == 0.0 {
@@ -872,7 +965,7 @@ pub fn write_plots(report: &Report, dir: &Path) -> Result<(), String> {
             .collect();
         let tolerance = match first.case.tolerance {
             Tolerance::Below(t) => Some(t),
-            Tolerance::Range(..) => None,
+            Tolerance::Range(..) | Tolerance::Length(_) => None,
         };
         let (title, y) = match first.case.check {
             Check::MeshConvergence(_) => {

@@ -4,6 +4,7 @@
 
 mod common;
 
+use lamina::benchmarks::{mean_period, pendulum_period};
 use lamina::run::{run, RunOptions, Silent};
 use lamina::scenario::Scenario;
 use std::path::Path;
@@ -19,25 +20,6 @@ fn run_file(src: &str, dir: &Path) -> serde_json::Value {
     let s = Scenario::parse(&src, "case.toml").unwrap_or_else(|e| panic!("{e}"));
     run(&s, &RunOptions::default(), &mut Silent).unwrap_or_else(|e| panic!("{e}"));
     serde_json::from_slice(&std::fs::read(dir.join("summary.json")).expect("summary")).expect("json")
-}
-
-/// Complete elliptic integral of the first kind `K(k)` by the
-/// arithmetic-geometric mean: `K = pi / (2 agm(1, sqrt(1 - k^2)))`.
-fn elliptic_k(k: f64) -> f64 {
-    let (mut a, mut b) = (1.0f64, (1.0 - k * k).sqrt());
-    for _ in 0..30 {
-        (a, b) = (0.5 * (a + b), (a * b).sqrt());
-    }
-    std::f64::consts::PI / (2.0 * a)
-}
-
-/// Times at which `series` (rows `t, value`) crosses zero upward, by
-/// linear interpolation.
-fn upward_crossings(rows: &[(f64, f64)]) -> Vec<f64> {
-    rows.windows(2)
-        .filter(|w| w[0].1 < 0.0 && w[1].1 >= 0.0)
-        .map(|w| w[0].0 + (w[1].0 - w[0].0) * (-w[0].1) / (w[1].1 - w[0].1))
-        .collect()
 }
 
 /// A file of bodies alone starts with gravity (no [plate], no [material]).
@@ -82,13 +64,12 @@ every = 1.0e-3
     let summary = run_file(&src, &dir);
     let header = "t,bob.x,bob.y,bob.z,bob.qw,bob.qx,bob.qy,bob.qz,bob.wx,bob.wy,bob.wz";
     let rows = common::csv_rows(&dir.join("bodies.csv"), header);
-    // The period: between upward zero crossings of x (the arm swings from
-    // +90 deg through the bottom to -90 deg and back).
-    let crossings = upward_crossings(&rows.iter().map(|r| (r[0], r[1])).collect::<Vec<_>>());
-    assert!(crossings.len() >= 2, "{crossings:?}");
-    let period = crossings[1] - crossings[0];
+    // The period: between crossings of the middle of x's range (the arm
+    // swings from +90 deg through the bottom to -90 deg and back).
+    let series: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[1])).collect();
+    let period = mean_period(&series).expect("two periods");
     let io = i + m * d * d;
-    let exact = 4.0 * (io / (m * g * d)).sqrt() * elliptic_k((std::f64::consts::FRAC_PI_4).sin());
+    let exact = pendulum_period(io, m, g, d, std::f64::consts::FRAC_PI_2);
     let err = (period / exact - 1.0).abs();
     println!("MB1: period {period:.6} s, exact {exact:.6} s, relative error {err:.2e}");
     assert!(err < 1e-4, "period {period} against {exact}: {err:.2e}");
@@ -109,7 +90,7 @@ every = 1.0e-3
     let bottom = rows
         .iter()
         .zip(&joints)
-        .take_while(|(r, _)| r[0] <= crossings[0])
+        .take_while(|(r, _)| r[0] <= 0.5 * period)
         .min_by(|a, b| a.0[1].abs().total_cmp(&b.0[1].abs()))
         .expect("a row");
     // The force on the body at the bottom is upward: weight plus m w^2 d,
@@ -331,12 +312,9 @@ every = 2.0e-3
     let (lo, hi) = angle.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
     println!("MB3: the revolute angle swings over [{lo:.5}, {hi:.5}] rad (2 theta0 = {:.5})", 2.0 * theta0);
     assert!(((hi - lo) / (2.0 * theta0) - 1.0).abs() < 0.02, "swing {lo}..{hi}");
-    let mid = 0.5 * (lo + hi);
-    let ups = upward_crossings(&angle.iter().map(|&(t, a)| (t, a - mid)).collect::<Vec<_>>());
-    assert!(ups.len() >= 2, "{ups:?}");
-    let period = (ups[ups.len() - 1] - ups[0]) / (ups.len() - 1) as f64;
+    let period = mean_period(&angle).expect("two periods");
     let io = mp * l * l / 3.0 + 0.01;
-    let exact = 4.0 * (io / (mp * g * l / 2.0)).sqrt() * elliptic_k((theta0 / 2.0).sin());
+    let exact = pendulum_period(io, mp, g, l / 2.0, theta0);
     let err = (period / exact - 1.0).abs();
     println!("MB3: period {period:.5} s, compound pendulum {exact:.5} s, error {:.3} %", 100.0 * err);
     assert!(err < 5e-3, "period {period} against {exact}");

@@ -1587,4 +1587,6 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("s5", include_str!("../../examples/s5.toml")),
     ("m1", include_str!("../../examples/m1.toml")),
     ("m2", include_str!("../../examples/m2.toml")),
+    ("mb1", include_str!("../../examples/mb1.toml")),
+    ("mb3", include_str!("../../examples/mb3.toml")),
 ];
