@@ -27,7 +27,7 @@
 //! singular mass matrix in these coordinates; it is refused for now with an
 //! error that says so.
 
-use crate::math::{cross, dot, Vec3};
+use crate::math::{cross, Vec3};
 
 /// Coordinates of one rigid body.
 pub const BODY_COORDS: usize = 12;
@@ -168,17 +168,6 @@ impl RigidBody {
         std::array::from_fn(|r| std::array::from_fn(|c| q[3 + 3 * c + r]))
     }
 
-    /// The global position of the body point `x` (body axes, about the
-    /// centre of mass): `r = x_c + X_i e_i`.
-    pub fn point(q: &[f64], x: &Vec3) -> Vec3 {
-        std::array::from_fn(|c| q[c] + (0..3).map(|i| x[i] * q[3 + 3 * i + c]).sum::<f64>())
-    }
-
-    /// The global vector of the body vector `a` (body axes): `a_i e_i`.
-    pub fn vector(q: &[f64], a: &Vec3) -> Vec3 {
-        std::array::from_fn(|c| (0..3).map(|i| a[i] * q[3 + 3 * i + c]).sum::<f64>())
-    }
-
     /// Angular velocity `w = 1/2 sum_i e_i x e_i'` (global), exact for
     /// orthonormal axes moving rigidly (`e_i' = w x e_i`).
     pub fn angular_velocity(q: &[f64], v: &[f64]) -> Vec3 {
@@ -252,21 +241,9 @@ impl RigidBody {
         out
     }
 
-    /// The six orthonormality residuals: `(e_i . e_i - 1)/2` for i = 1..3,
-    /// then `e1 . e2`, `e2 . e3`, `e1 . e3`.
-    pub fn orthonormality(q: &[f64]) -> [f64; BODY_CONSTRAINTS] {
-        let e: [Vec3; 3] = std::array::from_fn(|i| Self::axis(q, i));
-        [
-            0.5 * (dot(&e[0], &e[0]) - 1.0),
-            0.5 * (dot(&e[1], &e[1]) - 1.0),
-            0.5 * (dot(&e[2], &e[2]) - 1.0),
-            dot(&e[0], &e[1]),
-            dot(&e[1], &e[2]),
-            dot(&e[0], &e[2]),
-        ]
-    }
-
-    /// The pairs of axes of each orthonormality residual.
+    /// The pairs of axes of the six orthonormality equations
+    /// (`crate::model::joint::orthonormality`): `(e_i . e_i - 1)/2` for
+    /// i = 1..3, then `e1 . e2`, `e2 . e3`, `e1 . e3`.
     pub const ORTHONORMAL_PAIRS: [(usize, usize); BODY_CONSTRAINTS] = [(0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2)];
 }
 
@@ -297,7 +274,7 @@ pub fn inertia_tensor(values: &[f64]) -> Option<Mat3> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::math::{normalized, rotation};
+    use crate::math::{dot, normalized, rotation};
 
     fn body() -> RigidBody {
         let r = rotation(&normalized(&[0.2, -0.4, 0.9]).expect("axis"), 0.8);
@@ -345,7 +322,14 @@ mod tests {
             .expect("body");
         let q = RigidBody::quaternion(&b.q0);
         assert!(q.iter().all(|v| (v - 0.5).abs() < 1e-14), "{q:?}");
-        assert!(RigidBody::orthonormality(&b.q0).iter().all(|g| g.abs() < 1e-15));
+        // The axes stored are those of the rotation: orthonormal.
+        let r = RigidBody::rotation(&b.q0);
+        for i in 0..3 {
+            for j in 0..3 {
+                let rr: f64 = (0..3).map(|k| r[k][i] * r[k][j]).sum();
+                assert!((rr - if i == j { 1.0 } else { 0.0 }).abs() < 1e-15, "{r:?}");
+            }
+        }
     }
 
     #[test]

@@ -123,19 +123,32 @@ impl Model {
         self.n_free() + body::BODY_COORDS * self.multibody.bodies.len()
     }
 
+    /// The range of each joint's equations among the system's constraint
+    /// equations ([`Model::constraint_equations`]): after the bodies'
+    /// orthonormality, in file order.
+    pub fn joint_ranges(&self) -> Vec<std::ops::Range<usize>> {
+        let mut start = body::BODY_CONSTRAINTS * self.multibody.bodies.len();
+        self.multibody
+            .joints
+            .iter()
+            .map(|j| {
+                let r = start..start + j.equations.len();
+                start = r.end;
+                r
+            })
+            .collect()
+    }
+
     /// All constraint equations of the system: the bodies' orthonormality,
     /// then the joints' in order, with the range of each joint's.
     pub fn constraint_equations(&self) -> (Vec<joint::Equation>, Vec<std::ops::Range<usize>>) {
         let layout = self.layout();
         let mut eqs: Vec<joint::Equation> =
             (0..self.multibody.bodies.len()).flat_map(|b| joint::orthonormality(&layout, b)).collect();
-        let mut ranges = Vec::new();
         for j in &self.multibody.joints {
-            let start = eqs.len();
             eqs.extend(j.equations.iter().cloned());
-            ranges.push(start..eqs.len());
         }
-        (eqs, ranges)
+        (eqs, self.joint_ranges())
     }
 
     /// Number of free coordinates.

@@ -74,7 +74,7 @@ impl MultibodyProbe {
         if model.multibody.is_empty() {
             return None;
         }
-        let (_, ranges) = model.constraint_equations();
+        let ranges = model.joint_ranges();
         Some(Self { mass: model.mass_matrix(), reference: reference(&model.layout(), &model.multibody.bodies), ranges })
     }
 

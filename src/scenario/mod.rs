@@ -326,6 +326,34 @@ impl Checker<'_> {
         })
     }
 
+    /// A name that heads CSV columns (`NAME.x`): letters, digits, `_` or
+    /// `-`, and not `taken` already by another `what`.
+    fn column_name(
+        &self,
+        name: &Spanned<String>,
+        key: &str,
+        what: &str,
+        taken: impl Fn(&str) -> bool,
+    ) -> Result<String, ScenarioError> {
+        let n = name.get_ref();
+        let valid = !n.is_empty() && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        if !valid {
+            return Err(self.err(
+                Some(name.span()),
+                &format!("{key}.name"),
+                "must be letters, digits, '_' or '-' (it names CSV columns)",
+            ));
+        }
+        if taken(n) {
+            return Err(self.err(
+                Some(name.span()),
+                &format!("{key}.name"),
+                format!("{what} name '{n}' is used twice"),
+            ));
+        }
+        Ok(n.clone())
+    }
+
     /// Reject keys that do not belong to a kind.
     fn forbid(&self, present: &[(&str, Option<Range<usize>>)], prefix: &str, kind: &str) -> Result<(), ScenarioError> {
         for (name, span) in present {
@@ -540,22 +568,7 @@ impl Scenario {
         let mut sensors: Vec<Sensor> = Vec::new();
         for (i, s) in spec.sensor.iter().enumerate() {
             let key = format!("sensor[{i}]");
-            let name = s.name.get_ref().clone();
-            let valid = !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
-            if !valid {
-                return Err(ck.err(
-                    Some(s.name.span()),
-                    &format!("{key}.name"),
-                    "must be letters, digits, '_' or '-' (it names CSV columns)",
-                ));
-            }
-            if sensors.iter().any(|o| o.name == name) {
-                return Err(ck.err(
-                    Some(s.name.span()),
-                    &format!("{key}.name"),
-                    format!("sensor name '{name}' is used twice"),
-                ));
-            }
+            let name = ck.column_name(&s.name, &key, "sensor", |n| sensors.iter().any(|o| o.name == n))?;
             let [x, y] = ck.finite(&s.point, &format!("{key}.point"))?;
             if !mesh.contains(x, y) {
                 return Err(ck.err(Some(s.point.span()), &format!("{key}.point"), off_plate(x, y, lx, ly)));
@@ -898,25 +911,10 @@ fn multibody(
             ))
         }
     }
-    let name_ok = |n: &str| !n.is_empty() && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
     let mut bodies: Vec<BodyStart> = Vec::new();
     for (i, b) in spec.body.iter().enumerate() {
         let key = format!("body[{i}]");
-        let name = b.name.get_ref().clone();
-        if !name_ok(&name) {
-            return Err(ck.err(
-                Some(b.name.span()),
-                &format!("{key}.name"),
-                "must be letters, digits, '_' or '-' (it names CSV columns)",
-            ));
-        }
-        if bodies.iter().any(|o| o.body.name == name) {
-            return Err(ck.err(
-                Some(b.name.span()),
-                &format!("{key}.name"),
-                format!("body name '{name}' is used twice"),
-            ));
-        }
+        let name = ck.column_name(&b.name, &key, "body", |n| bodies.iter().any(|o| o.body.name == n))?;
         let values = b.inertia.get_ref();
         let inertia = inertia_tensor(values).ok_or_else(|| {
             ck.err(
@@ -971,21 +969,7 @@ fn multibody(
     let mut joints: Vec<JointSpec> = Vec::new();
     for (i, j) in spec.joint.iter().enumerate() {
         let key = format!("joint[{i}]");
-        let name = j.name.get_ref().clone();
-        if !name_ok(&name) {
-            return Err(ck.err(
-                Some(j.name.span()),
-                &format!("{key}.name"),
-                "must be letters, digits, '_' or '-' (it names CSV columns)",
-            ));
-        }
-        if joints.iter().any(|o| o.name == name) {
-            return Err(ck.err(
-                Some(j.name.span()),
-                &format!("{key}.name"),
-                format!("joint name '{name}' is used twice"),
-            ));
-        }
+        let name = ck.column_name(&j.name, &key, "joint", |n| joints.iter().any(|o| o.name == n))?;
         let kind = JointKind::parse(j.kind.get_ref()).ok_or_else(|| {
             ck.err(
                 Some(j.kind.span()),

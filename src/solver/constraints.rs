@@ -333,43 +333,33 @@ impl Constraints {
         Ok(out)
     }
 
-    /// Make sure the directions `W` are those of the step's start `(x0, t0)`
-    /// and the factorization that of `G W` there, as the velocity
-    /// projection at the end of the previous step leaves them (a run
-    /// resumed from a checkpoint has neither; with this it takes the same
-    /// iterates as the run that wrote it). Call before setting the time of
-    /// the step's end.
-    pub fn prepare_start(&mut self, x0: &[f64], t0: f64, solve: &mut MassSolve) -> Result<(), String> {
-        if self.is_empty() || self.w_at_start {
-            return Ok(());
-        }
-        self.set_time(t0);
-        self.set_z(x0);
-        self.update_columns(solve)?;
-        self.ensure_lu();
-        self.w_at_start = true;
-        Ok(())
-    }
-
-    /// Project the drifted positions `x` (and the half-step velocities
-    /// `v`, step `h`) onto `g = 0`, with the directions `M^-1 G^T` at the
-    /// step's start `x0`.
+    /// Project the positions `x` drifted from `x0` at `t0` (and the
+    /// half-step velocities `v`, step `h`) onto `g(., t1) = 0`, with the
+    /// directions `M^-1 G^T` at the step's start. The directions and the
+    /// factorization of `G W` there are those the velocity projection at the
+    /// end of the previous step left; a run resumed from a checkpoint has
+    /// neither and makes them here the same way, so that it takes the same
+    /// iterates as the run that wrote the checkpoint.
+    #[allow(clippy::too_many_arguments)]
     pub fn project_positions(
         &mut self,
         x0: &[f64],
         x: &mut [f64],
         v: &mut [f64],
         h: f64,
+        (t0, t1): (f64, f64),
         solve: &mut MassSolve,
     ) -> Result<(), ConstraintError> {
         if self.is_empty() {
             return Ok(());
         }
         if !self.w_at_start {
-            // Without [`Constraints::prepare_start`]: the directions at x0.
+            self.set_time(t0);
             self.set_z(x0);
             self.update_columns(solve)?;
+            self.ensure_lu();
         }
+        self.set_time(t1);
         self.w_at_start = false;
         let mut worst = f64::INFINITY;
         let mut last = f64::INFINITY;
@@ -380,11 +370,7 @@ impl Constraints {
                 break;
             }
             if worst <= POSITION_TOLERANCE {
-                for (e, gi) in self.equations.iter().zip(&g) {
-                    let slot =
-                        if e.length { &mut self.max_position_violation } else { &mut self.max_orientation_violation };
-                    *slot = slot.max(gi.abs());
-                }
+                self.note_violations(&g);
                 return Ok(());
             }
             if it == MAX_ITERATIONS {
@@ -490,15 +476,18 @@ impl Constraints {
     /// `|G v|` (the implicit step holds the positions; velocities follow
     /// to the order of the method).
     pub fn record(&mut self, x: &[f64], v: &[f64]) {
-        self.set_z(x);
-        for k in 0..self.len() {
-            let e = &self.equations[k];
-            let g = e.value(&self.z).abs();
-            let slot = if e.length { &mut self.max_position_violation } else { &mut self.max_orientation_violation };
-            *slot = slot.max(g);
-        }
+        let g = self.residual(x);
+        self.note_violations(&g);
         let gv = self.velocity_residual(v);
         self.max_velocity_violation = self.max_velocity_violation.max(gv);
+    }
+
+    /// Keep the largest residuals `g`, lengths and directions apart.
+    fn note_violations(&mut self, g: &[f64]) {
+        for (e, gi) in self.equations.iter().zip(g) {
+            let slot = if e.length { &mut self.max_position_violation } else { &mut self.max_orientation_violation };
+            *slot = slot.max(gi.abs());
+        }
     }
 
     /// `max |G v + g_t|` at the current `z`.

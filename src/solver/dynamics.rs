@@ -488,10 +488,14 @@ impl<'a> System<'a> {
     /// the dampers' dissipated power [W].
     fn springs(&mut self, x: &[f64], v: &[f64], out: &mut [f64]) -> f64 {
         let Some(c) = &self.constraints else { return 0.0 };
+        let joints = &self.model.multibody.joints;
+        if !joints.iter().any(|j| j.spec.spring.is_some()) {
+            return 0.0;
+        }
+        self.z.clear();
+        self.z.extend(c.reference.iter().zip(x).map(|(r, xi)| r + xi));
         let mut power = 0.0;
-        for j in self.model.multibody.joints.iter().filter(|j| j.spec.spring.is_some()) {
-            self.z.clear();
-            self.z.extend(c.reference.iter().zip(x).map(|(r, xi)| r + xi));
+        for j in joints.iter().filter(|j| j.spec.spring.is_some()) {
             let tau = j.spring_moment(&self.z, v);
             self.grad.clear();
             if j.angle_gradient(&self.z, &mut self.grad).is_some() {
@@ -687,10 +691,7 @@ impl<'a> System<'a> {
     pub fn project_positions(&mut self, x: &mut [f64], v: &mut [f64], h: f64, t0: f64, t1: f64) -> Result<(), String> {
         let Some(mut c) = self.constraints.take() else { return Ok(()) };
         let x0 = std::mem::take(&mut self.x_start);
-        let out = c.prepare_start(&x0, t0, &mut |b, plate| self.solve_mass_part(b, plate)).and_then(|()| {
-            c.set_time(t1);
-            c.project_positions(&x0, x, v, h, &mut |b, plate| self.solve_mass_part(b, plate))
-        });
+        let out = c.project_positions(&x0, x, v, h, (t0, t1), &mut |b, plate| self.solve_mass_part(b, plate));
         self.x_start = x0;
         self.constraints = Some(c);
         out
