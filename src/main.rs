@@ -41,6 +41,12 @@ enum Command {
         /// Override output.dir.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Set any value of the file by its dotted key, e.g.
+        /// `--set material.youngs_modulus=2e5` or `--set joint.root.stiffness=5`
+        /// (arrays of tables by name or as `support[0].edge`); repeatable,
+        /// in order, checked like the file.
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = lamina::scenario::set::split)]
+        sets: Vec<(String, String)>,
         /// Print every solver iteration.
         #[arg(long, short)]
         verbose: bool,
@@ -50,7 +56,7 @@ enum Command {
         threads: Option<usize>,
         /// Go on with the run in DIR from its last checkpoint
         /// (`output.checkpoint_every`); no scenario or overrides with it.
-        #[arg(long, value_name = "DIR", conflicts_with_all = ["scenario", "formulation", "elements", "dt", "t_end", "out", "integrator"])]
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["scenario", "formulation", "elements", "dt", "t_end", "out", "integrator", "sets"])]
         resume: Option<PathBuf>,
     },
     /// Wall times of B1 and B3 for every formulation and integrator.
@@ -417,8 +423,8 @@ fn main() -> ExitCode {
             println!("{}: ok", scenario.display());
             println!("{}", describe(&s));
         }),
-        Command::Run { scenario, formulation, elements, dt, t_end, out, integrator, verbose, threads, resume } => {
-            let overrides = Overrides { formulation, elements, dt, t_end, out, integrator };
+        Command::Run { scenario, formulation, elements, dt, t_end, out, integrator, sets, verbose, threads, resume } => {
+            let overrides = Overrides { formulation, elements, dt, t_end, out, integrator, sets };
             let loaded = match &resume {
                 Some(dir) => {
                     lamina::run::load_checkpoint(dir).map(|(s, ck)| ((s, None), Some(ck))).map_err(|e| e.to_string())

@@ -7,6 +7,7 @@
 //! consistency, keeping the position of each value for its message.
 
 pub mod schema;
+pub mod set;
 
 use crate::formulation::{Continuum, FormulationKind, Material};
 use crate::mesh::{Edge, Mesh, Placement};
@@ -16,6 +17,8 @@ use crate::model::{Load, Model, Slot, Support};
 use crate::output::vtk::Precision;
 use crate::solver::modal::{About, Method, DENSE_MAX};
 use schema::{AnalysisSpec, FileSpec, LoadSpec, SideSpec, SupportSpec};
+use std::cell::RefCell;
+use std::collections::BTreeMap;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
@@ -37,14 +40,18 @@ pub struct ScenarioError {
 impl std::fmt::Display for ScenarioError {
     /// `file:line: key: message`, leaving out what is not known.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}", self.file)?;
-        if let Some(l) = self.line {
-            write!(f, ":{l}")?;
+        let mut parts = Vec::new();
+        if !self.file.is_empty() {
+            parts.push(match self.line {
+                Some(l) => format!("{}:{l}", self.file),
+                None => self.file.clone(),
+            });
         }
         if !self.key.is_empty() {
-            write!(f, ": {}", self.key)?;
+            parts.push(self.key.clone());
         }
-        write!(f, ": {}", self.message)
+        parts.push(self.message.clone());
+        write!(f, "{}", parts.join(": "))
     }
 }
 
@@ -217,6 +224,9 @@ pub struct Scenario {
     pub source: String,
     /// See [`Scenario::source`].
     pub overrides: Overrides,
+    /// The files it refers to (drive tables), by path as resolved, with
+    /// their text as read at load time.
+    pub attachments: BTreeMap<String, String>,
 }
 
 /// Largest element count accepted per direction (a mesh beyond this is
@@ -236,6 +246,11 @@ fn line_of(src: &str, offset: usize) -> usize {
 struct Checker<'a> {
     file: &'a str,
     src: &'a str,
+    /// The dotted-key settings applied (their keys name their messages).
+    sets: &'a [(String, String)],
+    /// Files the scenario refers to (drive tables), by path: given ones are
+    /// used instead of the disk; every one read is recorded.
+    attachments: RefCell<BTreeMap<String, String>>,
 }
 
 /// Span given to values that come from the command line, not the file.
@@ -269,7 +284,8 @@ fn printable(text: &str, max: usize) -> String {
 impl Checker<'_> {
     fn err(&self, span: Option<Range<usize>>, key: &str, message: impl Into<String>) -> ScenarioError {
         let (key, message) = (printable(key, 80), printable(&message.into(), 400));
-        if span.as_ref().is_some_and(|s| s.start == OVERRIDE) {
+        let from_settings = span.as_ref().is_some_and(|s| set::index_of(s.start).is_some());
+        if span.as_ref().is_some_and(|s| s.start == OVERRIDE) || from_settings {
             return ScenarioError {
                 file: "command line".to_string(),
                 line: None,
@@ -277,7 +293,10 @@ impl Checker<'_> {
                 message,
             };
         }
-        ScenarioError { file: self.file.to_string(), line: span.map(|s| line_of(self.src, s.start)), key, message }
+        // A scenario given as a dictionary (the Python package) has no
+        // file and no lines: its messages are `key: message`.
+        let line = if self.file.is_empty() { None } else { span.map(|s| line_of(self.src, s.start)) };
+        ScenarioError { file: self.file.to_string(), line, key, message }
     }
 
     fn finite<const N: usize>(&self, v: &Spanned<[f64; N]>, key: &str) -> Result<[f64; N], ScenarioError> {
@@ -400,12 +419,34 @@ impl Scenario {
     /// Parse scenario text `src`, replace the values named in `overrides`
     /// (command-line options), then check everything.
     pub fn parse_with(src: &str, file: &str, overrides: &Overrides) -> Result<Self, ScenarioError> {
-        let ck = Checker { file, src };
-        let mut spec: FileSpec = toml::from_str(src).map_err(|e| {
+        Self::parse_attached(src, file, overrides, &BTreeMap::new())
+    }
+
+    /// [`Scenario::parse_with`], with the files the scenario refers to
+    /// (drive tables) given by path in `attachments` instead of read from
+    /// disk: what [`Scenario::attachments`] holds, so that a scenario
+    /// travels to another machine with its files. An empty `file` marks
+    /// text made from a dictionary: messages are then `key: message`.
+    pub fn parse_attached(
+        src: &str,
+        file: &str,
+        overrides: &Overrides,
+        attachments: &BTreeMap<String, String>,
+    ) -> Result<Self, ScenarioError> {
+        let ck = Checker { file, src, sets: &overrides.sets, attachments: RefCell::new(attachments.clone()) };
+        let syntax = |e: toml::de::Error| {
             let message = e.message().trim().replace('\n', " ");
-            let key = schema::key_path(src, e.span().map(|s| s.start), &message);
+            let at = e.span().map(|s| s.start);
+            let key = match at.and_then(set::index_of) {
+                Some(i) => ck.sets[i].0.clone(),
+                None => schema::key_path(src, at, &message),
+            };
             ck.err(e.span(), &key, message)
-        })?;
+        };
+        let mut doc = toml::de::DeTable::parse(src).map_err(syntax)?;
+        set::apply(doc.get_mut(), &overrides.sets)?;
+        let mut spec: FileSpec =
+            serde::Deserialize::deserialize(toml::de::Deserializer::from(doc)).map_err(syntax)?;
         // A file of bodies alone (MULTIBODY.md): no plate takes part. The
         // model still holds one, 1 x 1 and clamped on two edges, which has
         // no free coordinate and writes no plate output.
@@ -749,6 +790,7 @@ impl Scenario {
             joints,
             source: src.to_string(),
             overrides: overrides.clone(),
+            attachments: ck.attachments.into_inner(),
         })
     }
 
@@ -837,8 +879,13 @@ fn drive_law(ck: &Checker, d: &Spanned<toml::Value>, key: &str) -> Result<DriveL
                 .ok_or_else(|| err("the table law needs file = \"...csv\"".into()))?;
             let base = Path::new(ck.file).parent().unwrap_or(Path::new("."));
             let path = base.join(name);
-            let text =
-                std::fs::read_to_string(&path).map_err(|e| err(format!("cannot read {}: {e}", path.display())))?;
+            let known = ck.attachments.borrow().get(&path.display().to_string()).cloned();
+            let text = match known {
+                Some(text) => text,
+                None => std::fs::read_to_string(&path)
+                    .map_err(|e| err(format!("cannot read {}: {e}", path.display())))?,
+            };
+            ck.attachments.borrow_mut().insert(path.display().to_string(), text.clone());
             let (mut t, mut angle) = (Vec::new(), Vec::new());
             for (n, line) in text.lines().enumerate() {
                 let line = line.trim();
@@ -1516,6 +1563,10 @@ pub struct Overrides {
     pub out: Option<PathBuf>,
     /// `analysis.integrator`
     pub integrator: Option<String>,
+    /// Dotted-key settings `(key, value)` in order (`--set KEY=VALUE`;
+    /// see [`set`]).
+    #[serde(default)]
+    pub sets: Vec<(String, String)>,
 }
 
 impl Overrides {

@@ -127,6 +127,11 @@ pub trait Observer {
     fn stopped(&mut self, _t: f64, _state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
         Ok(())
     }
+    /// Called when the integration reaches [`DynamicOptions::stop`] (after
+    /// the output there): `state()` gives the state to go on from.
+    fn paused(&mut self, _t: f64, _state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
+        Ok(())
+    }
 }
 
 /// The default local error tolerance of implicit `dt = auto` [m]
@@ -154,6 +159,13 @@ pub struct DynamicOptions {
     /// Implicit `dt = auto`: the largest local error of the nodal positions
     /// a step may make [m] (`analysis.tolerance`).
     pub error_tolerance: f64,
+    /// Pause at this time [s] before `t_end`: the integration returns there
+    /// (an output step; a step across it is shortened to land on it) and
+    /// hands its state to [`Observer::paused`], from which
+    /// `integrate_from` goes on. The steps and outputs are those of the run
+    /// to `t_end` (the schedule is `t_end`'s), so a run paused at output
+    /// times gives the bits of one never paused. `None`: run to `t_end`.
+    pub stop: Option<f64>,
 }
 
 impl Default for DynamicOptions {
@@ -167,7 +179,15 @@ impl Default for DynamicOptions {
             max_iterations: 20,
             tolerance: 1e-8,
             error_tolerance: DEFAULT_ERROR_TOLERANCE,
+            stop: None,
         }
+    }
+}
+
+impl DynamicOptions {
+    /// Where this integration ends: the pause `stop`, or `t_end`.
+    pub fn until(&self) -> f64 {
+        self.stop.map_or(self.t_end, |s| s.min(self.t_end))
     }
 }
 

@@ -813,6 +813,9 @@ pub struct State {
     /// The constraints' multipliers (bodies and joints).
     #[serde(default)]
     pub lambda: Vec<f64>,
+    /// What is left of a step cut short by a pause [s] (0 otherwise).
+    #[serde(default)]
+    pub carry: f64,
     /// Statistics so far.
     pub stats: DynamicStats,
     /// Energies at the last output.
@@ -907,6 +910,8 @@ pub fn integrate_from(
         sys,
     };
     let fresh = Controller { h, h_max, outputs: 0, ceiling: h_max, calm: 0 };
+    let mut carry = resume.as_ref().map_or(0.0, |s| s.carry);
+    let until = opts.until();
     let (mut t, mut step, mut e, mut monitor, mut ctl) = match resume {
         Some(s) => {
             (st.acc, st.a, st.power, st.load_power, st.elastic) = (s.acc, s.a, s.power, s.load_power, s.elastic);
@@ -922,7 +927,8 @@ pub fn integrate_from(
             if opts.dt.is_none() != s.controller.is_some() {
                 return Err(DynamicError::Options("the saved state is of the other kind of time step".into()));
             }
-            (s.t, s.step + 1, s.energies, s.monitor, s.controller)
+            // A step cut short by a pause is finished before the next.
+            (s.t, if s.carry > 0.0 { s.step } else { s.step + 1 }, s.energies, s.monitor, s.controller)
         }
         None => {
             let mut acc = vec![0.0; n];
@@ -963,31 +969,42 @@ pub fn integrate_from(
     loop {
         // Advance by one step: the next of the schedule, or one kept by
         // the controller (rejected attempts do not count as steps).
-        let (at_output, last) = match ctl.as_mut() {
+        if t >= until {
+            break;
+        }
+        let (at_output, last, cut) = match ctl.as_mut() {
             Some(ctl) => {
-                if t >= opts.t_end {
-                    break;
-                }
-                let target = opts.every.map_or(opts.t_end, |every| ((ctl.outputs + 1) as f64 * every).min(opts.t_end));
+                let grid = opts.every.map_or(opts.t_end, |every| ((ctl.outputs + 1) as f64 * every).min(opts.t_end));
+                let target = grid.min(until);
                 let reached = st.adaptive_step(ctl, t, target)?;
                 if reached == t {
                     continue;
                 }
                 t = reached;
-                let at_output = opts.every.is_none() || t == target;
-                if at_output && opts.every.is_some() {
+                if opts.every.is_some() && t == grid {
                     ctl.outputs += 1;
                 }
-                (at_output, t >= opts.t_end)
+                (opts.every.is_none() || t == target, t >= opts.t_end, false)
             }
             None => {
                 if step > steps {
                     break;
                 }
-                let hs = if step == steps { opts.t_end - t } else { h };
-                st.advance(hs, t, 0)?;
-                t = if step == steps { opts.t_end } else { t + hs };
-                (step % per_output == 0 || step == steps, step == steps)
+                // The scheduled end of this step; a pause inside it cuts
+                // the step there and leaves the rest for the next.
+                let end = if carry > 0.0 {
+                    t + carry
+                } else if step == steps {
+                    opts.t_end
+                } else {
+                    t + h
+                };
+                let cut = end > until && until - t < (1.0 - 1e-9) * (end - t);
+                let t1 = if cut { until } else { end };
+                st.advance(t1 - t, t, 0)?;
+                carry = if cut { end - until } else { 0.0 };
+                t = t1;
+                (cut || step % per_output == 0 || step == steps, step == steps && !cut, cut)
             }
         };
         if at_output {
@@ -1020,6 +1037,7 @@ pub fn integrate_from(
                 skip_carry: st.skip_carry,
                 controller: ctl.clone(),
                 lambda: st.lambda.clone(),
+                carry,
                 stats: st.stats.clone(),
                 energies: e,
                 monitor: monitor.clone(),
@@ -1032,7 +1050,12 @@ pub fn integrate_from(
             obs.stopped(t, &state).map_err(DynamicError::Output)?;
             return Err(DynamicError::Stopped(t));
         }
-        step += 1;
+        if t >= until && t < opts.t_end {
+            obs.paused(t, &state).map_err(DynamicError::Output)?;
+        }
+        if !cut {
+            step += 1;
+        }
     }
     x.copy_from_slice(&st.x);
     v.copy_from_slice(&st.v);

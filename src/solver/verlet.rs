@@ -359,11 +359,13 @@ pub fn integrate_from(
             k
         })
     });
-    while t < opts.t_end {
-        let target = match opts.every {
+    let until = opts.until();
+    while t < until {
+        let grid = match opts.every {
             Some(every) => (k_out as f64 * every).min(opts.t_end),
             None => opts.t_end,
         };
+        let target = grid.min(until);
         // The rest of the output interval in equal steps not above h.
         let parts = ((target - t) / h - 1e-9).ceil().max(1.0);
         let landed = parts == 1.0;
@@ -476,7 +478,7 @@ pub fn integrate_from(
         stats.dt_min = if stats.dt_min > 0.0 { stats.dt_min.min(hs) } else { hs };
         stats.dt_max = stats.dt_max.max(hs);
         if output {
-            if opts.every.is_some() {
+            if opts.every.is_some() && t == grid {
                 k_out += 1;
             }
             monitor.record(t, &e)?;
@@ -526,6 +528,9 @@ pub fn integrate_from(
         if !obs.step(t, steps) {
             obs.stopped(t, &state).map_err(DynamicError::Output)?;
             return Err(DynamicError::Stopped(t));
+        }
+        if t >= until && t < opts.t_end {
+            obs.paused(t, &state).map_err(DynamicError::Output)?;
         }
     }
     stats.energy_initial = monitor.initial();
