@@ -423,7 +423,19 @@ fn main() -> ExitCode {
             println!("{}: ok", scenario.display());
             println!("{}", describe(&s));
         }),
-        Command::Run { scenario, formulation, elements, dt, t_end, out, integrator, sets, verbose, threads, resume } => {
+        Command::Run {
+            scenario,
+            formulation,
+            elements,
+            dt,
+            t_end,
+            out,
+            integrator,
+            sets,
+            verbose,
+            threads,
+            resume,
+        } => {
             let overrides = Overrides { formulation, elements, dt, t_end, out, integrator, sets };
             let loaded = match &resume {
                 Some(dir) => {
@@ -437,7 +449,7 @@ fn main() -> ExitCode {
                 // A stale summary must not stand for this run if it is ended at once.
                 let _ = std::fs::remove_file(s.output.dir.join("summary.json"));
                 interrupt::running(s.output.dir.clone(), interrupted_summary(&s));
-                let opts = RunOptions { verbose, threads };
+                let opts = RunOptions { verbose, threads, ..Default::default() };
                 let result = match checkpoint {
                     Some(ck) => {
                         println!("resuming from t = {:.6} s", ck.integrator.t());

@@ -42,6 +42,7 @@ fn scenario(dir: &Path, integrator: &str) -> Scenario {
         integrator: Some(if verlet { "verlet" } else { "generalized-alpha" }.into()),
         dt: (integrator == "generalized-alpha").then_some(2e-3),
         out: Some(dir.to_path_buf()),
+        ..Default::default()
     };
     Scenario::parse_with(&src, "b1", &o).unwrap()
 }
@@ -223,5 +224,40 @@ fn a_run_stopped_just_before_a_rejected_step_resumes_to_the_same_bits() {
     assert_eq!(whole.sensors, resumed.sensors);
     for d in [a, b] {
         std::fs::remove_dir_all(d).ok();
+    }
+}
+
+#[test]
+fn a_simulation_advanced_in_pieces_equals_one_run() {
+    // Pieces ending at output times (every 0.01 s here) give the bits of
+    // one run, in memory and on disk; a piece ending between two steps
+    // lands on its target exactly.
+    for integrator in ["verlet", "generalized-alpha", "generalized-alpha-auto"] {
+        let (a, b) = (scratch(&format!("sim-{integrator}-a")), scratch(&format!("sim-{integrator}-b")));
+        let whole = lamina::run::run_recorded(&scenario(&a, integrator), &RunOptions::default(), &mut Never);
+        assert!(whole.error.is_none(), "{integrator}: {:?}", whole.error);
+        let mut sim = lamina::run::Simulation::new(scenario(&b, integrator), RunOptions::default()).unwrap();
+        for t in [0.05, 0.12, 0.12, 0.3] {
+            sim.advance_to(t, &mut Never).unwrap();
+            assert_eq!(sim.t(), t, "{integrator}: advanced to {t}");
+            assert_eq!(sim.record().sensors.rows.last().unwrap()[0], t, "{integrator}: an output at {t}");
+        }
+        assert_eq!(sim.record(), &whole.record, "{integrator}: the pieces' results differ from one run's");
+        assert_eq!(sim.summary().status, "ok");
+        assert_eq!(sim.summary().sensors, whole.summary.sensors, "{integrator}");
+        assert_eq!(sim.summary().steps, whole.summary.steps, "{integrator}");
+        assert_same(&a, &b, integrator);
+        let e = sim.advance_to(0.31, &mut Never).unwrap_err().to_string();
+        assert!(e.contains("t_end"), "{e}");
+        // A target between steps: the step across it is shortened.
+        let mut odd = lamina::run::Simulation::new(scenario(&b, integrator), RunOptions::default()).unwrap();
+        odd.advance_to(0.0123456, &mut Never).unwrap();
+        assert_eq!(odd.t(), 0.0123456, "{integrator}");
+        odd.advance_to(0.3, &mut Never).unwrap();
+        let (z0, z1) = (whole.summary.sensors["corner"].position[2], odd.summary().sensors["corner"].position[2]);
+        assert!((z0 - z1).abs() < 1e-4 * z0.abs().max(1e-3), "{integrator}: {z0} against {z1}");
+        for d in [a, b] {
+            std::fs::remove_dir_all(d).ok();
+        }
     }
 }

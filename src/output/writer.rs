@@ -87,10 +87,10 @@ pub struct OutputFiles {
     pub mesh: Mesh,
     /// Plate thickness [m] (for the strain range).
     pub thickness: f64,
-    /// `sensors.csv`.
-    pub sensors_csv: CsvWriter,
-    /// `energy.csv`.
-    pub energy_csv: CsvWriter,
+    /// `sensors.csv` (`None`: a run kept in memory only).
+    pub sensors_csv: Option<CsvWriter>,
+    /// `energy.csv` (`None`: a run kept in memory only).
+    pub energy_csv: Option<CsvWriter>,
     /// `bodies.csv` and `joints.csv`, when the model has bodies or joints.
     pub multibody_csv: Option<(CsvWriter, CsvWriter)>,
     /// The bodies' VTK series, when written.
@@ -225,10 +225,12 @@ fn write_step(f: &mut OutputFiles, probe: &StrainProbe, s: &OutputStep) -> Resul
         vtk.write(&f.mesh, w.outputs, s.t, &s.q, &s.v)?;
     }
     let io = |e: std::io::Error, csv: &CsvWriter| format!("cannot write {}: {e}", csv.path().display());
-    f.sensors_csv.row(&s.sensors).map_err(|e| io(e, &f.sensors_csv))?;
-    f.energy_csv.row(&s.energy).map_err(|e| io(e, &f.energy_csv))?;
-    f.sensors_csv.flush().map_err(|e| io(e, &f.sensors_csv))?;
-    f.energy_csv.flush().map_err(|e| io(e, &f.energy_csv))?;
+    for (csv, row) in [(&mut f.sensors_csv, &s.sensors), (&mut f.energy_csv, &s.energy)] {
+        if let Some(csv) = csv {
+            csv.row(row).map_err(|e| io(e, csv))?;
+            csv.flush().map_err(|e| io(e, csv))?;
+        }
+    }
     if let (Some(vtk), Some((b, _))) = (&mut f.bodies_vtk, &s.multibody) {
         vtk.write(w.outputs, s.t, b)?;
     }
@@ -277,8 +279,8 @@ mod tests {
         let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
         let cols = |n: usize| (0..n).map(|i| format!("c{i}")).collect::<Vec<_>>();
         OutputFiles {
-            sensors_csv: CsvWriter::create(&dir.join("sensors.csv"), &cols(2)).unwrap(),
-            energy_csv: CsvWriter::create(&dir.join("energy.csv"), &cols(2)).unwrap(),
+            sensors_csv: Some(CsvWriter::create(&dir.join("sensors.csv"), &cols(2)).unwrap()),
+            energy_csv: Some(CsvWriter::create(&dir.join("energy.csv"), &cols(2)).unwrap()),
             vtk: vtk.then(|| VtkWriter::new(&mesh, dir)),
             multibody_csv: None,
             bodies_vtk: None,

@@ -445,8 +445,7 @@ impl Scenario {
         };
         let mut doc = toml::de::DeTable::parse(src).map_err(syntax)?;
         set::apply(doc.get_mut(), &overrides.sets)?;
-        let mut spec: FileSpec =
-            serde::Deserialize::deserialize(toml::de::Deserializer::from(doc)).map_err(syntax)?;
+        let mut spec: FileSpec = serde::Deserialize::deserialize(toml::de::Deserializer::from(doc)).map_err(syntax)?;
         // A file of bodies alone (MULTIBODY.md): no plate takes part. The
         // model still holds one, 1 x 1 and clamped on two edges, which has
         // no free coordinate and writes no plate output.
@@ -882,8 +881,9 @@ fn drive_law(ck: &Checker, d: &Spanned<toml::Value>, key: &str) -> Result<DriveL
             let known = ck.attachments.borrow().get(&path.display().to_string()).cloned();
             let text = match known {
                 Some(text) => text,
-                None => std::fs::read_to_string(&path)
-                    .map_err(|e| err(format!("cannot read {}: {e}", path.display())))?,
+                None => {
+                    std::fs::read_to_string(&path).map_err(|e| err(format!("cannot read {}: {e}", path.display())))?
+                }
             };
             ck.attachments.borrow_mut().insert(path.display().to_string(), text.clone());
             let (mut t, mut angle) = (Vec::new(), Vec::new());

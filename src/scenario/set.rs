@@ -142,9 +142,10 @@ pub fn apply<'i>(doc: &mut DeTable<'i>, sets: &'i [(String, String)]) -> Result<
                             if k + 1 == parts.len() {
                                 return Err(error(key, format!("names a [[{}]]; a key of it must follow", part.name)));
                             }
-                            Some(found.ok_or_else(|| {
-                                error(key, format!("no [[{}]] has name = \"{name}\"", part.name))
-                            })?)
+                            Some(
+                                found
+                                    .ok_or_else(|| error(key, format!("no [[{}]] has name = \"{name}\"", part.name)))?,
+                            )
                         }
                     };
                     let i = select.expect("set");
@@ -156,7 +157,9 @@ pub fn apply<'i>(doc: &mut DeTable<'i>, sets: &'i [(String, String)]) -> Result<
                         _ => return Err(error(key, format!("{}[{i}] is not a table", part.name))),
                     }
                 }
-                DeValue::Table(_) => return Err(error(key, format!("{} is a table, not an array of tables", part.name))),
+                DeValue::Table(_) => {
+                    return Err(error(key, format!("{} is a table, not an array of tables", part.name)))
+                }
                 _ => return Err(error(key, format!("{} is a {kind}, not a table", part.name))),
             };
             k += 1;
@@ -176,27 +179,35 @@ pub fn apply<'i>(doc: &mut DeTable<'i>, sets: &'i [(String, String)]) -> Result<
     Ok(())
 }
 
+/// The document `src` with `sets` applied, as a TOML table (what a
+/// scenario with settings holds; `file` names it in messages).
+pub fn document(src: &str, file: &str, sets: &[(String, String)]) -> Result<toml::Table, ScenarioError> {
+    let syntax = |e: toml::de::Error| ScenarioError {
+        file: file.to_string(),
+        line: None,
+        key: String::new(),
+        message: e.message().trim().replace('\n', " "),
+    };
+    let mut doc = DeTable::parse(src).map_err(syntax)?;
+    apply(doc.get_mut(), sets)?;
+    serde::Deserialize::deserialize(toml::de::Deserializer::from(doc)).map_err(syntax)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn set(src: &str, sets: &[(&str, &str)]) -> Result<toml::Table, ScenarioError> {
         let sets: Vec<(String, String)> = sets.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
-        let mut doc = DeTable::parse(src).unwrap().into_inner();
-        apply(&mut doc, &sets)?;
-        let de = toml::de::Deserializer::from(Spanned::new(0..0, doc));
-        Ok(serde::Deserialize::deserialize(de).unwrap())
+        document(src, "test", &sets)
     }
 
     const SRC: &str = "[a]\nx = 1.0\n[[j]]\nname = \"root\"\nk = 2\n[[j]]\nname = \"tip\"\nk = 3\n";
 
     #[test]
     fn settings_replace_and_add_values_by_table_name_and_index() {
-        let t = set(
-            SRC,
-            &[("a.x", "2e5"), ("a.y", "[1, 2]"), ("j.tip.k", "7"), ("j[0].k", "5"), ("b.c", "verlet")],
-        )
-        .unwrap();
+        let t = set(SRC, &[("a.x", "2e5"), ("a.y", "[1, 2]"), ("j.tip.k", "7"), ("j[0].k", "5"), ("b.c", "verlet")])
+            .unwrap();
         assert_eq!(t["a"]["x"].as_float(), Some(2e5));
         assert_eq!(t["a"]["y"].as_array().map(|a| a.len()), Some(2));
         assert_eq!(t["j"][1]["k"].as_integer(), Some(7));

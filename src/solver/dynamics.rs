@@ -100,6 +100,22 @@ impl IntegratorState {
             Self::GeneralizedAlpha(s) => s.t,
         }
     }
+
+    /// The steps taken up to the state.
+    pub fn steps(&self) -> usize {
+        match self {
+            Self::Verlet(s) => s.steps,
+            Self::GeneralizedAlpha(s) => s.stats.steps,
+        }
+    }
+
+    /// The free displacements and velocities of the state.
+    pub fn coordinates(&self) -> (Vec<f64>, Vec<f64>) {
+        match self {
+            Self::Verlet(s) => (s.x.clone(), s.v.clone()),
+            Self::GeneralizedAlpha(s) => (s.x.clone(), s.v.clone()),
+        }
+    }
 }
 
 /// Receives the results of a time integration.

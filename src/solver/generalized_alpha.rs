@@ -813,9 +813,9 @@ pub struct State {
     /// The constraints' multipliers (bodies and joints).
     #[serde(default)]
     pub lambda: Vec<f64>,
-    /// What is left of a step cut short by a pause [s] (0 otherwise).
+    /// The scheduled end of a step cut short by a pause [s] (0 otherwise).
     #[serde(default)]
-    pub carry: f64,
+    pub cut_end: f64,
     /// Statistics so far.
     pub stats: DynamicStats,
     /// Energies at the last output.
@@ -910,7 +910,7 @@ pub fn integrate_from(
         sys,
     };
     let fresh = Controller { h, h_max, outputs: 0, ceiling: h_max, calm: 0 };
-    let mut carry = resume.as_ref().map_or(0.0, |s| s.carry);
+    let mut cut_end = resume.as_ref().map_or(0.0, |s| s.cut_end);
     let until = opts.until();
     let (mut t, mut step, mut e, mut monitor, mut ctl) = match resume {
         Some(s) => {
@@ -928,7 +928,7 @@ pub fn integrate_from(
                 return Err(DynamicError::Options("the saved state is of the other kind of time step".into()));
             }
             // A step cut short by a pause is finished before the next.
-            (s.t, if s.carry > 0.0 { s.step } else { s.step + 1 }, s.energies, s.monitor, s.controller)
+            (s.t, if s.cut_end > 0.0 { s.step } else { s.step + 1 }, s.energies, s.monitor, s.controller)
         }
         None => {
             let mut acc = vec![0.0; n];
@@ -990,19 +990,19 @@ pub fn integrate_from(
                 if step > steps {
                     break;
                 }
-                // The scheduled end of this step; a pause inside it cuts
-                // the step there and leaves the rest for the next.
-                let end = if carry > 0.0 {
-                    t + carry
-                } else if step == steps {
-                    opts.t_end
-                } else {
-                    t + h
+                // The scheduled end of this step (an output time exactly,
+                // at an output step); a pause inside it cuts the step there
+                // and leaves the rest for the next.
+                let end = match opts.every {
+                    _ if cut_end > 0.0 => cut_end,
+                    _ if step == steps => opts.t_end,
+                    Some(every) if step % per_output == 0 => (step / per_output) as f64 * every,
+                    _ => t + h,
                 };
                 let cut = end > until && until - t < (1.0 - 1e-9) * (end - t);
                 let t1 = if cut { until } else { end };
                 st.advance(t1 - t, t, 0)?;
-                carry = if cut { end - until } else { 0.0 };
+                cut_end = if cut { end } else { 0.0 };
                 t = t1;
                 (cut || step % per_output == 0 || step == steps, step == steps && !cut, cut)
             }
@@ -1037,7 +1037,7 @@ pub fn integrate_from(
                 skip_carry: st.skip_carry,
                 controller: ctl.clone(),
                 lambda: st.lambda.clone(),
-                carry,
+                cut_end,
                 stats: st.stats.clone(),
                 energies: e,
                 monitor: monitor.clone(),

@@ -1,0 +1,169 @@
+//! A dynamic run under the caller's control (the Python package's
+//! `lamina.Simulation`): advanced to chosen times, read between advances,
+//! its point forces replaced between them.
+//!
+//! Each advance is a [`Piece`] of the one run to `t_end`: it goes on from
+//! the state where the last one paused, kept in memory as a checkpoint is
+//! on disk, and pauses at its target ([`DynamicOptions::stop`]). The steps
+//! are those of the whole run (a target between two steps shortens the step
+//! across it), so pieces that end at output times give the bits of one
+//! run, as a resumed run does.
+
+use super::*;
+use crate::model::loads::LoadSet;
+use crate::model::Load;
+
+/// A dynamic run advanced piece by piece.
+pub struct Simulation {
+    scenario: Scenario,
+    model: Model,
+    opts: RunOptions,
+    record: Record,
+    standing: Standing,
+    summary: Summary,
+    /// Why the run cannot go on (it failed, or reached `t_end`).
+    ended: Option<String>,
+}
+
+impl Simulation {
+    /// A simulation of `scenario` at `t = 0` (a dynamic analysis).
+    pub fn new(scenario: Scenario, opts: RunOptions) -> Result<Self, RunError> {
+        if !matches!(scenario.analysis, Analysis::Dynamic { .. }) {
+            return Err(RunError::Unsupported(format!(
+                "a simulation needs analysis.kind = \"dynamic\"; this scenario's is \"{}\" (run it whole instead)",
+                scenario.analysis.name()
+            )));
+        }
+        let model = scenario.build_model();
+        let ns = model.n_system();
+        let standing = Standing { x: vec![0.0; ns], v: initial_velocities(&scenario, &model), ..Standing::default() };
+        let summary = new_summary(&scenario, &model);
+        Ok(Self { scenario, model, opts, record: Record::default(), standing, summary, ended: None })
+    }
+
+    /// The scenario (with the point forces as last set).
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The end time of the run [s].
+    pub fn t_end(&self) -> f64 {
+        match self.scenario.analysis {
+            Analysis::Dynamic { t_end, .. } => t_end,
+            _ => 0.0,
+        }
+    }
+
+    /// Time reached [s].
+    pub fn t(&self) -> f64 {
+        self.standing.t
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> usize {
+        self.standing.steps
+    }
+
+    /// Integrate to time `t` [s] exactly (`t <= t_end`; a time already
+    /// passed does nothing). `progress` may stop it early: the error is then
+    /// [`RunError::Interrupted`], and the simulation holds the state of the
+    /// step it stopped after, from which the next advance goes on. After a
+    /// failure the simulation cannot go on.
+    pub fn advance_to(&mut self, t: f64, progress: &mut dyn Progress) -> Result<(), RunError> {
+        if let Some(why) = &self.ended {
+            if t > self.standing.t {
+                return Err(RunError::Unsupported(format!("the simulation cannot go on: {why}")));
+            }
+        }
+        let t_end = self.t_end();
+        if !t.is_finite() || t > t_end * (1.0 + 1e-12) {
+            return Err(RunError::Unsupported(format!(
+                "advance_to({t}): the time must be a number up to analysis.t_end = {t_end} s"
+            )));
+        }
+        if t <= self.standing.t {
+            return Ok(());
+        }
+        let piece = Piece {
+            checkpoint: self.standing.resume.take(),
+            record: std::mem::take(&mut self.record),
+            stop: Some(t.min(t_end)),
+        };
+        let wall = self.summary.wall_time_s;
+        let (outcome, standing) = run_model(&self.scenario, &self.model, &self.opts, progress, piece);
+        self.record = outcome.record;
+        self.summary = outcome.summary;
+        self.summary.wall_time_s += wall;
+        let interrupted = matches!(outcome.error, Some(RunError::Interrupted { .. }));
+        if standing.resume.is_some() || standing.steps > 0 || outcome.error.is_none() {
+            self.standing = standing;
+        }
+        match outcome.error {
+            None if self.standing.t >= t_end => {
+                self.ended = Some(format!("it reached analysis.t_end = {t_end} s"));
+                Ok(())
+            }
+            None => Ok(()),
+            Some(e) if interrupted => Err(e),
+            Some(e) => {
+                self.ended = Some(e.to_string());
+                Err(e)
+            }
+        }
+    }
+
+    /// Every plate coordinate now (absolute, 12 per node, as the mesh orders them).
+    pub fn coordinates(&self) -> Vec<f64> {
+        self.model.positions(&self.model.expand(&self.standing.x))
+    }
+
+    /// The velocities of every plate coordinate now.
+    pub fn velocities(&self) -> Vec<f64> {
+        self.model.expand_velocity(&self.standing.v)
+    }
+
+    /// The position of material point `(x, y)` [m] now (`None` off the plate).
+    pub fn position(&self, x: f64, y: f64) -> Option<[f64; 3]> {
+        self.model.mesh.field(&self.coordinates(), x, y).map(|f| f.r)
+    }
+
+    /// The energies at the last output step.
+    pub fn energies(&self) -> Energies {
+        self.standing.energies
+    }
+
+    /// Replace the point force at material point `at` [m] by `force` [N]
+    /// (global axes), or add one there; it acts from the next advance on.
+    pub fn set_point_force(&mut self, at: (f64, f64), force: [f64; 3]) -> Result<(), String> {
+        let (lx, ly) = self.scenario.size;
+        let inside = |v: f64, l: f64| v.is_finite() && (-1e-12 * l..=l * (1.0 + 1e-12)).contains(&v);
+        if !self.scenario.plate || !inside(at.0, lx) || !inside(at.1, ly) {
+            return Err(format!("set_point_force: the point ({}, {}) is not on the {lx} x {ly} m plate", at.0, at.1));
+        }
+        if !force.iter().all(|f| f.is_finite()) {
+            return Err(format!("set_point_force: the force must be finite numbers [N], got {force:?}"));
+        }
+        let loads = &mut self.scenario.loads;
+        match loads.iter_mut().find(|l| matches!(l, Load::Point { at: p, .. } if *p == at)) {
+            Some(Load::Point { force: f, .. }) => *f = force,
+            _ => loads.push(Load::Point { at, force }),
+        }
+        self.model.loads = LoadSet::new(&self.model.mesh, self.model.material.areal_density(), &self.scenario.loads);
+        Ok(())
+    }
+
+    /// The summary so far (status `"paused"` before `t_end`).
+    pub fn summary(&self) -> &Summary {
+        &self.summary
+    }
+
+    /// The results so far.
+    pub fn record(&self) -> &Record {
+        &self.record
+    }
+}
