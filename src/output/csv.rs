@@ -44,7 +44,8 @@ impl CsvWriter {
         Ok(Self { out, path: path.to_path_buf(), columns: columns.len() })
     }
 
-    /// Append one row (as many values as columns; all finite).
+    /// Append one row (as many values as columns; all finite), each value
+    /// in the shortest form that reads back to the same bits.
     pub fn row(&mut self, values: &[f64]) -> std::io::Result<()> {
         debug_assert_eq!(values.len(), self.columns);
         let mut line = String::with_capacity(24 * values.len());
@@ -52,7 +53,7 @@ impl CsvWriter {
             if i > 0 {
                 line.push(',');
             }
-            line.push_str(&format!("{v:.12e}"));
+            line.push_str(&format!("{v:e}"));
         }
         writeln!(self.out, "{line}")
     }

@@ -153,7 +153,19 @@ impl Simulation {
             Some(Load::Point { force: f, .. }) => *f = force,
             _ => loads.push(Load::Point { at, force }),
         }
-        self.model.loads = LoadSet::new(&self.model.mesh, self.model.material.areal_density(), &self.scenario.loads);
+        let loads = LoadSet::new(&self.model.mesh, self.model.material.areal_density(), &self.scenario.loads);
+        // The potential of the constant loads, -f . u, jumps with them: the
+        // jump is work done on the system now.
+        let u = self.model.expand(&self.standing.x);
+        let jump = loads.dead_potential(&u) - self.model.loads.dead_potential(&u);
+        if let Some(ck) = self.standing.resume.as_mut() {
+            ck.integrator.add_external_work(jump);
+            ck.recorder.last_energies.external_work += jump;
+            ck.recorder.last_energies.potential += jump;
+        }
+        self.standing.energies.potential += jump;
+        self.standing.energies.external_work += jump;
+        self.model.loads = loads;
         Ok(())
     }
 

@@ -109,6 +109,20 @@ impl IntegratorState {
         }
     }
 
+    /// Count `dw` [J] as work of the loads done at the state: what a load
+    /// changed between two pieces of a run adds to the potential energy at
+    /// once, so that the energy balance and the step controller's account
+    /// of it stay continuous.
+    pub fn add_external_work(&mut self, dw: f64) {
+        match self {
+            Self::Verlet(s) => s.add_external_work(dw),
+            Self::GeneralizedAlpha(s) => {
+                s.energies.external_work += dw;
+                s.stats.external_work += dw;
+            }
+        }
+    }
+
     /// The free displacements and velocities of the state.
     pub fn coordinates(&self) -> (Vec<f64>, Vec<f64>) {
         match self {

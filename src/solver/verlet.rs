@@ -205,6 +205,16 @@ pub struct State {
     pub kept: Option<Box<Kept>>,
 }
 
+impl State {
+    /// See [`IntegratorState::add_external_work`].
+    pub fn add_external_work(&mut self, dw: f64) {
+        self.energies.external_work += dw;
+        if let Some(k) = self.kept.as_mut() {
+            k.energies.external_work += dw;
+        }
+    }
+}
+
 /// A good state to roll back to (always the state at an output or later).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Kept {
