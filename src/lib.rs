@@ -9,7 +9,8 @@
 //! Kármán strain), supports and loads. A [`solver`] (static Newton, explicit
 //! Verlet, implicit generalized-alpha, modal analysis) sees the model only through its mass,
 //! forces, tangents and energies, and its results go to [`output`] (summary,
-//! CSV, VTK, PNG). [`run`] strings the stages together for one scenario.
+//! CSV, VTK, PNG). [`run`] strings the stages together for one scenario;
+//! [`study`] holds the studies made of many runs (validation, benchmarks).
 //!
 //! ```
 //! use lamina::element::PlateElement;
@@ -38,9 +39,6 @@
 #![allow(clippy::needless_range_loop)]
 #![warn(missing_docs)]
 
-pub mod bench;
-pub mod benchmarks;
-pub mod convergence;
 pub mod element;
 pub mod formulation;
 pub mod math;
@@ -50,4 +48,4 @@ pub mod output;
 pub mod run;
 pub mod scenario;
 pub mod solver;
-pub mod validate;
+pub mod study;

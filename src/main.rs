@@ -327,35 +327,39 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     interrupt::install();
     let result = match cli.command {
-        Command::Bench { scaling: Some(n), threads, .. } => lamina::bench::scaling_case(n, threads).map(|case| {
-            println!("{}", serde_json::to_string(&case).expect("plain data"));
-        }),
+        Command::Bench { scaling: Some(n), threads, .. } => {
+            lamina::study::bench::scaling_case(n, threads).map(|case| {
+                println!("{}", serde_json::to_string(&case).expect("plain data"));
+            })
+        }
         Command::Bench { only: Some(part), .. } if part == "elements" => {
-            lamina::bench::element_costs().map(|c| print!("{}", lamina::bench::element_markdown(&c)))
+            lamina::study::bench::element_costs().map(|c| print!("{}", lamina::study::bench::element_markdown(&c)))
         }
         Command::Bench { only: Some(part), .. } if part == "joints" => {
             let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
-            let cost = lamina::bench::joint_cost(&scratch);
+            let cost = lamina::study::bench::joint_cost(&scratch);
             let _ = std::fs::remove_dir_all(&scratch);
-            cost.map(|c| print!("{}", lamina::bench::joint_markdown(&c)))
+            cost.map(|c| print!("{}", lamina::study::bench::joint_markdown(&c)))
         }
         Command::Bench { only: Some(_), .. } => {
             let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
             let cost = std::env::current_exe()
                 .map_err(|e| format!("cannot find the lamina binary: {e}"))
-                .and_then(|exe| lamina::bench::output_cost(&exe, &scratch));
+                .and_then(|exe| lamina::study::bench::output_cost(&exe, &scratch));
             let _ = std::fs::remove_dir_all(&scratch);
-            cost.map(|c| print!("{}", lamina::bench::output_markdown(&c)))
+            cost.map(|c| print!("{}", lamina::study::bench::output_markdown(&c)))
         }
         Command::Bench { t_end, budget, out, json, .. } => {
             let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
             let exe = std::env::current_exe().map_err(|e| format!("cannot find the lamina binary: {e}"));
             let report = exe.and_then(|exe| {
-                lamina::bench::measure(t_end, budget, &exe, &scratch, &mut |line| eprintln!("bench: {line} done"))
+                lamina::study::bench::measure(t_end, budget, &exe, &scratch, &mut |line| {
+                    eprintln!("bench: {line} done")
+                })
             });
             let _ = std::fs::remove_dir_all(&scratch);
             report.and_then(|report| {
-                let text = lamina::bench::markdown(&report);
+                let text = lamina::study::bench::markdown(&report);
                 print!("{text}");
                 let write = |path: &PathBuf, bytes: &[u8]| {
                     lamina::output::write_atomic(path, bytes)
@@ -370,8 +374,8 @@ fn main() -> ExitCode {
                 Ok(())
             })
         }
-        Command::Convergence { out } => lamina::convergence::study().and_then(|rows| {
-            let table = lamina::convergence::markdown(&rows);
+        Command::Convergence { out } => lamina::study::convergence::study().and_then(|rows| {
+            let table = lamina::study::convergence::markdown(&rows);
             print!("{table}");
             match out {
                 Some(path) => lamina::output::write_atomic(&path, table.as_bytes())
@@ -381,7 +385,7 @@ fn main() -> ExitCode {
         }),
         Command::Validate { quick, out, plots } => {
             let start = Instant::now();
-            let report = lamina::validate::run(quick, &mut |o| {
+            let report = lamina::study::validate::run(quick, &mut |o| {
                 let c = &o.case;
                 eprintln!(
                     "validate: {} {} {}: error {} ({})",
@@ -397,11 +401,11 @@ fn main() -> ExitCode {
                 Some(path) => {
                     let base = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
                     let plots = plots.unwrap_or_else(|| base.join("validation"));
-                    lamina::validate::write(&report, path, &plots)
+                    lamina::study::validate::write(&report, path, &plots)
                         .map(|()| format!("; report in {}, plots in {}", path.display(), plots.display()))
                 }
                 None => {
-                    print!("{}", lamina::validate::markdown(&report, None));
+                    print!("{}", lamina::study::validate::markdown(&report, None));
                     Ok(String::new())
                 }
             };
@@ -511,7 +515,7 @@ fn main() -> ExitCode {
                         kh
                     );
                 }
-                if let Some(reference) = name.and_then(|n| lamina::benchmarks::linear_reference(n, &s)) {
+                if let Some(reference) = name.and_then(|n| lamina::study::benchmarks::linear_reference(n, &s)) {
                     if let Some(v) = summary.sensors.values().next() {
                         let w = v.displacement[2];
                         println!(

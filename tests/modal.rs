@@ -11,13 +11,13 @@
 
 mod common;
 
-use lamina::benchmarks::{plate_frequency_hz, M1_LAMBDA, M2_LAMBDA};
 use lamina::formulation::FormulationKind;
 use lamina::model::{Model, SparseTangent};
 use lamina::run::{run, RunOptions, Silent};
 use lamina::scenario::{builtin, Overrides, Scenario};
 use lamina::solver::modal::{self, Method, ModalOptions, ModalSolution};
 use lamina::solver::statics::StaticOptions;
+use lamina::study::benchmarks::{plate_frequency_hz, M1_LAMBDA, M2_LAMBDA};
 
 const FORMULATIONS: [FormulationKind; 3] =
     [FormulationKind::LocalCauchy, FormulationKind::LocalVonKarman, FormulationKind::Continuum];

@@ -4,9 +4,9 @@
 
 mod common;
 
-use lamina::benchmarks::{mean_period, pendulum_period};
 use lamina::run::{run, RunOptions, Silent};
 use lamina::scenario::Scenario;
+use lamina::study::benchmarks::{mean_period, pendulum_period};
 use std::path::Path;
 
 fn out_dir(name: &str) -> std::path::PathBuf {

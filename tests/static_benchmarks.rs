@@ -1,11 +1,11 @@
 //! The static benchmarks of BENCHMARKS.md (S1–S5), run from the scenario
 //! files shipped in `examples/`, against plate theory and the literature.
 
-use lamina::benchmarks::{self, S4_MINUS_U, S4_W};
 use lamina::formulation::FormulationKind;
 use lamina::run::read_sensors;
 use lamina::scenario::{builtin, Overrides, Scenario};
 use lamina::solver::statics::{solve, StaticOptions};
+use lamina::study::benchmarks::{self, S4_MINUS_U, S4_W};
 
 /// Run built-in scenario `name` (optionally on another mesh) and return, per
 /// load step, the displacement of its first sensor.

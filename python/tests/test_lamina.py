@@ -168,9 +168,41 @@ def test_results_and_scenarios_pickle(b1_small, root, tmp_path):
     sc = pickle.loads(pickle.dumps(b1_small))
     assert sc.to_toml() == b1_small.to_toml()
     assert np.array_equal(lamina.run(sc).sensors["corner"], res.sensors["corner"])
-    # A drive table travels with its scenario: read at load time.
-    src = (root / "examples" / "mb1.toml").read_text()
-    assert "[[joint]]" in src
+
+
+def test_bodies_joints_and_a_drive_table_that_travels_with_its_scenario(root, tmp_path):
+    # MB1's pendulum on a revolute driven by a table: the table is read at
+    # load time and pickles with the scenario, so the files may go.
+    table = tmp_path / "angle.csv"
+    table.write_text("t,angle\n0,0\n0.1,0.05\n1,0.5\n")
+    text = (root / "examples" / "mb1.toml").read_text()
+    text = text.replace(
+        'kind = "spherical"', 'kind = "revolute"\naxis = [0.0, 1.0, 0.0]\ndrive = { law = "table", file = "angle.csv" }'
+    ).replace("t_end = 3.5", "t_end = 0.1")
+    scenario = tmp_path / "driven.toml"
+    scenario.write_text(text)
+    blob = pickle.dumps(lamina.Scenario.load(str(scenario)))
+    table.unlink()
+    scenario.unlink()
+    res = lamina.run(pickle.loads(blob))
+    assert res.status == "ok", res.status
+    bob = res.bodies["bob"]
+    assert bob.shape == (11, 11) and bob[0, 1] == 0.5, "t, then x = 0.5 m at the start"
+    pivot = res.joints["pivot"]
+    assert {"t", "fx", "mz", "angle", "rate", "drive_torque"} <= set(pivot)
+    assert abs(abs(pivot["angle"][-1]) - 0.05) < 1e-9, "the table's angle at t = 0.1 s"
+    assert res.summary["joints"] and "driver_work" in res.energy
+
+
+def test_static_and_modal_results(root):
+    s = lamina.run(str(root / "examples" / "s1.toml"))
+    assert s.status == "ok" and s.frequencies_hz is None
+    assert len(s.load_steps) == s.summary["load_steps"].__len__() >= 1
+    assert s.load_steps[-1]["factor"] == 1.0
+    m = lamina.run(str(root / "examples" / "m1.toml"))
+    assert m.status == "ok" and m.load_steps is None
+    assert isinstance(m.frequencies_hz, np.ndarray) and len(m.frequencies_hz) == m.summary["modal"]["eigenvalues"].__len__()
+    assert np.all(np.diff(m.frequencies_hz) >= 0) and m.frequencies_hz[0] > 0
 
 
 def _combos(results):

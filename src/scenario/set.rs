@@ -149,7 +149,7 @@ pub fn apply<'i>(doc: &mut DeTable<'i>, sets: &'i [(String, String)]) -> Result<
                         }
                     };
                     let i = select.expect("set");
-                    let elem = a.iter_mut().nth(i).ok_or_else(|| {
+                    let elem = a.get_mut(i).ok_or_else(|| {
                         error(key, format!("[[{}]] has {len} entries; index {i} is out of range", part.name))
                     })?;
                     match elem.get_mut() {

@@ -1,7 +1,7 @@
 //! `lamina validate`: every reference problem of BENCHMARKS.md with every
 //! formulation — the static and modal ones on a mesh-convergence sequence,
 //! the dynamic ones (B1, B2) through their energy and convergence checks —
-//! against the reference values of [`crate::benchmarks`], with the
+//! against the reference values of [`crate::study::benchmarks`], with the
 //! tolerances that the tests assert. `docs/VALIDATION.md` and its
 //! convergence plots are the output of the full run; `--quick` is the
 //! subset that CI runs (each case on its checked mesh only, no mesh study
@@ -13,8 +13,6 @@
 //! checked mesh and on every finer mesh of its sequence. A case whose solver
 //! fails is reported as failing, with the solver's message.
 
-use crate::benchmarks::{self, plate_frequency_hz, S4_MINUS_U, S4_W};
-use crate::convergence::{s4_error, s5_errors, s5_half_moment_tip, solve_static};
 use crate::formulation::FormulationKind;
 use crate::model::Load;
 use crate::output::plots;
@@ -23,6 +21,8 @@ use crate::scenario::{builtin, Analysis, Overrides, Scenario};
 use crate::solver::dynamics::{Damping, DynamicOptions, Energies, Observer, System};
 use crate::solver::modal::{self, ModalOptions};
 use crate::solver::{generalized_alpha, verlet};
+use crate::study::benchmarks::{self, plate_frequency_hz, S4_MINUS_U, S4_W};
+use crate::study::convergence::{s4_error, s5_errors, s5_half_moment_tip, solve_static};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -241,9 +241,9 @@ pub fn cases(quick: bool) -> Vec<Case> {
         add(Check::Linear("s3"), &[1, 2, 4, 8, 16], 8, Tolerance::Below(5e-3), Source::Test(statics));
         // The meshes on which the tests check S4 and S5 (docs/CONVERGENCE.md).
         let s4_mesh = if f == F::LocalCauchy { 16 } else { 8 };
-        add(Check::S4, &crate::convergence::S4_MESHES, s4_mesh, Tolerance::Below(0.01), Source::Test(statics));
+        add(Check::S4, &crate::study::convergence::S4_MESHES, s4_mesh, Tolerance::Below(0.01), Source::Test(statics));
         let s5_mesh = if f == F::Continuum { 16 } else { 64 };
-        add(Check::S5, &crate::convergence::S5_MESHES, s5_mesh, Tolerance::Below(0.01), Source::Test(statics));
+        add(Check::S5, &crate::study::convergence::S5_MESHES, s5_mesh, Tolerance::Below(0.01), Source::Test(statics));
         for m in ["m1", "m2"] {
             add(Check::Modal(m), &[4, 6, 8, 10, 12], 10, Tolerance::Below(5e-3), Source::Test("tests/modal.rs"));
         }
@@ -891,15 +891,15 @@ fn multibody(name: &'static str) -> Result<Measured, String> {
         }
         _ => {
             let (src, file, key, exact) = if name == "mb1" {
-                (builtin("mb1").expect("built in"), "bodies.csv", "bob.x", crate::benchmarks::mb1_period())
+                (builtin("mb1").expect("built in"), "bodies.csv", "bob.x", crate::study::benchmarks::mb1_period())
             } else {
-                (builtin("mb3").expect("built in"), "joints.csv", "axle.angle", crate::benchmarks::mb3_period())
+                (builtin("mb3").expect("built in"), "joints.csv", "axle.angle", crate::study::benchmarks::mb3_period())
             };
             let src = src.replace("every = 0.01", "every = 0.002");
             let (h, rows) = run_and_read(&src, name, file)?;
             let c = column(&h, key)?;
             let series: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[c])).collect();
-            let period = crate::benchmarks::mean_period(&series).ok_or("fewer than two periods")?;
+            let period = crate::study::benchmarks::mean_period(&series).ok_or("fewer than two periods")?;
             let err = period / exact - 1.0;
             Ok(measured(format!("{period:.6} s (reference {exact:.6} s)"), err, signed_percent(err)))
         }
