@@ -180,7 +180,8 @@ impl Scenario {
             toml::Value::String(s) => toml::Value::String(s).to_string(),
             v => v.to_string(),
         };
-        let mut sets = self.sets.clone();
+        // A key set again replaces its earlier setting.
+        let mut sets: Vec<(String, String)> = self.sets.iter().filter(|(k, _)| *k != key).cloned().collect();
         sets.push((key, text));
         *self = Self::check(self.file.clone(), self.source.clone(), sets, self.attachments.clone())?;
         Ok(())
@@ -190,15 +191,23 @@ impl Scenario {
     fn __getitem__<'py>(&self, py: Python<'py>, key: &str) -> PyResult<Bound<'py, PyAny>> {
         let d = from_toml(py, &toml::Value::Table(self.table()?))?;
         let mut here = d;
+        let missing = || pyo3::exceptions::PyKeyError::new_err(key.to_string());
         for part in key.split('.') {
-            let next = if let Ok(l) = here.cast::<PyList>() {
-                let name = part.to_string();
-                l.iter()
-                    .find(|e| e.get_item("name").ok().and_then(|n| n.extract::<String>().ok()) == Some(name.clone()))
-            } else {
-                here.get_item(part).ok()
+            // `name[i]`: the i-th table of an array of tables.
+            let (name, index) = match part.split_once('[') {
+                Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().map_err(|_| missing())?)),
+                None => (part, None),
             };
-            here = next.ok_or_else(|| pyo3::exceptions::PyKeyError::new_err(key.to_string()))?;
+            let next = if let Ok(l) = here.cast::<PyList>() {
+                l.iter()
+                    .find(|e| e.get_item("name").ok().and_then(|n| n.extract::<String>().ok()).as_deref() == Some(name))
+            } else {
+                here.get_item(name).ok()
+            };
+            here = next.ok_or_else(missing)?;
+            if let Some(i) = index {
+                here = here.get_item(i).map_err(|_| missing())?;
+            }
         }
         Ok(here)
     }

@@ -142,6 +142,12 @@ def test_scenario_errors_name_the_key(root, tmp_path):
     assert sc["analysis.t_end"] == 1.0, "a refused setting leaves the scenario as it was"
     sc["analysis.t_end"] = 0.2
     assert sc["analysis.t_end"] == 0.2 and sc["sensor.corner.point"] == [0.3, 0.3]
+    assert sc["support[0].edge"] == "x0"
+    # A setting switches like the command's option: B3 names rho_inf for
+    # generalized-alpha, and switching to Verlet by a setting keeps the file valid.
+    b3 = lamina.Scenario.load(str(root / "examples" / "b3.toml"))
+    b3["analysis.integrator"] = "verlet"
+    b3["analysis.integrator"] = "generalized-alpha"
 
 
 def test_the_cli_takes_the_same_dotted_keys(root, cli, tmp_path):

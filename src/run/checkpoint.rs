@@ -19,6 +19,9 @@ pub struct Checkpoint {
     pub source: String,
     /// The command-line overrides applied to it.
     pub overrides: Overrides,
+    /// The files it refers to (drive tables), as read when it was loaded.
+    #[serde(default)]
+    pub attachments: std::collections::BTreeMap<String, String>,
     /// The outputs written up to the checkpoint.
     pub recorder: RecorderState,
     /// The integrator at the checkpoint.
@@ -112,7 +115,7 @@ pub fn load_checkpoint(dir: &Path) -> Result<(Scenario, Checkpoint), RunError> {
         return Err(RunError::Unsupported(format!("{}: checkpoint version {} unknown", path.display(), ck.version)));
     }
     let overrides = Overrides { out: Some(dir.to_path_buf()), ..ck.overrides.clone() };
-    let scenario = Scenario::parse_with(&ck.source, &ck.file, &overrides)
+    let scenario = Scenario::parse_attached(&ck.source, &ck.file, &overrides, &ck.attachments)
         .map_err(|e| RunError::Unsupported(format!("{}: the saved scenario: {e}", path.display())))?;
     Ok((scenario, ck))
 }

@@ -148,6 +148,7 @@ impl Recorder<'_> {
             file: self.scenario.file.clone(),
             source: self.scenario.source.clone(),
             overrides: self.scenario.overrides.clone(),
+            attachments: self.scenario.attachments.clone(),
             recorder: RecorderState {
                 outputs: 0,
                 shapes: Vec::new(),

@@ -145,6 +145,11 @@ impl Simulation {
         if !self.scenario.plate || !inside(at.0, lx) || !inside(at.1, ly) {
             return Err(format!("set_point_force: the point ({}, {}) is not on the {lx} x {ly} m plate", at.0, at.1));
         }
+        if !self.opts.in_memory {
+            return Err("set_point_force: only for a simulation without out= (the checkpoints on disk hold the \
+                        scenario file, which would not have the changed force); give the force in the file"
+                .into());
+        }
         if !force.iter().all(|f| f.is_finite()) {
             return Err(format!("set_point_force: the force must be finite numbers [N], got {force:?}"));
         }

@@ -256,6 +256,12 @@ struct Checker<'a> {
 /// Span given to values that come from the command line, not the file.
 const OVERRIDE: usize = usize::MAX;
 
+/// Whether a value at span offset `start` was given on the command line
+/// (a named override or a `--set`), not in the file.
+fn overridden(start: usize) -> bool {
+    start == OVERRIDE || set::index_of(start).is_some()
+}
+
 /// A value that comes from elsewhere than the file (an override, or the
 /// stand-in plate of a file of bodies alone).
 fn over<T>(x: T) -> Spanned<T> {
@@ -655,7 +661,7 @@ impl Scenario {
         }
         // rho_inf in a file that names verlet itself is a mistake; a file
         // whose integrator was switched on the command line keeps its value.
-        let from_file = spec.analysis.integrator.as_ref().is_none_or(|i| i.span().start != OVERRIDE);
+        let from_file = spec.analysis.integrator.as_ref().is_none_or(|i| !overridden(i.span().start));
         if let (Analysis::Dynamic { integrator, .. }, Some(r), true) = (&analysis, &spec.analysis.rho_inf, from_file) {
             if integrator == "verlet" {
                 return Err(ck.err(
@@ -1145,7 +1151,7 @@ fn consistency(
     // `quadrature` where the file itself names local-cauchy, which has no
     // Gauss points (a formulation switched on the command line keeps it).
     if let Some(m) = &spec.model {
-        let named = m.formulation.as_ref().is_some_and(|f| f.span().start != OVERRIDE);
+        let named = m.formulation.as_ref().is_some_and(|f| !overridden(f.span().start));
         if let (Some(q), FormulationKind::LocalCauchy, true) = (&m.quadrature, formulation, named) {
             return Err(ck.err(
                 Some(q.span()),

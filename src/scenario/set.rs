@@ -107,7 +107,7 @@ fn entry<'t, 'i>(table: &'t mut DeTable<'i>, name: &str) -> Option<&'t mut Spann
 /// Apply the settings `sets` (key, value text) to the document `doc`, in order.
 pub fn apply<'i>(doc: &mut DeTable<'i>, sets: &'i [(String, String)]) -> Result<(), ScenarioError> {
     if sets.len() > MAX_SETS {
-        return Err(error(&sets[0].0, format!("at most {MAX_SETS} settings")));
+        return Err(error(&sets[sets.len() - 1].0, format!("at most {MAX_SETS} settings")));
     }
     for (i, (key, text)) in sets.iter().enumerate() {
         let at = span_of(i);
