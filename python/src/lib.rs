@@ -176,10 +176,7 @@ impl Scenario {
     /// Set one value by its dotted key (`"analysis.t_end"`, `"joint.root.stiffness"`,
     /// `"support[0].edge"`); checked at once like the file (`ScenarioError`).
     fn __setitem__(&mut self, key: String, value: &Bound<'_, PyAny>) -> PyResult<()> {
-        let text = match to_toml(value, &key)? {
-            toml::Value::String(s) => toml::Value::String(s).to_string(),
-            v => v.to_string(),
-        };
+        let text = to_toml(value, &key)?.to_string();
         // A key set again replaces its earlier setting.
         let mut sets: Vec<(String, String)> = self.sets.iter().filter(|(k, _)| *k != key).cloned().collect();
         sets.push((key, text));
@@ -318,7 +315,7 @@ fn off_the_gil<T: Send>(py: Python<'_>, work: impl FnOnce(&AtomicBool) -> T + Se
     });
     match out {
         Ok(v) => (v, raised),
-        Err(_) => std::panic::resume_unwind(Box::new("a Lamina run panicked")),
+        Err(panic) => std::panic::resume_unwind(panic),
     }
 }
 
@@ -352,19 +349,6 @@ fn outcome_dict<'py>(
     Ok(d)
 }
 
-/// Run options from the keywords of `lamina.run`.
-#[allow(clippy::too_many_arguments)]
-fn overrides(
-    out: Option<PathBuf>,
-    t_end: Option<f64>,
-    dt: Option<f64>,
-    formulation: Option<String>,
-    elements: Option<(i64, i64)>,
-    integrator: Option<String>,
-) -> Overrides {
-    Overrides { formulation, elements, dt, t_end, out, integrator, sets: Vec::new() }
-}
-
 /// Run scenario `sc` whole (see `lamina.run`); returns the parts of a `Result`.
 #[pyfunction]
 #[pyo3(signature = (sc, out = None, t_end = None, dt = None, formulation = None, elements = None, integrator = None, threads = None))]
@@ -381,7 +365,7 @@ fn _run<'py>(
     threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let in_memory = out.is_none();
-    let scenario = sc.with(overrides(out, t_end, dt, formulation, elements, integrator))?;
+    let scenario = sc.with(Overrides { formulation, elements, dt, t_end, out, integrator, sets: Vec::new() })?;
     let opts = RunOptions { threads, in_memory, ..Default::default() };
     let (o, raised): (Outcome, _) = off_the_gil(py, |stop| run::run_recorded(&scenario, &opts, &mut Flag(stop)));
     if let Some(e) = raised {

@@ -130,8 +130,9 @@ struct Recorder<'a> {
     probe: Option<MultibodyProbe>,
     lambda: Vec<f64>,
     track: MultibodyTrack,
-    /// The results so far, in memory.
+    /// The results so far, in memory (if `keep_record`).
     record: Record,
+    keep_record: bool,
     /// The state handed over at a pause or an interruption, and the last
     /// output's free coordinates and velocities.
     held: Option<IntegratorState>,
@@ -268,12 +269,14 @@ impl Observer for Recorder<'_> {
             readings: readings.clone(),
             multibody,
         };
-        let rec = &mut self.record;
-        rec.sensors.rows.push(step.sensors.clone());
-        rec.energy.rows.push(step.energy.clone());
-        if let (Some(b), Some(j), Some((bodies, joints))) = (&mut rec.bodies, &mut rec.joints, &step.multibody) {
-            b.rows.push(bodies.clone());
-            j.rows.push(joints.clone());
+        if self.keep_record {
+            let rec = &mut self.record;
+            rec.sensors.rows.push(step.sensors.clone());
+            rec.energy.rows.push(step.energy.clone());
+            if let (Some(b), Some(j), Some((bodies, joints))) = (&mut rec.bodies, &mut rec.joints, &step.multibody) {
+                b.rows.push(bodies.clone());
+                j.rows.push(joints.clone());
+            }
         }
         self.writer.step(step)?;
         self.last_x.clear();
@@ -387,7 +390,9 @@ fn dynamic(
     progress: &mut dyn Progress,
     piece: Piece,
 ) -> DynamicOutcome {
-    let Piece { checkpoint, mut record, .. } = piece;
+    let Piece { checkpoint, record, .. } = piece;
+    let keep_record = record.is_some();
+    let mut record = record.unwrap_or_default();
     let fail = |e: String, record: Record| DynamicOutcome {
         stats: None,
         sensors: SensorReadings::new(),
@@ -524,6 +529,7 @@ fn dynamic(
         lambda,
         track: recorded.multibody,
         record,
+        keep_record,
         held: None,
         last_x: Vec::new(),
         last_v: Vec::new(),

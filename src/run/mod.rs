@@ -173,7 +173,8 @@ fn all_finite(r: &SensorReadings) -> bool {
 
 /// Run `scenario`, writing its outputs into `scenario.output.dir`.
 pub fn run(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) -> Result<Summary, RunError> {
-    let o = run_recorded(scenario, opts, progress);
+    let model = scenario.build_model();
+    let (o, _) = run_model(scenario, &model, opts, progress, Piece::default());
     o.error.map_or(Ok(o.summary), Err)
 }
 
@@ -181,16 +182,18 @@ pub fn run(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) 
 /// with [`RunOptions::in_memory`]).
 pub fn run_recorded(scenario: &Scenario, opts: &RunOptions, progress: &mut dyn Progress) -> Outcome {
     let model = scenario.build_model();
-    let (outcome, _) = run_model(scenario, &model, opts, progress, Piece::default());
+    let piece = Piece { record: Some(Record::default()), ..Piece::default() };
+    let (outcome, _) = run_model(scenario, &model, opts, progress, piece);
     outcome
 }
 
 /// Where a dynamic run starts and stops: from the beginning or a
-/// checkpoint (with the record so far), to `t_end` or a pause.
+/// checkpoint, to `t_end` or a pause; with the record so far, or `None`
+/// to keep no record (the command's runs, which have their files).
 #[derive(Default)]
 pub(crate) struct Piece {
     pub(crate) checkpoint: Option<Checkpoint>,
-    pub(crate) record: Record,
+    pub(crate) record: Option<Record>,
     pub(crate) stop: Option<f64>,
 }
 
@@ -223,7 +226,10 @@ pub(crate) fn run_model(
         Err(e) => {
             let error = RunError::Unsupported(format!("cannot start the worker threads: {e}"));
             let summary = new_summary(scenario, model);
-            return (Outcome { summary, record: piece.record, error: Some(error) }, Standing::default());
+            return (
+                Outcome { summary, record: piece.record.unwrap_or_default(), error: Some(error) },
+                Standing::default(),
+            );
         }
     };
     pool.install(|| run_on_pool(scenario, model, opts, progress, piece))
@@ -287,7 +293,10 @@ fn run_on_pool(
                 false => Ok(()),
             });
         if let Err(e) = prepared {
-            return (Outcome { summary, record: piece.record, error: Some(e) }, Standing::default());
+            return (
+                Outcome { summary, record: piece.record.unwrap_or_default(), error: Some(e) },
+                Standing::default(),
+            );
         }
     }
     let start = Instant::now();

@@ -91,7 +91,7 @@ impl Simulation {
         }
         let piece = Piece {
             checkpoint: self.standing.resume.take(),
-            record: std::mem::take(&mut self.record),
+            record: Some(std::mem::take(&mut self.record)),
             stop: Some(t.min(t_end)),
         };
         let wall = self.summary.wall_time_s;

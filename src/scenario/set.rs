@@ -129,8 +129,8 @@ pub fn apply<'i>(doc: &mut DeTable<'i>, sets: &'i [(String, String)]) -> Result<
                 DeValue::Table(t) if part.index.is_none() => t,
                 DeValue::Array(a) => {
                     let len = a.len();
-                    let select = match part.index {
-                        Some(i) => Some(i),
+                    let i = match part.index {
+                        Some(i) => i,
                         None => {
                             // The next part names one of the array's tables.
                             k += 1;
@@ -142,13 +142,9 @@ pub fn apply<'i>(doc: &mut DeTable<'i>, sets: &'i [(String, String)]) -> Result<
                             if k + 1 == parts.len() {
                                 return Err(error(key, format!("names a [[{}]]; a key of it must follow", part.name)));
                             }
-                            Some(
-                                found
-                                    .ok_or_else(|| error(key, format!("no [[{}]] has name = \"{name}\"", part.name)))?,
-                            )
+                            found.ok_or_else(|| error(key, format!("no [[{}]] has name = \"{name}\"", part.name)))?
                         }
                     };
-                    let i = select.expect("set");
                     let elem = a.get_mut(i).ok_or_else(|| {
                         error(key, format!("[[{}]] has {len} entries; index {i} is out of range", part.name))
                     })?;
