@@ -266,3 +266,24 @@ def test_ctrl_c_interrupts_cleanly(root, tmp_path):
     assert sim.result().status == "interrupted"
     sim.advance_to(min(1.0, t + 0.01))
     assert sim.t > t
+
+
+def test_runs_release_the_gil(b1_small):
+    # While a run computes on another thread, this thread keeps running
+    # Python code: it would be held up for the whole run with the GIL taken.
+    from concurrent.futures import ThreadPoolExecutor
+
+    b1_small["plate.elements"] = [25, 25]
+    b1_small["analysis.t_end"] = 0.3
+    ticks = 0
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        future = pool.submit(lamina.run, b1_small)
+        start = time.monotonic()
+        while not future.done():
+            ticks += 1
+            time.sleep(0.001)
+        elapsed = time.monotonic() - start
+        assert future.result().status == "ok"
+    assert elapsed > 0.2, "the run was long enough to tell"
+    # At most one tick per millisecond; a run holding the GIL allows about one.
+    assert ticks > 0.1 * elapsed / 0.001, (ticks, elapsed)
