@@ -751,3 +751,164 @@ every = 0.005
     let j = &summary["joints"]["again"]["force"];
     assert_eq!(j[0].as_f64(), Some(0.0), "{j}");
 }
+
+#[test]
+fn a_body_on_a_linear_spring_bobs_about_its_static_stretch() {
+    // m = 0.5 kg hangs from a ground spring (k = 200 N/m) released at the
+    // unstressed length: z(t) = z0 - (m g / k)(1 - cos w t), w = sqrt(k / m)
+    // = 20 rad/s; joints.csv carries the length and the tension k (l - l0).
+    let (m, k, g): (f64, f64, f64) = (0.5, 200.0, 9.81);
+    for integrator in ["verlet", "generalized-alpha"] {
+        let src = format!(
+            r#"{HELD_PLATE}
+[[body]]
+name = "bob"
+mass = {m}
+inertia = [0.001, 0.001, 0.001]
+position = [0.0, 0.0, -0.3]
+
+[[spring]]
+name = "cord"
+a = {{ body = "bob" }}
+at = [0.0, 0.0, 0.0]
+stiffness = {k}
+DAMPING
+
+[analysis]
+kind = "dynamic"
+integrator = "{integrator}"
+t_end = 0.7
+dt = 1.0e-4
+
+[output]
+dir = "OUT"
+every = 1.0e-3
+"#
+        );
+        let dir = out_dir(&format!("linear-spring-{integrator}"));
+        let summary = run_file(&src.replace("DAMPING", ""), &dir);
+        let bodies = common::csv_rows(
+            &dir.join("bodies.csv"),
+            "t,bob.x,bob.y,bob.z,bob.qw,bob.qx,bob.qy,bob.qz,bob.wx,bob.wy,bob.wz",
+        );
+        let springs = common::csv_rows(&dir.join("joints.csv"), "t,cord.length,cord.force");
+        let (w, s) = ((k / m).sqrt(), m * g / k);
+        let mut worst = 0.0f64;
+        for (b, sp) in bodies.iter().zip(&springs) {
+            let t = b[0];
+            worst = worst.max((b[3] - (-0.3 - s * (1.0 - (w * t).cos()))).abs());
+            assert!((sp[1] + b[3]).abs() < 1e-12, "length {} at z {}", sp[1], b[3]);
+            assert!((sp[2] - k * (sp[1] - 0.3)).abs() < 1e-9, "tension {} at length {}", sp[2], sp[1]);
+        }
+        let drift = summary["energy"]["max_abs_drift"].as_f64().expect("drift");
+        println!(
+            "linear spring ({integrator}): z off by at most {worst:.2e} m of {s:.4} m, energy drift {drift:.2e} J"
+        );
+        // Second order in w dt = 2e-3 over 2.2 periods.
+        assert!(worst < 1e-4 * s, "{integrator}: {worst}");
+        assert!(drift < 1e-5 * m * g * s, "{integrator}: {drift}");
+        // Damped: the balance holds with the dissipated energy.
+        let dir = out_dir(&format!("linear-damper-{integrator}"));
+        let summary = run_file(&src.replace("DAMPING", "damping = 2.0"), &dir);
+        let e = &summary["energy"];
+        let (drift, dissipated) = (e["max_abs_drift"].as_f64().expect("drift"), e["dissipated"].as_f64().expect("d"));
+        println!("linear damper ({integrator}): dissipated {dissipated:.4e} J, balance off by {drift:.2e} J");
+        assert!(dissipated > 0.1 * m * g * s, "{integrator}: the damper takes energy: {dissipated}");
+        assert!(drift < 1e-2 * dissipated, "{integrator}: {drift} against {dissipated}");
+    }
+}
+
+#[test]
+fn a_spring_between_a_body_and_the_plate_keeps_the_momentum_of_the_free_pair() {
+    // A free plate and a body tied by a stretched spring, spinning and
+    // drifting with no gravity: an internal central force keeps both
+    // momenta (constrained Verlet conserves them to round-off).
+    let src = r#"[plate]
+size = [0.4, 0.2]
+thickness = 0.002
+elements = [4, 2]
+
+[material]
+youngs_modulus = 1.0e7
+poisson_ratio = 0.33
+density = 2700.0
+
+[[body]]
+name = "tip"
+mass = 0.3
+inertia = [0.001, 0.002, 0.002]
+position = [0.7, 0.1, 0.05]
+velocity = [0.0, 0.5, 0.0]
+
+[[spring]]
+name = "tether"
+a = { body = "tip", point = [-0.02, 0.0, 0.0] }
+b = { plate = "plate", point = [0.4, 0.1] }
+stiffness = 500.0
+damping = 0.5
+length = 0.2
+
+[initial]
+velocity = [0.1, 0.0, 0.0]
+angular_velocity = [0.0, 0.0, 1.0]
+
+[analysis]
+kind = "dynamic"
+integrator = "verlet"
+t_end = 0.2
+dt = 2.0e-5
+
+[output]
+dir = "OUT"
+every = 0.01
+"#;
+    let dir = out_dir("spring-momentum");
+    let summary = run_file(src, &dir);
+    let mom = &summary["momentum"];
+    let (lin, ang) = (mom["max_linear_drift"].as_f64().expect("l"), mom["max_angular_drift"].as_f64().expect("a"));
+    println!("spring between body and plate: momentum drifts {lin:.2e} (linear), {ang:.2e} (angular)");
+    assert!(lin < 1e-9 && ang < 1e-9, "{lin} {ang}");
+    let springs = common::csv_rows(&dir.join("joints.csv"), "t,tether.length,tether.force");
+    assert!(springs.iter().any(|r| (r[1] - springs[0][1]).abs() > 1e-3), "the spring pulls the pair together");
+    let dissipated = summary["energy"]["dissipated"].as_f64().expect("dissipated");
+    assert!(dissipated > 0.0);
+}
+
+#[test]
+fn bad_springs_are_named_with_their_line() {
+    let cases = [
+        ("[[spring]]\nname = \"s\"\na = { body = \"bob\" }\nat = [0.5, 0.0, 0.0]\nstiffness = 1.0", "spring[0]", "ends meet"),
+        ("[[spring]]\nname = \"s\"\na = { body = \"rob\" }\nat = [0.0, 0.0, 0.0]\nstiffness = 1.0", "spring[0].a.body", "unknown body 'rob'"),
+        ("[[spring]]\nname = \"s\"\na = { body = \"bob\" }\nstiffness = 1.0", "spring[0]", "give its point as at"),
+        (
+            "[[spring]]\nname = \"s\"\na = { body = \"bob\" }\nb = { body = \"bob\", point = [0.1, 0.0, 0.0] }\nat = [0.0, 0.0, 0.0]\nstiffness = 1.0",
+            "spring[0]",
+            "not both",
+        ),
+        ("[[spring]]\nname = \"s\"\na = { body = \"bob\" }\nat = [0.0, 0.0, 0.0]\nstiffness = -1.0", "spring[0].stiffness", "N/m"),
+        (
+            "[[spring]]\nname = \"s\"\na = { body = \"bob\", point = [0.1, 0.0] }\nat = [0.0, 0.0, 0.0]\nstiffness = 1.0",
+            "spring[0].a.point",
+            "3 finite numbers",
+        ),
+        (
+            "[[spring]]\nname = \"s\"\na = { body = \"bob\" }\nat = [0.0, 0.0, 0.0]\nstiffness = 1.0\nlength = 0.0",
+            "spring[0].length",
+            "positive",
+        ),
+        (
+            "[[spring]]\nname = \"s\"\na = { plate = \"plate\", point = [0.1, 0.1] }\nat = [0.0, 0.0, 1.0]\nstiffness = 1.0",
+            "spring[0].a.plate",
+            "no [plate]",
+        ),
+    ];
+    for (spring, key, message) in cases {
+        let src = pendulum_with(spring);
+        let e = Scenario::parse(&src, "case.toml").expect_err(spring);
+        let line = src.lines().position(|l| l.starts_with("[[spring]]")).expect("spring") + 1;
+        assert_eq!(e.key, key, "{spring}: {e}");
+        assert!(e.message.contains(message), "{spring}: {e}");
+        let at = e.line.expect("a line");
+        assert!(at >= line && at <= line + 6, "{spring}: line {at}, the table starts at {line}: {e}");
+    }
+}

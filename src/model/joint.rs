@@ -315,12 +315,7 @@ pub enum DriveLaw {
         frequency: f64,
     },
     /// Linear between the rows `(t, angle)`, the last value held.
-    Table {
-        /// Times [s], increasing.
-        t: Vec<f64>,
-        /// Angles [rad].
-        angle: Vec<f64>,
-    },
+    Table(super::table::TimeTable),
 }
 
 impl DriveLaw {
@@ -346,14 +341,9 @@ impl DriveLaw {
                 let k = TAU * frequency;
                 (amplitude * (k * t).sin(), amplitude * k * (k * t).cos(), -amplitude * k * k * (k * t).sin())
             }
-            Self::Table { t: ts, angle } => {
-                let last = ts.len() - 1;
-                if t >= ts[last] {
-                    return (angle[last], 0.0, 0.0);
-                }
-                let i = ts.partition_point(|&x| x <= t).max(1) - 1;
-                let slope = (angle[i + 1] - angle[i]) / (ts[i + 1] - ts[i]);
-                (angle[i] + slope * (t - ts[i]), slope, 0.0)
+            Self::Table(table) => {
+                let (angle, slope) = table.at(t, 0);
+                (angle, slope, 0.0)
             }
         }
     }

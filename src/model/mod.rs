@@ -8,7 +8,9 @@ pub mod joint;
 pub mod loads;
 pub mod mass;
 pub mod range;
+pub mod spring;
 pub mod supports;
+pub mod table;
 
 pub use assembly::SparseTangent;
 pub use loads::{Load, LoadSet};
@@ -87,6 +89,8 @@ pub struct Multibody {
     pub bodies: Vec<body::RigidBody>,
     /// The joints.
     pub joints: Vec<joint::Joint>,
+    /// The linear spring-dampers.
+    pub springs: Vec<spring::LinearSpring>,
     /// Gravity acting on the bodies [m/s^2].
     pub gravity: crate::math::Vec3,
 }
@@ -94,7 +98,7 @@ pub struct Multibody {
 impl Multibody {
     /// `true` if there is nothing but the plate.
     pub fn is_empty(&self) -> bool {
-        self.bodies.is_empty() && self.joints.is_empty()
+        self.bodies.is_empty() && self.joints.is_empty() && self.springs.is_empty()
     }
 }
 

@@ -105,6 +105,10 @@ impl MultibodyProbe {
                 c.push(format!("{}.drive_torque", j.spec.name));
             }
         }
+        for sp in &model.multibody.springs {
+            c.push(format!("{}.length", sp.spec.name));
+            c.push(format!("{}.force", sp.spec.name));
+        }
         c
     }
 
@@ -160,6 +164,11 @@ impl MultibodyProbe {
                 jrow.push(torque);
             }
             snap.joints.insert(j.spec.name.clone(), JointSummary { force, moment });
+        }
+        for sp in &model.multibody.springs {
+            let st = sp.state(&z, v);
+            jrow.push(st.length);
+            jrow.push(st.tension);
         }
         snap.momentum = momentum;
         (brow, jrow, snap)

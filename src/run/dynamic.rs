@@ -573,12 +573,20 @@ fn dynamic(
         record,
         ..
     } = rec;
-    let multibody = sys.constraints.as_ref().map(|c| {
-        let held = ConstraintSummary {
-            max_position_violation: c.max_position_violation,
-            max_orientation_violation: c.max_orientation_violation,
-            max_velocity_violation: c.max_velocity_violation,
-        };
+    // Springs alone make no constraint: then nothing was violated.
+    let multibody = (!model.multibody.is_empty()).then(|| {
+        let held = sys.constraints.as_ref().map_or(
+            ConstraintSummary {
+                max_position_violation: 0.0,
+                max_orientation_violation: 0.0,
+                max_velocity_violation: 0.0,
+            },
+            |c| ConstraintSummary {
+                max_position_violation: c.max_position_violation,
+                max_orientation_violation: c.max_orientation_violation,
+                max_velocity_violation: c.max_velocity_violation,
+            },
+        );
         (track, held)
     });
     let (written, post) = writer.finish();

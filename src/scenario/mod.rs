@@ -13,10 +13,12 @@ use crate::formulation::{Continuum, FormulationKind, Material};
 use crate::mesh::{Edge, Mesh, Placement};
 use crate::model::body::{inertia_tensor, BodyError, RigidBody};
 use crate::model::joint::{DriveLaw, Joint, JointKind, JointSpec, Layout, Side, TorsionSpring};
+use crate::model::spring::{LinearSpring, SpringEnd, SpringSpec};
+use crate::model::table::TimeTable;
 use crate::model::{Load, Model, Slot, Support};
 use crate::output::vtk::Precision;
 use crate::solver::modal::{About, Method, DENSE_MAX};
-use schema::{AnalysisSpec, FileSpec, LoadSpec, SideSpec, SupportSpec};
+use schema::{AnalysisSpec, FileSpec, LoadSpec, PointSpec, SideSpec, SupportSpec};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -218,6 +220,8 @@ pub struct Scenario {
     pub bodies: Vec<BodyStart>,
     /// Joints, as given (built into equations by [`Scenario::build_model`]).
     pub joints: Vec<JointSpec>,
+    /// Linear spring-dampers, as given.
+    pub springs: Vec<SpringSpec>,
     /// The text it was parsed from and the command-line overrides applied
     /// (a checkpoint keeps both, so that a run resumes from its directory
     /// alone).
@@ -377,6 +381,23 @@ impl Checker<'_> {
             ));
         }
         Ok(n.clone())
+    }
+
+    /// The CSV file `name` (relative to the scenario's folder) as a time
+    /// table of the columns `names`; its text is kept with the scenario
+    /// ([`Scenario::attachments`]), so that it is read once and travels
+    /// with a checkpoint.
+    fn time_table(&self, name: &str, names: &[&str]) -> Result<TimeTable, String> {
+        let base = Path::new(self.file).parent().unwrap_or(Path::new("."));
+        let path = base.join(name);
+        let key = path.display().to_string();
+        let known = self.attachments.borrow().get(&key).cloned();
+        let text = match known {
+            Some(text) => text,
+            None => std::fs::read_to_string(&path).map_err(|e| format!("cannot read {key}: {e}"))?,
+        };
+        self.attachments.borrow_mut().insert(key.clone(), text.clone());
+        TimeTable::parse(&text, &key, names)
     }
 
     /// Reject keys that do not belong to a kind.
@@ -733,7 +754,7 @@ impl Scenario {
             }
         }
         consistency(&ck, &spec, &mesh, &supports, &analysis, formulation)?;
-        let (bodies, joints) = multibody(&ck, &spec, &mesh, &supports, &analysis, &initial, plate)?;
+        let Parts { bodies, joints, springs } = multibody(&ck, &spec, &mesh, &supports, &analysis, &initial, plate)?;
         let output = match &spec.output {
             None => OutputSpec {
                 dir: PathBuf::from("out"),
@@ -793,6 +814,7 @@ impl Scenario {
             plate,
             bodies,
             joints,
+            springs,
             source: src.to_string(),
             overrides: overrides.clone(),
             attachments: ck.attachments.into_inner(),
@@ -814,7 +836,7 @@ impl Scenario {
             (self.placement.e1, self.placement.e2),
         );
         let mut model = Model::new(mesh, self.material, formulation, self.supports.clone(), &self.loads);
-        if !self.bodies.is_empty() || !self.joints.is_empty() {
+        if !self.bodies.is_empty() || !self.joints.is_empty() || !self.springs.is_empty() {
             let bodies: Vec<RigidBody> = self.bodies.iter().map(|b| b.body.clone()).collect();
             let layout = model.layout();
             let joints = self
@@ -822,11 +844,17 @@ impl Scenario {
                 .iter()
                 .map(|j| Joint::new(j.clone(), &layout, &bodies).expect("checked when the scenario was read"))
                 .collect();
+            let z0 = crate::model::joint::reference(&layout, &bodies);
+            let springs = self
+                .springs
+                .iter()
+                .map(|s| LinearSpring::new(s.clone(), &layout, &z0).expect("checked when the scenario was read"))
+                .collect();
             let gravity = self.loads.iter().fold([0.0; 3], |g, l| match l {
                 crate::model::Load::Gravity(a) => crate::math::add(&g, a),
                 _ => g,
             });
-            model.multibody = crate::model::Multibody { bodies, joints, gravity };
+            model.multibody = crate::model::Multibody { bodies, joints, springs, gravity };
         }
         model
     }
@@ -882,40 +910,7 @@ fn drive_law(ck: &Checker, d: &Spanned<toml::Value>, key: &str) -> Result<DriveL
                 .get("file")
                 .and_then(|v| v.as_str())
                 .ok_or_else(|| err("the table law needs file = \"...csv\"".into()))?;
-            let base = Path::new(ck.file).parent().unwrap_or(Path::new("."));
-            let path = base.join(name);
-            let known = ck.attachments.borrow().get(&path.display().to_string()).cloned();
-            let text = match known {
-                Some(text) => text,
-                None => {
-                    std::fs::read_to_string(&path).map_err(|e| err(format!("cannot read {}: {e}", path.display())))?
-                }
-            };
-            ck.attachments.borrow_mut().insert(path.display().to_string(), text.clone());
-            let (mut t, mut angle) = (Vec::new(), Vec::new());
-            for (n, line) in text.lines().enumerate() {
-                let line = line.trim();
-                if line.is_empty() || (n == 0 && line.starts_with('t')) {
-                    continue;
-                }
-                let vals: Vec<f64> = line.split(',').map(|v| v.trim().parse::<f64>().unwrap_or(f64::NAN)).collect();
-                if vals.len() != 2 || vals.iter().any(|v| !v.is_finite()) {
-                    return Err(err(format!(
-                        "{}:{}: expected two numbers t,angle, got '{line}'",
-                        path.display(),
-                        n + 1
-                    )));
-                }
-                if t.last().is_some_and(|&l: &f64| vals[0] <= l) {
-                    return Err(err(format!("{}:{}: the times must increase", path.display(), n + 1)));
-                }
-                t.push(vals[0]);
-                angle.push(vals[1]);
-            }
-            if t.len() < 2 || t[0] > 0.0 {
-                return Err(err(format!("{}: needs at least two rows, the first at t <= 0", path.display())));
-            }
-            DriveLaw::Table { t, angle }
+            DriveLaw::Table(ck.time_table(name, &["t", "angle"]).map_err(err)?)
         }
     })
     .and_then(|l| {
@@ -930,7 +925,15 @@ fn drive_law(ck: &Checker, d: &Spanned<toml::Value>, key: &str) -> Result<DriveL
     })
 }
 
-/// `[[body]]` and `[[joint]]` (MULTIBODY.md): checked, each joint built once
+/// The bodies, joints and springs of a file, checked.
+#[derive(Default)]
+struct Parts {
+    bodies: Vec<BodyStart>,
+    joints: Vec<JointSpec>,
+    springs: Vec<SpringSpec>,
+}
+
+/// `[[body]]`, `[[joint]]` and `[[spring]]` (MULTIBODY.md): checked, each joint built once
 /// on the plate's supports so that a joint whose sides do not meet, or that
 /// names what is not there, is an error with its line.
 fn multibody(
@@ -941,11 +944,12 @@ fn multibody(
     analysis: &Analysis,
     initial: &InitialVelocity,
     plate: bool,
-) -> Result<(Vec<BodyStart>, Vec<JointSpec>), ScenarioError> {
-    if spec.body.is_empty() && spec.joint.is_empty() {
-        return Ok((Vec::new(), Vec::new()));
+) -> Result<Parts, ScenarioError> {
+    if spec.body.is_empty() && spec.joint.is_empty() && spec.spring.is_empty() {
+        return Ok(Parts::default());
     }
     match analysis {
+        Analysis::Dynamic { .. } if spec.body.is_empty() && spec.joint.is_empty() => {}
         Analysis::Dynamic { dt, .. } => {
             let span = spec.analysis.integrator.as_ref().map(|i| i.span()).or(Some(spec.analysis.kind.span()));
             if dt.is_none() {
@@ -960,7 +964,7 @@ fn multibody(
             return Err(ck.err(
                 Some(spec.analysis.kind.span()),
                 "analysis.kind",
-                "bodies and joints take dynamic analyses only for now (static and modal analyses with joints are not implemented yet)",
+                "bodies, joints and springs take dynamic analyses only for now (static and modal analyses with them are not implemented yet)",
             ))
         }
     }
@@ -1125,7 +1129,99 @@ fn multibody(
         Joint::new(js.clone(), &layout, &rigid).map_err(|m| ck.err(Some(j.name.span()), &key, m))?;
         joints.push(js);
     }
-    Ok((bodies, joints))
+    let z0 = crate::model::joint::reference(&layout, &rigid);
+    let mut springs: Vec<SpringSpec> = Vec::new();
+    for (i, t) in spec.spring.iter().enumerate() {
+        let key = format!("spring[{i}]");
+        let name = ck.column_name(&t.name, &key, "joint or spring", |n| {
+            joints.iter().any(|o| o.name == n) || springs.iter().any(|o| o.name == n)
+        })?;
+        let a = point_end(ck, &t.a, &format!("{key}.a"), &bodies, mesh, plate)?;
+        let b = match (&t.b, &t.at) {
+            (Some(b), None) => point_end(ck, b, &format!("{key}.b"), &bodies, mesh, plate)?,
+            (None, Some(at)) => SpringEnd::Ground(ck.finite(at, &format!("{key}.at"))?),
+            (Some(b), Some(_)) => {
+                return Err(ck.err(Some(b.span()), &key, "give end b or the ground point `at`, not both"))
+            }
+            (None, None) => {
+                return Err(ck.err(
+                    Some(t.name.span()),
+                    &key,
+                    "end b is left out, so it is the ground: give its point as at = [x, y, z] [m]",
+                ))
+            }
+        };
+        let length = match &t.length {
+            None => None,
+            Some(l) => Some(ck.positive(l, &format!("{key}.length"), "m")?),
+        };
+        let stiffness = ck.non_negative(&Some(t.stiffness.clone()), &format!("{key}.stiffness"), "N/m")?;
+        let damping = ck.non_negative(&t.damping, &format!("{key}.damping"), "N s/m")?;
+        let ss = SpringSpec { name, a, b, stiffness, damping, length };
+        LinearSpring::new(ss.clone(), &layout, &z0).map_err(|m| ck.err(Some(t.name.span()), &key, m))?;
+        springs.push(ss);
+    }
+    Ok(Parts { bodies, joints, springs })
+}
+
+/// One end of a spring: `{ body, point }` (body axes, default the centre
+/// of mass) or `{ plate, point = [X, Y] }` (MULTIBODY.md).
+fn point_end(
+    ck: &Checker,
+    s: &Spanned<PointSpec>,
+    k: &str,
+    bodies: &[BodyStart],
+    mesh: &Mesh,
+    plate: bool,
+) -> Result<SpringEnd, ScenarioError> {
+    let v = s.get_ref();
+    let point = |n: usize| -> Result<Option<Vec<f64>>, ScenarioError> {
+        let Some(p) = &v.point else { return Ok(None) };
+        let x = p.get_ref();
+        if x.len() != n || x.iter().any(|c| !c.is_finite()) {
+            let what = if n == 2 { "[X, Y] on the plate" } else { "[x, y, z] in body axes" };
+            return Err(ck.err(
+                Some(p.span()),
+                &format!("{k}.point"),
+                format!("must be {n} finite numbers, {what} [m]"),
+            ));
+        }
+        Ok(Some(x.clone()))
+    };
+    match (&v.body, &v.plate) {
+        (Some(b), None) => {
+            let index = bodies.iter().position(|o| o.body.name == *b.get_ref()).ok_or_else(|| {
+                ck.err(Some(b.span()), &format!("{k}.body"), format!("unknown body '{}'", b.get_ref()))
+            })?;
+            let x = point(3)?.map_or([0.0; 3], |p| [p[0], p[1], p[2]]);
+            Ok(SpringEnd::Body(index, x))
+        }
+        (None, Some(p)) => {
+            if !plate {
+                return Err(ck.err(Some(p.span()), &format!("{k}.plate"), "this file has no [plate]"));
+            }
+            if p.get_ref() != "plate" {
+                return Err(ck.err(
+                    Some(p.span()),
+                    &format!("{k}.plate"),
+                    format!("unknown plate '{}'; this file has one plate, named \"plate\"", p.get_ref()),
+                ));
+            }
+            let Some([x, y]) = point(2)?.map(|p| [p[0], p[1]]) else {
+                return Err(ck.err(Some(s.span()), k, "a plate end needs point = [X, Y] [m]"));
+            };
+            if !mesh.contains(x, y) {
+                let span = v.point.as_ref().map(|p| p.span());
+                return Err(ck.err(span, &format!("{k}.point"), off_plate(x, y, mesh.lx, mesh.ly)));
+            }
+            Ok(SpringEnd::PlatePoint(x, y))
+        }
+        _ => Err(ck.err(
+            Some(s.span()),
+            k,
+            "must be { body = NAME, point = [x, y, z] } or { plate = NAME, point = [X, Y] }",
+        )),
+    }
 }
 
 /// Checks across tables: values each fine on their own that do not go

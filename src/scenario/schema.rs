@@ -37,6 +37,42 @@ pub struct FileSpec {
     /// `[[joint]]` (MULTIBODY.md)
     #[serde(default)]
     pub joint: Vec<JointTable>,
+    /// `[[spring]]` (MULTIBODY.md)
+    #[serde(default)]
+    pub spring: Vec<SpringTable>,
+}
+
+/// `[[spring]]`: a linear spring-damper between two points.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpringTable {
+    /// unique name
+    pub name: Spanned<String>,
+    /// end a
+    pub a: Spanned<PointSpec>,
+    /// end b (left out: the ground point `at`)
+    pub b: Option<Spanned<PointSpec>>,
+    /// the ground point of end b [m]
+    pub at: Option<Spanned<[f64; 3]>>,
+    /// [N/m]
+    pub stiffness: Spanned<f64>,
+    /// [N s/m]
+    pub damping: Option<Spanned<f64>>,
+    /// unstressed length [m] (default: the distance at t = 0)
+    pub length: Option<Spanned<f64>>,
+}
+
+/// A point of a spring or sensor: `{ body, point = [x, y, z] }` (body
+/// axes; left out: the centre of mass) or `{ plate, point = [X, Y] }`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointSpec {
+    /// plate name
+    pub plate: Option<Spanned<String>>,
+    /// body name
+    pub body: Option<Spanned<String>>,
+    /// the point: [X, Y] on a plate, [x, y, z] in body axes [m]
+    pub point: Option<Spanned<Vec<f64>>>,
 }
 
 /// `[[body]]`: a rigid body.

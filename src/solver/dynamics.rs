@@ -357,6 +357,9 @@ pub struct System<'a> {
     pub constraints: Option<Constraints>,
     /// The range of each joint's equations in `constraints`.
     pub joint_ranges: Vec<std::ops::Range<usize>>,
+    /// The system's absolute coordinates at the reference (`z = reference
+    /// + x`; empty without bodies, joints and springs).
+    reference: Vec<f64>,
     /// The step's starting state, for the position projection.
     x_start: Vec<f64>,
     /// Absolute coordinates and a gradient, for the springs.
@@ -423,11 +426,15 @@ impl<'a> System<'a> {
         });
         let ns = model.n_system();
         let zf = || vec![0.0; ns];
-        let (constraints, joint_ranges) = if model.multibody.is_empty() {
+        let reference = if model.multibody.is_empty() {
+            Vec::new()
+        } else {
+            crate::model::joint::reference(&model.layout(), &model.multibody.bodies)
+        };
+        let (eqs, ranges) = model.constraint_equations();
+        let (constraints, joint_ranges) = if eqs.is_empty() {
             (None, Vec::new())
         } else {
-            let (eqs, ranges) = model.constraint_equations();
-            let reference = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
             let driven = model
                 .multibody
                 .joints
@@ -436,7 +443,7 @@ impl<'a> System<'a> {
                 .filter(|(j, _)| j.drive.is_some())
                 .map(|(j, r)| Driven { index: r.end - 1, joint: j.clone() })
                 .collect();
-            (Some(Constraints::new(eqs, reference, nf).with_drives(driven)), ranges)
+            (Some(Constraints::new(eqs, reference.clone(), nf).with_drives(driven)), ranges)
         };
         Ok(Self {
             model,
@@ -460,6 +467,7 @@ impl<'a> System<'a> {
             nf,
             constraints,
             joint_ranges,
+            reference,
             x_start: Vec::new(),
             z: Vec::new(),
             grad: Vec::new(),
@@ -533,19 +541,19 @@ impl<'a> System<'a> {
         info
     }
 
-    /// Add the torsion springs' and dampers' generalized forces
-    /// ([`crate::model::joint::TorsionSpring`]) at `(x, v)` to `out`; returns
-    /// the dampers' dissipated power [W].
+    /// Add the generalized forces of the torsion springs and dampers
+    /// ([`crate::model::joint::TorsionSpring`]) and of the linear
+    /// spring-dampers ([`crate::model::spring`]) at `(x, v)` to `out`;
+    /// returns the power the dampers dissipate [W].
     fn springs(&mut self, x: &[f64], v: &[f64], out: &mut [f64]) -> f64 {
-        let Some(c) = &self.constraints else { return 0.0 };
-        let joints = &self.model.multibody.joints;
-        if !joints.iter().any(|j| j.spec.spring.is_some()) {
+        let mb = &self.model.multibody;
+        if mb.springs.is_empty() && !mb.joints.iter().any(|j| j.spec.spring.is_some()) {
             return 0.0;
         }
         self.z.clear();
-        self.z.extend(c.reference.iter().zip(x).map(|(r, xi)| r + xi));
+        self.z.extend(self.reference.iter().zip(x).map(|(r, xi)| r + xi));
         let mut power = 0.0;
-        for j in joints.iter().filter(|j| j.spec.spring.is_some()) {
+        for j in mb.joints.iter().filter(|j| j.spec.spring.is_some()) {
             let tau = j.spring_moment(&self.z, v);
             self.grad.clear();
             if j.angle_gradient(&self.z, &mut self.grad).is_some() {
@@ -557,18 +565,23 @@ impl<'a> System<'a> {
                 power += sp.damping * rate * rate;
             }
         }
+        for s in &mb.springs {
+            power += s.add_force(&self.z, v, out);
+        }
         power
     }
 
-    /// The torsion springs' potential at `x` [J].
+    /// The springs' potential at `x` [J] (torsion and linear).
     fn spring_potential(&mut self, x: &[f64]) -> f64 {
-        let Some(c) = &self.constraints else { return 0.0 };
+        if self.reference.is_empty() {
+            return 0.0;
+        }
         self.z.clear();
-        self.z.extend(c.reference.iter().zip(x).map(|(r, xi)| r + xi));
+        self.z.extend(self.reference.iter().zip(x).map(|(r, xi)| r + xi));
         let zero = vec![0.0; x.len()];
         let z = &self.z;
-        self.model
-            .multibody
+        let mb = &self.model.multibody;
+        let torsion: f64 = mb
             .joints
             .iter()
             .filter_map(|j| {
@@ -576,7 +589,8 @@ impl<'a> System<'a> {
                 let (theta, _) = j.angle(z, &zero)?;
                 Some(0.5 * sp.stiffness * (theta - sp.angle0).powi(2))
             })
-            .sum()
+            .sum();
+        torsion + mb.springs.iter().map(|s| s.potential(z)).sum::<f64>()
     }
 
     /// Replace the full velocity `self.v` by its deformation part

@@ -1,0 +1,210 @@
+//! Linear spring-dampers between two points (MULTIBODY.md, `[[spring]]`).
+//!
+//! Each end is a point affine in the system's absolute coordinates `z`
+//! ([`crate::model::joint`]): a body point `x + X_i e_i`, a plate material
+//! point `sum_k N_k q_k`, or a ground point. With `d = p_a - p_b`, the
+//! length `l = |d|`, the direction `e = d / l` and the rate
+//! `l' = e . (p_a' - p_b')`, the tension is
+//!
+//! ```text
+//! T = k (l - l0) + c l'          [N, positive when stretched]
+//! Q = -T dl/dz,   dl/dz = e . (dp_a/dz - dp_b/dz)
+//! ```
+//!
+//! with the potential `k (l - l0)^2 / 2` and the dissipated power `c l'^2`.
+//! Where the ends meet (`l = 0`) the direction is undefined: the force is
+//! zero there (the scenario refuses ends that meet at t = 0).
+
+use super::joint::{rate, value, AffineVec, Layout};
+use crate::math::{dot, norm, sub, Vec3};
+
+/// One end of a spring, as given.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SpringEnd {
+    /// Body `index`'s point with body coordinates `point` [m].
+    Body(usize, Vec3),
+    /// The plate's material point `(X, Y)` [m].
+    PlatePoint(f64, f64),
+    /// A ground point [m].
+    Ground(Vec3),
+}
+
+/// A spring as given in the scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SpringSpec {
+    /// Its name.
+    pub name: String,
+    /// End a.
+    pub a: SpringEnd,
+    /// End b.
+    pub b: SpringEnd,
+    /// `k` [N/m].
+    pub stiffness: f64,
+    /// `c` [N s/m].
+    pub damping: f64,
+    /// Unstressed length `l0` [m]; `None`: the distance at t = 0.
+    pub length: Option<f64>,
+}
+
+/// A spring-damper ready to be evaluated.
+#[derive(Clone, Debug)]
+pub struct LinearSpring {
+    /// As given.
+    pub spec: SpringSpec,
+    /// The unstressed length `l0` [m].
+    pub length: f64,
+    a: AffineVec,
+    b: AffineVec,
+}
+
+/// A spring's state at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpringState {
+    /// Length `l` [m].
+    pub length: f64,
+    /// Rate `l'` [m/s].
+    pub rate: f64,
+    /// Tension `T` [N].
+    pub tension: f64,
+}
+
+impl LinearSpring {
+    /// The spring `spec` on the system `layout`, with the reference
+    /// coordinates `z0`; an error if an end is off the plate or the ends
+    /// meet at t = 0.
+    pub fn new(spec: SpringSpec, layout: &Layout, z0: &[f64]) -> Result<Self, String> {
+        let end = |e: &SpringEnd, which: &str| -> Result<AffineVec, String> {
+            match e {
+                SpringEnd::Body(b, x) => Ok(layout.body_point(*b, x)),
+                SpringEnd::PlatePoint(x, y) => {
+                    layout.plate_point(*x, *y).ok_or_else(|| format!("end {which}: ({x}, {y}) is off the plate"))
+                }
+                SpringEnd::Ground(p) => Ok(super::joint::fixed_vector(p)),
+            }
+        };
+        let (a, b) = (end(&spec.a, "a")?, end(&spec.b, "b")?);
+        let l = norm(&sub(&value(&a, z0), &value(&b, z0)));
+        if l <= 1e-12 {
+            return Err("its ends meet at t = 0: a spring needs two points apart (its direction is undefined)".into());
+        }
+        let length = spec.length.unwrap_or(l);
+        Ok(Self { spec, length, a, b })
+    }
+
+    /// The vector `d = p_a - p_b`, its rate, and the direction `e` (zero
+    /// where the ends meet).
+    fn geometry(&self, z: &[f64], zdot: &[f64]) -> (f64, f64, Vec3) {
+        let d = sub(&value(&self.a, z), &value(&self.b, z));
+        let l = norm(&d);
+        let e = if l > 0.0 { [d[0] / l, d[1] / l, d[2] / l] } else { [0.0; 3] };
+        let ddot = sub(&rate(&self.a, zdot), &rate(&self.b, zdot));
+        (l, dot(&e, &ddot), e)
+    }
+
+    /// Length, rate and tension at `(z, zdot)`.
+    pub fn state(&self, z: &[f64], zdot: &[f64]) -> SpringState {
+        let (l, ldot, e) = self.geometry(z, zdot);
+        let active = if e == [0.0; 3] { 0.0 } else { 1.0 };
+        let tension = active * (self.spec.stiffness * (l - self.length) + self.spec.damping * ldot);
+        SpringState { length: l, rate: ldot, tension }
+    }
+
+    /// Add the generalized force `-T dl/dz` at `(z, zdot)` to `out`;
+    /// returns the power the damper dissipates, `c l'^2` [W].
+    pub fn add_force(&self, z: &[f64], zdot: &[f64], out: &mut [f64]) -> f64 {
+        let (_, ldot, e) = self.geometry(z, zdot);
+        let s = self.state(z, zdot);
+        for (side, sign) in [(&self.a, -1.0), (&self.b, 1.0)] {
+            for (c, form) in side.iter().enumerate() {
+                for &(i, k) in &form.terms {
+                    out[i] += sign * s.tension * e[c] * k;
+                }
+            }
+        }
+        if e == [0.0; 3] {
+            0.0
+        } else {
+            self.spec.damping * ldot * ldot
+        }
+    }
+
+    /// The potential `k (l - l0)^2 / 2` at `z` [J].
+    pub fn potential(&self, z: &[f64]) -> f64 {
+        let l = norm(&sub(&value(&self.a, z), &value(&self.b, z)));
+        0.5 * self.spec.stiffness * (l - self.length).powi(2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::{Mesh, Placement};
+    use crate::model::body::{inertia_tensor, RigidBody};
+    use crate::model::joint::reference;
+    use crate::model::supports::DofMap;
+
+    #[test]
+    fn the_force_is_minus_the_gradient_of_the_potential_and_damping_opposes_the_rate() {
+        let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
+        let dofs = DofMap::new(&mesh, &[]);
+        let q_ref = mesh.reference_coordinates();
+        let layout = Layout { mesh: &mesh, dofs: &dofs, q_ref: &q_ref };
+        let r = crate::math::rotation(&[0.0, 0.6, 0.8], 0.4);
+        let body =
+            RigidBody::new("tip", 1.5, inertia_tensor(&[0.1, 0.2, 0.25]).expect("three"), [0.5, 0.1, 0.3], &r, None)
+                .expect("body");
+        let z0 = reference(&layout, &[body]);
+        let spec = SpringSpec {
+            name: "s".into(),
+            a: SpringEnd::Body(0, [0.05, -0.02, 0.01]),
+            b: SpringEnd::PlatePoint(0.17, 0.11),
+            stiffness: 250.0,
+            damping: 0.0,
+            length: Some(0.2),
+        };
+        let s = LinearSpring::new(spec.clone(), &layout, &z0).expect("apart");
+        let z: Vec<f64> = z0.iter().enumerate().map(|(i, v)| v + 0.01 * ((i as f64) * 0.7).sin()).collect();
+        let still = vec![0.0; z.len()];
+        let mut f = vec![0.0; z.len()];
+        assert_eq!(s.add_force(&z, &still, &mut f), 0.0);
+        for i in 0..z.len() {
+            let h = 1e-6;
+            let (mut zp, mut zm) = (z.clone(), z.clone());
+            zp[i] += h;
+            zm[i] -= h;
+            let fd = -(s.potential(&zp) - s.potential(&zm)) / (2.0 * h);
+            assert!((fd - f[i]).abs() < 1e-6 * (1.0 + f[i].abs()), "coordinate {i}: {fd} vs {}", f[i]);
+        }
+        let damped =
+            LinearSpring::new(SpringSpec { stiffness: 0.0, damping: 3.0, ..spec }, &layout, &z0).expect("apart");
+        let v: Vec<f64> = (0..z.len()).map(|i| ((i as f64) * 1.3).cos()).collect();
+        let mut f = vec![0.0; z.len()];
+        let power = damped.add_force(&z, &v, &mut f);
+        let st = damped.state(&z, &v);
+        assert!(st.rate.abs() > 1e-3);
+        assert!((power - 3.0 * st.rate * st.rate).abs() < 1e-12 * power.max(1.0));
+        let work: f64 = f.iter().zip(&v).map(|(a, b)| a * b).sum();
+        assert!(
+            (work + power).abs() < 1e-12 * power.max(1.0),
+            "the damper's force does -c l'^2 of work: {work} vs {power}"
+        );
+    }
+
+    #[test]
+    fn ends_that_meet_at_the_start_are_refused() {
+        let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
+        let dofs = DofMap::new(&mesh, &[]);
+        let q_ref = mesh.reference_coordinates();
+        let layout = Layout { mesh: &mesh, dofs: &dofs, q_ref: &q_ref };
+        let z0 = reference(&layout, &[]);
+        let spec = SpringSpec {
+            name: "s".into(),
+            a: SpringEnd::PlatePoint(0.1, 0.1),
+            b: SpringEnd::Ground([0.1, 0.1, 0.0]),
+            stiffness: 1.0,
+            damping: 0.0,
+            length: None,
+        };
+        assert!(LinearSpring::new(spec, &layout, &z0).unwrap_err().contains("meet"));
+    }
+}
