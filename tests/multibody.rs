@@ -912,3 +912,108 @@ fn bad_springs_are_named_with_their_line() {
         assert!(at >= line && at <= line + 6, "{spring}: line {at}, the table starts at {line}: {e}");
     }
 }
+
+#[test]
+fn a_free_body_under_a_force_and_a_torque_follows_newton_and_euler() {
+    // No gravity. A force F = (0.6, 0, 0) N and a torque tau = (0, 0, 0.02)
+    // N m about the principal axis z (I_z = 0.04 kg m^2) of a 2 kg body at
+    // rest: x = F t^2 / (2 m), angle = tau t^2 / (2 I). With a table that
+    // ramps the force's x factor from 0 to 1 over 1 s, x = F t^3 / (6 m).
+    // The loads' work enters the energy balance as external work.
+    let (m, f, tau, iz): (f64, f64, f64, f64) = (2.0, 0.6, 0.02, 0.04);
+    let dir0 = out_dir("body-force-table");
+    std::fs::create_dir_all(&dir0).expect("dir");
+    let table = dir0.join("ramp.csv");
+    std::fs::write(&table, "t,fx,fy,fz,mx,my,mz\n0,0,1,1,1,1,1\n1,1,1,1,1,1,1\n").expect("table");
+    for integrator in ["verlet", "generalized-alpha"] {
+        for ramp in [false, true] {
+            let src = format!(
+                r#"[[body]]
+name = "block"
+mass = {m}
+inertia = [0.03, 0.035, {iz}]
+position = [0.0, 0.0, 0.0]
+
+[[load]]
+kind = "body-force"
+body = "block"
+force = [{f}, 0.0, 0.0]
+torque = [0.0, 0.0, {tau}]
+{table}
+
+[analysis]
+kind = "dynamic"
+integrator = "{integrator}"
+t_end = 1.0
+dt = 1.0e-3
+
+[output]
+dir = "OUT"
+every = 0.01
+"#,
+                table = if ramp { format!("table = {:?}", table.display().to_string()) } else { String::new() }
+            );
+            let dir = out_dir(&format!("body-force-{integrator}-{ramp}"));
+            let summary = run_file(&src, &dir);
+            let rows = common::csv_rows(
+                &dir.join("bodies.csv"),
+                "t,block.x,block.y,block.z,block.qw,block.qx,block.qy,block.qz,block.wx,block.wy,block.wz",
+            );
+            let (mut dx, mut da) = (0.0f64, 0.0f64);
+            for r in &rows {
+                let t = r[0];
+                let x = if ramp { f * t.powi(3) / (6.0 * m) } else { f * t * t / (2.0 * m) };
+                dx = dx.max((r[1] - x).abs());
+                let angle = 2.0 * r[7].atan2(r[4]);
+                da = da.max((angle - tau * t * t / (2.0 * iz)).abs());
+            }
+            let drift = summary["energy"]["max_abs_drift"].as_f64().expect("drift");
+            let work = summary["energy"]["follower_work"].as_f64().expect("work");
+            println!("body force ({integrator}, ramp {ramp}): x off by {dx:.2e} m, angle by {da:.2e} rad, work {work:.4e} J, balance off by {drift:.2e} J");
+            assert!(dx < 1e-6 && da < 1e-5, "{integrator} {ramp}: {dx} {da}");
+            let kinetic = if ramp { 0.5 * m * (f / (2.0 * m)).powi(2) } else { 0.5 * m * (f / m).powi(2) }
+                + 0.5 * iz * (tau / iz).powi(2);
+            assert!(
+                (work / kinetic - 1.0).abs() < 1e-3,
+                "{integrator} {ramp}: work {work} against the kinetic energy {kinetic}"
+            );
+            assert!(drift < 1e-3 * kinetic, "{integrator} {ramp}: {drift}");
+        }
+    }
+}
+
+#[test]
+fn bad_body_loads_are_named_with_their_line() {
+    let cases = [
+        ("[[load]]\nkind = \"body-force\"\nforce = [1.0, 0.0, 0.0]", "load[1].body", "is required"),
+        (
+            "[[load]]\nkind = \"body-force\"\nbody = \"rob\"\nforce = [1.0, 0.0, 0.0]",
+            "load[1].body",
+            "unknown body 'rob'",
+        ),
+        ("[[load]]\nkind = \"body-force\"\nbody = \"bob\"", "load[1]", "needs force"),
+        (
+            "[[load]]\nkind = \"body-force\"\nbody = \"bob\"\nforce = [1.0, 0.0, 0.0]\ntable = \"nowhere.csv\"",
+            "load[1].table",
+            "cannot read",
+        ),
+        (
+            "[[load]]\nkind = \"body-force\"\nbody = \"bob\"\nforce = [1.0, 0.0, 0.0]\nedge = \"x0\"",
+            "load[1].edge",
+            "body-force",
+        ),
+        ("[[load]]\nkind = \"point\"\nbody = \"bob\"\nforce = [1.0, 0.0, 0.0]", "load[1].body", "point"),
+    ];
+    for (load, key, message) in cases {
+        let plate = "[plate]\nsize = [0.3, 0.3]\nthickness = 0.01\nelements = [2, 2]\n\n\
+                     [material]\nyoungs_modulus = 1.0e5\npoisson_ratio = 0.3\ndensity = 7810.0\n\n";
+        let src = pendulum_with(load);
+        let src = if load.contains("\"point\"") { format!("{plate}{src}") } else { src };
+        let e = Scenario::parse(&src, "case.toml").expect_err(load);
+        assert_eq!(e.key, key, "{load}: {e}");
+        assert!(e.message.contains(message), "{load}: {e}");
+        let line = src.lines().collect::<Vec<_>>().iter().rposition(|l| l.starts_with("[[load]]")).expect("load") + 1;
+        let at = e.line.expect("a line");
+        assert!(at >= line && at <= line + 5, "{load}: line {at}, the table starts at {line}: {e}");
+    }
+}

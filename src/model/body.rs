@@ -57,6 +57,50 @@ pub struct RigidBody {
     pub box_size: Option<Vec3>,
 }
 
+/// A force and a torque on a body (MULTIBODY.md, `kind = "body-force"`):
+/// global components, the force at the centre of mass; with a table, each
+/// of the six components is multiplied by its column at time `t`.
+///
+/// In natural coordinates a torque `tau` is the generalized force
+/// `Q_i = tau x e_i / 2` on each axis `e_i`: with `de_i = dtheta x e_i` its
+/// virtual work is `sum Q_i . de_i = dtheta . sum e_i x (tau x e_i) / 2
+/// = dtheta . (3 tau - tau) / 2 = tau . dtheta`. Its power counts as
+/// external work in the energy balance.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyLoad {
+    /// The body's index.
+    pub body: usize,
+    /// Force [N].
+    pub force: Vec3,
+    /// Torque [N m].
+    pub torque: Vec3,
+    /// Factors on `fx, fy, fz, mx, my, mz` in time.
+    pub table: Option<super::table::TimeTable>,
+}
+
+impl BodyLoad {
+    /// Force and torque at time `t` [s].
+    pub fn at(&self, t: f64) -> (Vec3, Vec3) {
+        let factor = |c: usize| self.table.as_ref().map_or(1.0, |tab| tab.at(t, c).0);
+        (std::array::from_fn(|c| self.force[c] * factor(c)), std::array::from_fn(|c| self.torque[c] * factor(3 + c)))
+    }
+
+    /// Add the generalized force at time `t` to the body's 12 entries of
+    /// `out`, its coordinates `q` (absolute).
+    pub fn add_force(&self, t: f64, q: &[f64], out: &mut [f64]) {
+        let (f, tau) = self.at(t);
+        for c in 0..3 {
+            out[c] += f[c];
+        }
+        for i in 0..3 {
+            let q_i = cross(&tau, &RigidBody::axis(q, i));
+            for c in 0..3 {
+                out[3 + 3 * i + c] += 0.5 * q_i[c];
+            }
+        }
+    }
+}
+
 /// Why a body cannot be built.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum BodyError {

@@ -91,6 +91,8 @@ pub struct Multibody {
     pub joints: Vec<joint::Joint>,
     /// The linear spring-dampers.
     pub springs: Vec<spring::LinearSpring>,
+    /// Forces and torques on bodies.
+    pub body_loads: Vec<body::BodyLoad>,
     /// Gravity acting on the bodies [m/s^2].
     pub gravity: crate::math::Vec3,
 }

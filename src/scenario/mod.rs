@@ -11,7 +11,7 @@ pub mod set;
 
 use crate::formulation::{Continuum, FormulationKind, Material};
 use crate::mesh::{Edge, Mesh, Placement};
-use crate::model::body::{inertia_tensor, BodyError, RigidBody};
+use crate::model::body::{inertia_tensor, BodyError, BodyLoad, RigidBody};
 use crate::model::joint::{DriveLaw, Joint, JointKind, JointSpec, Layout, Side, TorsionSpring};
 use crate::model::spring::{LinearSpring, SpringEnd, SpringSpec};
 use crate::model::table::TimeTable;
@@ -222,6 +222,8 @@ pub struct Scenario {
     pub joints: Vec<JointSpec>,
     /// Linear spring-dampers, as given.
     pub springs: Vec<SpringSpec>,
+    /// Forces and torques on bodies.
+    pub body_loads: Vec<BodyLoad>,
     /// The text it was parsed from and the command-line overrides applied
     /// (a checkpoint keeps both, so that a run resumes from its directory
     /// alone).
@@ -489,11 +491,15 @@ impl Scenario {
                 .or_else(|| {
                     spec.load
                         .iter()
-                        .position(|l| l.kind.get_ref() != "gravity")
+                        .position(|l| !matches!(l.kind.get_ref().as_str(), "gravity" | "body-force"))
                         .map(|i| ("load", spec.load[i].kind.span()))
                 });
             if let Some((key, span)) = table {
-                return Err(ck.err(Some(span), key, "this file has no [plate]: only gravity loads apply"));
+                return Err(ck.err(
+                    Some(span),
+                    key,
+                    "this file has no [plate]: only gravity and body-force loads apply",
+                ));
             }
             if let Some(m) = &spec.material {
                 return Err(ck.err(
@@ -623,7 +629,13 @@ impl Scenario {
         let mesh = Mesh::new(lx, ly, nx as usize, ny as usize, placement);
         let supports =
             spec.support.iter().enumerate().map(|(i, s)| support(&ck, &mesh, i, s)).collect::<Result<Vec<_>, _>>()?;
-        let loads = spec.load.iter().enumerate().map(|(i, l)| load(&ck, &mesh, i, l)).collect::<Result<Vec<_>, _>>()?;
+        let loads = spec
+            .load
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| l.kind.get_ref() != "body-force")
+            .map(|(i, l)| load(&ck, &mesh, i, l))
+            .collect::<Result<Vec<_>, _>>()?;
         let analysis = analysis(&ck, &spec.analysis)?;
         if matches!(analysis, Analysis::Static { .. }) && supports.is_empty() {
             return Err(ck.err(
@@ -754,7 +766,8 @@ impl Scenario {
             }
         }
         consistency(&ck, &spec, &mesh, &supports, &analysis, formulation)?;
-        let Parts { bodies, joints, springs } = multibody(&ck, &spec, &mesh, &supports, &analysis, &initial, plate)?;
+        let Parts { bodies, joints, springs, loads: body_loads } =
+            multibody(&ck, &spec, &mesh, &supports, &analysis, &initial, plate)?;
         let output = match &spec.output {
             None => OutputSpec {
                 dir: PathBuf::from("out"),
@@ -815,6 +828,7 @@ impl Scenario {
             bodies,
             joints,
             springs,
+            body_loads,
             source: src.to_string(),
             overrides: overrides.clone(),
             attachments: ck.attachments.into_inner(),
@@ -837,6 +851,7 @@ impl Scenario {
         );
         let mut model = Model::new(mesh, self.material, formulation, self.supports.clone(), &self.loads);
         if !self.bodies.is_empty() || !self.joints.is_empty() || !self.springs.is_empty() {
+            // (Body loads need bodies: the scenario checked that.)
             let bodies: Vec<RigidBody> = self.bodies.iter().map(|b| b.body.clone()).collect();
             let layout = model.layout();
             let joints = self
@@ -854,7 +869,8 @@ impl Scenario {
                 crate::model::Load::Gravity(a) => crate::math::add(&g, a),
                 _ => g,
             });
-            model.multibody = crate::model::Multibody { bodies, joints, springs, gravity };
+            let body_loads = self.body_loads.clone();
+            model.multibody = crate::model::Multibody { bodies, joints, springs, body_loads, gravity };
         }
         model
     }
@@ -931,6 +947,7 @@ struct Parts {
     bodies: Vec<BodyStart>,
     joints: Vec<JointSpec>,
     springs: Vec<SpringSpec>,
+    loads: Vec<BodyLoad>,
 }
 
 /// `[[body]]`, `[[joint]]` and `[[spring]]` (MULTIBODY.md): checked, each joint built once
@@ -945,7 +962,9 @@ fn multibody(
     initial: &InitialVelocity,
     plate: bool,
 ) -> Result<Parts, ScenarioError> {
-    if spec.body.is_empty() && spec.joint.is_empty() && spec.spring.is_empty() {
+    let body_loads: Vec<(usize, &LoadSpec)> =
+        spec.load.iter().enumerate().filter(|(_, l)| l.kind.get_ref() == "body-force").collect();
+    if spec.body.is_empty() && spec.joint.is_empty() && spec.spring.is_empty() && body_loads.is_empty() {
         return Ok(Parts::default());
     }
     match analysis {
@@ -1161,7 +1180,48 @@ fn multibody(
         LinearSpring::new(ss.clone(), &layout, &z0).map_err(|m| ck.err(Some(t.name.span()), &key, m))?;
         springs.push(ss);
     }
-    Ok(Parts { bodies, joints, springs })
+    let mut loads = Vec::new();
+    for (i, l) in body_loads {
+        loads.push(body_load(ck, i, l, &bodies)?);
+    }
+    Ok(Parts { bodies, joints, springs, loads })
+}
+
+/// A `[[load]] kind = "body-force"` (MULTIBODY.md).
+fn body_load(ck: &Checker, i: usize, l: &LoadSpec, bodies: &[BodyStart]) -> Result<BodyLoad, ScenarioError> {
+    let key = format!("load[{i}]");
+    let other = [
+        ("acceleration", l.acceleration.as_ref().map(|v| v.span())),
+        ("value", l.value.as_ref().map(|v| v.span())),
+        ("follower", l.follower.as_ref().map(|v| v.span())),
+        ("point", l.point.as_ref().map(|v| v.span())),
+        ("edge", l.edge.as_ref().map(|v| v.span())),
+        ("force_per_length", l.force_per_length.as_ref().map(|v| v.span())),
+        ("moment_per_length", l.moment_per_length.as_ref().map(|v| v.span())),
+    ];
+    ck.forbid(&other, &key, "body-force")?;
+    let b = ck.require(&l.body, Some(l.kind.span()), &format!("{key}.body"), "body-force")?;
+    let body = bodies
+        .iter()
+        .position(|o| o.body.name == *b.get_ref())
+        .ok_or_else(|| ck.err(Some(b.span()), &format!("{key}.body"), format!("unknown body '{}'", b.get_ref())))?;
+    if l.force.is_none() && l.torque.is_none() {
+        return Err(ck.err(
+            Some(l.kind.span()),
+            &key,
+            "a body-force load needs force = [...] [N], torque = [...] [N m] or both",
+        ));
+    }
+    let force = l.force.as_ref().map(|v| ck.finite(v, &format!("{key}.force"))).transpose()?.unwrap_or([0.0; 3]);
+    let torque = l.torque.as_ref().map(|v| ck.finite(v, &format!("{key}.torque"))).transpose()?.unwrap_or([0.0; 3]);
+    let table = match &l.table {
+        None => None,
+        Some(t) => Some(
+            ck.time_table(t.get_ref(), &["t", "fx", "fy", "fz", "mx", "my", "mz"])
+                .map_err(|m| ck.err(Some(t.span()), &format!("{key}.table"), m))?,
+        ),
+    };
+    Ok(BodyLoad { body, force, torque, table })
 }
 
 /// One end of a spring: `{ body, point }` (body axes, default the centre
@@ -1434,6 +1494,9 @@ fn load(ck: &Checker, mesh: &Mesh, i: usize, l: &LoadSpec) -> Result<Load, Scena
         ("edge", l.edge.as_ref().map(|v| v.span())),
         ("force_per_length", l.force_per_length.as_ref().map(|v| v.span())),
         ("moment_per_length", l.moment_per_length.as_ref().map(|v| v.span())),
+        ("body", l.body.as_ref().map(|v| v.span())),
+        ("torque", l.torque.as_ref().map(|v| v.span())),
+        ("table", l.table.as_ref().map(|v| v.span())),
     ];
     let allowed: &[&str] = match kind {
         "gravity" => &["acceleration"],
@@ -1441,13 +1504,13 @@ fn load(ck: &Checker, mesh: &Mesh, i: usize, l: &LoadSpec) -> Result<Load, Scena
         "point" => &["point", "force"],
         "edge-force" => &["edge", "force_per_length"],
         "edge-moment" => &["edge", "moment_per_length"],
-        other => {
-            return Err(ck.err(
-                Some(l.kind.span()),
-                &format!("{key}.kind"),
-                format!("unknown load kind '{other}'; expected gravity, pressure, point, edge-force or edge-moment"),
-            ))
-        }
+        other => return Err(ck.err(
+            Some(l.kind.span()),
+            &format!("{key}.kind"),
+            format!(
+                "unknown load kind '{other}'; expected gravity, pressure, point, edge-force, edge-moment or body-force"
+            ),
+        )),
     };
     let extra: Vec<_> = all.iter().filter(|(n, _)| !allowed.contains(n)).cloned().collect();
     ck.forbid(&extra, &key, kind)?;

@@ -219,8 +219,14 @@ pub struct SupportSpec {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LoadSpec {
-    /// `"gravity" | "pressure" | "point" | "edge-force" | "edge-moment"`
+    /// `"gravity" | "pressure" | "point" | "edge-force" | "edge-moment" | "body-force"`
     pub kind: Spanned<String>,
+    /// body-force: the body's name
+    pub body: Option<Spanned<String>>,
+    /// body-force: torque, global components [N m]
+    pub torque: Option<Spanned<[f64; 3]>>,
+    /// body-force: CSV `t,fx,fy,fz,mx,my,mz` of factors on the components
+    pub table: Option<Spanned<String>>,
     /// gravity [m/s^2]
     pub acceleration: Option<Spanned<[f64; 3]>>,
     /// pressure [Pa]

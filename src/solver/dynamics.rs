@@ -360,6 +360,8 @@ pub struct System<'a> {
     /// The system's absolute coordinates at the reference (`z = reference
     /// + x`; empty without bodies, joints and springs).
     reference: Vec<f64>,
+    /// The time of the last force evaluation [s].
+    time: f64,
     /// The step's starting state, for the position projection.
     x_start: Vec<f64>,
     /// Absolute coordinates and a gradient, for the springs.
@@ -468,6 +470,7 @@ impl<'a> System<'a> {
             constraints,
             joint_ranges,
             reference,
+            time: 0.0,
             x_start: Vec::new(),
             z: Vec::new(),
             grad: Vec::new(),
@@ -479,12 +482,33 @@ impl<'a> System<'a> {
         self.model.n_system()
     }
 
-    /// The free force `r(x, v)` into `out`, with the elastic energy at `x`
-    /// and the powers of damping and of the follower loads.
-    pub fn force(&mut self, x: &[f64], v: &[f64], out: &mut [f64]) -> ForceInfo {
+    /// The free force `r(t, x, v)` into `out`, with the elastic energy at
+    /// `x` and the powers of damping and of the follower loads (the body
+    /// loads' among them). Only body loads with a table depend on `t` [s].
+    pub fn force(&mut self, t: f64, x: &[f64], v: &[f64], out: &mut [f64]) -> ForceInfo {
+        self.time = t;
         let mut info = self.plate_and_body_force(x, v, out);
         info.damping_power += self.springs(x, v, out);
+        info.load_power += self.body_loads(t, x, v, out);
         info
+    }
+
+    /// Add the body loads' generalized forces at time `t` to `out`;
+    /// returns their power [W].
+    fn body_loads(&mut self, t: f64, x: &[f64], v: &[f64], out: &mut [f64]) -> f64 {
+        let nf = self.nf;
+        let mut power = 0.0;
+        for l in &self.model.multibody.body_loads {
+            let r = nf + 12 * l.body..nf + 12 * (l.body + 1);
+            let q: [f64; 12] = std::array::from_fn(|i| self.reference[r.start + i] + x[r.start + i]);
+            let mut f = [0.0; 12];
+            l.add_force(t, &q, &mut f);
+            for ((o, fi), vi) in out[r.clone()].iter_mut().zip(&f).zip(&v[r.clone()]) {
+                *o += fi;
+                power += fi * vi;
+            }
+        }
+        power
     }
 
     /// [`System::force`] without the joints' springs.
@@ -845,7 +869,8 @@ impl<'a> System<'a> {
     }
 
     fn power_iterations(&mut self, p: &mut PowerIteration, x: &[f64], v: &[f64], iterations: usize) -> Option<f64> {
-        self.force(x, v, &mut p.r0);
+        let t = self.time;
+        self.force(t, x, v, &mut p.r0);
         let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-3);
         let mut lambda = None;
         for _ in 0..iterations {
@@ -857,7 +882,7 @@ impl<'a> System<'a> {
             for ((xp, xi), yi) in p.xp.iter_mut().zip(x).zip(&p.y) {
                 *xp = xi + eps * yi;
             }
-            self.force(&p.xp, v, &mut p.ky);
+            self.force(t, &p.xp, v, &mut p.ky);
             for (k, r) in p.ky.iter_mut().zip(&p.r0) {
                 *k = -(*k - r) / eps;
             }

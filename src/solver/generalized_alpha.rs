@@ -448,7 +448,7 @@ impl Stepper<'_, '_> {
         for it in 0..=self.opts.max_iterations {
             self.predict(h, acc1, a1, x1, v1);
             let clock = Instant::now();
-            let info = self.sys.force(x1, v1, r);
+            let info = self.sys.force(t1, x1, v1, r);
             self.stats.timings.force_s += clock.elapsed().as_secs_f64();
             self.sys.mul_mass(acc1, ma);
             let cons = self.sys.constraints.as_mut().expect("constrained");
@@ -564,7 +564,7 @@ impl Stepper<'_, '_> {
                 mode = Matrix::Direct;
             }
             let clock = Instant::now();
-            let info = self.sys.force(x1, v1, r);
+            let info = self.sys.force(self.time + h, x1, v1, r);
             self.stats.timings.force_s += clock.elapsed().as_secs_f64();
             self.sys.mul_mass(acc1, ma);
             // The force scale: the largest elastic or external force, not
@@ -933,7 +933,7 @@ pub fn integrate_from(
         None => {
             let mut acc = vec![0.0; n];
             st.stats.initial_projection = st.sys.start_velocities(x, v).map_err(DynamicError::Options)?;
-            let info = st.sys.force(x, v, &mut acc);
+            let info = st.sys.force(0.0, x, v, &mut acc);
             (st.elastic, st.power, st.load_power) = (info.elastic, info.damping_power, info.load_power);
             let f = acc.clone();
             st.sys.solve_mass(&mut acc).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;

@@ -349,7 +349,7 @@ pub fn integrate_from(
             stats.dt = h;
             let mut a = vec![0.0; n];
             stats.initial_projection = sys.start_velocities(x, v).map_err(DynamicError::Options)?;
-            let elastic = sys.force(x, v, &mut r).elastic;
+            let elastic = sys.force(0.0, x, v, &mut r).elastic;
             a.copy_from_slice(&r);
             sys.solve_mass(&mut a).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
             sys.start_multipliers(x, v, &a).map_err(DynamicError::Options)?;
@@ -390,7 +390,7 @@ pub fn integrate_from(
         }
         let t1 = if landed { target } else { t + hs };
         sys.project_positions(x, v, hs, t, t1).map_err(|why| DynamicError::Diverged { t: t1, why })?;
-        let info = sys.force(x, v, &mut r);
+        let info = sys.force(t1, x, v, &mut r);
         e.dissipated += hs * info.damping_power;
         e.external_work += hs * info.load_power;
         t = if landed { target } else { t + hs };
