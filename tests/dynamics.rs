@@ -25,7 +25,7 @@ struct Recorder<'a> {
 
 impl Observer for Recorder<'_> {
     fn output(&mut self, t: f64, x: &[f64], _v: &[f64], e: &Energies) -> Result<(), String> {
-        let r = read_sensors(self.model, self.sensors, &self.model.expand(x));
+        let r = read_sensors(self.model, self.sensors, &self.model.expand(x), &[]);
         self.trace.t.push(t);
         self.trace.pos.push(r.values().next().unwrap().position);
         self.trace.energy.push(*e);
@@ -333,7 +333,7 @@ fn a_damped_dynamic_run_of_s1_settles_onto_the_static_solution() {
     let statics = Scenario::parse(src, "s1").unwrap();
     let model = statics.build_model();
     let sol = solve(&model, &StaticOptions { load_steps: 1, ..Default::default() }).unwrap();
-    let w_static = read_sensors(&model, &statics.sensors, &sol.steps[0].u)["centre"].displacement[2];
+    let w_static = read_sensors(&model, &statics.sensors, &sol.steps[0].u, &[])["centre"].displacement[2];
     for (alpha, beta) in [(150.0, 0.0), (0.0, 1e-3)] {
         let dynamic = src
             .replace(

@@ -1017,3 +1017,41 @@ fn bad_body_loads_are_named_with_their_line() {
         assert!(at >= line && at <= line + 5, "{load}: line {at}, the table starts at {line}: {e}");
     }
 }
+
+#[test]
+fn a_sensor_on_a_body_follows_its_point() {
+    // MB1's pendulum with a sensor at the body point (0.05, 0, 0), body axes:
+    // it reads the centre plus 0.05 times the first body axis, the axis
+    // taken from the quaternion of bodies.csv.
+    let src = pendulum_with(
+        "[[joint]]\nname = \"pivot\"\nkind = \"spherical\"\na = { body = \"bob\" }\nat = [0.0, 0.0, 0.0]\n\n\
+         [[sensor]]\nname = \"rim\"\nbody = \"bob\"\npoint = [0.05, 0.0, 0.0]\n\n[output]\ndir = \"OUT\"\nevery = 1.0e-3",
+    )
+    .replace("t_end = 0.01", "t_end = 0.3");
+    let dir = out_dir("body-sensor");
+    run_file(&src, &dir);
+    let sensors = common::csv_rows(&dir.join("sensors.csv"), "t,rim.x,rim.y,rim.z");
+    let bodies = common::csv_rows(
+        &dir.join("bodies.csv"),
+        "t,bob.x,bob.y,bob.z,bob.qw,bob.qx,bob.qy,bob.qz,bob.wx,bob.wy,bob.wz",
+    );
+    assert_eq!(sensors.len(), bodies.len());
+    let mut moved = 0.0f64;
+    for (s, b) in sensors.iter().zip(&bodies) {
+        let (w, x, y, z) = (b[4], b[5], b[6], b[7]);
+        // The first column of the rotation matrix of (w, x, y, z).
+        let e1 = [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)];
+        for c in 0..3 {
+            assert!((s[1 + c] - (b[1 + c] + 0.05 * e1[c])).abs() < 1e-12, "t = {}: {s:?} against {b:?}", s[0]);
+        }
+        moved = moved.max((s[3] - sensors[0][3]).abs());
+    }
+    assert!(moved > 0.1, "the pendulum swings: {moved}");
+    // A sensor that names an unknown body, or none in a file without a plate.
+    let bad = src.replace("body = \"bob\"\npoint = [0.05", "body = \"rob\"\npoint = [0.05");
+    let e = Scenario::parse(&bad, "case.toml").expect_err("unknown body");
+    assert!(e.key == "sensor[0].body" && e.message.contains("unknown body 'rob'"), "{e}");
+    let bad = src.replace("body = \"bob\"\npoint = [0.05, 0.0, 0.0]", "point = [0.05, 0.0]");
+    let e = Scenario::parse(&bad, "case.toml").expect_err("no plate");
+    assert!(e.key == "sensor[0]" && e.message.contains("no [plate]"), "{e}");
+}

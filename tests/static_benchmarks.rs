@@ -31,7 +31,7 @@ fn run_with(
     let d = sol
         .steps
         .iter()
-        .map(|st| read_sensors(&model, &s.sensors, &st.u).into_values().next().unwrap().displacement)
+        .map(|st| read_sensors(&model, &s.sensors, &st.u, &[]).into_values().next().unwrap().displacement)
         .collect();
     (s, d)
 }
@@ -140,7 +140,7 @@ fn cut_back_recovers_a_load_step_too_large_for_newton() {
     let model = s.build_model();
     let sol = solve(&model, &StaticOptions { load_steps: 1, max_iterations: 15, ..Default::default() }).unwrap();
     assert!(sol.cutbacks > 0, "expected cut-backs");
-    let d = read_sensors(&model, &s.sensors, &sol.steps[0].u).into_values().next().unwrap().displacement;
+    let d = read_sensors(&model, &s.sensors, &sol.steps[0].u, &[]).into_values().next().unwrap().displacement;
     let gap = ((s.size.0 + d[0]).powi(2) + d[2].powi(2)).sqrt();
     println!("S5 in one step: {} cut-backs, tip {gap:.2e} m from the clamp", sol.cutbacks);
     assert!(gap < 0.01 * s.size.0);

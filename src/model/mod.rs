@@ -80,6 +80,18 @@ pub struct Model {
     pub multibody: Multibody,
 }
 
+/// A point of the system, as a spring's end or a sensor names it
+/// (MULTIBODY.md).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Anchor {
+    /// Body `index`'s point with body coordinates `point` [m].
+    Body(usize, crate::math::Vec3),
+    /// The plate's material point `(X, Y)` [m].
+    PlatePoint(f64, f64),
+    /// A ground point [m].
+    Ground(crate::math::Vec3),
+}
+
 /// Rigid bodies and the joints between them, the plate and the ground
 /// (MULTIBODY.md). Their coordinates follow the plate's free ones in the
 /// solvers' vectors, 12 per body ([`body`]).

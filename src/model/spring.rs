@@ -16,18 +16,8 @@
 //! zero there (the scenario refuses ends that meet at t = 0).
 
 use super::joint::{rate, value, AffineVec, Layout};
+use super::Anchor;
 use crate::math::{dot, norm, sub, Vec3};
-
-/// One end of a spring, as given.
-#[derive(Clone, Debug, PartialEq)]
-pub enum SpringEnd {
-    /// Body `index`'s point with body coordinates `point` [m].
-    Body(usize, Vec3),
-    /// The plate's material point `(X, Y)` [m].
-    PlatePoint(f64, f64),
-    /// A ground point [m].
-    Ground(Vec3),
-}
 
 /// A spring as given in the scenario.
 #[derive(Clone, Debug, PartialEq)]
@@ -35,9 +25,9 @@ pub struct SpringSpec {
     /// Its name.
     pub name: String,
     /// End a.
-    pub a: SpringEnd,
+    pub a: Anchor,
     /// End b.
-    pub b: SpringEnd,
+    pub b: Anchor,
     /// `k` [N/m].
     pub stiffness: f64,
     /// `c` [N s/m].
@@ -73,13 +63,13 @@ impl LinearSpring {
     /// coordinates `z0`; an error if an end is off the plate or the ends
     /// meet at t = 0.
     pub fn new(spec: SpringSpec, layout: &Layout, z0: &[f64]) -> Result<Self, String> {
-        let end = |e: &SpringEnd, which: &str| -> Result<AffineVec, String> {
+        let end = |e: &Anchor, which: &str| -> Result<AffineVec, String> {
             match e {
-                SpringEnd::Body(b, x) => Ok(layout.body_point(*b, x)),
-                SpringEnd::PlatePoint(x, y) => {
+                Anchor::Body(b, x) => Ok(layout.body_point(*b, x)),
+                Anchor::PlatePoint(x, y) => {
                     layout.plate_point(*x, *y).ok_or_else(|| format!("end {which}: ({x}, {y}) is off the plate"))
                 }
-                SpringEnd::Ground(p) => Ok(super::joint::fixed_vector(p)),
+                Anchor::Ground(p) => Ok(super::joint::fixed_vector(p)),
             }
         };
         let (a, b) = (end(&spec.a, "a")?, end(&spec.b, "b")?);
@@ -156,8 +146,8 @@ mod tests {
         let z0 = reference(&layout, &[body]);
         let spec = SpringSpec {
             name: "s".into(),
-            a: SpringEnd::Body(0, [0.05, -0.02, 0.01]),
-            b: SpringEnd::PlatePoint(0.17, 0.11),
+            a: Anchor::Body(0, [0.05, -0.02, 0.01]),
+            b: Anchor::PlatePoint(0.17, 0.11),
             stiffness: 250.0,
             damping: 0.0,
             length: Some(0.2),
@@ -199,8 +189,8 @@ mod tests {
         let z0 = reference(&layout, &[]);
         let spec = SpringSpec {
             name: "s".into(),
-            a: SpringEnd::PlatePoint(0.1, 0.1),
-            b: SpringEnd::Ground([0.1, 0.1, 0.0]),
+            a: Anchor::PlatePoint(0.1, 0.1),
+            b: Anchor::Ground([0.1, 0.1, 0.0]),
             stiffness: 1.0,
             damping: 0.0,
             length: None,

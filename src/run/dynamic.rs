@@ -203,7 +203,7 @@ impl Observer for Recorder<'_> {
             return Err(diverged("the state holds non-finite values (NaN or Inf)".into()));
         }
         let u = self.model.expand(x);
-        let readings = read_sensors(self.model, self.sensors, &u);
+        let readings = read_sensors(self.model, self.sensors, &u, &x[self.model.n_free()..]);
         let mut row = vec![t];
         for s in self.sensors {
             row.extend_from_slice(&readings[&s.name].position);

@@ -9,7 +9,7 @@
 
 use crate::model::body::RigidBody;
 use crate::model::range::{StrainExtremes, StrainProbe};
-use crate::model::Model;
+use crate::model::{Anchor, Model};
 use crate::output::csv::CsvWriter;
 use crate::output::multibody::{BodiesVtk, Momentum, MultibodyProbe, Snapshot};
 use crate::output::vtk::VtkWriter;
@@ -139,15 +139,31 @@ pub struct Outcome {
     pub error: Option<RunError>,
 }
 
-/// Readings of `sensors` at full displacement `u`.
-pub fn read_sensors(model: &Model, sensors: &[Sensor], u: &[f64]) -> SensorReadings {
+/// Readings of `sensors` at the plate's full displacement `u` and the
+/// bodies' displacements `bodies` (12 each, after the plate's free
+/// coordinates in the system's vector; empty without bodies).
+pub fn read_sensors(model: &Model, sensors: &[Sensor], u: &[f64], bodies: &[f64]) -> SensorReadings {
     let q = model.positions(u);
+    let body_point = |b: usize, p: &crate::math::Vec3, moved: bool| {
+        let q0 = &model.multibody.bodies[b].q0;
+        let z: Vec<f64> = (0..12).map(|i| q0[i] + if moved { bodies[12 * b + i] } else { 0.0 }).collect();
+        let mut r = RigidBody::center(&z);
+        for (i, pi) in p.iter().enumerate() {
+            r = crate::math::add(&r, &crate::math::scale(*pi, &RigidBody::axis(&z, i)));
+        }
+        r
+    };
     sensors
         .iter()
         .map(|s| {
-            let (x, y) = s.point;
-            let r = model.mesh.field(&q, x, y).map(|f| f.r).unwrap_or([f64::NAN; 3]);
-            let r0 = model.mesh.placement.position(x, y);
+            let (r, r0) = match &s.at {
+                Anchor::PlatePoint(x, y) => (
+                    model.mesh.field(&q, *x, *y).map(|f| f.r).unwrap_or([f64::NAN; 3]),
+                    model.mesh.placement.position(*x, *y),
+                ),
+                Anchor::Body(b, p) => (body_point(*b, p, true), body_point(*b, p, false)),
+                Anchor::Ground(p) => (*p, *p),
+            };
             let value = SensorValue { position: r, displacement: [r[0] - r0[0], r[1] - r0[1], r[2] - r0[2]] };
             (s.name.clone(), value)
         })
@@ -371,7 +387,7 @@ fn static_run(scenario: &Scenario, model: &Model, sopts: &StaticOptions, summary
         .map(|s| LoadStepSummary {
             factor: s.factor,
             iterations: s.iterations,
-            sensors: read_sensors(model, &scenario.sensors, &s.u),
+            sensors: read_sensors(model, &scenario.sensors, &s.u, &[]),
         })
         .collect();
     let probe = StrainProbe::new(&model.mesh, model.material.thickness);

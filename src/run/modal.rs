@@ -29,7 +29,7 @@ pub(super) fn modal_run(
         About::Reference => (vec![0.0; model.mesh.n_coords()], 0.0),
         About::Static => (crate::solver::modal::static_state(model, sopts).map_err(|e| e.to_string())?, 1.0),
     };
-    summary.sensors = read_sensors(model, &scenario.sensors, &u);
+    summary.sensors = read_sensors(model, &scenario.sensors, &u, &[]);
     if !all_finite(&summary.sensors) {
         return Err("the static state holds non-finite values".to_string());
     }

@@ -13,9 +13,9 @@ use crate::formulation::{Continuum, FormulationKind, Material};
 use crate::mesh::{Edge, Mesh, Placement};
 use crate::model::body::{inertia_tensor, BodyError, BodyLoad, RigidBody};
 use crate::model::joint::{DriveLaw, Joint, JointKind, JointSpec, Layout, Side, TorsionSpring};
-use crate::model::spring::{LinearSpring, SpringEnd, SpringSpec};
+use crate::model::spring::{LinearSpring, SpringSpec};
 use crate::model::table::TimeTable;
-use crate::model::{Load, Model, Slot, Support};
+use crate::model::{Anchor, Load, Model, Slot, Support};
 use crate::output::vtk::Precision;
 use crate::solver::modal::{About, Method, DENSE_MAX};
 use schema::{AnalysisSpec, FileSpec, LoadSpec, PointSpec, SideSpec, SupportSpec};
@@ -126,13 +126,14 @@ pub struct OutputSpec {
     pub checkpoint_every: Option<f64>,
 }
 
-/// A named sensor at a material point.
+/// A named sensor at a plate's material point or a body point.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sensor {
     /// Name, unique within the scenario.
     pub name: String,
-    /// Material coordinates `(X, Y)` [m].
-    pub point: (f64, f64),
+    /// Where: a plate's material point `(X, Y)` or a body point in body
+    /// axes [m] (never the ground).
+    pub at: Anchor,
 }
 
 /// The initial velocity field: `v = velocity + angular_velocity x (R - center)`.
@@ -486,19 +487,22 @@ impl Scenario {
             let table = spec
                 .support
                 .first()
-                .map(|s| ("support[0]", s.kind.span()))
-                .or_else(|| spec.sensor.first().map(|s| ("sensor[0]", s.name.span())))
+                .map(|s| ("support[0]".to_string(), s.kind.span()))
+                .or_else(|| {
+                    let i = spec.sensor.iter().position(|s| s.body.is_none())?;
+                    Some((format!("sensor[{i}]"), spec.sensor[i].name.span()))
+                })
                 .or_else(|| {
                     spec.load
                         .iter()
                         .position(|l| !matches!(l.kind.get_ref().as_str(), "gravity" | "body-force"))
-                        .map(|i| ("load", spec.load[i].kind.span()))
+                        .map(|i| (format!("load[{i}]"), spec.load[i].kind.span()))
                 });
             if let Some((key, span)) = table {
                 return Err(ck.err(
                     Some(span),
-                    key,
-                    "this file has no [plate]: only gravity and body-force loads apply",
+                    &key,
+                    "this file has no [plate]: only gravity and body-force loads, and sensors on bodies, apply",
                 ));
             }
             if let Some(m) = &spec.material {
@@ -644,16 +648,6 @@ impl Scenario {
                 "a static analysis needs at least one [[support]]: an unsupported plate has no equilibrium",
             ));
         }
-        let mut sensors: Vec<Sensor> = Vec::new();
-        for (i, s) in spec.sensor.iter().enumerate() {
-            let key = format!("sensor[{i}]");
-            let name = ck.column_name(&s.name, &key, "sensor", |n| sensors.iter().any(|o| o.name == n))?;
-            let [x, y] = ck.finite(&s.point, &format!("{key}.point"))?;
-            if !mesh.contains(x, y) {
-                return Err(ck.err(Some(s.point.span()), &format!("{key}.point"), off_plate(x, y, lx, ly)));
-            }
-            sensors.push(Sensor { name, point: (x, y) });
-        }
         let initial = match &spec.initial {
             None => InitialVelocity { center: origin, ..Default::default() },
             Some(i) => {
@@ -768,6 +762,23 @@ impl Scenario {
         consistency(&ck, &spec, &mesh, &supports, &analysis, formulation)?;
         let Parts { bodies, joints, springs, loads: body_loads } =
             multibody(&ck, &spec, &mesh, &supports, &analysis, &initial, plate)?;
+        let mut sensors: Vec<Sensor> = Vec::new();
+        for (i, s) in spec.sensor.iter().enumerate() {
+            let key = format!("sensor[{i}]");
+            let name = ck.column_name(&s.name, &key, "sensor", |n| sensors.iter().any(|o| o.name == n))?;
+            let end = PointSpec { plate: s.plate.clone(), body: s.body.clone(), point: Some(s.point.clone()) };
+            let end = Spanned::new(s.name.span(), end);
+            // (A file without a plate has no plate sensor: checked above.)
+            let at = match (&s.body, &s.plate) {
+                (None, None) => {
+                    let end =
+                        PointSpec { plate: Some(Spanned::new(s.name.span(), "plate".to_string())), ..end.into_inner() };
+                    point_end(&ck, &Spanned::new(s.name.span(), end), &key, &bodies, &mesh, plate)?
+                }
+                _ => point_end(&ck, &end, &key, &bodies, &mesh, plate)?,
+            };
+            sensors.push(Sensor { name, at });
+        }
         let output = match &spec.output {
             None => OutputSpec {
                 dir: PathBuf::from("out"),
@@ -1158,7 +1169,7 @@ fn multibody(
         let a = point_end(ck, &t.a, &format!("{key}.a"), &bodies, mesh, plate)?;
         let b = match (&t.b, &t.at) {
             (Some(b), None) => point_end(ck, b, &format!("{key}.b"), &bodies, mesh, plate)?,
-            (None, Some(at)) => SpringEnd::Ground(ck.finite(at, &format!("{key}.at"))?),
+            (None, Some(at)) => Anchor::Ground(ck.finite(at, &format!("{key}.at"))?),
             (Some(b), Some(_)) => {
                 return Err(ck.err(Some(b.span()), &key, "give end b or the ground point `at`, not both"))
             }
@@ -1224,8 +1235,8 @@ fn body_load(ck: &Checker, i: usize, l: &LoadSpec, bodies: &[BodyStart]) -> Resu
     Ok(BodyLoad { body, force, torque, table })
 }
 
-/// One end of a spring: `{ body, point }` (body axes, default the centre
-/// of mass) or `{ plate, point = [X, Y] }` (MULTIBODY.md).
+/// A spring's end or a sensor's point: `{ body, point }` (body axes,
+/// default the centre of mass) or `{ plate, point = [X, Y] }` (MULTIBODY.md).
 fn point_end(
     ck: &Checker,
     s: &Spanned<PointSpec>,
@@ -1233,7 +1244,7 @@ fn point_end(
     bodies: &[BodyStart],
     mesh: &Mesh,
     plate: bool,
-) -> Result<SpringEnd, ScenarioError> {
+) -> Result<Anchor, ScenarioError> {
     let v = s.get_ref();
     let point = |n: usize| -> Result<Option<Vec<f64>>, ScenarioError> {
         let Some(p) = &v.point else { return Ok(None) };
@@ -1254,7 +1265,7 @@ fn point_end(
                 ck.err(Some(b.span()), &format!("{k}.body"), format!("unknown body '{}'", b.get_ref()))
             })?;
             let x = point(3)?.map_or([0.0; 3], |p| [p[0], p[1], p[2]]);
-            Ok(SpringEnd::Body(index, x))
+            Ok(Anchor::Body(index, x))
         }
         (None, Some(p)) => {
             if !plate {
@@ -1274,7 +1285,7 @@ fn point_end(
                 let span = v.point.as_ref().map(|p| p.span());
                 return Err(ck.err(span, &format!("{k}.point"), off_plate(x, y, mesh.lx, mesh.ly)));
             }
-            Ok(SpringEnd::PlatePoint(x, y))
+            Ok(Anchor::PlatePoint(x, y))
         }
         _ => Err(ck.err(
             Some(s.span()),
@@ -1504,13 +1515,15 @@ fn load(ck: &Checker, mesh: &Mesh, i: usize, l: &LoadSpec) -> Result<Load, Scena
         "point" => &["point", "force"],
         "edge-force" => &["edge", "force_per_length"],
         "edge-moment" => &["edge", "moment_per_length"],
-        other => return Err(ck.err(
-            Some(l.kind.span()),
-            &format!("{key}.kind"),
-            format!(
+        other => {
+            return Err(ck.err(
+                Some(l.kind.span()),
+                &format!("{key}.kind"),
+                format!(
                 "unknown load kind '{other}'; expected gravity, pressure, point, edge-force, edge-moment or body-force"
             ),
-        )),
+            ))
+        }
     };
     let extra: Vec<_> = all.iter().filter(|(n, _)| !allowed.contains(n)).cloned().collect();
     ck.forbid(&extra, &key, kind)?;

@@ -64,7 +64,7 @@ pub struct SpringTable {
 
 /// A point of a spring or sensor: `{ body, point = [x, y, z] }` (body
 /// axes; left out: the centre of mass) or `{ plate, point = [X, Y] }`.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PointSpec {
     /// plate name
@@ -315,8 +315,12 @@ pub struct AnalysisSpec {
 pub struct SensorSpec {
     /// unique name
     pub name: Spanned<String>,
-    /// material coordinates [m]
-    pub point: Spanned<[f64; 2]>,
+    /// material coordinates [X, Y] on a plate, or [x, y, z] in body axes [m]
+    pub point: Spanned<Vec<f64>>,
+    /// the plate (with one plate it may be left out)
+    pub plate: Option<Spanned<String>>,
+    /// the body (MULTIBODY.md)
+    pub body: Option<Spanned<String>>,
 }
 
 /// `[output]`

@@ -54,7 +54,7 @@ pub fn solve_static(
         .steps
         .iter()
         .map(|st| {
-            read_sensors(&model, &s.sensors, &st.u)
+            read_sensors(&model, &s.sensors, &st.u, &[])
                 .into_values()
                 .next()
                 .map(|v| v.displacement)

@@ -695,7 +695,7 @@ impl Dynamic {
             verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut track)
         }
         .map_err(|e| e.to_string())?;
-        let corner = read_sensors(&model, &s.sensors, &model.expand(&track.last_x))
+        let corner = read_sensors(&model, &s.sensors, &model.expand(&track.last_x), &[])
             .into_values()
             .next()
             .map_or([f64::NAN; 3], |r| r.position);
