@@ -114,6 +114,73 @@ impl Multibody {
     pub fn is_empty(&self) -> bool {
         self.bodies.is_empty() && self.joints.is_empty() && self.springs.is_empty()
     }
+
+    /// Add to `out` the generalized forces at time `t` [s] of the torsion
+    /// springs and dampers ([`joint::TorsionSpring`]), the linear
+    /// spring-dampers ([`spring`]) and `factor` times the body loads
+    /// ([`body::BodyLoad`]), at the absolute coordinates `z` and their rates
+    /// `zdot` (the bodies' from index `nf`); `grad` is work space. Returns
+    /// the power the dampers dissipate and the power of the body loads [W].
+    #[allow(clippy::too_many_arguments)]
+    pub fn add_forces(
+        &self,
+        nf: usize,
+        t: f64,
+        factor: f64,
+        z: &[f64],
+        zdot: &[f64],
+        out: &mut [f64],
+        grad: &mut Vec<(usize, f64)>,
+    ) -> (f64, f64) {
+        let mut dissipated = 0.0;
+        for j in self.joints.iter().filter(|j| j.spec.spring.is_some()) {
+            let tau = j.spring_moment(z, zdot);
+            grad.clear();
+            if j.angle_gradient(z, grad).is_some() {
+                for &(i, g) in grad.iter() {
+                    out[i] += tau * g;
+                }
+                let sp = j.spec.spring.expect("filtered");
+                let rate = j.angle(z, zdot).map_or(0.0, |a| a.1);
+                dissipated += sp.damping * rate * rate;
+            }
+        }
+        for s in &self.springs {
+            dissipated += s.add_force(z, zdot, out);
+        }
+        let mut load_power = 0.0;
+        for l in &self.body_loads {
+            let r = nf + body::BODY_COORDS * l.body..nf + body::BODY_COORDS * (l.body + 1);
+            let mut f = [0.0; body::BODY_COORDS];
+            l.add_force(t, &z[r.clone()], &mut f);
+            for ((o, fi), vi) in out[r.clone()].iter_mut().zip(&f).zip(&zdot[r.clone()]) {
+                *o += factor * fi;
+                load_power += factor * fi * vi;
+            }
+        }
+        (dissipated, load_power)
+    }
+
+    /// The springs' potential at the absolute coordinates `z` [J] (torsion
+    /// and linear).
+    pub fn spring_potential(&self, z: &[f64]) -> f64 {
+        let zero = vec![0.0; z.len()];
+        let torsion: f64 = self
+            .joints
+            .iter()
+            .filter_map(|j| {
+                let sp = j.spec.spring?;
+                let (theta, _) = j.angle(z, &zero)?;
+                Some(0.5 * sp.stiffness * (theta - sp.angle0).powi(2))
+            })
+            .sum();
+        torsion + self.springs.iter().map(|s| s.potential(z)).sum::<f64>()
+    }
+
+    /// `true` if [`Multibody::add_forces`] adds anything.
+    pub fn has_forces(&self) -> bool {
+        !self.springs.is_empty() || !self.body_loads.is_empty() || self.joints.iter().any(|j| j.spec.spring.is_some())
+    }
 }
 
 impl Model {

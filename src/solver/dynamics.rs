@@ -488,30 +488,18 @@ impl<'a> System<'a> {
     pub fn force(&mut self, t: f64, x: &[f64], v: &[f64], out: &mut [f64]) -> ForceInfo {
         self.time = t;
         let mut info = self.plate_and_body_force(x, v, out);
-        info.damping_power += self.springs(x, v, out);
-        info.load_power += self.body_loads(t, x, v, out);
+        let mb = &self.model.multibody;
+        if mb.has_forces() {
+            self.z.clear();
+            self.z.extend(self.reference.iter().zip(x).map(|(r, xi)| r + xi));
+            let (dissipated, load_power) = mb.add_forces(self.nf, t, 1.0, &self.z, v, out, &mut self.grad);
+            info.damping_power += dissipated;
+            info.load_power += load_power;
+        }
         info
     }
 
-    /// Add the body loads' generalized forces at time `t` to `out`;
-    /// returns their power [W].
-    fn body_loads(&mut self, t: f64, x: &[f64], v: &[f64], out: &mut [f64]) -> f64 {
-        let nf = self.nf;
-        let mut power = 0.0;
-        for l in &self.model.multibody.body_loads {
-            let r = nf + 12 * l.body..nf + 12 * (l.body + 1);
-            let q: [f64; 12] = std::array::from_fn(|i| self.reference[r.start + i] + x[r.start + i]);
-            let mut f = [0.0; 12];
-            l.add_force(t, &q, &mut f);
-            for ((o, fi), vi) in out[r.clone()].iter_mut().zip(&f).zip(&v[r.clone()]) {
-                *o += fi;
-                power += fi * vi;
-            }
-        }
-        power
-    }
-
-    /// [`System::force`] without the joints' springs.
+    /// [`System::force`] without the springs and the body loads.
     fn plate_and_body_force(&mut self, x: &[f64], v: &[f64], out: &mut [f64]) -> ForceInfo {
         let m = self.model;
         let nf = self.nf;
@@ -565,36 +553,6 @@ impl<'a> System<'a> {
         info
     }
 
-    /// Add the generalized forces of the torsion springs and dampers
-    /// ([`crate::model::joint::TorsionSpring`]) and of the linear
-    /// spring-dampers ([`crate::model::spring`]) at `(x, v)` to `out`;
-    /// returns the power the dampers dissipate [W].
-    fn springs(&mut self, x: &[f64], v: &[f64], out: &mut [f64]) -> f64 {
-        let mb = &self.model.multibody;
-        if mb.springs.is_empty() && !mb.joints.iter().any(|j| j.spec.spring.is_some()) {
-            return 0.0;
-        }
-        self.z.clear();
-        self.z.extend(self.reference.iter().zip(x).map(|(r, xi)| r + xi));
-        let mut power = 0.0;
-        for j in mb.joints.iter().filter(|j| j.spec.spring.is_some()) {
-            let tau = j.spring_moment(&self.z, v);
-            self.grad.clear();
-            if j.angle_gradient(&self.z, &mut self.grad).is_some() {
-                for &(i, g) in &self.grad {
-                    out[i] += tau * g;
-                }
-                let sp = j.spec.spring.expect("filtered");
-                let rate = j.angle(&self.z, v).map_or(0.0, |a| a.1);
-                power += sp.damping * rate * rate;
-            }
-        }
-        for s in &mb.springs {
-            power += s.add_force(&self.z, v, out);
-        }
-        power
-    }
-
     /// The springs' potential at `x` [J] (torsion and linear).
     fn spring_potential(&mut self, x: &[f64]) -> f64 {
         if self.reference.is_empty() {
@@ -602,19 +560,7 @@ impl<'a> System<'a> {
         }
         self.z.clear();
         self.z.extend(self.reference.iter().zip(x).map(|(r, xi)| r + xi));
-        let zero = vec![0.0; x.len()];
-        let z = &self.z;
-        let mb = &self.model.multibody;
-        let torsion: f64 = mb
-            .joints
-            .iter()
-            .filter_map(|j| {
-                let sp = j.spec.spring?;
-                let (theta, _) = j.angle(z, &zero)?;
-                Some(0.5 * sp.stiffness * (theta - sp.angle0).powi(2))
-            })
-            .sum();
-        torsion + mb.springs.iter().map(|s| s.potential(z)).sum::<f64>()
+        self.model.multibody.spring_potential(&self.z)
     }
 
     /// Replace the full velocity `self.v` by its deformation part
