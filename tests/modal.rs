@@ -285,7 +285,7 @@ fn membrane_tension_raises_and_compression_lowers_the_bending_frequencies() {
         let solve = |n_x: f64| {
             let s = Scenario::parse(&prestressed(kind, n, n_x), "prestress.toml").unwrap();
             let model = s.build_model();
-            let u = modal::static_state(&model, &StaticOptions { load_steps: 1, ..Default::default() }).unwrap();
+            let u = modal::static_state(&model, &StaticOptions { load_steps: 1, ..Default::default() }).unwrap().u;
             modal::solve(&model, &u, 1.0, &ModalOptions { modes: 6, ..Default::default() }).unwrap()
         };
         let f0 = solve(0.0).frequencies_hz;
@@ -340,7 +340,7 @@ fn membrane_tension_raises_and_compression_lowers_the_bending_frequencies() {
         .iter()
         .map(|&n| {
             let model = Scenario::parse(&prestressed(kind, n, n_x), "prestress.toml").unwrap().build_model();
-            let u = modal::static_state(&model, &StaticOptions { load_steps: 1, ..Default::default() }).unwrap();
+            let u = modal::static_state(&model, &StaticOptions { load_steps: 1, ..Default::default() }).unwrap().u;
             let sol = modal::solve(&model, &u, 1.0, &ModalOptions { modes: 1, ..Default::default() }).unwrap();
             sol.frequencies_hz[0] / exact - 1.0
         })

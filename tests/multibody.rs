@@ -397,11 +397,13 @@ fn bad_joints_are_named_with_their_line() {
     let flat = pendulum_with("").replace("inertia = [0.01, 0.01, 0.01]", "inertia = [0.01, 0.01, 0.02]");
     let e = Scenario::parse(&flat, "case.toml").expect_err("flat");
     assert!(e.key == "body[0].inertia" && e.message.contains("flat"), "{e}");
-    // Joints with a static analysis are refused (not yet).
-    let stat = pendulum_with("")
-        .replace("kind = \"dynamic\"\nintegrator = \"verlet\"\nt_end = 0.01\ndt = 1.0e-3", "kind = \"static\"");
-    let e = Scenario::parse(&stat, "case.toml").expect_err("static");
-    assert!(e.key == "analysis.kind" && e.message.contains("not implemented yet"), "{e}");
+    // Joints with a modal analysis take the dense method only.
+    let modal = pendulum_with("").replace(
+        "kind = \"dynamic\"\nintegrator = \"verlet\"\nt_end = 0.01\ndt = 1.0e-3",
+        "kind = \"modal\"\nmodes = 3\nmethod = \"shift-invert\"",
+    );
+    let e = Scenario::parse(&modal, "case.toml").expect_err("modal");
+    assert!(e.key == "analysis.method" && e.message.contains("dense"), "{e}");
 }
 
 #[test]
@@ -1054,4 +1056,291 @@ fn a_sensor_on_a_body_follows_its_point() {
     let bad = src.replace("body = \"bob\"\npoint = [0.05, 0.0, 0.0]", "point = [0.05, 0.0]");
     let e = Scenario::parse(&bad, "case.toml").expect_err("no plate");
     assert!(e.key == "sensor[0]" && e.message.contains("no [plate]"), "{e}");
+}
+
+/// MB6: a steel plate 0.5 x 0.2 m (h = 0.01 m) in the XY plane, clamped at
+/// x0 to a body held by a fixed joint to the ground, static, gravity -Z.
+fn mb6_file(dir: &Path) -> String {
+    format!(
+        r#"[plate]
+size = [0.5, 0.2]
+thickness = 0.01
+elements = [10, 4]
+
+[material]
+youngs_modulus = 2.1e11
+poisson_ratio = 0.3
+density = 7850.0
+
+[[load]]
+kind = "gravity"
+acceleration = [0.0, 0.0, -9.81]
+
+[[body]]
+name = "base"
+mass = 3.0
+inertia = [0.01, 0.02, 0.02]
+position = [-0.05, 0.1, 0.0]
+
+[[joint]]
+name = "root"
+kind = "clamp"
+a = {{ plate = "plate", edge = "x0" }}
+b = {{ body = "base" }}
+
+[[joint]]
+name = "mount"
+kind = "fixed"
+a = {{ body = "base" }}
+at = [-0.05, 0.1, 0.0]
+
+[[sensor]]
+name = "tip"
+point = [0.5, 0.1]
+
+[analysis]
+kind = "static"
+load_steps = 2
+
+[output]
+dir = "{}"
+"#,
+        dir.display()
+    )
+}
+
+#[test]
+fn mb6_reactions_of_a_clamped_plate_in_statics() {
+    let dir = out_dir("mb6");
+    let s = Scenario::parse(&mb6_file(&dir), "mb6.toml").unwrap_or_else(|e| panic!("{e}"));
+    run(&s, &RunOptions::default(), &mut Silent).unwrap_or_else(|e| panic!("{e}"));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).expect("summary")).expect("json");
+    let weight = 7850.0 * 0.01 * 0.5 * 0.2 * 9.81;
+    let f = |j: &str, k: &str, c: usize| summary["joints"][j][k][c].as_f64().expect("reaction");
+    // The clamp (the body on the plate) carries the plate's weight, and its
+    // moment about the edge midpoint (0, 0.1, 0) is the weight times the
+    // lever arm L/2 of the undeformed plate, about -Y.
+    let (fz, my) = (f("root", "force", 2), f("root", "moment", 1));
+    let (force_err, moment_err) = ((fz / weight - 1.0).abs(), (my / (-0.25 * weight) - 1.0).abs());
+    println!("MB6: clamp force {fz:.10} N against {weight:.10} N ({force_err:.1e}); moment {my:.8} N m against {:.8} N m ({moment_err:.1e})", -0.25 * weight);
+    assert!(force_err < 1e-8, "force {fz} against {weight}");
+    assert!(moment_err < 1e-4, "moment {my}");
+    for c in [0, 1] {
+        assert!(f("root", "force", c).abs() < 1e-8 * weight, "no horizontal force: {}", f("root", "force", c));
+    }
+    // The fixed joint (the ground on the body) carries both weights; its
+    // moment about the body's centre is that of the plate's weight at
+    // 0.3 m from it.
+    let total = weight + 3.0 * 9.81;
+    let (fz, my) = (f("mount", "force", 2), f("mount", "moment", 1));
+    assert!((fz / total - 1.0).abs() < 1e-8, "mount force {fz} against {total}");
+    assert!((my / (-0.3 * weight) - 1.0).abs() < 1e-4, "mount moment {my} against {}", -0.3 * weight);
+    let held = summary["constraints"]["max_position_violation"].as_f64().expect("violation");
+    assert!(held < 1e-11, "violation {held}");
+    // The tip sags as a cantilever: between the beam's q L^4 / (8 E h^3 / 12)
+    // and the plate strip's q L^4 / (8 D), D = E h^3 / (12 (1 - nu^2)).
+    let q = 7850.0 * 0.01 * 9.81;
+    let beam = q * 0.5f64.powi(4) / (8.0 * 2.1e11 * 0.01f64.powi(3) / 12.0);
+    let strip = beam * (1.0 - 0.3 * 0.3);
+    let w = -summary["sensors"]["tip"]["displacement"][2].as_f64().expect("tip");
+    println!("MB6: tip sag {w:.4e} m, between the plate strip's {strip:.4e} m and the beam's {beam:.4e} m");
+    assert!(w > 0.99 * strip && w < 1.01 * beam, "tip sag {w}");
+}
+
+#[test]
+fn statics_with_springs_and_body_loads_find_their_equilibria() {
+    // A 0.5 kg bob on an arm (a revolute about Y at the origin, the centre
+    // of mass 0.5 m out along X) hangs from a vertical ground spring
+    // (k = 200 N/m) above it: at equilibrium the moments of the weight and
+    // of the spring's tension about the axis cancel. A wheel on a revolute
+    // with a torsion spring (k = 2 N m/rad) under a torque of 0.5 N m about
+    // the axis turns by 0.25 rad, and the revolute carries no moment about
+    // its axis.
+    let src = r#"[[load]]
+kind = "gravity"
+acceleration = [0.0, 0.0, -9.81]
+
+[[body]]
+name = "bob"
+mass = 0.5
+inertia = [0.001, 0.001, 0.001]
+position = [0.5, 0.0, 0.0]
+
+[[joint]]
+name = "arm"
+kind = "revolute"
+a = { body = "bob" }
+at = [0.0, 0.0, 0.0]
+axis = [0.0, 1.0, 0.0]
+
+[[spring]]
+name = "cord"
+a = { body = "bob" }
+at = [0.5, 0.0, 0.3]
+stiffness = 200.0
+
+[[body]]
+name = "wheel"
+mass = 1.0
+inertia = [0.011, 0.012, 0.02]
+position = [1.0, 0.0, 0.0]
+
+[[joint]]
+name = "axle"
+kind = "revolute"
+a = { body = "wheel" }
+at = [1.0, 0.0, 0.0]
+axis = [0.0, 0.0, 1.0]
+stiffness = 2.0
+
+[[load]]
+kind = "body-force"
+body = "wheel"
+torque = [0.0, 0.0, 0.5]
+
+[analysis]
+kind = "static"
+load_steps = 4
+
+[output]
+dir = "OUT"
+"#;
+    let dir = out_dir("static-springs");
+    let summary = run_file(src, &dir);
+    let p: Vec<f64> = (0..3).map(|c| summary["bodies"]["bob"]["position"][c].as_f64().expect("p")).collect();
+    let d = [p[0] - 0.5, p[1], p[2] - 0.3];
+    let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let tension = 200.0 * (l - 0.3);
+    let force = [-tension * d[0] / l, -tension * d[1] / l, -tension * d[2] / l - 0.5 * 9.81];
+    let moment_y = p[2] * force[0] - p[0] * force[2];
+    println!("statics: bob at {p:?}, spring tension {tension:.4} N, moment about the axis {moment_y:.1e} N m");
+    assert!(p[2] < -1e-3, "the bob sags: {p:?}");
+    assert!(moment_y.abs() < 1e-9 * 0.5 * 9.81 * 0.5, "moments do not balance: {moment_y}");
+    let q = &summary["bodies"]["wheel"]["rotation"];
+    let angle = 2.0 * q[3].as_f64().expect("qz").atan2(q[0].as_f64().expect("qw"));
+    assert!((angle - 0.25).abs() < 1e-9, "wheel turned by {angle} rad, expected 0.25");
+    let mz = summary["joints"]["axle"]["moment"][2].as_f64().expect("mz");
+    assert!(mz.abs() < 1e-9, "the revolute carries no moment about its axis: {mz}");
+    let fz = summary["joints"]["axle"]["force"][2].as_f64().expect("fz");
+    assert!((fz - 9.81).abs() < 1e-9, "the axle carries the wheel's weight: {fz}");
+    // Without the spring the arm swings down (Newton from the horizontal
+    // start, load stepped) to hang straight under the pivot, the joint
+    // carrying the weight.
+    let free = src
+        .replace("[[spring]]\nname = \"cord\"\na = { body = \"bob\" }\nat = [0.5, 0.0, 0.3]\nstiffness = 200.0\n", "");
+    assert_ne!(free, src);
+    let summary = run_file(&free, &out_dir("static-free"));
+    let p: Vec<f64> = (0..3).map(|c| summary["bodies"]["bob"]["position"][c].as_f64().expect("p")).collect();
+    println!("statics without the spring: bob at {p:?}");
+    assert!(p[0].abs() < 1e-9 && (p[2] + 0.5).abs() < 1e-9, "hangs under the pivot: {p:?}");
+    let fz = summary["joints"]["arm"]["force"][2].as_f64().expect("fz");
+    assert!((fz - 0.5 * 9.81).abs() < 1e-9, "{fz}");
+}
+
+#[test]
+fn modal_analyses_with_joints_give_the_pendulum_and_the_supported_plate() {
+    // A bob hanging 0.5 m under a spherical joint, linearized about its
+    // static equilibrium: the joint's prestress (mu . g'') gives the two
+    // pendulum modes, omega^2 = m g d / I_o, and the spin about the arm is
+    // free (0 Hz).
+    let (m, d, i, g): (f64, f64, f64, f64) = (2.0, 0.5, 0.01, 9.81);
+    let src = format!(
+        r#"{HELD_PLATE}
+[[body]]
+name = "bob"
+mass = {m}
+inertia = [{i}, {i}, {i}]
+position = [0.0, 0.0, -{d}]
+
+[[joint]]
+name = "pivot"
+kind = "spherical"
+a = {{ body = "bob" }}
+at = [0.0, 0.0, 0.0]
+
+[analysis]
+kind = "modal"
+about = "static"
+modes = 3
+
+[output]
+dir = "OUT"
+"#
+    );
+    let summary = run_file(&src, &out_dir("modal-pendulum"));
+    let f: Vec<f64> = summary["frequencies_hz"].as_array().expect("f").iter().map(|v| v.as_f64().expect("f")).collect();
+    let exact = (m * g * d / (i + m * d * d)).sqrt() / std::f64::consts::TAU;
+    println!("modal pendulum: {f:?} Hz, the pendulum's {exact:.10} Hz");
+    assert!(f[0].abs() < 1e-6 * exact, "the spin about the arm is free: {}", f[0]);
+    for fi in &f[1..] {
+        assert!((fi / exact - 1.0).abs() < 1e-9, "{fi} against {exact}");
+    }
+    // B1's plate hinged at x0 by the support and by a hinge joint to the
+    // ground: the same lowest frequencies.
+    let plate = |how: &str| {
+        format!(
+            r#"[plate]
+size = [0.3, 0.3]
+thickness = 0.01
+elements = [4, 4]
+
+[material]
+youngs_modulus = 1.0e5
+poisson_ratio = 0.3
+density = 7810.0
+
+{how}
+
+[analysis]
+kind = "modal"
+modes = 6
+
+[output]
+dir = "OUT"
+"#
+        )
+    };
+    let freqs = |how: &str, name: &str| -> Vec<f64> {
+        let s = run_file(&plate(how), &out_dir(name));
+        s["frequencies_hz"].as_array().expect("f").iter().map(|v| v.as_f64().expect("f")).collect()
+    };
+    let support = freqs("[[support]]\nkind = \"hinged\"\nedge = \"x0\"", "modal-support");
+    let joint =
+        freqs("[[joint]]\nname = \"edge\"\nkind = \"hinge\"\na = { plate = \"plate\", edge = \"x0\" }", "modal-joint");
+    println!("hinged support: {support:?} Hz\nhinge joint:    {joint:?} Hz");
+    // The first is the plate's rigid turn about the hinge (0 Hz up to
+    // round-off either way).
+    assert!(support[0].abs() < 1e-5 && joint[0].abs() < 1e-5);
+    for (a, b) in support.iter().zip(&joint).skip(1) {
+        assert!((a / b - 1.0).abs() < 1e-8, "{a} against {b}");
+    }
+    // A wheel on a revolute with a torsion spring: sqrt(k / I) / 2 pi about
+    // the reference.
+    let src = r#"[[body]]
+name = "wheel"
+mass = 1.0
+inertia = [0.011, 0.012, 0.02]
+position = [0.0, 0.0, 0.0]
+
+[[joint]]
+name = "axle"
+kind = "revolute"
+a = { body = "wheel" }
+at = [0.0, 0.0, 0.0]
+axis = [0.0, 0.0, 1.0]
+stiffness = 2.0
+
+[analysis]
+kind = "modal"
+modes = 1
+
+[output]
+dir = "OUT"
+"#;
+    let s = run_file(src, &out_dir("modal-wheel"));
+    let f = s["frequencies_hz"][0].as_f64().expect("f");
+    let exact = 10.0 / std::f64::consts::TAU;
+    println!("torsion spring: {f:.10} Hz against {exact:.10} Hz");
+    assert!((f / exact - 1.0).abs() < 1e-6, "{f} against {exact}");
 }

@@ -177,6 +177,63 @@ impl Multibody {
         torsion + self.springs.iter().map(|s| s.potential(z)).sum::<f64>()
     }
 
+    /// The system coordinates the forces of [`Multibody::add_forces`] act
+    /// on and depend on, sorted (the bodies' from index `nf`).
+    pub fn force_coordinates(&self, nf: usize) -> Vec<usize> {
+        let mut out: Vec<usize> = Vec::new();
+        for j in self.joints.iter().filter(|j| j.spec.spring.is_some()) {
+            for e in &j.equations {
+                out.extend(e.linear.iter().map(|t| t.0));
+                out.extend(e.bilinear.iter().flat_map(|t| [t.0, t.1]));
+            }
+        }
+        for s in &self.springs {
+            out.extend(s.coordinates());
+        }
+        for l in &self.body_loads {
+            out.extend(nf + body::BODY_COORDS * l.body..nf + body::BODY_COORDS * (l.body + 1));
+        }
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
+    /// The tangent `-d F / dz` of the forces of [`Multibody::add_forces`]
+    /// (at rest, load factor `factor`) at the absolute coordinates `z`, by
+    /// forward differences over [`Multibody::force_coordinates`]: entries
+    /// `(row, column, value)`, zeros left out. The springs' and body
+    /// torques' share of a static or modal tangent.
+    pub fn tangent_entries(&self, nf: usize, factor: f64, z: &[f64]) -> Vec<(usize, usize, f64)> {
+        if !self.has_forces() {
+            return Vec::new();
+        }
+        let touched = self.force_coordinates(nf);
+        let still = vec![0.0; z.len()];
+        let mut grad = Vec::new();
+        let force = |z: &[f64], out: &mut Vec<f64>, grad: &mut Vec<(usize, f64)>| {
+            out.clear();
+            out.resize(z.len(), 0.0);
+            self.add_forces(nf, 0.0, factor, z, &still, out, grad);
+        };
+        let (mut f0, mut fp) = (Vec::new(), Vec::new());
+        force(z, &mut f0, &mut grad);
+        let mut zp = z.to_vec();
+        let mut out = Vec::new();
+        for &j in &touched {
+            let eps = 1e-7 * z[j].abs().max(1.0);
+            zp[j] = z[j] + eps;
+            force(&zp, &mut fp, &mut grad);
+            zp[j] = z[j];
+            for &i in &touched {
+                let kij = -(fp[i] - f0[i]) / eps;
+                if kij != 0.0 {
+                    out.push((i, j, kij));
+                }
+            }
+        }
+        out
+    }
+
     /// `true` if [`Multibody::add_forces`] adds anything.
     pub fn has_forces(&self) -> bool {
         !self.springs.is_empty() || !self.body_loads.is_empty() || self.joints.iter().any(|j| j.spec.spring.is_some())

@@ -118,6 +118,11 @@ impl LinearSpring {
         }
     }
 
+    /// The system coordinates its ends depend on (indices may repeat).
+    pub fn coordinates(&self) -> impl Iterator<Item = usize> + '_ {
+        self.a.iter().chain(&self.b).flat_map(|c| c.terms.iter().map(|t| t.0))
+    }
+
     /// The potential `k (l - l0)^2 / 2` at `z` [J].
     pub fn potential(&self, z: &[f64]) -> f64 {
         let l = norm(&sub(&value(&self.a, z), &value(&self.b, z)));

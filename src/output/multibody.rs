@@ -174,6 +174,22 @@ impl MultibodyProbe {
         (brow, jrow, snap)
     }
 
+    /// The largest constraint residuals at the system displacements `x`
+    /// (a static solution: no velocity, so no velocity violation).
+    pub fn violations(&self, model: &Model, x: &[f64]) -> super::ConstraintSummary {
+        let z: Vec<f64> = self.reference.iter().zip(x).map(|(r, xi)| r + xi).collect();
+        let (mut length, mut direction) = (0.0f64, 0.0f64);
+        for e in model.constraint_equations().0 {
+            let slot = if e.length { &mut length } else { &mut direction };
+            *slot = slot.max(e.value(&z).abs());
+        }
+        super::ConstraintSummary {
+            max_position_violation: length,
+            max_orientation_violation: direction,
+            max_velocity_violation: 0.0,
+        }
+    }
+
     /// `phi^T M q'` for the rigid fields `phi` of the plate at `zp` (its
     /// free coordinates).
     fn plate_momentum(&self, model: &Model, zp: &[f64], vp: &[f64]) -> Momentum {

@@ -387,7 +387,7 @@ fn static_run(scenario: &Scenario, model: &Model, sopts: &StaticOptions, summary
         .map(|s| LoadStepSummary {
             factor: s.factor,
             iterations: s.iterations,
-            sensors: read_sensors(model, &scenario.sensors, &s.u, &[]),
+            sensors: read_sensors(model, &scenario.sensors, &s.u, &s.x[model.n_free()..]),
         })
         .collect();
     let probe = StrainProbe::new(&model.mesh, model.material.thickness);
@@ -399,6 +399,13 @@ fn static_run(scenario: &Scenario, model: &Model, sopts: &StaticOptions, summary
         return Err("the solution holds non-finite values".to_string());
     }
     report_range(summary, &extremes, scenario, "load factor");
+    if let (Some(probe), Some(last)) = (MultibodyProbe::new(model), converged.last()) {
+        let still = vec![0.0; last.x.len()];
+        let (_, _, snap) = probe.rows(model, last.factor, &last.x, &still, &last.lambda, &mut Vec::new());
+        summary.bodies = Some(snap.bodies);
+        summary.joints = Some(snap.joints);
+        summary.constraints = Some(probe.violations(model, &last.x));
+    }
     summary.sensors = steps.last().map(|s| s.sensors.clone()).unwrap_or_default();
     summary.load_steps = Some(steps);
     result

@@ -25,15 +25,24 @@ pub(super) fn modal_run(
             }
         }
     }
-    let (u, factor) = match about {
-        About::Reference => (vec![0.0; model.mesh.n_coords()], 0.0),
-        About::Static => (crate::solver::modal::static_state(model, sopts).map_err(|e| e.to_string())?, 1.0),
+    let (u, x, mu, factor) = match about {
+        About::Reference => (vec![0.0; model.mesh.n_coords()], vec![0.0; model.n_system()], Vec::new(), 0.0),
+        About::Static => {
+            let s = crate::solver::modal::static_state(model, sopts).map_err(|e| e.to_string())?;
+            (s.u, s.x, s.lambda, 1.0)
+        }
     };
-    summary.sensors = read_sensors(model, &scenario.sensors, &u, &[]);
+    summary.sensors = read_sensors(model, &scenario.sensors, &u, &x[model.n_free()..]);
     if !all_finite(&summary.sensors) {
         return Err("the static state holds non-finite values".to_string());
     }
-    let sol = crate::solver::modal::solve(model, &u, factor, mopts).map_err(|e| e.to_string())?;
+    let sol = if model.multibody.is_empty() {
+        crate::solver::modal::solve(model, &u, factor, mopts)
+    } else {
+        let mu = if mu.is_empty() { vec![0.0; model.constraint_equations().0.len()] } else { mu };
+        crate::solver::modal::solve_system(model, &x, &mu, factor, mopts)
+    }
+    .map_err(|e| e.to_string())?;
     summary.frequencies_hz = Some(sol.frequencies_hz.clone());
     summary.modal = Some(ModalSummary {
         about: about.name().to_string(),

@@ -641,11 +641,22 @@ impl Scenario {
             .map(|(i, l)| load(&ck, &mesh, i, l))
             .collect::<Result<Vec<_>, _>>()?;
         let analysis = analysis(&ck, &spec.analysis)?;
-        if matches!(analysis, Analysis::Static { .. }) && supports.is_empty() {
+        let parts = !(spec.body.is_empty() && spec.joint.is_empty() && spec.spring.is_empty());
+        if let (Analysis::Modal { method, .. }, true) = (&analysis, parts) {
+            if *method == Method::ShiftInvert {
+                return Err(ck.err(
+                    spec.analysis.method.as_ref().map(|m| m.span()),
+                    "analysis.method",
+                    "a modal analysis with bodies, joints or springs uses the dense method (on the joints' null space): \
+                     give \"dense\" or \"auto\"",
+                ));
+            }
+        }
+        if matches!(analysis, Analysis::Static { .. }) && supports.is_empty() && spec.joint.is_empty() {
             return Err(ck.err(
                 Some(spec.analysis.kind.span()),
                 "analysis.kind",
-                "a static analysis needs at least one [[support]]: an unsupported plate has no equilibrium",
+                "a static analysis needs at least one [[support]] or [[joint]]: an unsupported plate has no equilibrium",
             ));
         }
         let initial = match &spec.initial {
@@ -699,7 +710,10 @@ impl Scenario {
             }
         }
         if let Analysis::Modal { modes, about, method, .. } = &analysis {
-            let n_free = crate::model::DofMap::new(&mesh, &supports).n_free();
+            // Bodies add 12 coordinates each (joints then take some away: the
+            // solver says so if too few are left).
+            let n_free = if plate { crate::model::DofMap::new(&mesh, &supports).n_free() } else { 0 }
+                + crate::model::body::BODY_COORDS * spec.body.len();
             if *modes > n_free {
                 let span = spec.analysis.modes.as_ref().map(|m| m.span()).or(Some(spec.analysis.kind.span()));
                 return Err(ck.err(
@@ -721,11 +735,11 @@ impl Scenario {
                     ),
                 ));
             }
-            if *about == About::Static && supports.is_empty() {
+            if *about == About::Static && supports.is_empty() && spec.joint.is_empty() {
                 return Err(ck.err(
                     spec.analysis.about.as_ref().map(|m| m.span()),
                     "analysis.about",
-                    "about = \"static\" needs at least one [[support]]: an unsupported plate has no equilibrium",
+                    "about = \"static\" needs at least one [[support]] or [[joint]]: an unsupported plate has no equilibrium",
                 ));
             }
         }
@@ -990,13 +1004,7 @@ fn multibody(
                 ));
             }
         }
-        _ => {
-            return Err(ck.err(
-                Some(spec.analysis.kind.span()),
-                "analysis.kind",
-                "bodies, joints and springs take dynamic analyses only for now (static and modal analyses with them are not implemented yet)",
-            ))
-        }
+        _ => {}
     }
     let mut bodies: Vec<BodyStart> = Vec::new();
     for (i, b) in spec.body.iter().enumerate() {

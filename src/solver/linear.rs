@@ -393,6 +393,19 @@ impl Factor {
     }
 }
 
+/// Solve the square `n x n` system whose entries are `entries` (row,
+/// column, value; repeated positions are summed) in place, by sparse LU
+/// with partial pivoting: for matrices without a fixed pattern, such as the
+/// saddle-point systems of statics with joints (zero diagonal block).
+pub fn solve_entries(n: usize, entries: &[(usize, usize, f64)], rhs: &mut [f64]) -> Result<(), LinearError> {
+    use faer::sparse::{SparseColMat, Triplet};
+    let triplets: Vec<Triplet<usize, usize, f64>> = entries.iter().map(|&(i, j, v)| Triplet::new(i, j, v)).collect();
+    let a = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
+        .map_err(|e| LinearError::Factorization(format!("{e:?}")))?;
+    let lu = a.sp_lu().map_err(|e| LinearError::Factorization(format!("{e:?}")))?;
+    Factor::Lu(Box::new(lu)).solve(rhs)
+}
+
 /// Cholesky of a matrix that must be symmetric positive definite (the mass
 /// matrix): an error, not a fallback, if it is not.
 pub fn cholesky(a: &SparseTangent) -> Result<Factor, LinearError> {

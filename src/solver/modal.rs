@@ -316,12 +316,11 @@ pub fn stiffness_about(model: &Model, u: &[f64], factor: f64) -> SparseTangent {
     k
 }
 
-/// The static equilibrium (full displacement) a modal analysis with
-/// `about = "static"` linearizes about: the last load step of
-/// [`statics::solve`].
-pub fn static_state(model: &Model, opts: &StaticOptions) -> Result<Vec<f64>, ModalError> {
+/// The static equilibrium a modal analysis with `about = "static"`
+/// linearizes about: the last load step of [`statics::solve`].
+pub fn static_state(model: &Model, opts: &StaticOptions) -> Result<statics::LoadStep, ModalError> {
     let sol = statics::solve(model, opts)?;
-    Ok(sol.steps.last().map(|s| s.u.clone()).unwrap_or_else(|| vec![0.0; model.mesh.n_coords()]))
+    sol.steps.last().cloned().ok_or_else(|| ModalError::Numerical("the static solve gave no load step".to_string()))
 }
 
 /// Eigenpairs of (1) for `model` linearized about full displacement `u` at
@@ -333,6 +332,143 @@ pub fn solve(model: &Model, u: &[f64], factor: f64, opts: &ModalOptions) -> Resu
     let k = stiffness_about(model, u, factor);
     let m = model.mass_matrix();
     eigen(&k, &m, opts)
+}
+
+/// Eigenpairs of a model with bodies, joints or springs (MULTIBODY.md)
+/// linearized about the system displacements `x` (the plate's free
+/// coordinates, then the bodies') with the multipliers `mu` at load factor
+/// `factor` (`x = 0`, `mu = 0`, `factor = 0` at the reference; a static
+/// solution's at a static equilibrium).
+///
+/// The motions the joints allow are those with `G phi = 0` (`G` the
+/// constraints' Jacobian at `x`), spanned by the columns of `N`, an
+/// orthonormal basis of the null space of `G` from a column-pivoted QR of
+/// `G^T` (a column counts when its `|R_kk|` exceeds 1e-10 of the largest). On it
+///
+/// ```text
+/// N^T (K + mu . g'' + K_mb) N y = lambda N^T M N y,     phi = N y,
+/// ```
+///
+/// with `K` the plate's tangent ([`stiffness_about`]), `mu . g''` the
+/// constraints' Hessian weighted by the multipliers (the prestress of the
+/// joints: a pendulum's `m g / d`), `K_mb` the springs' and body torques'
+/// tangent ([`crate::model::Multibody::tangent_entries`]) and `M` the plate's
+/// and the bodies' constant mass. The basis `N` is dense, so this is the
+/// dense method ([`Method::Dense`]) whatever `opts.method` says, for at most
+/// [`DENSE_MAX`] system coordinates.
+pub fn solve_system(
+    model: &Model,
+    x: &[f64],
+    mu: &[f64],
+    factor: f64,
+    opts: &ModalOptions,
+) -> Result<ModalSolution, ModalError> {
+    let nf = model.n_free();
+    let n = model.n_system();
+    if n > DENSE_MAX {
+        return Err(ModalError::TooLargeForDense(n));
+    }
+    let u = model.expand_at(&x[..nf], factor);
+    let reference = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
+    let z: Vec<f64> = reference.iter().zip(x).map(|(r, xi)| r + xi).collect();
+    // K and M over the system's coordinates.
+    let kp = to_dense(&symmetric_part(&stiffness_about(model, &u, factor)));
+    let mp = to_dense(&model.mass_matrix());
+    let mut k = Mat::<f64>::zeros(n, n);
+    let mut m = Mat::<f64>::zeros(n, n);
+    k.as_mut().submatrix_mut(0, 0, nf, nf).copy_from(&kp);
+    m.as_mut().submatrix_mut(0, 0, nf, nf).copy_from(&mp);
+    for (b, body) in model.multibody.bodies.iter().enumerate() {
+        let o = nf + 12 * b;
+        let mut e = [0.0; 12];
+        let mut col = [0.0; 12];
+        for j in 0..12 {
+            e.fill(0.0);
+            e[j] = 1.0;
+            body.mul_mass(&e, &mut col);
+            for (i, v) in col.iter().enumerate() {
+                m[(o + i, o + j)] = *v;
+            }
+        }
+    }
+    let (equations, _) = model.constraint_equations();
+    for (e, l) in equations.iter().zip(mu) {
+        for &(i, j, h) in &e.bilinear {
+            k[(i, j)] += l * h;
+            k[(j, i)] += l * h;
+        }
+    }
+    for (i, j, kij) in model.multibody.tangent_entries(nf, factor, &z) {
+        k[(i, j)] += 0.5 * kij;
+        k[(j, i)] += 0.5 * kij;
+    }
+    // The null space of G.
+    let nc = equations.len();
+    let basis = if nc == 0 {
+        Mat::<f64>::identity(n, n)
+    } else {
+        let mut gt = Mat::<f64>::zeros(n, nc);
+        let mut grad = Vec::new();
+        for (c, e) in equations.iter().enumerate() {
+            grad.clear();
+            e.gradient(&z, &mut grad);
+            for &(i, g) in &grad {
+                gt[(i, c)] += g;
+            }
+        }
+        let qr = gt.col_piv_qr();
+        let r = qr.R();
+        let big = (0..nc.min(n)).map(|i| r[(i, i)].abs()).fold(0.0f64, f64::max);
+        let rank = (0..nc.min(n)).filter(|&i| r[(i, i)].abs() > 1e-10 * big).count();
+        let q = qr.compute_Q();
+        q.as_ref().subcols(rank, n - rank).to_owned()
+    };
+    let nr = basis.ncols();
+    if nr == 0 {
+        return Err(ModalError::Numerical("the joints leave no motion: every coordinate is held".to_string()));
+    }
+    if opts.modes == 0 || opts.modes > nr {
+        return Err(ModalError::Modes { modes: opts.modes, n: nr });
+    }
+    let kr = basis.transpose() * &k * &basis;
+    let mr = basis.transpose() * &m * &basis;
+    let kr = Mat::<f64>::from_fn(nr, nr, |i, j| 0.5 * (kr[(i, j)] + kr[(j, i)]));
+    let mr = Mat::<f64>::from_fn(nr, nr, |i, j| 0.5 * (mr[(i, j)] + mr[(j, i)]));
+    let scale = (0..nr).map(|i| kr[(i, i)].abs() / mr[(i, i)]).fold(0.0f64, f64::max);
+    let sigma = opts.shift.unwrap_or(-DEFAULT_SHIFT_FRACTION * scale);
+    let mut pairs = dense_pencil(kr.clone(), mr.clone(), sigma, opts.modes)?;
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut max_residual = 0.0f64;
+    let mut out = Vec::with_capacity(pairs.len());
+    for (lambda, y) in pairs {
+        let yc = Mat::<f64>::from_fn(nr, 1, |i, _| y[i]);
+        let (ky, my) = (&kr * &yc, &mr * &yc);
+        let res = (0..nr).map(|i| (ky[(i, 0)] - lambda * my[(i, 0)]).powi(2)).sum::<f64>().sqrt();
+        let d = (0..nr).map(|i| my[(i, 0)].powi(2)).sum::<f64>().sqrt() * scale;
+        max_residual = max_residual.max(if d > 0.0 { res / d } else { res });
+        let phi = &basis * &yc;
+        let mut phi: Vec<f64> = (0..n).map(|i| phi[(i, 0)]).collect();
+        let big = phi.iter().fold(0.0f64, |b, v| if v.abs() > b.abs() { *v } else { b });
+        if big < 0.0 {
+            phi.iter_mut().for_each(|v| *v = -*v);
+        }
+        out.push((lambda, phi));
+    }
+    if out.iter().any(|(l, p)| !l.is_finite() || p.iter().any(|v| !v.is_finite())) {
+        return Err(ModalError::Numerical("the eigenpairs hold non-finite values".to_string()));
+    }
+    let eigenvalues: Vec<f64> = out.iter().map(|p| p.0).collect();
+    Ok(ModalSolution {
+        frequencies_hz: eigenvalues.iter().map(|&l| frequency_hz(l)).collect(),
+        eigenvalues,
+        shapes: out.into_iter().map(|p| p.1).collect(),
+        method: Method::Dense,
+        shift: sigma,
+        cycles: 0,
+        solves: 0,
+        max_residual,
+        stiffness_asymmetry: 0.0,
+    })
 }
 
 /// Eigenpairs of `K phi = lambda M phi` (1) for sparse `k` and `m` of the
@@ -476,20 +612,15 @@ fn to_dense(a: &SparseTangent) -> Mat<f64> {
 /// size), and without it `L^-1` amplifies the round-off of `C` far beyond
 /// `eps lambda_max` (measured on M1, 10 x 10: frequency errors of 3e-4 instead of 1e-13).
 fn dense(k: &SparseTangent, m: &SparseTangent, sigma: f64, modes: usize) -> Result<Pairs, ModalError> {
-    let n = k.n;
-    let scale: Vec<f64> = (0..n)
-        .map(|c| {
-            let rows = &m.row_idx[m.col_ptr[c]..m.col_ptr[c + 1]];
-            let d = rows.binary_search(&c).map(|q| m.values[m.col_ptr[c] + q]).unwrap_or(0.0);
-            if d > 0.0 {
-                1.0 / d.sqrt()
-            } else {
-                1.0
-            }
-        })
-        .collect();
-    let scaled = |a: &SparseTangent| {
-        let mut d = to_dense(a);
+    dense_pencil(to_dense(k), to_dense(m), sigma, modes)
+}
+
+/// [`dense`] on dense matrices `k` (symmetric) and `m` (symmetric positive
+/// definite).
+fn dense_pencil(k: Mat<f64>, m: Mat<f64>, sigma: f64, modes: usize) -> Result<Pairs, ModalError> {
+    let n = k.nrows();
+    let scale: Vec<f64> = (0..n).map(|c| if m[(c, c)] > 0.0 { 1.0 / m[(c, c)].sqrt() } else { 1.0 }).collect();
+    let scaled = |mut d: Mat<f64>| {
         for j in 0..n {
             for i in 0..n {
                 d[(i, j)] *= scale[i] * scale[j];
@@ -906,8 +1037,8 @@ mod tests {
         let dead = clamped(4, "[[load]]\nkind = \"pressure\"\nvalue = 100.0\n");
         let sopts = StaticOptions { load_steps: 1, ..Default::default() };
         let opts = ModalOptions { modes: 4, ..Default::default() };
-        let f = solve(&follower, &static_state(&follower, &sopts).unwrap(), 1.0, &opts).unwrap();
-        let d = solve(&dead, &static_state(&dead, &sopts).unwrap(), 1.0, &opts).unwrap();
+        let f = solve(&follower, &static_state(&follower, &sopts).unwrap().u, 1.0, &opts).unwrap();
+        let d = solve(&dead, &static_state(&dead, &sopts).unwrap().u, 1.0, &opts).unwrap();
         assert!(f.stiffness_asymmetry > 0.0 && d.stiffness_asymmetry == 0.0, "{}", f.stiffness_asymmetry);
         for (a, b) in f.frequencies_hz.iter().zip(&d.frequencies_hz) {
             assert!((a / b - 1.0).abs() < 1e-3, "{a} {b}");

@@ -12,6 +12,29 @@
 //! Prescribed support offsets are applied with the load factor too, so that
 //! a cut-back shrinks them as well.
 //!
+//! With bodies, joints or springs (MULTIBODY.md) the unknowns are the
+//! system's (the plate's free coordinates, then 12 per body) and the joints'
+//! multipliers, found by a saddle-point Newton iteration on
+//!
+//! ```text
+//! F_el(x) - lambda_f F_ext(x) - F_mb(x) + G(x)^T mu = 0,     g(x) = 0,
+//! [ K + mu . g''   s G^T ] [ dx      ]     [ residual ]
+//! [ s G            0     ] [ dmu / s ] = - [ s g      ]
+//! ```
+//!
+//! with `F_mb` the springs' forces and the bodies' weights and loads (these
+//! two scaled by the load factor), `K` the plate's tangent and the springs'
+//! and body torques' (by finite differences over the few coordinates they
+//! touch), the constraints' Hessian exact (every equation is at most
+//! quadratic, [`crate::model::joint`]), and `s` the largest tangent entry,
+//! which scales the constraint rows to the tangent's. The sparse system is
+//! factorized by LU with partial pivoting ([`super::linear::solve_entries`]).
+//! A diagonal of [`REGULARIZATION`] `s` keeps the matrix regular where a
+//! mechanism moves freely at equilibrium (it changes the steps, not the
+//! solution). Convergence needs, besides the two tolerances above, every
+//! constraint residual below [`POSITION_TOLERANCE`]. The multipliers are the joints'
+//! reactions, as in the dynamic analyses.
+//!
 //! Convergence of an iteration needs both tolerances:
 //! - residual: `|r| <= residual_tolerance * F`, with `r` the free residual
 //!   and `F` the largest of `|lambda F_ext|` and `|F_el|` over all
@@ -21,7 +44,8 @@
 //! - increment: the last Newton correction `|du|_inf <= increment_tolerance
 //!   * |u|_inf` (met trivially when no correction was needed).
 
-use super::linear::SparseSolver;
+use super::constraints::{Constraints, POSITION_TOLERANCE};
+use super::linear::{solve_entries, SparseSolver};
 use crate::model::Model;
 
 /// Options of the static solver.
@@ -76,6 +100,12 @@ pub struct LoadStep {
     pub iterations: usize,
     /// Full displacement from the reference at equilibrium.
     pub u: Vec<f64>,
+    /// The system's displacements (the plate's free coordinates, then the
+    /// bodies'; [`Model::n_system`]).
+    pub x: Vec<f64>,
+    /// The constraints' multipliers (bodies' orthonormality, then the
+    /// joints'; empty without them).
+    pub lambda: Vec<f64>,
 }
 
 /// The result of a static solve.
@@ -117,6 +147,10 @@ pub enum StaticError {
     NothingFree,
 }
 
+/// The diagonal added to the saddle-point tangent, relative to its largest
+/// entry (see [`Context::newton_system`]).
+const REGULARIZATION: f64 = 1e-10;
+
 /// Outcome of one Newton solve.
 enum Newton {
     Converged(usize),
@@ -126,12 +160,13 @@ enum Newton {
 
 /// Solve the static problem of `model`.
 pub fn solve(model: &Model, opts: &StaticOptions) -> Result<StaticSolution, StaticError> {
-    let n = model.n_free();
+    let n = model.n_system();
     if n == 0 {
         return Err(StaticError::NothingFree);
     }
     let mut ctx = Context::new(model, opts);
     let mut x = vec![0.0; n];
+    let mut mu = vec![0.0; ctx.constraints.as_ref().map_or(0, |c| c.len())];
     let mut lambda = 0.0;
     let full = 1.0 / opts.load_steps as f64;
     let mut dl = full;
@@ -142,11 +177,17 @@ pub fn solve(model: &Model, opts: &StaticOptions) -> Result<StaticSolution, Stat
         let mut iterations = 0;
         while lambda < target - 1e-14 {
             let trial = (lambda + dl).min(target);
-            let mut xt = x.clone();
-            match ctx.newton(&mut xt, trial) {
+            let (mut xt, mut mt) = (x.clone(), mu.clone());
+            let outcome = if model.multibody.is_empty() {
+                ctx.newton(&mut xt, trial)
+            } else {
+                ctx.newton_system(&mut xt, &mut mt, trial)
+            };
+            match outcome {
                 Newton::Converged(it) => {
                     iterations += it;
                     x = xt;
+                    mu = mt;
                     lambda = trial;
                     dl = (2.0 * dl).min(full);
                 }
@@ -169,7 +210,8 @@ pub fn solve(model: &Model, opts: &StaticOptions) -> Result<StaticSolution, Stat
                 }
             }
         }
-        steps.push(LoadStep { factor: target, iterations, u: model.expand_at(&x, target) });
+        let u = model.expand_at(&x[..model.n_free()], target);
+        steps.push(LoadStep { factor: target, iterations, u, x: x.clone(), lambda: mu.clone() });
     }
     Ok(StaticSolution { steps, log: ctx.log, cutbacks })
 }
@@ -181,11 +223,188 @@ struct Context<'a> {
     solver: SparseSolver,
     tangent: crate::model::SparseTangent,
     log: Vec<IterationRecord>,
+    /// The bodies' and joints' equations (none without them).
+    constraints: Option<Constraints>,
+    /// The system's absolute coordinates at the reference.
+    reference: Vec<f64>,
 }
 
 impl<'a> Context<'a> {
     fn new(model: &'a Model, opts: &'a StaticOptions) -> Self {
-        Self { model, opts, solver: SparseSolver::new(), tangent: model.new_tangent(), log: Vec::new() }
+        let (reference, constraints) = if model.multibody.is_empty() {
+            (Vec::new(), None)
+        } else {
+            let reference = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
+            let (eqs, _) = model.constraint_equations();
+            let c = (!eqs.is_empty())
+                .then(|| Constraints::new(eqs, reference.clone(), model.n_free()).with_drives(Vec::new()));
+            (reference, c)
+        };
+        Self {
+            model,
+            opts,
+            solver: SparseSolver::new(),
+            tangent: model.new_tangent(),
+            log: Vec::new(),
+            constraints,
+            reference,
+        }
+    }
+
+    /// The springs' forces and `factor` times the bodies' weights and loads
+    /// at `x` (system), into `out` (cleared first).
+    fn multibody_force(&self, x: &[f64], factor: f64, out: &mut [f64], grad: &mut Vec<(usize, f64)>) {
+        let model = self.model;
+        let mb = &model.multibody;
+        let nf = model.n_free();
+        out.fill(0.0);
+        for (b, body) in mb.bodies.iter().enumerate() {
+            for c in 0..3 {
+                out[nf + 12 * b + c] = factor * body.mass * mb.gravity[c];
+            }
+        }
+        if mb.has_forces() {
+            let z: Vec<f64> = self.reference.iter().zip(x).map(|(r, xi)| r + xi).collect();
+            let still = vec![0.0; x.len()];
+            mb.add_forces(nf, 0.0, factor, &z, &still, out, grad);
+        }
+    }
+
+    /// The saddle-point Newton iteration of one load level with bodies,
+    /// joints or springs (see the module docs): `x` the system's
+    /// displacements, `mu` the multipliers, both updated in place.
+    fn newton_system(&mut self, x: &mut [f64], mu: &mut [f64], factor: f64) -> Newton {
+        let model = self.model;
+        let nf = model.n_free();
+        let n = x.len();
+        let nc = mu.len();
+        let ncoords = model.mesh.n_coords();
+        let (mut fint, mut fext) = (vec![0.0; ncoords], vec![0.0; ncoords]);
+        let mut fmb = vec![0.0; n];
+        let mut grad = Vec::new();
+        let mut r = vec![0.0; n + nc];
+        let mut first = f64::NAN;
+        let mut last_increment = 0.0;
+        for it in 0..=self.opts.max_iterations {
+            let q = model.expand_at(&x[..nf], factor);
+            model.elastic_tangent(&q, &mut fint, &mut self.tangent);
+            model.external_force(&q, &mut fext);
+            self.multibody_force(x, factor, &mut fmb, &mut grad);
+            let mut scale = 0.0f64;
+            for (a, b) in fint.iter().zip(&fext) {
+                scale = scale.max((factor * b).abs()).max(a.abs());
+            }
+            for v in &fmb {
+                scale = scale.max(v.abs());
+            }
+            let scale = scale.max(1e-300);
+            for (ri, &d) in r.iter_mut().zip(&model.dofs.free) {
+                *ri = fint[d] - factor * fext[d];
+            }
+            for (i, f) in fmb.iter().enumerate() {
+                if i >= nf {
+                    r[i] = 0.0;
+                }
+                r[i] -= f;
+            }
+            let (g, rows) = match self.constraints.as_mut() {
+                Some(c) => c.linearize(x),
+                None => (Vec::new(), Vec::new()),
+            };
+            for (row, m) in rows.iter().zip(mu.iter()) {
+                for &(i, gi) in row {
+                    r[i] += gi * m;
+                }
+            }
+            let rn = r[..n].iter().fold(0.0f64, |m, v| m.max(v.abs())) / scale;
+            let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if !rn.is_finite() || !gmax.is_finite() {
+                return Newton::Failed(rn, "the residual is not finite".to_string());
+            }
+            if it == 0 {
+                first = rn;
+            }
+            let xmax = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if rn <= self.opts.residual_tolerance
+                && gmax <= POSITION_TOLERANCE
+                && last_increment <= self.opts.increment_tolerance * xmax
+            {
+                self.record(factor, it, rn, 0.0);
+                return Newton::Converged(it);
+            }
+            if it == self.opts.max_iterations {
+                self.record(factor, it, rn, 0.0);
+                return Newton::Failed(rn, format!("no convergence in {it} Newton iterations (with the joints)"));
+            }
+            if it > 3 && rn > 1e6 * first.max(1e-12) {
+                self.record(factor, it, rn, 0.0);
+                return Newton::Failed(rn, "the Newton iteration diverged".to_string());
+            }
+            if model.loads.has_followers() {
+                model.subtract_load_tangent(&q, factor, &mut self.tangent);
+            }
+            // The saddle-point matrix, entry by entry.
+            let t = &self.tangent;
+            let mut entries: Vec<(usize, usize, f64)> = Vec::with_capacity(t.values.len() + 8 * n);
+            let mut s = 0.0f64;
+            for j in 0..t.n {
+                for k in t.col_ptr[j]..t.col_ptr[j + 1] {
+                    entries.push((t.row_idx[k], j, t.values[k]));
+                    s = s.max(t.values[k].abs());
+                }
+            }
+            if let Some(c) = &self.constraints {
+                for (e, m) in c.equations.iter().zip(mu.iter()) {
+                    for &(i, j, h) in &e.bilinear {
+                        entries.push((i, j, m * h));
+                        entries.push((j, i, m * h));
+                    }
+                }
+            }
+            // The springs' and body torques' tangent, by finite differences.
+            let z: Vec<f64> = self.reference.iter().zip(x.iter()).map(|(r, xi)| r + xi).collect();
+            for (i, j, kij) in model.multibody.tangent_entries(nf, factor, &z) {
+                entries.push((i, j, kij));
+                s = s.max(kij.abs());
+            }
+            let s = s.max(1.0);
+            // A mechanism may turn freely at equilibrium (a pendulum's spin
+            // about its arm): a tiny diagonal keeps the matrix regular. It
+            // changes the Newton steps, not the equilibrium (the residual is
+            // exact).
+            for i in 0..n {
+                entries.push((i, i, REGULARIZATION * s));
+            }
+            for (k, row) in rows.iter().enumerate() {
+                for &(i, gi) in row {
+                    entries.push((n + k, i, s * gi));
+                    entries.push((i, n + k, s * gi));
+                }
+            }
+            for v in &mut r[..n] {
+                *v = -*v;
+            }
+            for (k, gk) in g.iter().enumerate() {
+                r[n + k] = -s * gk;
+            }
+            if let Err(e) = solve_entries(n + nc, &entries, &mut r) {
+                self.record(factor, it, rn, f64::NAN);
+                return Newton::Failed(
+                    rn,
+                    format!("{e} (are the bodies held? a body needs joints or springs to have an equilibrium)"),
+                );
+            }
+            let inc = r[..n].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            last_increment = inc;
+            self.record(factor, it, rn, inc);
+            for (xi, di) in x.iter_mut().zip(&r[..n]) {
+                *xi += di;
+            }
+            for (m, d) in mu.iter_mut().zip(&r[n..]) {
+                *m += s * d;
+            }
+        }
+        unreachable!("the loop returns at its last iteration")
     }
 
     fn newton(&mut self, x: &mut [f64], factor: f64) -> Newton {
