@@ -637,57 +637,13 @@ fn bodies_are_drawn_as_their_boxes_in_vtk() {
 /// tip lag with an independent beam solution is not made here.)
 #[test]
 fn mb5_spin_up_stretch_and_energy_with_the_drive() {
-    let src = r#"[plate]
-size = [10.0, 0.5]
-thickness = 0.0774597
-elements = [10, 1]
-x_axis = [1.0, 0.0, 0.0]
-y_axis = [0.0, 0.0, 1.0]
-
-[material]
-youngs_modulus = 7.2295e8
-poisson_ratio = 0.0
-density = 30.984
-
-[model]
-formulation = "local-cauchy"
-
-[[body]]
-name = "hub"
-mass = 1.0
-inertia = [0.06, 0.06, 0.1]
-position = [0.0, 0.0, 0.25]
-
-[[joint]]
-name = "root"
-kind = "clamp"
-a = { plate = "plate", edge = "x0" }
-b = { body = "hub" }
-
-[[joint]]
-name = "motor"
-kind = "revolute"
-a = { body = "hub" }
-at = [0.0, 0.0, 0.25]
-axis = [0.0, 0.0, 1.0]
-drive = { law = "spin-up", rate = 6.0, ramp = 15.0 }
-
-[[sensor]]
-name = "tip"
-point = [10.0, 0.25]
-
-[analysis]
-kind = "dynamic"
-integrator = "generalized-alpha"
-t_end = 20.0
-dt = 5.0e-3
-
-[output]
-dir = "OUT"
-every = 0.05
-"#;
+    let src = lamina::scenario::builtin("mb5")
+        .expect("built in")
+        .replace("dir = \"out/mb5\"", "dir = \"OUT\"")
+        .replace("vtk = true", "vtk = false")
+        .replace("plots = true", "plots = false");
     let dir = out_dir("mb5");
-    let summary = run_file(src, &dir);
+    let summary = run_file(&src, &dir);
     let rows = common::csv_rows(&dir.join("sensors.csv"), "t,tip.x,tip.y,tip.z");
     let after: Vec<f64> =
         rows.iter().filter(|r| r[0] >= 15.0).map(|r| (r[1] * r[1] + r[2] * r[2]).sqrt() - 10.0).collect();
@@ -708,6 +664,26 @@ every = 0.05
         &format!("{},motor.drive_torque", joint_header(&["root"], &["motor"])),
     );
     assert!(joints.iter().any(|r| r[r.len() - 1].abs() > 10.0), "the drive torque is felt");
+    // The tip's transverse displacement in the hub frame against the
+    // independent beam solution (20 Hermite beam elements, Newmark, dt = 1
+    // ms), within 1 % of its peak over 0-20 s.
+    let law = lamina::model::joint::DriveLaw::SpinUp { rate: 6.0, ramp: 15.0 };
+    let beam = lamina::study::benchmarks::spin_up_beam_tip(&law, 10.0, 1.4e4, 1.2, 20, 1.0e-3, 0.05, 20.0);
+    assert_eq!(beam.len(), rows.len());
+    let peak = beam.iter().fold(0.0f64, |m, p| m.max(p.1.abs()));
+    let t_peak = beam.iter().max_by(|a, b| a.1.abs().total_cmp(&b.1.abs())).expect("rows").0;
+    let mut worst = 0.0f64;
+    for (r, (t, vb)) in rows.iter().zip(&beam) {
+        assert!((r[0] - t).abs() < 1e-9, "times {} and {t}", r[0]);
+        let (theta, _, _) = law.at(*t);
+        let v = -theta.sin() * r[1] + theta.cos() * r[2];
+        worst = worst.max((v - vb).abs());
+    }
+    // The reference itself: MULTIBODY.md quotes a peak lag of about 0.57 m
+    // near t = 7 s.
+    assert!((0.55..0.6).contains(&peak) && (6.0..8.0).contains(&t_peak), "beam peak {peak} m at {t_peak} s");
+    println!("MB5: beam solution's peak lag {peak:.4} m at t = {t_peak:.2} s; the plate's tip differs by at most {worst:.2e} m ({:.2} % of the peak)", 100.0 * worst / peak);
+    assert!(worst < 0.01 * peak, "{worst} m against the peak {peak} m");
 }
 
 #[test]
@@ -1058,55 +1034,13 @@ fn a_sensor_on_a_body_follows_its_point() {
     assert!(e.key == "sensor[0]" && e.message.contains("no [plate]"), "{e}");
 }
 
-/// MB6: a steel plate 0.5 x 0.2 m (h = 0.01 m) in the XY plane, clamped at
-/// x0 to a body held by a fixed joint to the ground, static, gravity -Z.
+/// MB6 (`examples/mb6.toml`): a steel plate 0.5 x 0.2 m (h = 0.01 m) in
+/// the XY plane, clamped at x0 to a body held by a fixed joint to the
+/// ground, static, gravity -Z.
 fn mb6_file(dir: &Path) -> String {
-    format!(
-        r#"[plate]
-size = [0.5, 0.2]
-thickness = 0.01
-elements = [10, 4]
-
-[material]
-youngs_modulus = 2.1e11
-poisson_ratio = 0.3
-density = 7850.0
-
-[[load]]
-kind = "gravity"
-acceleration = [0.0, 0.0, -9.81]
-
-[[body]]
-name = "base"
-mass = 3.0
-inertia = [0.01, 0.02, 0.02]
-position = [-0.05, 0.1, 0.0]
-
-[[joint]]
-name = "root"
-kind = "clamp"
-a = {{ plate = "plate", edge = "x0" }}
-b = {{ body = "base" }}
-
-[[joint]]
-name = "mount"
-kind = "fixed"
-a = {{ body = "base" }}
-at = [-0.05, 0.1, 0.0]
-
-[[sensor]]
-name = "tip"
-point = [0.5, 0.1]
-
-[analysis]
-kind = "static"
-load_steps = 2
-
-[output]
-dir = "{}"
-"#,
-        dir.display()
-    )
+    lamina::scenario::builtin("mb6")
+        .expect("built in")
+        .replace("dir = \"out/mb6\"", &format!("dir = {:?}", dir.display().to_string()))
 }
 
 #[test]

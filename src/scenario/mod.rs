@@ -1810,4 +1810,6 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("m2", include_str!("../../examples/m2.toml")),
     ("mb1", include_str!("../../examples/mb1.toml")),
     ("mb3", include_str!("../../examples/mb3.toml")),
+    ("mb5", include_str!("../../examples/mb5.toml")),
+    ("mb6", include_str!("../../examples/mb6.toml")),
 ];

@@ -118,3 +118,153 @@ pub fn mean_period(series: &[(f64, f64)]) -> Option<f64> {
         .collect();
     (ups.len() >= 2).then(|| (ups[ups.len() - 1] - ups[0]) / (ups.len() - 1) as f64)
 }
+
+/// MB5's independent beam solution: the tip's transverse displacement in
+/// the hub frame `(t, v(L, t))` of a uniform Euler–Bernoulli beam clamped
+/// on the axis of a hub whose angle follows `law`, every `every` seconds
+/// from 0 to `t_end`.
+///
+/// The beam is axially rigid and its transverse motion `v(x, t)` in the
+/// rotating frame is linear with the centrifugal stiffening (Kane, Ryan &
+/// Banerjee 1987, the "dynamically correct" linear model):
+///
+/// ```text
+/// rho A v'' + EI v'''' - (T v')' - rho A Omega^2 v = -rho A alpha x,
+/// T(x) = rho A Omega^2 (L^2 - x^2) / 2,
+/// ```
+///
+/// with `Omega`, `alpha` the hub's rate and acceleration. It is discretized
+/// by `elements` Hermite cubic beam elements (consistent mass; the tension
+/// and the load by 4-point Gauss) and integrated by Newmark's average
+/// acceleration with the step `dt` (dividing `every`). A different model,
+/// discretization and integrator from the plate's: it checks the whole
+/// chain of the plate clamped to a driven body.
+#[allow(clippy::too_many_arguments)]
+pub fn spin_up_beam_tip(
+    law: &crate::model::joint::DriveLaw,
+    length: f64,
+    ei: f64,
+    rho_a: f64,
+    elements: usize,
+    dt: f64,
+    every: f64,
+    t_end: f64,
+) -> Vec<(f64, f64)> {
+    use faer::linalg::solvers::Solve;
+    use faer::Mat;
+    let le = length / elements as f64;
+    let n = 2 * elements; // (v, v') at nodes 1..=elements; node 0 clamped
+    let (gx, gw) = (
+        [-0.861_136_311_594_053, -0.339_981_043_584_856, 0.339_981_043_584_856, 0.861_136_311_594_053],
+        [0.347_854_845_137_454, 0.652_145_154_862_546, 0.652_145_154_862_546, 0.347_854_845_137_454],
+    );
+    // Hermite shape functions and their slopes on [0, le].
+    let shape = |s: f64| -> ([f64; 4], [f64; 4]) {
+        let (x, l) = (s, le);
+        let xi = x / l;
+        (
+            [
+                1.0 - 3.0 * xi * xi + 2.0 * xi.powi(3),
+                x * (1.0 - xi).powi(2),
+                3.0 * xi * xi - 2.0 * xi.powi(3),
+                x * (xi * xi - xi),
+            ],
+            [
+                (-6.0 * xi + 6.0 * xi * xi) / l,
+                1.0 - 4.0 * xi + 3.0 * xi * xi,
+                (6.0 * xi - 6.0 * xi * xi) / l,
+                3.0 * xi * xi - 2.0 * xi,
+            ],
+        )
+    };
+    let (mut m, mut kb, mut kg, mut fx) =
+        (Mat::<f64>::zeros(n, n), Mat::<f64>::zeros(n, n), Mat::<f64>::zeros(n, n), vec![0.0; n]);
+    let c = ei / le.powi(3);
+    let kbe = [
+        [12.0, 6.0 * le, -12.0, 6.0 * le],
+        [6.0 * le, 4.0 * le * le, -6.0 * le, 2.0 * le * le],
+        [-12.0, -6.0 * le, 12.0, -6.0 * le],
+        [6.0 * le, 2.0 * le * le, -6.0 * le, 4.0 * le * le],
+    ];
+    let me = [
+        [156.0, 22.0 * le, 54.0, -13.0 * le],
+        [22.0 * le, 4.0 * le * le, 13.0 * le, -3.0 * le * le],
+        [54.0, 13.0 * le, 156.0, -22.0 * le],
+        [-13.0 * le, -3.0 * le * le, -22.0 * le, 4.0 * le * le],
+    ];
+    for e in 0..elements {
+        // Global index of local dof a (none for the clamped node 0).
+        let dof = |a: usize| -> Option<usize> {
+            let node = e + a / 2;
+            (node > 0).then(|| 2 * (node - 1) + a % 2)
+        };
+        let x0 = e as f64 * le;
+        let (mut ge, mut fe) = ([[0.0; 4]; 4], [0.0; 4]);
+        for (xg, wg) in gx.iter().zip(&gw) {
+            let s = 0.5 * le * (1.0 + xg);
+            let w = 0.5 * le * wg;
+            let (nv, dn) = shape(s);
+            let x = x0 + s;
+            let tension = 0.5 * rho_a * (length * length - x * x);
+            for a in 0..4 {
+                fe[a] += w * rho_a * x * nv[a];
+                for b in 0..4 {
+                    ge[a][b] += w * tension * dn[a] * dn[b];
+                }
+            }
+        }
+        for a in 0..4 {
+            let Some(i) = dof(a) else { continue };
+            fx[i] += fe[a];
+            for b in 0..4 {
+                let Some(j) = dof(b) else { continue };
+                m[(i, j)] += rho_a * le / 420.0 * me[a][b];
+                kb[(i, j)] += c * kbe[a][b];
+                kg[(i, j)] += ge[a][b];
+            }
+        }
+    }
+    let (beta, gamma) = (0.25, 0.5);
+    let tip = n - 2;
+    let stiffness = |t: f64| {
+        let (_, w, _) = law.at(t);
+        &kb + (&kg - &m) * faer::Scale(w * w)
+    };
+    let load = |t: f64| -> Vec<f64> {
+        let (_, _, alpha) = law.at(t);
+        fx.iter().map(|f| -alpha * f).collect()
+    };
+    let (mut v, mut vd) = (vec![0.0; n], vec![0.0; n]);
+    // Initial acceleration: M a = f(0) - K(0) v.
+    let mut acc = {
+        let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| load(0.0)[i]);
+        m.partial_piv_lu().solve_in_place(rhs.as_mut());
+        (0..n).map(|i| rhs[(i, 0)]).collect::<Vec<f64>>()
+    };
+    let per = (every / dt).round() as usize;
+    let steps = (t_end / dt).round() as usize;
+    let mut out = vec![(0.0, 0.0)];
+    for k in 1..=steps {
+        let t = k as f64 * dt;
+        let kt = stiffness(t);
+        let keff = &m * faer::Scale(1.0 / (beta * dt * dt)) + &kt;
+        // Predictors.
+        let vp: Vec<f64> = (0..n).map(|i| v[i] + dt * vd[i] + (0.5 - beta) * dt * dt * acc[i]).collect();
+        let f = load(t);
+        let vpm = Mat::<f64>::from_fn(n, 1, |i, _| vp[i]);
+        let mv = &m * &vpm;
+        let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| f[i] + mv[(i, 0)] / (beta * dt * dt));
+        keff.partial_piv_lu().solve_in_place(rhs.as_mut());
+        for i in 0..n {
+            let vn = rhs[(i, 0)];
+            let an = (vn - vp[i]) / (beta * dt * dt);
+            vd[i] += dt * ((1.0 - gamma) * acc[i] + gamma * an);
+            acc[i] = an;
+            v[i] = vn;
+        }
+        if k % per == 0 {
+            out.push((t, v[tip]));
+        }
+    }
+    out
+}

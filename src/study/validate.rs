@@ -89,6 +89,8 @@ impl Check {
             Self::Multibody(n) => match n {
                 "mb1" => "MB1",
                 "mb2" => "MB2",
+                "mb5" => "MB5",
+                "mb6" => "MB6",
                 _ => "MB3",
             },
         }
@@ -109,6 +111,10 @@ impl Check {
             Self::MeshConvergence(_) => "mesh convergence of the corner position",
             Self::Multibody("mb2") => "corner with a hinge joint against the hinged support, 8 x 8, 0.3 s, Verlet [m]",
             Self::Multibody("mb1") => "period of the rigid pendulum, Verlet, dt = 1 ms",
+            Self::Multibody("mb5") => {
+                "tip lag in the hub frame against a beam solution, 0-20 s, generalized-alpha, dt = 5 ms"
+            }
+            Self::Multibody("mb6") => "clamp force against the plate's weight, static",
             Self::Multibody(_) => "period of the plate pendulum, generalized-alpha, dt = 2 ms",
         }
     }
@@ -122,6 +128,8 @@ impl Check {
             Self::TimeOrder(_) => "order 2",
             Self::MeshConvergence(_) => "self-convergence",
             Self::Multibody("mb2") => "gap 0",
+            Self::Multibody("mb5") => "linear beam with centrifugal stiffening (20 elements)",
+            Self::Multibody("mb6") => "weight 77.0085 N",
             Self::Multibody(_) => "elliptic integral",
             _ => "",
         }
@@ -162,6 +170,7 @@ impl Tolerance {
     /// As the report shows it.
     pub fn describe(self) -> String {
         match self {
+            Self::Below(t) if t < 1e-6 => format!("< {t:e}"),
             Self::Below(t) => {
                 let p = format!("{:.4}", 100.0 * t);
                 format!("< {} %", p.trim_end_matches('0').trim_end_matches('.'))
@@ -203,6 +212,10 @@ impl Case {
     pub fn mesh_name(&self, n: usize) -> String {
         if n == 0 {
             "no plate".to_string()
+        } else if self.check == Check::Multibody("mb5") {
+            format!("{n} x 1")
+        } else if self.check == Check::Multibody("mb6") {
+            format!("{n} x 4")
         } else if self.check.strip() {
             format!("{n} x 1")
         } else {
@@ -278,6 +291,8 @@ pub fn cases(quick: bool) -> Vec<Case> {
         ("mb1", F::Continuum, 0, Tolerance::Below(1e-4)),
         ("mb2", F::LocalCauchy, 8, Tolerance::Length(1e-6)),
         ("mb3", F::Continuum, 2, Tolerance::Below(5e-3)),
+        ("mb5", F::LocalCauchy, 10, Tolerance::Below(1e-2)),
+        ("mb6", F::Continuum, 10, Tolerance::Below(1e-8)),
     ] {
         out.push(Case {
             check: Check::Multibody(name),
@@ -290,7 +305,7 @@ pub fn cases(quick: bool) -> Vec<Case> {
     }
     // Grouped by problem, in the order of BENCHMARKS.md's tables.
     let rank = |c: &Case| {
-        let problems = ["S1", "S1p", "S2", "S3", "S4", "S5", "M1", "M2", "B1", "B2", "MB1", "MB2", "MB3"];
+        let problems = ["S1", "S1p", "S2", "S3", "S4", "S5", "M1", "M2", "B1", "B2", "MB1", "MB2", "MB3", "MB5", "MB6"];
         problems.iter().position(|p| *p == c.check.problem()).unwrap_or(problems.len())
     };
     out.sort_by_key(|c| rank(c));
@@ -865,7 +880,7 @@ fn run_and_read(src: &str, name: &str, file: &str) -> Result<(Vec<String>, Vec<V
     read
 }
 
-/// MB1, MB2, MB3 (see [`Check::Multibody`]).
+/// MB1, MB2, MB3, MB5, MB6 (see [`Check::Multibody`]).
 fn multibody(name: &'static str) -> Result<Measured, String> {
     let column = |h: &[String], key: &str| h.iter().position(|c| c == key).ok_or(format!("no column {key}"));
     let measured =
@@ -888,6 +903,39 @@ fn multibody(name: &'static str) -> Result<Measured, String> {
                 .flat_map(|(p, q)| cols.iter().map(move |&c| (p[c] - q[c]).abs()))
                 .fold(0.0f64, f64::max);
             Ok(measured(format!("{gap:.2e} m"), gap, format!("{gap:.2e} m")))
+        }
+        "mb5" => {
+            let (h, rows) = run_and_read(builtin("mb5").expect("built in"), name, "sensors.csv")?;
+            let (cx, cy) = (column(&h, "tip.x")?, column(&h, "tip.y")?);
+            let law = crate::model::joint::DriveLaw::SpinUp { rate: 6.0, ramp: 15.0 };
+            let beam = crate::study::benchmarks::spin_up_beam_tip(&law, 10.0, 1.4e4, 1.2, 20, 1.0e-3, 0.05, 20.0);
+            if beam.len() != rows.len() {
+                return Err(format!("{} outputs against the beam's {}", rows.len(), beam.len()));
+            }
+            let peak = beam.iter().fold(0.0f64, |m, p| m.max(p.1.abs()));
+            let worst = rows
+                .iter()
+                .zip(&beam)
+                .map(|(r, (t, vb))| {
+                    let (theta, _, _) = law.at(*t);
+                    (-theta.sin() * r[cx] + theta.cos() * r[cy] - vb).abs()
+                })
+                .fold(0.0f64, f64::max);
+            let err = worst / peak;
+            Ok(measured(format!("off by {worst:.2e} m at most (peak lag {peak:.4} m)"), err, percent(err)))
+        }
+        "mb6" => {
+            let dir = std::env::temp_dir().join(format!("lamina-validate-mb6-{}", std::process::id()));
+            let o = Overrides { out: Some(dir.clone()), ..Default::default() };
+            let s = Scenario::parse_with(builtin("mb6").expect("built in"), name, &o).map_err(|e| e.to_string())?;
+            let summary = crate::run::run(&s, &crate::run::RunOptions::default(), &mut crate::run::Silent)
+                .map_err(|e| e.to_string())?;
+            let _ = std::fs::remove_dir_all(&dir);
+            let force =
+                summary.joints.as_ref().and_then(|j| j.get("root")).ok_or("no reaction of the joint root")?.force;
+            let weight = 7850.0 * 0.01 * 0.5 * 0.2 * 9.81;
+            let err = force[2] / weight - 1.0;
+            Ok(measured(format!("{:.10} N (weight {weight:.10} N)", force[2]), err, format!("{err:+.2e}")))
         }
         _ => {
             let (src, file, key, exact) = if name == "mb1" {
