@@ -1278,3 +1278,67 @@ dir = "OUT"
     println!("torsion spring: {f:.10} Hz against {exact:.10} Hz");
     assert!((f / exact - 1.0).abs() < 1e-6, "{f} against {exact}");
 }
+
+#[test]
+fn fixed_and_revolute_joints_on_a_plate_point_carry_the_plate() {
+    // MB6's plate held at the midpoint of its edge x0 by a fixed joint to
+    // the ground (and once to the body of MB6, fixed to the ground): the
+    // joint carries the weight and the moment weight x L/2.
+    let weight = 7850.0 * 0.01 * 0.5 * 0.2 * 9.81;
+    for (case, joints) in [
+        ("ground", "[[joint]]\nname = \"root\"\nkind = \"fixed\"\na = { plate = \"plate\", point = [0.0, 0.1] }\nat = [0.0, 0.1, 0.0]\n"),
+        (
+            "body",
+            "[[joint]]\nname = \"root\"\nkind = \"fixed\"\na = { body = \"base\" }\nb = { plate = \"plate\", point = [0.0, 0.1] }\nat = [0.0, 0.1, 0.0]\n\n\
+             [[joint]]\nname = \"mount\"\nkind = \"fixed\"\na = { body = \"base\" }\nat = [-0.05, 0.1, 0.0]\n",
+        ),
+    ] {
+        let dir = out_dir(&format!("fixed-point-{case}"));
+        let src = mb6_file(&dir);
+        let start = src.find("[[joint]]").expect("joints");
+        let end = src.find("[[sensor]]").expect("sensor");
+        let mut src = format!("{}{joints}\n{}", &src[..start], &src[end..]);
+        if case == "ground" {
+            let b0 = src.find("[[body]]").expect("body");
+            let b1 = src[b0..].find("\n\n").expect("end") + b0;
+            src.replace_range(b0..b1, "");
+        }
+        let summary = run_file(&src, &dir);
+        let f = |k: &str, c: usize| summary["joints"]["root"][k][c].as_f64().expect("reaction");
+        // Side b on side a: with the plate on side b the signs turn.
+        let sign = if case == "body" { -1.0 } else { 1.0 };
+        let (fz, my) = (sign * f("force", 2), sign * f("moment", 1));
+        println!("fixed on a plate point ({case}): force {fz:.8} N of {weight:.8} N, moment {my:.8} N m of {:.8}", -0.25 * weight);
+        assert!((fz / weight - 1.0).abs() < 1e-8, "{case}: {fz}");
+        assert!((my / (-0.25 * weight) - 1.0).abs() < 1e-4, "{case}: moment {my}");
+    }
+    // MB3's plate on a revolute at the midpoint of its edge (no shaft): the
+    // compound pendulum with I_o = m L^2 / 3.
+    let mb3 = lamina::scenario::builtin("mb3").expect("built in");
+    let start = mb3.find("[[body]]").expect("body");
+    let end = mb3.find("[analysis]").expect("analysis");
+    let src = format!(
+        "{}[[joint]]\nname = \"axle\"\nkind = \"revolute\"\na = {{ plate = \"plate\", point = [0.0, 0.15] }}\nat = [0.0, 0.15, 0.0]\naxis = [0.0, 1.0, 0.0]\n\n{}",
+        &mb3[..start],
+        &mb3[end..]
+    )
+    .replace("dir = \"out/mb3\"", "dir = \"OUT\"")
+    .replace("vtk = true", "vtk = false")
+    .replace("plots = true", "plots = false")
+    .replace("every = 0.01", "every = 0.002");
+    let dir = out_dir("revolute-point");
+    run_file(&src, &dir);
+    let rows = common::csv_rows(&dir.join("joints.csv"), &joint_header(&[], &["axle"]));
+    let series: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[7])).collect();
+    let period = mean_period(&series).expect("two periods");
+    let (l, mp) = (0.3, 7850.0 * 0.3 * 0.3 * 0.01);
+    let exact = pendulum_period(mp * l * l / 3.0, mp, 9.81, 0.5 * l, 5f64.to_radians());
+    println!("revolute on a plate point: period {period:.6} s against {exact:.6} s ({:.2e})", period / exact - 1.0);
+    assert!((period / exact - 1.0).abs() < 5e-3, "{period} against {exact}");
+    // A revolute's axis must be in the plate's plane there.
+    let src = pendulum_with("[[joint]]\nname = \"j\"\nkind = \"revolute\"\na = { plate = \"plate\", point = [0.1, 0.1] }\nat = [0.1, 0.1, 0.0]\naxis = [0.0, 0.0, 1.0]");
+    let plate = "[plate]\nsize = [0.3, 0.3]\nthickness = 0.01\nelements = [2, 2]\n\n\
+                 [material]\nyoungs_modulus = 1.0e5\npoisson_ratio = 0.3\ndensity = 7810.0\n\n";
+    let e = Scenario::parse(&format!("{plate}{src}"), "case.toml").expect_err("out of plane");
+    assert!(e.key == "joint[0]" && e.message.contains("out of the plate's plane"), "{e}");
+}

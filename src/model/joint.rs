@@ -18,7 +18,12 @@
 //! - **revolute** (5): spherical, and the axis fixed in a stays perpendicular
 //!   to two directions fixed in b that are perpendicular to it at t = 0;
 //! - **fixed** (6): spherical, and `e1_a . f2_b = e2_a . f3_b = e3_a . f1_b = 0`
-//!   with `f_i` a's axes at t = 0 carried by b (relative rotation frozen);
+//!   with `f_i` a's axes at t = 0 carried by b (relative rotation frozen).
+//!   At a plate point only the slopes are affine (its normal is a product of
+//!   them), so with the frame `(e1, e2, n)` of the plate there a plate side a
+//!   takes `e1_a . f2_b = e1_a . f3_b = e2_a . f3_b = 0` (`e1_a = r_X`,
+//!   `e2_a = r_Y`): `r_X` keeps its direction and `r_Y` its plane; a plate
+//!   side b the mirror image;
 //! - **hinge** (6 per edge node): the node's `R` and its slope along the
 //!   edge follow side b (the hinged support, carried by b);
 //! - **clamp** (8 per edge node): hinge, and the slope across the edge and
@@ -163,12 +168,19 @@ impl Layout<'_> {
     /// The position of the plate's material point `(X, Y)`, or `None` off
     /// the plate.
     pub fn plate_point(&self, x: f64, y: f64) -> Option<AffineVec> {
+        self.plate_field(x, y, crate::element::D_N)
+    }
+
+    /// A field of the plate at material point `(X, Y)`: the position
+    /// (`derivative` [`crate::element::D_N`]) or a slope `r_X`, `r_Y`
+    /// ([`crate::element::D_X`], [`crate::element::D_Y`]); `None` off the plate.
+    pub fn plate_field(&self, x: f64, y: f64, derivative: usize) -> Option<AffineVec> {
         let (e, lx, ly) = self.mesh.locate(x, y)?;
         let s = self.mesh.element().shape(lx, ly);
         let dofs = self.mesh.element_dofs(e);
         let mut r: AffineVec = Default::default();
         for k in 0..16 {
-            let n = s.d[crate::element::D_N][k];
+            let n = s.d[derivative][k];
             if n == 0.0 {
                 continue;
             }
@@ -452,15 +464,35 @@ impl Joint {
                 Side::PlateEdge(_) => Err(format!("a {} joint takes points or bodies, not an edge", spec.kind.name())),
             }
         };
-        // A direction fixed in a side (global `v` at t = 0).
+        // A direction fixed in a side (global `v` at t = 0). At a plate
+        // point only directions in the plate's plane are affine in the
+        // coordinates (`alpha r_X + beta r_Y`; the normal is a product).
+        let placement = layout.mesh.placement;
         let direction_of = |side: Side, v: &Vec3| -> Result<AffineVec, JointError> {
             match side {
                 Side::Ground => Ok(fixed_vector(v)),
                 Side::Body(b) => Ok(layout.body_vector(b, &in_body(&bodies[b], v))),
-                _ => Err(format!(
-                    "a {} joint turns bodies or the ground; its sides cannot be plate points (use spherical)",
-                    spec.kind.name()
-                )),
+                Side::PlatePoint(x, y) => {
+                    let (alpha, beta, gamma) =
+                        (dot(v, &placement.e1), dot(v, &placement.e2), dot(v, &placement.normal()));
+                    if gamma.abs() > 1e-9 * crate::math::norm(v) {
+                        return Err(format!(
+                            "a {} joint on a plate point needs a direction out of the plate's plane there, \
+                             which is not affine in the plate's coordinates; put a body between (clamp or spherical)",
+                            spec.kind.name()
+                        ));
+                    }
+                    let off = || format!("the point [{x}, {y}] is off the plate");
+                    let rx = layout.plate_field(x, y, crate::element::D_X).ok_or_else(off)?;
+                    let ry = layout.plate_field(x, y, crate::element::D_Y).ok_or_else(off)?;
+                    Ok(std::array::from_fn(|c| {
+                        let mut a = Affine::default();
+                        a.add_scaled(alpha, &rx[c]);
+                        a.add_scaled(beta, &ry[c]);
+                        a
+                    }))
+                }
+                Side::PlateEdge(_) => Err(format!("a {} joint takes points or bodies, not an edge", spec.kind.name())),
             }
         };
         let mut equations = Vec::new();
@@ -487,7 +519,15 @@ impl Joint {
                 if spec.kind == JointKind::Revolute {
                     let axis = spec.axis.ok_or("`axis` is needed by a revolute joint")?;
                     let axis = crate::math::normalized(&axis).ok_or("`axis` must not be zero")?;
-                    let (p1, p2) = perpendiculars(&axis);
+                    // On a plate point side a, the first perpendicular is
+                    // taken in the plate's plane (its direction is affine there).
+                    let (p1, p2) = match spec.a {
+                        Side::PlatePoint(..) => match crate::math::normalized(&cross(&placement.normal(), &axis)) {
+                            Some(p1) => (p1, cross(&axis, &p1)),
+                            None => perpendiculars(&axis),
+                        },
+                        _ => perpendiculars(&axis),
+                    };
                     let on_a = direction_of(spec.a, &axis)?;
                     let (b1, b2) = (direction_of(spec.b, &p1)?, direction_of(spec.b, &p2)?);
                     equations.push(Equation::dot(&on_a, &b1));
@@ -502,15 +542,31 @@ impl Joint {
                     }
                 }
                 if spec.kind == JointKind::Fixed {
-                    let e: [Vec3; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-                    let (a, b): (Vec<_>, Vec<_>) = e
-                        .iter()
-                        .map(|v| Ok((direction_of(spec.a, v)?, direction_of(spec.b, v)?)))
-                        .collect::<Result<Vec<_>, JointError>>()?
-                        .into_iter()
-                        .unzip();
-                    for (i, j) in [(0, 1), (1, 2), (2, 0)] {
-                        equations.push(Equation::dot(&a[i], &b[j]));
+                    // The frame: the global axes, or the plate's (e1, e2, n)
+                    // where a side is a plate point. `a_i . b_j = 0` for three
+                    // pairs freezes the relative rotation; a plate point's
+                    // side takes no normal (only its slopes are affine).
+                    let plate_a = matches!(spec.a, Side::PlatePoint(..));
+                    let plate_b = matches!(spec.b, Side::PlatePoint(..));
+                    if plate_a && plate_b {
+                        return Err(
+                            "a fixed joint between two plate points is not supported: put a body between".into()
+                        );
+                    }
+                    let e: [Vec3; 3] = if plate_a || plate_b {
+                        [placement.e1, placement.e2, placement.normal()]
+                    } else {
+                        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+                    };
+                    let pairs = if plate_a {
+                        [(0, 1), (0, 2), (1, 2)]
+                    } else if plate_b {
+                        [(1, 0), (2, 0), (2, 1)]
+                    } else {
+                        [(0, 1), (1, 2), (2, 0)]
+                    };
+                    for (i, j) in pairs {
+                        equations.push(Equation::dot(&direction_of(spec.a, &e[i])?, &direction_of(spec.b, &e[j])?));
                     }
                 }
                 reaction_point = pa;
