@@ -427,12 +427,10 @@ impl lamina::run::Progress for StopAt {
     }
 }
 
-#[test]
-fn a_resumed_multibody_run_equals_an_uninterrupted_one() {
-    // A plate clamped to a body on a revolute joint to ground (bilinear
-    // constraints: no cached projection), and a body on a driven revolute
-    // (time-dependent equations), stopped between checkpoints.
-    let src = r#"[plate]
+/// A plate clamped to a body on a revolute joint to ground (bilinear
+/// constraints: no cached projection), and a body on a driven revolute
+/// (time-dependent equations), with checkpoints.
+const RESUME_CASE: &str = r#"[plate]
 size = [0.2, 0.1]
 thickness = 0.002
 elements = [2, 1]
@@ -490,7 +488,11 @@ dir = "OUT"
 every = 0.01
 checkpoint_every = 0.05
 "#;
-    let (whole, parted) = (out_dir("resume-whole"), out_dir("resume-parted"));
+
+/// Run `src` whole, and stopped at t = 0.123 s then resumed: the CSV files
+/// must be the same bits. Returns the whole run's summary and directory.
+fn resumed_equals_whole(src: &str, name: &str) -> (serde_json::Value, std::path::PathBuf) {
+    let (whole, parted) = (out_dir(&format!("{name}-whole")), out_dir(&format!("{name}-parted")));
     let summary = run_file(src, &whole);
     let s = Scenario::parse(&src.replace("OUT", &parted.display().to_string()), "case.toml").expect("scenario");
     let stopped = run(&s, &RunOptions::default(), &mut StopAt(0.123));
@@ -498,8 +500,14 @@ checkpoint_every = 0.05
     lamina::run::resume(&parted, &RunOptions::default(), &mut Silent).unwrap_or_else(|e| panic!("{e}"));
     for file in ["bodies.csv", "joints.csv", "sensors.csv", "energy.csv"] {
         let (a, b) = (std::fs::read(whole.join(file)).expect(file), std::fs::read(parted.join(file)).expect(file));
-        assert!(a == b, "{file} differs after the resume");
+        assert!(a == b, "{name}: {file} differs after the resume");
     }
+    (summary, whole)
+}
+
+#[test]
+fn a_resumed_multibody_run_equals_an_uninterrupted_one() {
+    let (summary, whole) = resumed_equals_whole(RESUME_CASE, "resume");
     // The hinge angle of the revolute follows the fall: the plate swings
     // down about the axle (positive about +Y: +X turns towards -Z).
     let header =
@@ -1341,4 +1349,43 @@ fn fixed_and_revolute_joints_on_a_plate_point_carry_the_plate() {
                  [material]\nyoungs_modulus = 1.0e5\npoisson_ratio = 0.3\ndensity = 7810.0\n\n";
     let e = Scenario::parse(&format!("{plate}{src}"), "case.toml").expect_err("out of plane");
     assert!(e.key == "joint[0]" && e.message.contains("out of the plate's plane"), "{e}");
+}
+
+#[test]
+fn generalized_alpha_with_dt_auto_takes_joints() {
+    // The resume case with the automatic step: bit-exact after a resume.
+    let auto = RESUME_CASE.replace(
+        "integrator = \"verlet\"\nt_end = 0.2\ndt = 5.0e-5",
+        "integrator = \"generalized-alpha\"\nt_end = 0.2\ndt = \"auto\"",
+    );
+    assert_ne!(auto, RESUME_CASE);
+    let (summary, _) = resumed_equals_whole(&auto, "resume-auto");
+    assert!(summary["constraints"]["max_position_violation"].as_f64().expect("violation") < 1e-9);
+    // MB3 with the automatic step: the compound pendulum's period.
+    let mb3 = lamina::scenario::builtin("mb3")
+        .expect("built in")
+        .replace("dt = 2.0e-3", "dt = \"auto\"")
+        .replace("dir = \"out/mb3\"", "dir = \"OUT\"")
+        .replace("vtk = true", "vtk = false")
+        .replace("plots = true", "plots = false")
+        .replace("every = 0.01", "every = 0.002");
+    let dir = out_dir("mb3-auto");
+    let summary = run_file(&mb3, &dir);
+    let header = format!("{},{}", joint_header(&["root"], &[]), joint_header(&[], &["axle"]).replacen("t,", "", 1));
+    let rows = common::csv_rows(&dir.join("joints.csv"), &header);
+    let series: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[13])).collect();
+    let period = mean_period(&series).expect("two periods");
+    let exact = lamina::study::benchmarks::mb3_period();
+    let steps = summary["steps"].as_u64().expect("steps");
+    println!("MB3, dt = auto: period {period:.6} s against {exact:.6} s, {steps} steps");
+    assert!((period / exact - 1.0).abs() < 5e-3, "{period} against {exact}");
+    // Verlet's automatic step and a file without a plate still need dt.
+    let verlet = RESUME_CASE.replace("dt = 5.0e-5", "dt = \"auto\"");
+    let e = Scenario::parse(&verlet, "case.toml").expect_err("verlet auto");
+    assert!(e.key == "analysis.dt" && e.message.contains("generalized-alpha"), "{e}");
+    let bodies = pendulum_with("")
+        .replace("integrator = \"verlet\"", "integrator = \"generalized-alpha\"")
+        .replace("dt = 1.0e-3", "dt = \"auto\"");
+    let e = Scenario::parse(&bodies, "case.toml").expect_err("no plate");
+    assert!(e.key == "analysis.dt" && e.message.contains("no plate"), "{e}");
 }
