@@ -393,10 +393,10 @@ fn bad_joints_are_named_with_their_line() {
     let src = pendulum_with("[[joint]]\nname = \"j\"\nkind = \"hinge\"\na = { plate = \"plate\", edge = \"x0\" }");
     let e = Scenario::parse(&src, "case.toml").expect_err("no plate");
     assert!(e.key == "joint[0].a" && e.message.contains("no [plate]"), "{e}");
-    // A flat body is refused with its reason; so is an unphysical one.
-    let flat = pendulum_with("").replace("inertia = [0.01, 0.01, 0.01]", "inertia = [0.01, 0.01, 0.02]");
-    let e = Scenario::parse(&flat, "case.toml").expect_err("flat");
-    assert!(e.key == "body[0].inertia" && e.message.contains("flat"), "{e}");
+    // An unphysical body is refused with its reason.
+    let bad = pendulum_with("").replace("inertia = [0.01, 0.01, 0.01]", "inertia = [0.01, 0.01, 0.03]");
+    let e = Scenario::parse(&bad, "case.toml").expect_err("unphysical");
+    assert!(e.key == "body[0].inertia" && e.message.contains("not a physical"), "{e}");
     // Joints with a modal analysis take the dense method only.
     let modal = pendulum_with("").replace(
         "kind = \"dynamic\"\nintegrator = \"verlet\"\nt_end = 0.01\ndt = 1.0e-3",
@@ -1388,4 +1388,76 @@ fn generalized_alpha_with_dt_auto_takes_joints() {
         .replace("dt = 1.0e-3", "dt = \"auto\"");
     let e = Scenario::parse(&bodies, "case.toml").expect_err("no plate");
     assert!(e.key == "analysis.dt" && e.message.contains("no plate"), "{e}");
+}
+
+#[test]
+fn a_flat_body_swings_and_spins_as_its_inertia_says() {
+    // A flat square (m = 2 kg, side 0.2 m: I = m a^2/12 (1, 1, 2)) on a
+    // spherical joint 0.5 m from its centre, released at 90 deg, swinging
+    // about its in-plane axis y: MB1's period with I = m a^2 / 12.
+    let (m, a, d, g): (f64, f64, f64, f64) = (2.0, 0.2, 0.5, 9.81);
+    let i = m * a * a / 12.0;
+    let src = pendulum_with("[[joint]]\nname = \"pivot\"\nkind = \"spherical\"\na = { body = \"bob\" }\nat = [0.0, 0.0, 0.0]\n\n[output]\ndir = \"OUT\"\nevery = 1.0e-3")
+        .replace("mass = 2.0\ninertia = [0.01, 0.01, 0.01]", &format!("mass = {m}\ninertia = [{i}, {i}, {}]", 2.0 * i))
+        .replace("t_end = 0.01", "t_end = 3.5");
+    let dir = out_dir("flat-pendulum");
+    let summary = run_file(&src, &dir);
+    let rows = common::csv_rows(
+        &dir.join("bodies.csv"),
+        "t,bob.x,bob.y,bob.z,bob.qw,bob.qx,bob.qy,bob.qz,bob.wx,bob.wy,bob.wz",
+    );
+    let series: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[1])).collect();
+    let period = mean_period(&series).expect("two periods");
+    let exact = pendulum_period(i + m * d * d, m, g, d, std::f64::consts::FRAC_PI_2);
+    let drift = summary["energy"]["max_abs_drift"].as_f64().expect("drift");
+    println!(
+        "flat pendulum: period {period:.6} s against {exact:.6} s ({:.1e}), energy drift {:.1e} of m g d",
+        period / exact - 1.0,
+        drift / (m * g * d)
+    );
+    assert!((period / exact - 1.0).abs() < 1e-4, "{period} against {exact}");
+    assert!(drift < 1e-4 * m * g * d, "{drift}");
+    // Free, no gravity, spinning about its normal with a wobble: momentum
+    // and energy kept, the spin about the normal steady (the largest
+    // moment: stable).
+    let src = r#"[[body]]
+name = "disk"
+mass = 2.0
+inertia = [0.005, 0.005, 0.01]
+position = [0.0, 0.0, 0.0]
+velocity = [0.1, 0.0, 0.0]
+angular_velocity = [0.2, 0.0, 10.0]
+
+[analysis]
+kind = "dynamic"
+integrator = "verlet"
+t_end = 2.0
+dt = 1.0e-4
+
+[output]
+dir = "OUT"
+every = 0.01
+"#;
+    let dir = out_dir("flat-spin");
+    let summary = run_file(src, &dir);
+    let mom = &summary["momentum"];
+    let (lin, ang) = (mom["max_linear_drift"].as_f64().expect("l"), mom["max_angular_drift"].as_f64().expect("a"));
+    let drift = summary["energy"]["max_abs_drift"].as_f64().expect("drift");
+    let kinetic = summary["energy"]["initial"].as_f64().expect("e");
+    println!(
+        "flat disk spinning: momentum drifts {lin:.1e} / {ang:.1e}, energy {:.1e} of {kinetic:.3} J",
+        drift / kinetic
+    );
+    assert!(lin < 1e-9 && ang < 1e-9, "{lin} {ang}");
+    assert!(drift < 1e-6 * kinetic, "{drift}");
+    let rows = common::csv_rows(
+        &dir.join("bodies.csv"),
+        "t,disk.x,disk.y,disk.z,disk.qw,disk.qx,disk.qy,disk.qz,disk.wx,disk.wy,disk.wz",
+    );
+    for r in &rows {
+        // The angular velocity's component along the momentum stays near
+        // 10 rad/s (|w| barely changes for a symmetric top).
+        let w = (r[8] * r[8] + r[9] * r[9] + r[10] * r[10]).sqrt();
+        assert!((w - (10.0f64 * 10.0 + 0.04).sqrt()).abs() < 1e-3, "|w| = {w} at t = {}", r[0]);
+    }
 }

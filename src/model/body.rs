@@ -22,12 +22,20 @@
 //! cheap). Rotation vectors on a Lie group would need a configuration-
 //! dependent mass matrix and a non-additive update of the coordinates.
 //!
-//! `J` must be positive definite: every principal moment strictly below
-//! the sum of the other two. A flat body (equality) has `J_33 = 0` and a
-//! singular mass matrix in these coordinates; it is refused for now with an
-//! error that says so.
+//! `J` must be positive semi-definite: every principal moment at most the
+//! sum of the other two. A flat body (equality) has no second moment along
+//! its normal `n` (`J n = 0`) and so a singular mass matrix in these
+//! coordinates: it is given the second moment [`FLAT_MOMENT`] `tr(J)` along
+//! `n`, the inertia of a layer about a millionth as thick as the body is
+//! wide. That adds `FLAT_MOMENT tr(J)` to its moments about the two axes in
+//! its plane (relative changes of 2e-6 for a square) and leaves the moment
+//! about the normal as given.
 
 use crate::math::{cross, Vec3};
+
+/// The second moment given to a flat body along its normal, relative to
+/// `tr(J)` (see the module docs).
+pub const FLAT_MOMENT: f64 = 1e-6;
 
 /// Coordinates of one rigid body.
 pub const BODY_COORDS: usize = 12;
@@ -150,10 +158,28 @@ impl RigidBody {
             ));
         }
         if m1 <= tol * scale || m2 <= tol * scale * scale || m3 <= tol * scale.powi(3) {
-            return Err(BodyError::Inertia(
-                "a flat body (one principal moment equal to the sum of the other two) has a singular mass matrix in natural coordinates and is not supported yet; give it some thickness".into(),
-            ));
+            // A flat body: J has a null direction n (the body's normal),
+            // the cross product of two of its rows. Give it the second
+            // moment FLAT_MOMENT tr(J) (see the module docs).
+            let rows = [j[0], j[1], j[2]];
+            let n = [(0, 1), (1, 2), (2, 0)]
+                .iter()
+                .map(|&(a, b)| cross(&rows[a], &rows[b]))
+                .max_by(|u, v| crate::math::norm(u).total_cmp(&crate::math::norm(v)))
+                .and_then(|u| crate::math::normalized(&u))
+                .ok_or_else(|| {
+                    BodyError::Inertia(
+                        "a body with two principal moments zero (a rod or a point) is not supported".into(),
+                    )
+                })?;
+            let eps = FLAT_MOMENT * (j[0][0] + j[1][1] + j[2][2]);
+            for a in 0..3 {
+                for b in 0..3 {
+                    j[a][b] += eps * n[a] * n[b];
+                }
+            }
         }
+        let m3 = det3(&j);
         let j_inv = inverse3(&j, m3);
         let mut q0 = [0.0; BODY_COORDS];
         q0[..3].copy_from_slice(&position);
@@ -377,12 +403,29 @@ mod tests {
     }
 
     #[test]
-    fn unphysical_and_flat_inertias_are_refused() {
+    fn unphysical_inertias_are_refused_and_flat_ones_get_a_thin_layer() {
         let id = rotation(&[0.0, 0.0, 1.0], 0.0);
         let new = |i: &[f64]| RigidBody::new("b", 1.0, inertia_tensor(i).expect("values"), [0.0; 3], &id, None);
         assert!(matches!(new(&[1.0, 1.0, 3.0]), Err(BodyError::Inertia(m)) if m.contains("not a physical")));
-        assert!(matches!(new(&[1.0, 1.0, 2.0]), Err(BodyError::Inertia(m)) if m.contains("flat")));
+        assert!(matches!(new(&[0.0, 1.0, 1.0]), Err(BodyError::Inertia(m)) if m.contains("rod")));
         assert!(new(&[1.0, 1.0, 1.9]).is_ok());
+        // Flat in its own xy plane, and flat about a tilted normal (a full
+        // tensor): J n = FLAT_MOMENT tr(J) n along the normal, unchanged
+        // across it.
+        let flat = new(&[1.0, 1.5, 2.5]).expect("flat");
+        let tr = 1.5 + 1.0;
+        assert!((flat.second_moments[2][2] - FLAT_MOMENT * tr).abs() < 1e-15);
+        assert_eq!((flat.second_moments[0][0], flat.second_moments[1][1]), (1.5, 1.0));
+        let r = rotation(&[0.6, 0.0, 0.8], 0.7);
+        let d = [1.0, 1.5, 2.5];
+        let tilted: Mat3 =
+            std::array::from_fn(|a| std::array::from_fn(|b| (0..3).map(|k| r[a][k] * d[k] * r[b][k]).sum()));
+        let body = RigidBody::new("b", 1.0, tilted, [0.0; 3], &id, None).expect("flat, tilted");
+        let n = [r[0][2], r[1][2], r[2][2]];
+        let jn: Vec<f64> = (0..3).map(|a| (0..3).map(|b| body.second_moments[a][b] * n[b]).sum()).collect();
+        for a in 0..3 {
+            assert!((jn[a] - FLAT_MOMENT * tr * n[a]).abs() < 1e-12, "{jn:?}");
+        }
         assert_eq!(RigidBody::new("b", 0.0, [[1.0, 0.0, 0.0]; 3], [0.0; 3], &id, None), Err(BodyError::Mass));
     }
 }
