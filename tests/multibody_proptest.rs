@@ -1,6 +1,8 @@
-//! Random layouts of bodies and joints (MULTIBODY.md) through parse and a
-//! short run: every file gives a result or a clean one-line error —
-//! sides that do not meet, redundant joints, a missing `at` — never a panic.
+//! Random layouts of bodies, joints, springs and body loads (MULTIBODY.md)
+//! through parse and a short static, dynamic or modal run: every file gives
+//! a result or a clean one-line error — sides that do not meet, redundant
+//! joints, a missing `at`, a spring whose ends meet, a mechanism with no
+//! equilibrium — never a panic.
 
 use lamina::run::{run, Progress, RunOptions};
 use lamina::scenario::Scenario;
@@ -37,7 +39,24 @@ const SIDES: [&str; 6] = [
 ];
 const POINTS: [&str; 4] = ["", "at = [0.0, 0.0, 0.0]\n", "at = [0.2, 0.1, 0.0]\n", "at = [0.5, 0.5, 0.5]\n"];
 
-fn file(bodies: usize, joints: &[J], integrator: &str) -> String {
+/// A spring's ends (the last is a missing body); `b` past them: the ground.
+const ENDS: [&str; 5] = [
+    "{ body = \"b0\", point = [0.05, 0.0, 0.0] }",
+    "{ body = \"b1\" }",
+    "{ plate = \"plate\", point = [0.2, 0.0] }",
+    "{ plate = \"plate\", point = [0.1, 0.05] }",
+    "{ body = \"nobody\" }",
+];
+
+/// The analysis tables drawn from.
+const ANALYSES: [&str; 4] = [
+    "kind = \"dynamic\"\nintegrator = \"verlet\"\nt_end = 0.01\ndt = 1.0e-4",
+    "kind = \"dynamic\"\nintegrator = \"generalized-alpha\"\nt_end = 0.01\ndt = 1.0e-4",
+    "kind = \"static\"\nload_steps = 2",
+    "kind = \"modal\"\nmodes = 2",
+];
+
+fn file(bodies: usize, joints: &[J], springs: &[(usize, usize)], load: bool, analysis: &str) -> String {
     let mut s = String::from(
         "[plate]\nsize = [0.2, 0.1]\nthickness = 0.002\nelements = [2, 1]\n\n[material]\nyoungs_modulus = 1.0e6\npoisson_ratio = 0.3\ndensity = 1000.0\n\n\
          [[load]]\nkind = \"gravity\"\nacceleration = [0.0, 0.0, -9.81]\n\n",
@@ -57,7 +76,14 @@ fn file(bodies: usize, joints: &[J], integrator: &str) -> String {
         }
         s += "\n";
     }
-    s += &format!("[analysis]\nkind = \"dynamic\"\nintegrator = \"{integrator}\"\nt_end = 0.01\ndt = 1.0e-4\n");
+    for (k, &(a, b)) in springs.iter().enumerate() {
+        s += &format!("[[spring]]\nname = \"s{k}\"\na = {}\nstiffness = 50.0\ndamping = 0.1\n", ENDS[a]);
+        s += &if b < ENDS.len() { format!("b = {}\n\n", ENDS[b]) } else { "at = [0.1, 0.05, 0.3]\n\n".to_string() };
+    }
+    if load {
+        s += "[[load]]\nkind = \"body-force\"\nbody = \"b0\"\nforce = [0.0, 0.1, 0.0]\ntorque = [0.0, 0.0, 0.01]\n\n";
+    }
+    s += &format!("[analysis]\n{analysis}\n");
     s
 }
 
@@ -72,17 +98,19 @@ fn joint() -> impl Strategy<Value = J> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
 
     #[test]
     fn random_joint_layouts_run_or_fail_cleanly(
-        bodies in prop_oneof![1 => Just(0usize), 2 => Just(1usize), 3 => Just(2usize)],
-        joints in prop::collection::vec(joint(), 0..4),
-        implicit in any::<bool>(),
+        bodies in prop_oneof![1 => Just(0usize), 1 => Just(1usize), 4 => Just(2usize)],
+        joints in prop::collection::vec(joint(), 0..3),
+        springs in prop::collection::vec((0..ENDS.len(), 0..ENDS.len() + 1), 0..3),
+        load in any::<bool>(),
+        analysis in 0..ANALYSES.len(),
     ) {
         static N: AtomicUsize = AtomicUsize::new(0);
         let dir = std::env::temp_dir().join(format!("lamina-mbprop-{}-{}", std::process::id(), N.fetch_add(1, Ordering::SeqCst)));
-        let src = file(bodies, &joints, if implicit { "generalized-alpha" } else { "verlet" });
+        let src = file(bodies, &joints, &springs, load, ANALYSES[analysis]);
         let src = format!("{src}\n[output]\ndir = \"{}\"\n", dir.display());
         match Scenario::parse(&src, "layout.toml") {
             Err(e) => {
