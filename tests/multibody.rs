@@ -428,8 +428,9 @@ impl lamina::run::Progress for StopAt {
 }
 
 /// A plate clamped to a body on a revolute joint to ground (bilinear
-/// constraints: no cached projection), and a body on a driven revolute
-/// (time-dependent equations), with checkpoints.
+/// constraints: no cached projection), a body on a driven revolute
+/// (time-dependent equations) tied to the plate by a spring, and a torque
+/// on the hub ramped by a table, with checkpoints.
 const RESUME_CASE: &str = r#"[plate]
 size = [0.2, 0.1]
 thickness = 0.002
@@ -477,6 +478,19 @@ mass = 0.3
 inertia = [1.0e-3, 1.2e-3, 2.0e-3]
 position = [0.5, 0.0, 0.0]
 
+[[spring]]
+name = "tether"
+a = { body = "shaker", point = [0.05, 0.0, 0.0] }
+b = { plate = "plate", point = [0.2, 0.1] }
+stiffness = 20.0
+damping = 0.05
+
+[[load]]
+kind = "body-force"
+body = "hub"
+torque = [0.0, 0.002, 0.0]
+table = "TABLE"
+
 [analysis]
 kind = "dynamic"
 integrator = "verlet"
@@ -488,6 +502,15 @@ dir = "OUT"
 every = 0.01
 checkpoint_every = 0.05
 "#;
+
+/// [`RESUME_CASE`] with its body load's table written (a ramp over 0.1 s).
+fn resume_case() -> String {
+    let dir = std::env::temp_dir().join(format!("lamina-mb-tables-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let table = dir.join("torque.csv");
+    std::fs::write(&table, "t,fx,fy,fz,mx,my,mz\n0,1,1,1,0,0,0\n0.1,1,1,1,1,1,1\n").expect("table");
+    RESUME_CASE.replace("TABLE", &table.display().to_string())
+}
 
 /// Run `src` whole, and stopped at t = 0.123 s then resumed: the CSV files
 /// must be the same bits. Returns the whole run's summary and directory.
@@ -507,16 +530,17 @@ fn resumed_equals_whole(src: &str, name: &str) -> (serde_json::Value, std::path:
 
 #[test]
 fn a_resumed_multibody_run_equals_an_uninterrupted_one() {
-    let (summary, whole) = resumed_equals_whole(RESUME_CASE, "resume");
+    let (summary, whole) = resumed_equals_whole(&resume_case(), "resume");
     // The hinge angle of the revolute follows the fall: the plate swings
     // down about the axle (positive about +Y: +X turns towards -Z).
     let header =
         format!("{},{}", joint_header(&["root"], &["axle"]), joint_header(&[], &["motor"]).replacen("t,", "", 1));
-    let rows = common::csv_rows(&whole.join("joints.csv"), &format!("{header},motor.drive_torque"));
+    let rows =
+        common::csv_rows(&whole.join("joints.csv"), &format!("{header},motor.drive_torque,tether.length,tether.force"));
     let angle = rows.last().map(|r| r[1 + 6 + 6]).expect("rows");
     // The driven one follows its law: 0.3 sin(2 pi 4 t).
     for r in &rows {
-        let driven = r[r.len() - 4];
+        let driven = r[r.len() - 6];
         assert!(
             (driven - 0.3 * (std::f64::consts::TAU * 4.0 * r[0]).sin()).abs() < 1e-9,
             "driven angle {driven} at {}",
@@ -878,9 +902,9 @@ fn bad_springs_are_named_with_their_line() {
             "3 finite numbers",
         ),
         (
-            "[[spring]]\nname = \"s\"\na = { body = \"bob\" }\nat = [0.0, 0.0, 0.0]\nstiffness = 1.0\nlength = 0.0",
+            "[[spring]]\nname = \"s\"\na = { body = \"bob\" }\nat = [0.0, 0.0, 0.0]\nstiffness = 1.0\nlength = -0.1",
             "spring[0].length",
-            "positive",
+            "zero or positive",
         ),
         (
             "[[spring]]\nname = \"s\"\na = { plate = \"plate\", point = [0.1, 0.1] }\nat = [0.0, 0.0, 1.0]\nstiffness = 1.0",
@@ -956,7 +980,7 @@ every = 0.01
             let drift = summary["energy"]["max_abs_drift"].as_f64().expect("drift");
             let work = summary["energy"]["follower_work"].as_f64().expect("work");
             println!("body force ({integrator}, ramp {ramp}): x off by {dx:.2e} m, angle by {da:.2e} rad, work {work:.4e} J, balance off by {drift:.2e} J");
-            assert!(dx < 1e-6 && da < 1e-5, "{integrator} {ramp}: {dx} {da}");
+            assert!(dx < 1e-6 && da < 1e-7, "{integrator} {ramp}: {dx} {da}");
             let kinetic = if ramp { 0.5 * m * (f / (2.0 * m)).powi(2) } else { 0.5 * m * (f / m).powi(2) }
                 + 0.5 * iz * (tau / iz).powi(2);
             assert!(
@@ -1080,6 +1104,33 @@ fn mb6_reactions_of_a_clamped_plate_in_statics() {
     assert!((my / (-0.3 * weight) - 1.0).abs() < 1e-4, "mount moment {my} against {}", -0.3 * weight);
     let held = summary["constraints"]["max_position_violation"].as_f64().expect("violation");
     assert!(held < 1e-11, "violation {held}");
+    let iterations = |s: &serde_json::Value| -> u64 {
+        s["load_steps"].as_array().expect("steps").iter().map(|l| l["iterations"].as_u64().expect("it")).sum()
+    };
+    assert!(iterations(&summary) <= 8, "Newton's quadratic convergence: {} iterations", iterations(&summary));
+    // A thin plate on a finer mesh converges as fast with the joints as on
+    // the clamped support.
+    let thin = |how: &str, name: &str| {
+        let dir = out_dir(name);
+        let src = mb6_file(&dir)
+            .replace("thickness = 0.01", "thickness = 0.001")
+            .replace("elements = [10, 4]", "elements = [20, 8]");
+        let src = if how == "support" {
+            let start = src.find("[[body]]").expect("body");
+            let end = src.find("[[sensor]]").expect("sensor");
+            format!("{}[[support]]\nkind = \"clamped\"\nedge = \"x0\"\n\n{}", &src[..start], &src[end..])
+        } else {
+            src
+        };
+        run_file(&src, &dir)
+    };
+    let (joint, support) = (thin("joint", "mb6-thin-joint"), thin("support", "mb6-thin-support"));
+    println!(
+        "MB6 thin, 20 x 8: {} Newton iterations with the joints, {} on the clamped support",
+        iterations(&joint),
+        iterations(&support)
+    );
+    assert!(iterations(&joint) <= iterations(&support) + 4, "{} against {}", iterations(&joint), iterations(&support));
     // The tip sags as a cantilever: between the beam's q L^4 / (8 E h^3 / 12)
     // and the plate strip's q L^4 / (8 D), D = E h^3 / (12 (1 - nu^2)).
     let q = 7850.0 * 0.01 * 9.81;
@@ -1255,7 +1306,7 @@ dir = "OUT"
     // round-off either way).
     assert!(support[0].abs() < 1e-5 && joint[0].abs() < 1e-5);
     for (a, b) in support.iter().zip(&joint).skip(1) {
-        assert!((a / b - 1.0).abs() < 1e-8, "{a} against {b}");
+        assert!((a / b - 1.0).abs() < 1e-10, "{a} against {b}");
     }
     // A wheel on a revolute with a torsion spring: sqrt(k / I) / 2 pi about
     // the reference.
@@ -1284,7 +1335,7 @@ dir = "OUT"
     let f = s["frequencies_hz"][0].as_f64().expect("f");
     let exact = 10.0 / std::f64::consts::TAU;
     println!("torsion spring: {f:.10} Hz against {exact:.10} Hz");
-    assert!((f / exact - 1.0).abs() < 1e-6, "{f} against {exact}");
+    assert!((f / exact - 1.0).abs() < 1e-12, "{f} against {exact}");
 }
 
 #[test]
@@ -1317,8 +1368,8 @@ fn fixed_and_revolute_joints_on_a_plate_point_carry_the_plate() {
         let sign = if case == "body" { -1.0 } else { 1.0 };
         let (fz, my) = (sign * f("force", 2), sign * f("moment", 1));
         println!("fixed on a plate point ({case}): force {fz:.8} N of {weight:.8} N, moment {my:.8} N m of {:.8}", -0.25 * weight);
-        assert!((fz / weight - 1.0).abs() < 1e-8, "{case}: {fz}");
-        assert!((my / (-0.25 * weight) - 1.0).abs() < 1e-4, "{case}: moment {my}");
+        assert!((fz / weight - 1.0).abs() < 1e-12, "{case}: {fz}");
+        assert!((my / (-0.25 * weight) - 1.0).abs() < 1e-5, "{case}: moment {my}");
     }
     // MB3's plate on a revolute at the midpoint of its edge (no shaft): the
     // compound pendulum with I_o = m L^2 / 3.
@@ -1342,7 +1393,7 @@ fn fixed_and_revolute_joints_on_a_plate_point_carry_the_plate() {
     let (l, mp) = (0.3, 7850.0 * 0.3 * 0.3 * 0.01);
     let exact = pendulum_period(mp * l * l / 3.0, mp, 9.81, 0.5 * l, 5f64.to_radians());
     println!("revolute on a plate point: period {period:.6} s against {exact:.6} s ({:.2e})", period / exact - 1.0);
-    assert!((period / exact - 1.0).abs() < 5e-3, "{period} against {exact}");
+    assert!((period / exact - 1.0).abs() < 2e-4, "{period} against {exact}");
     // A revolute's axis must be in the plate's plane there.
     let src = pendulum_with("[[joint]]\nname = \"j\"\nkind = \"revolute\"\na = { plate = \"plate\", point = [0.1, 0.1] }\nat = [0.1, 0.1, 0.0]\naxis = [0.0, 0.0, 1.0]");
     let plate = "[plate]\nsize = [0.3, 0.3]\nthickness = 0.01\nelements = [2, 2]\n\n\
@@ -1354,11 +1405,12 @@ fn fixed_and_revolute_joints_on_a_plate_point_carry_the_plate() {
 #[test]
 fn generalized_alpha_with_dt_auto_takes_joints() {
     // The resume case with the automatic step: bit-exact after a resume.
-    let auto = RESUME_CASE.replace(
+    let case = resume_case();
+    let auto = case.replace(
         "integrator = \"verlet\"\nt_end = 0.2\ndt = 5.0e-5",
         "integrator = \"generalized-alpha\"\nt_end = 0.2\ndt = \"auto\"",
     );
-    assert_ne!(auto, RESUME_CASE);
+    assert_ne!(auto, case);
     let (summary, _) = resumed_equals_whole(&auto, "resume-auto");
     assert!(summary["constraints"]["max_position_violation"].as_f64().expect("violation") < 1e-9);
     // MB3 with the automatic step: the compound pendulum's period.
@@ -1380,7 +1432,7 @@ fn generalized_alpha_with_dt_auto_takes_joints() {
     println!("MB3, dt = auto: period {period:.6} s against {exact:.6} s, {steps} steps");
     assert!((period / exact - 1.0).abs() < 5e-3, "{period} against {exact}");
     // Verlet's automatic step and a file without a plate still need dt.
-    let verlet = RESUME_CASE.replace("dt = 5.0e-5", "dt = \"auto\"");
+    let verlet = case.replace("dt = 5.0e-5", "dt = \"auto\"");
     let e = Scenario::parse(&verlet, "case.toml").expect_err("verlet auto");
     assert!(e.key == "analysis.dt" && e.message.contains("generalized-alpha"), "{e}");
     let bodies = pendulum_with("")

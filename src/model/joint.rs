@@ -517,6 +517,12 @@ impl Joint {
                     equations.push(Equation { length: true, ..Equation::difference(&pa[c], &pb[c]) });
                 }
                 if spec.kind == JointKind::Revolute {
+                    if matches!(spec.b, Side::PlatePoint(..)) {
+                        return Err("a revolute on a plate point takes the plate on side a (with the axis in the \
+                                    plate's plane there); on side b it would need the plate's normal, which is not \
+                                    affine in its coordinates"
+                            .into());
+                    }
                     let axis = spec.axis.ok_or("`axis` is needed by a revolute joint")?;
                     let axis = crate::math::normalized(&axis).ok_or("`axis` must not be zero")?;
                     // On a plate point side a, the first perpendicular is

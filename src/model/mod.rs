@@ -177,6 +177,19 @@ impl Multibody {
         torsion + self.springs.iter().map(|s| s.potential(z)).sum::<f64>()
     }
 
+    /// Set the bodies' centre-of-mass entries of `out` to `factor` times
+    /// their weights (the bodies' from index `nf`; their axes' entries are
+    /// cleared).
+    pub fn set_weights(&self, nf: usize, factor: f64, out: &mut [f64]) {
+        for (b, body) in self.bodies.iter().enumerate() {
+            let o = &mut out[nf + body::BODY_COORDS * b..nf + body::BODY_COORDS * (b + 1)];
+            o.fill(0.0);
+            for c in 0..3 {
+                o[c] = factor * body.mass * self.gravity[c];
+            }
+        }
+    }
+
     /// The system coordinates the forces of [`Multibody::add_forces`] act
     /// on and depend on, sorted (the bodies' from index `nf`).
     pub fn force_coordinates(&self, nf: usize) -> Vec<usize> {

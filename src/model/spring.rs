@@ -91,19 +91,24 @@ impl LinearSpring {
         (l, dot(&e, &ddot), e)
     }
 
-    /// Length, rate and tension at `(z, zdot)`.
-    pub fn state(&self, z: &[f64], zdot: &[f64]) -> SpringState {
-        let (l, ldot, e) = self.geometry(z, zdot);
+    /// Length, rate and tension from the geometry `(l, l', e)`.
+    fn state_of(&self, (l, ldot, e): (f64, f64, Vec3)) -> SpringState {
         let active = if e == [0.0; 3] { 0.0 } else { 1.0 };
         let tension = active * (self.spec.stiffness * (l - self.length) + self.spec.damping * ldot);
         SpringState { length: l, rate: ldot, tension }
     }
 
+    /// Length, rate and tension at `(z, zdot)`.
+    pub fn state(&self, z: &[f64], zdot: &[f64]) -> SpringState {
+        self.state_of(self.geometry(z, zdot))
+    }
+
     /// Add the generalized force `-T dl/dz` at `(z, zdot)` to `out`;
     /// returns the power the damper dissipates, `c l'^2` [W].
     pub fn add_force(&self, z: &[f64], zdot: &[f64], out: &mut [f64]) -> f64 {
-        let (_, ldot, e) = self.geometry(z, zdot);
-        let s = self.state(z, zdot);
+        let geometry = self.geometry(z, zdot);
+        let (_, ldot, e) = geometry;
+        let s = self.state_of(geometry);
         for (side, sign) in [(&self.a, -1.0), (&self.b, 1.0)] {
             for (c, form) in side.iter().enumerate() {
                 for &(i, k) in &form.terms {

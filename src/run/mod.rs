@@ -146,7 +146,10 @@ pub fn read_sensors(model: &Model, sensors: &[Sensor], u: &[f64], bodies: &[f64]
     let q = model.positions(u);
     let body_point = |b: usize, p: &crate::math::Vec3, moved: bool| {
         let q0 = &model.multibody.bodies[b].q0;
-        let z: Vec<f64> = (0..12).map(|i| q0[i] + if moved { bodies[12 * b + i] } else { 0.0 }).collect();
+        // (No body state given: NaN, which the callers' finiteness checks report.)
+        let z: Vec<f64> = (0..12)
+            .map(|i| q0[i] + if moved { bodies.get(12 * b + i).copied().unwrap_or(f64::NAN) } else { 0.0 })
+            .collect();
         let mut r = RigidBody::center(&z);
         for (i, pi) in p.iter().enumerate() {
             r = crate::math::add(&r, &crate::math::scale(*pi, &RigidBody::axis(&z, i)));
@@ -401,7 +404,8 @@ fn static_run(scenario: &Scenario, model: &Model, sopts: &StaticOptions, summary
     report_range(summary, &extremes, scenario, "load factor");
     if let (Some(probe), Some(last)) = (MultibodyProbe::new(model), converged.last()) {
         let still = vec![0.0; last.x.len()];
-        let (_, _, snap) = probe.rows(model, last.factor, &last.x, &still, &last.lambda, &mut Vec::new());
+        // (Statics hold the drives at t = 0.)
+        let (_, _, snap) = probe.rows(model, 0.0, &last.x, &still, &last.lambda, &mut Vec::new());
         summary.bodies = Some(snap.bodies);
         summary.joints = Some(snap.joints);
         summary.constraints = Some(probe.violations(model, &last.x));

@@ -652,11 +652,15 @@ impl Scenario {
                 ));
             }
         }
-        if matches!(analysis, Analysis::Static { .. }) && supports.is_empty() && spec.joint.is_empty() {
+        if matches!(analysis, Analysis::Static { .. })
+            && supports.is_empty()
+            && spec.joint.is_empty()
+            && spec.spring.is_empty()
+        {
             return Err(ck.err(
                 Some(spec.analysis.kind.span()),
                 "analysis.kind",
-                "a static analysis needs at least one [[support]] or [[joint]]: an unsupported plate has no equilibrium",
+                "a static analysis needs at least one [[support]], [[joint]] or [[spring]]: an unsupported plate has no equilibrium",
             ));
         }
         let initial = match &spec.initial {
@@ -725,6 +729,16 @@ impl Scenario {
                     ),
                 ));
             }
+            if parts && n_free > DENSE_MAX {
+                return Err(ck.err(
+                    spec.analysis.method.as_ref().map(|m| m.span()).or(Some(spec.analysis.kind.span())),
+                    "analysis.method",
+                    format!(
+                        "a modal analysis with bodies, joints or springs uses the dense method, which handles at most \
+                         {DENSE_MAX} coordinates; this model has {n_free}: use fewer elements"
+                    ),
+                ));
+            }
             if *method == Method::Dense && n_free > DENSE_MAX {
                 return Err(ck.err(
                     spec.analysis.method.as_ref().map(|m| m.span()),
@@ -735,11 +749,11 @@ impl Scenario {
                     ),
                 ));
             }
-            if *about == About::Static && supports.is_empty() && spec.joint.is_empty() {
+            if *about == About::Static && supports.is_empty() && spec.joint.is_empty() && spec.spring.is_empty() {
                 return Err(ck.err(
                     spec.analysis.about.as_ref().map(|m| m.span()),
                     "analysis.about",
-                    "about = \"static\" needs at least one [[support]] or [[joint]]: an unsupported plate has no equilibrium",
+                    "about = \"static\" needs at least one [[support]], [[joint]] or [[spring]]: an unsupported plate has no equilibrium",
                 ));
             }
         }
@@ -1195,7 +1209,7 @@ fn multibody(
         };
         let length = match &t.length {
             None => None,
-            Some(l) => Some(ck.positive(l, &format!("{key}.length"), "m")?),
+            Some(l) => Some(ck.non_negative(&Some(l.clone()), &format!("{key}.length"), "m")?),
         };
         let stiffness = ck.non_negative(&Some(t.stiffness.clone()), &format!("{key}.stiffness"), "N/m")?;
         let damping = ck.non_negative(&t.damping, &format!("{key}.damping"), "N s/m")?;

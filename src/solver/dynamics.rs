@@ -504,13 +504,7 @@ impl<'a> System<'a> {
         let m = self.model;
         let nf = self.nf;
         // Bodies: gravity on the centres of mass.
-        for (b, body) in m.multibody.bodies.iter().enumerate() {
-            let o = &mut out[nf + 12 * b..nf + 12 * (b + 1)];
-            o.fill(0.0);
-            for c in 0..3 {
-                o[c] = body.mass * m.multibody.gravity[c];
-            }
-        }
+        m.multibody.set_weights(nf, 1.0, out);
         let (x, v, out) = (&x[..nf], &v[..nf], &mut out[..nf]);
         m.dofs.expand(x, &mut self.u);
         let elastic = m.elastic_force_with(&self.u, &mut self.f_el, &mut self.work);

@@ -353,7 +353,8 @@ pub fn solve(model: &Model, u: &[f64], factor: f64, opts: &ModalOptions) -> Resu
 /// constraints' Hessian weighted by the multipliers (the prestress of the
 /// joints: a pendulum's `m g / d`), `K_mb` the springs' and body torques'
 /// tangent ([`crate::model::Multibody::tangent_entries`]) and `M` the plate's
-/// and the bodies' constant mass. The basis `N` is dense, so this is the
+/// and the bodies' constant mass (`K` is symmetrized, as in [`eigen`]; its
+/// asymmetry is reported as the plate's tangent's). The basis `N` is dense, so this is the
 /// dense method ([`Method::Dense`]) whatever `opts.method` says, for at most
 /// [`DENSE_MAX`] system coordinates.
 pub fn solve_system(
@@ -372,7 +373,9 @@ pub fn solve_system(
     let reference = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
     let z: Vec<f64> = reference.iter().zip(x).map(|(r, xi)| r + xi).collect();
     // K and M over the system's coordinates.
-    let kp = to_dense(&symmetric_part(&stiffness_about(model, &u, factor)));
+    let plate_tangent = stiffness_about(model, &u, factor);
+    let stiffness_asymmetry = plate_tangent.asymmetry();
+    let kp = to_dense(&symmetric_part(&plate_tangent));
     let mp = to_dense(&model.mass_matrix());
     let mut k = Mat::<f64>::zeros(n, n);
     let mut m = Mat::<f64>::zeros(n, n);
@@ -467,7 +470,7 @@ pub fn solve_system(
         cycles: 0,
         solves: 0,
         max_residual,
-        stiffness_asymmetry: 0.0,
+        stiffness_asymmetry,
     })
 }
 

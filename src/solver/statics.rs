@@ -29,9 +29,9 @@
 //! quadratic, [`crate::model::joint`]), and `s` the largest tangent entry,
 //! which scales the constraint rows to the tangent's. The sparse system is
 //! factorized by LU with partial pivoting ([`super::linear::solve_entries`]).
-//! A diagonal of [`REGULARIZATION`] `s` keeps the matrix regular where a
-//! mechanism moves freely at equilibrium (it changes the steps, not the
-//! solution). Convergence needs, besides the two tolerances above, every
+//! Where the matrix is singular because a mechanism moves freely at
+//! equilibrium, the solve is retried with a diagonal of [`REGULARIZATION`]
+//! `s` (it changes the steps, not the solution). Convergence needs, besides the two tolerances above, every
 //! constraint residual below [`POSITION_TOLERANCE`]. The multipliers are the joints'
 //! reactions, as in the dynamic analyses.
 //!
@@ -258,11 +258,7 @@ impl<'a> Context<'a> {
         let mb = &model.multibody;
         let nf = model.n_free();
         out.fill(0.0);
-        for (b, body) in mb.bodies.iter().enumerate() {
-            for c in 0..3 {
-                out[nf + 12 * b + c] = factor * body.mass * mb.gravity[c];
-            }
-        }
+        mb.set_weights(nf, factor, out);
         if mb.has_forces() {
             let z: Vec<f64> = self.reference.iter().zip(x).map(|(r, xi)| r + xi).collect();
             let still = vec![0.0; x.len()];
@@ -368,13 +364,6 @@ impl<'a> Context<'a> {
                 s = s.max(kij.abs());
             }
             let s = s.max(1.0);
-            // A mechanism may turn freely at equilibrium (a pendulum's spin
-            // about its arm): a tiny diagonal keeps the matrix regular. It
-            // changes the Newton steps, not the equilibrium (the residual is
-            // exact).
-            for i in 0..n {
-                entries.push((i, i, REGULARIZATION * s));
-            }
             for (k, row) in rows.iter().enumerate() {
                 for &(i, gi) in row {
                     entries.push((n + k, i, s * gi));
@@ -387,7 +376,18 @@ impl<'a> Context<'a> {
             for (k, gk) in g.iter().enumerate() {
                 r[n + k] = -s * gk;
             }
-            if let Err(e) = solve_entries(n + nc, &entries, &mut r) {
+            let rhs = r.clone();
+            let mut solved = solve_entries(n + nc, &entries, &mut r);
+            if solved.is_err() {
+                // A mechanism may turn freely at equilibrium (a pendulum's
+                // spin about its arm): then a tiny diagonal keeps the matrix
+                // regular. It changes the Newton steps, not the equilibrium
+                // (the residual is exact).
+                r.copy_from_slice(&rhs);
+                entries.extend((0..n).map(|i| (i, i, REGULARIZATION * s)));
+                solved = solve_entries(n + nc, &entries, &mut r);
+            }
+            if let Err(e) = solved {
                 self.record(factor, it, rn, f64::NAN);
                 return Newton::Failed(
                     rn,
