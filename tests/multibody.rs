@@ -217,9 +217,7 @@ every = 0.01
     ] {
         let dir = out_dir(&format!("mb4-{integrator}"));
         let summary = run_file(&src.replace("INTEGRATOR", setting), &dir);
-        let m = &summary["momentum"];
-        let lin = m["max_linear_drift"].as_f64().expect("linear");
-        let ang = m["max_angular_drift"].as_f64().expect("angular");
+        let (lin, ang) = momentum_drifts(&summary);
         let pos = summary["constraints"]["max_position_violation"].as_f64().expect("violation");
         let e = &summary["energy"];
         let drift = e["max_abs_drift"].as_f64().expect("drift");
@@ -552,6 +550,12 @@ fn a_resumed_multibody_run_equals_an_uninterrupted_one() {
     assert!(summary["constraints"]["max_position_violation"].as_f64().expect("violation") < 1e-9);
 }
 
+/// The summary's largest linear and angular momentum drifts.
+fn momentum_drifts(summary: &serde_json::Value) -> (f64, f64) {
+    let mom = &summary["momentum"];
+    (mom["max_linear_drift"].as_f64().expect("linear"), mom["max_angular_drift"].as_f64().expect("angular"))
+}
+
 /// The header of `joints.csv` for joints without and with an angle.
 fn joint_header(plain: &[&str], turning: &[&str]) -> String {
     let mut h = vec!["t".to_string()];
@@ -874,8 +878,7 @@ every = 0.01
 "#;
     let dir = out_dir("spring-momentum");
     let summary = run_file(src, &dir);
-    let mom = &summary["momentum"];
-    let (lin, ang) = (mom["max_linear_drift"].as_f64().expect("l"), mom["max_angular_drift"].as_f64().expect("a"));
+    let (lin, ang) = momentum_drifts(&summary);
     println!("spring between body and plate: momentum drifts {lin:.2e} (linear), {ang:.2e} (angular)");
     assert!(lin < 1e-9 && ang < 1e-9, "{lin} {ang}");
     let springs = common::csv_rows(&dir.join("joints.csv"), "t,tether.length,tether.force");
@@ -1492,8 +1495,7 @@ every = 0.01
 "#;
     let dir = out_dir("flat-spin");
     let summary = run_file(src, &dir);
-    let mom = &summary["momentum"];
-    let (lin, ang) = (mom["max_linear_drift"].as_f64().expect("l"), mom["max_angular_drift"].as_f64().expect("a"));
+    let (lin, ang) = momentum_drifts(&summary);
     let drift = summary["energy"]["max_abs_drift"].as_f64().expect("drift");
     let kinetic = summary["energy"]["initial"].as_f64().expect("e");
     println!(

@@ -211,6 +211,26 @@ def test_static_and_modal_results(root):
     assert np.all(np.diff(m.frequencies_hz) >= 0) and m.frequencies_hz[0] > 0
 
 
+def test_static_reactions_and_modal_frequencies_with_joints(root):
+    # MB6 in statics: the clamp carries the plate's weight. Switched to a
+    # modal analysis about that state, its first frequency is the steel
+    # cantilever's, between the beam's 33.4 Hz and the plate strip's 35.0 Hz
+    # (1.875^2 / (2 pi L^2) sqrt(stiffness / (rho h))).
+    s = lamina.run(str(root / "examples" / "mb6.toml"))
+    weight = 7850.0 * 0.01 * 0.5 * 0.2 * 9.81
+    assert s.status == "ok" and abs(s.summary["joints"]["root"]["force"][2] / weight - 1.0) < 1e-12
+    assert s.summary["bodies"]["base"]["position"][0] == pytest.approx(-0.05, abs=1e-12)
+    text = (root / "examples" / "mb6.toml").read_text()
+    modal = text.replace('kind = "static"\nload_steps = 2', 'kind = "modal"\nabout = "static"\nmodes = 2\nload_steps = 2')
+    assert modal != text
+    m = lamina.run(lamina.Scenario.from_toml(modal))
+    rho_h, length = 7850.0 * 0.01, 0.5
+    beam = 1.875**2 / (2 * np.pi * length**2) * np.sqrt(2.1e11 * 0.01**3 / 12 / rho_h)
+    strip = beam / np.sqrt(1 - 0.3**2)
+    assert m.status == "ok" and len(m.frequencies_hz) == 2
+    assert 0.99 * beam < m.frequencies_hz[0] < 1.01 * strip, m.frequencies_hz
+
+
 def _combos(results):
     return [r.sensors["corner"] for r in results]
 

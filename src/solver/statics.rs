@@ -321,20 +321,11 @@ impl<'a> Context<'a> {
                 first = rn;
             }
             let xmax = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            if rn <= self.opts.residual_tolerance
+            let done = rn <= self.opts.residual_tolerance
                 && gmax <= POSITION_TOLERANCE
-                && last_increment <= self.opts.increment_tolerance * xmax
-            {
-                self.record(factor, it, rn, 0.0);
-                return Newton::Converged(it);
-            }
-            if it == self.opts.max_iterations {
-                self.record(factor, it, rn, 0.0);
-                return Newton::Failed(rn, format!("no convergence in {it} Newton iterations (with the joints)"));
-            }
-            if it > 3 && rn > 1e6 * first.max(1e-12) {
-                self.record(factor, it, rn, 0.0);
-                return Newton::Failed(rn, "the Newton iteration diverged".to_string());
+                && last_increment <= self.opts.increment_tolerance * xmax;
+            if let Some(v) = self.verdict(factor, it, (rn, first), done, " (with the joints)") {
+                return v;
             }
             if model.loads.has_followers() {
                 model.subtract_load_tangent(&q, factor, &mut self.tangent);
@@ -436,17 +427,9 @@ impl<'a> Context<'a> {
                 first = rn;
             }
             let xmax = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            if rn <= self.opts.residual_tolerance && last_increment <= self.opts.increment_tolerance * xmax {
-                self.record(factor, it, rn, 0.0);
-                return Newton::Converged(it);
-            }
-            if it == self.opts.max_iterations {
-                self.record(factor, it, rn, 0.0);
-                return Newton::Failed(rn, format!("no convergence in {it} Newton iterations"));
-            }
-            if it > 3 && rn > 1e6 * first.max(1e-12) {
-                self.record(factor, it, rn, 0.0);
-                return Newton::Failed(rn, "the Newton iteration diverged".to_string());
+            let done = rn <= self.opts.residual_tolerance && last_increment <= self.opts.increment_tolerance * xmax;
+            if let Some(v) = self.verdict(factor, it, (rn, first), done, "") {
+                return v;
             }
             if !symmetric {
                 model.subtract_load_tangent(&q, factor, &mut self.tangent);
@@ -466,6 +449,24 @@ impl<'a> Context<'a> {
             }
         }
         unreachable!("the loop returns at its last iteration")
+    }
+
+    /// The end of an increment's iteration `it`, if it ends there:
+    /// converged (`done`), out of iterations, or diverged (the relative
+    /// residual `rn` a millionfold its first value); `None` to go on.
+    /// `what` qualifies the message of the second.
+    fn verdict(&mut self, factor: f64, it: usize, (rn, first): (f64, f64), done: bool, what: &str) -> Option<Newton> {
+        let out = if done {
+            Newton::Converged(it)
+        } else if it == self.opts.max_iterations {
+            Newton::Failed(rn, format!("no convergence in {it} Newton iterations{what}"))
+        } else if it > 3 && rn > 1e6 * first.max(1e-12) {
+            Newton::Failed(rn, "the Newton iteration diverged".to_string())
+        } else {
+            return None;
+        };
+        self.record(factor, it, rn, 0.0);
+        Some(out)
     }
 
     fn record(&mut self, factor: f64, iteration: usize, residual: f64, increment: f64) {
