@@ -1406,7 +1406,7 @@ fn fixed_and_revolute_joints_on_a_plate_point_carry_the_plate() {
 }
 
 #[test]
-fn generalized_alpha_with_dt_auto_takes_joints() {
+fn dt_auto_takes_joints_with_either_integrator() {
     // The resume case with the automatic step: bit-exact after a resume.
     let case = resume_case();
     let auto = case.replace(
@@ -1434,10 +1434,47 @@ fn generalized_alpha_with_dt_auto_takes_joints() {
     let steps = summary["steps"].as_u64().expect("steps");
     println!("MB3, dt = auto: period {period:.6} s against {exact:.6} s, {steps} steps");
     assert!((period / exact - 1.0).abs() < 5e-3, "{period} against {exact}");
-    // Verlet's automatic step and a file without a plate still need dt.
+    // Verlet's automatic step (its controller takes the kinetic energy whole
+    // after the velocity projection): bit-exact after a resume, and MB2's
+    // hinge joint against the hinged support.
     let verlet = case.replace("dt = 5.0e-5", "dt = \"auto\"");
-    let e = Scenario::parse(&verlet, "case.toml").expect_err("verlet auto");
-    assert!(e.key == "analysis.dt" && e.message.contains("generalized-alpha"), "{e}");
+    assert_ne!(verlet, case);
+    let (summary, _) = resumed_equals_whole(&verlet, "resume-verlet-auto");
+    let held = summary["constraints"]["max_position_violation"].as_f64().expect("violation");
+    let drift = summary["energy"]["max_abs_drift"].as_f64().expect("drift");
+    println!(
+        "Verlet, dt = auto, with joints: {} steps, {} rejected, violation {held:.1e} m, drift {drift:.1e} J",
+        summary["steps"], summary["rejected_steps"]
+    );
+    assert!(held < 1e-9, "{held}");
+    let b1_auto = |how: &str, name: &str| {
+        let dir = out_dir(name);
+        let src = lamina::scenario::builtin("b1")
+            .expect("built in")
+            .replace("t_end = 1.0", "t_end = 0.3")
+            .replace("elements = [25, 25]", "elements = [8, 8]")
+            .replace("[[support]]\nkind = \"hinged\"\nedge = \"x0\"\n", how);
+        let s = Scenario::parse_with(
+            &src,
+            "b1.toml",
+            &lamina::scenario::Overrides { out: Some(dir.clone()), ..Default::default() },
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let summary = run(&s, &RunOptions::default(), &mut Silent).unwrap_or_else(|e| panic!("{e}"));
+        (
+            common::csv_rows(&dir.join("sensors.csv"), "t,corner.x,corner.y,corner.z,edge_mid.x,edge_mid.y,edge_mid.z"),
+            summary.steps,
+        )
+    };
+    let (support, n_support) = b1_auto("[[support]]\nkind = \"hinged\"\nedge = \"x0\"\n", "b1-auto-support");
+    let (joint, n_joint) = b1_auto(
+        "[[joint]]\nname = \"hinge\"\nkind = \"hinge\"\na = { plate = \"plate\", edge = \"x0\" }\n",
+        "b1-auto-joint",
+    );
+    let last = |rows: &[Vec<f64>]| rows.last().expect("rows")[3];
+    let gap = (last(&support) - last(&joint)).abs();
+    println!("B1 8 x 8, 0.3 s, Verlet, dt = auto: corner z {:.6} m (support, {n_support:?} steps) and {:.6} m (joint, {n_joint:?} steps), gap {gap:.1e} m", last(&support), last(&joint));
+    assert!(gap < 1e-9, "{gap}");
     let bodies = pendulum_with("")
         .replace("integrator = \"verlet\"", "integrator = \"generalized-alpha\"")
         .replace("dt = 1.0e-3", "dt = \"auto\"");

@@ -1008,19 +1008,13 @@ fn multibody(
     }
     match analysis {
         Analysis::Dynamic { .. } if spec.body.is_empty() && spec.joint.is_empty() => {}
-        Analysis::Dynamic { dt: None, integrator, .. } => {
+        Analysis::Dynamic { dt: None, .. } if !plate => {
             let span = spec.analysis.integrator.as_ref().map(|i| i.span()).or(Some(spec.analysis.kind.span()));
-            let why = if !plate {
-                "a file with no plate has no error scale or stability limit for dt = \"auto\": give a step [s]"
-            } else if integrator == "generalized-alpha" {
-                ""
-            } else {
-                "dt = \"auto\" with bodies or joints takes the generalized-alpha integrator \
-                 (Verlet's automatic step does not take joints yet): give a step [s] or integrator = \"generalized-alpha\""
-            };
-            if !why.is_empty() {
-                return Err(ck.err(spec.analysis.dt.as_ref().map(|d| d.span()).or(span), "analysis.dt", why));
-            }
+            return Err(ck.err(
+                spec.analysis.dt.as_ref().map(|d| d.span()).or(span),
+                "analysis.dt",
+                "a file with no plate has no error scale or stability limit for dt = \"auto\": give a step [s]",
+            ));
         }
         _ => {}
     }

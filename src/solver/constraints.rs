@@ -333,6 +333,13 @@ impl Constraints {
         Ok(out)
     }
 
+    /// Forget the directions kept for the next position projection (a
+    /// rolled-back step: they belong to the rejected state); the next
+    /// projection makes them at its start, as after a resume.
+    pub fn forget_start(&mut self) {
+        self.w_at_start = false;
+    }
+
     /// Project the positions `x` drifted from `x0` at `t0` (and the
     /// half-step velocities `v`, step `h`) onto `g(., t1) = 0`, with the
     /// directions `M^-1 G^T` at the step's start. The directions and the

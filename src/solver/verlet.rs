@@ -311,11 +311,6 @@ pub fn integrate_from(
 ) -> Result<DynamicStats, DynamicError> {
     let n = sys.n();
     let auto = opts.dt.is_none();
-    if auto && sys.constraints.is_some() {
-        return Err(DynamicError::Options(
-            "dt = auto is not supported with bodies or joints yet: give analysis.dt".into(),
-        ));
-    }
     let beta = sys.damping.stiffness;
     let limit_of = |w: f64| opts.safety * stable_step(w, beta);
     let mut r = vec![0.0; n];
@@ -416,6 +411,11 @@ pub fn integrate_from(
                 *vi += 0.5 * hs * ai;
             }
             sys.project_velocities(x, v, hs, t).map_err(|why| DynamicError::Diverged { t, why })?;
+            if auto && sys.constraints.is_some() {
+                // The projection changes the kinetic energy in a way the
+                // controller's increments do not see: take it whole.
+                ctl.kinetic = sys.kinetic(v);
+            }
             // The drives' work by the trapezoidal rule.
             let power = sys.driver_power(x, v);
             e.driver_work += 0.5 * hs * (stats.driver_power + power);
@@ -460,6 +460,9 @@ pub fn integrate_from(
                 x.copy_from_slice(&k.x);
                 v.copy_from_slice(&k.v);
                 a.copy_from_slice(&k.a);
+                if let Some(c) = sys.constraints.as_mut() {
+                    c.forget_start();
+                }
                 k_out = k.k_out;
                 e = k.energies;
                 ctl = k.control;
