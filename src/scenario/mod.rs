@@ -1142,13 +1142,7 @@ fn multibody(
                 ));
             }
             if let Some(p) = &v.plate {
-                if p.get_ref() != "plate" {
-                    return Err(ck.err(
-                        Some(p.span()),
-                        &format!("{k}.plate"),
-                        format!("unknown plate '{}'; this file has one plate, named \"plate\"", p.get_ref()),
-                    ));
-                }
+                plate_name(ck, p, &k)?;
             }
             match (&v.body, &v.edge, &v.point) {
                 (Some(b), None, None) if v.plate.is_none() => {
@@ -1221,15 +1215,8 @@ fn multibody(
 /// A `[[load]] kind = "body-force"` (MULTIBODY.md).
 fn body_load(ck: &Checker, i: usize, l: &LoadSpec, bodies: &[BodyStart]) -> Result<BodyLoad, ScenarioError> {
     let key = format!("load[{i}]");
-    let other = [
-        ("acceleration", l.acceleration.as_ref().map(|v| v.span())),
-        ("value", l.value.as_ref().map(|v| v.span())),
-        ("follower", l.follower.as_ref().map(|v| v.span())),
-        ("point", l.point.as_ref().map(|v| v.span())),
-        ("edge", l.edge.as_ref().map(|v| v.span())),
-        ("force_per_length", l.force_per_length.as_ref().map(|v| v.span())),
-        ("moment_per_length", l.moment_per_length.as_ref().map(|v| v.span())),
-    ];
+    let other: Vec<_> =
+        load_keys(l).into_iter().filter(|(n, _)| !["body", "force", "torque", "table"].contains(n)).collect();
     ck.forbid(&other, &key, "body-force")?;
     let b = ck.require(&l.body, Some(l.kind.span()), &format!("{key}.body"), "body-force")?;
     let body = bodies
@@ -1253,6 +1240,18 @@ fn body_load(ck: &Checker, i: usize, l: &LoadSpec, bodies: &[BodyStart]) -> Resu
         ),
     };
     Ok(BodyLoad { body, force, torque, table })
+}
+
+/// The `plate` of a side or point table `k`: the one plate is "plate".
+fn plate_name(ck: &Checker, p: &Spanned<String>, k: &str) -> Result<(), ScenarioError> {
+    if p.get_ref() == "plate" {
+        return Ok(());
+    }
+    Err(ck.err(
+        Some(p.span()),
+        &format!("{k}.plate"),
+        format!("unknown plate '{}'; this file has one plate, named \"plate\"", p.get_ref()),
+    ))
 }
 
 /// A spring's end or a sensor's point: `{ body, point }` (body axes,
@@ -1291,13 +1290,7 @@ fn point_end(
             if !plate {
                 return Err(ck.err(Some(p.span()), &format!("{k}.plate"), "this file has no [plate]"));
             }
-            if p.get_ref() != "plate" {
-                return Err(ck.err(
-                    Some(p.span()),
-                    &format!("{k}.plate"),
-                    format!("unknown plate '{}'; this file has one plate, named \"plate\"", p.get_ref()),
-                ));
-            }
+            plate_name(ck, p, k)?;
             let Some([x, y]) = point(2)?.map(|p| [p[0], p[1]]) else {
                 return Err(ck.err(Some(s.span()), k, "a plate end needs point = [X, Y] [m]"));
             };
@@ -1512,11 +1505,9 @@ fn support(ck: &Checker, mesh: &Mesh, i: usize, s: &SupportSpec) -> Result<Suppo
     }
 }
 
-fn load(ck: &Checker, mesh: &Mesh, i: usize, l: &LoadSpec) -> Result<Load, ScenarioError> {
-    let key = format!("load[{i}]");
-    let kind = l.kind.get_ref().as_str();
-    let table = Some(l.kind.span());
-    let all = [
+/// Every optional key of a `[[load]]` with its span where given.
+fn load_keys(l: &LoadSpec) -> [(&'static str, Option<Range<usize>>); 11] {
+    [
         ("acceleration", l.acceleration.as_ref().map(|v| v.span())),
         ("value", l.value.as_ref().map(|v| v.span())),
         ("follower", l.follower.as_ref().map(|v| v.span())),
@@ -1528,7 +1519,14 @@ fn load(ck: &Checker, mesh: &Mesh, i: usize, l: &LoadSpec) -> Result<Load, Scena
         ("body", l.body.as_ref().map(|v| v.span())),
         ("torque", l.torque.as_ref().map(|v| v.span())),
         ("table", l.table.as_ref().map(|v| v.span())),
-    ];
+    ]
+}
+
+fn load(ck: &Checker, mesh: &Mesh, i: usize, l: &LoadSpec) -> Result<Load, ScenarioError> {
+    let key = format!("load[{i}]");
+    let kind = l.kind.get_ref().as_str();
+    let table = Some(l.kind.span());
+    let all = load_keys(l);
     let allowed: &[&str] = match kind {
         "gravity" => &["acceleration"],
         "pressure" => &["value", "follower"],

@@ -865,19 +865,30 @@ fn mesh_convergence(name: &'static str, f: FormulationKind, runs: &mut DynamicRu
     })
 }
 
-/// Run `src` (a scenario text) into a scratch directory and read back the
-/// CSV file `file` of its outputs.
-fn run_and_read(src: &str, name: &str, file: &str) -> Result<(Vec<String>, Vec<Vec<f64>>), String> {
+/// Run `src` (a scenario text, no VTK or plots) into a scratch directory;
+/// `read` takes the run's summary and directory before it is removed.
+fn run_scratch<T>(
+    src: &str,
+    name: &str,
+    read: impl FnOnce(&crate::output::Summary, &Path) -> Result<T, String>,
+) -> Result<T, String> {
     let dir = std::env::temp_dir().join(format!("lamina-validate-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let o = Overrides { out: Some(dir.clone()), ..Default::default() };
     let mut s = Scenario::parse_with(src, name, &o).map_err(|e| e.to_string())?;
     s.output.vtk = false;
     s.output.plots = false;
-    crate::run::run(&s, &crate::run::RunOptions::default(), &mut crate::run::Silent).map_err(|e| e.to_string())?;
-    let read = crate::output::csv::read(&dir.join(file)).map_err(|e| format!("{file}: {e}"));
+    let summary =
+        crate::run::run(&s, &crate::run::RunOptions::default(), &mut crate::run::Silent).map_err(|e| e.to_string())?;
+    let out = read(&summary, &dir);
     let _ = std::fs::remove_dir_all(&dir);
-    read
+    out
+}
+
+/// Run `src` into a scratch directory and read back the CSV file `file` of
+/// its outputs.
+fn run_and_read(src: &str, name: &str, file: &str) -> Result<(Vec<String>, Vec<Vec<f64>>), String> {
+    run_scratch(src, name, |_, dir| crate::output::csv::read(&dir.join(file)).map_err(|e| format!("{file}: {e}")))
 }
 
 /// MB1, MB2, MB3, MB5, MB6 (see [`Check::Multibody`]).
@@ -925,14 +936,9 @@ fn multibody(name: &'static str) -> Result<Measured, String> {
             Ok(measured(format!("off by {worst:.2e} m at most (peak lag {peak:.4} m)"), err, percent(err)))
         }
         "mb6" => {
-            let dir = std::env::temp_dir().join(format!("lamina-validate-mb6-{}", std::process::id()));
-            let o = Overrides { out: Some(dir.clone()), ..Default::default() };
-            let s = Scenario::parse_with(builtin("mb6").expect("built in"), name, &o).map_err(|e| e.to_string())?;
-            let summary = crate::run::run(&s, &crate::run::RunOptions::default(), &mut crate::run::Silent)
-                .map_err(|e| e.to_string())?;
-            let _ = std::fs::remove_dir_all(&dir);
-            let force =
-                summary.joints.as_ref().and_then(|j| j.get("root")).ok_or("no reaction of the joint root")?.force;
+            let force = run_scratch(builtin("mb6").expect("built in"), name, |summary, _| {
+                Ok(summary.joints.as_ref().and_then(|j| j.get("root")).ok_or("no reaction of the joint root")?.force)
+            })?;
             let weight = 7850.0 * 0.01 * 0.5 * 0.2 * 9.81;
             let err = force[2] / weight - 1.0;
             Ok(measured(format!("{:.10} N (weight {weight:.10} N)", force[2]), err, format!("{err:+.2e}")))
