@@ -24,15 +24,15 @@ fn bench(c: &mut Criterion) {
         let m = model(kind, 25);
         let u = deformed_state(&m);
         let mut ue = [0.0; NE];
-        m.mesh.gather(300, &u, &mut ue);
+        m.plates[0].mesh.gather(300, &u, &mut ue);
         let mut f = [0.0; NE];
         let mut k = vec![0.0; NE * NE];
         g.bench_with_input(BenchmarkId::new("force", kind.name()), &ue, |b, ue| {
-            b.iter(|| m.formulation.force(black_box(ue), &mut f))
+            b.iter(|| m.plates[0].formulation.force(black_box(ue), &mut f))
         });
         g.bench_with_input(BenchmarkId::new("force+tangent", kind.name()), &ue, |b, ue| {
             let k: &mut [f64; NE * NE] = (&mut k[..]).try_into().unwrap();
-            b.iter(|| m.formulation.tangent(black_box(ue), &mut f, k))
+            b.iter(|| m.plates[0].formulation.tangent(black_box(ue), &mut f, k))
         });
     }
     g.finish();

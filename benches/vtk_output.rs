@@ -36,7 +36,7 @@ impl Observer for Measure<'_> {
     fn output(&mut self, _t: f64, x: &[f64], v: &[f64], _e: &Energies) -> Result<(), String> {
         let q = self.model.positions(&self.model.expand(x));
         let vf = self.model.expand_velocity(v);
-        let mesh = &self.model.mesh;
+        let mesh = &self.model.plates[0].mesh;
         let clock = Instant::now();
         self.variants[0].writer.evaluate(mesh, &q, &vf, &mut self.fields);
         self.evaluate += clock.elapsed().as_secs_f64();
@@ -69,7 +69,7 @@ fn main() {
                 Compression::None => format!("{}, raw", precision.name()),
                 Compression::Zlib(l) => format!("{}, zlib {l}", precision.name()),
             };
-            let writer = VtkWriter::new(&model.mesh, &dir).precision(precision).compression(compression);
+            let writer = VtkWriter::new(&model.plates[0].mesh, &dir).precision(precision).compression(compression);
             variants.push(Variant { label, writer, bytes: 0, encode: 0.0, write: 0.0 });
         }
     }

@@ -30,7 +30,7 @@
 //!                        &[Load::Pressure { value: q, follower: false }]);
 //! let opts = StaticOptions { load_steps: 1, ..Default::default() };
 //! let sol = solve(&model, &opts).unwrap();
-//! let w = model.mesh.field(&model.positions(&sol.steps[0].u), 0.5, 0.5).unwrap().r[2];
+//! let w = model.plates[0].field(&model.positions(&sol.steps[0].u), 0.5, 0.5).unwrap().r[2];
 //! let reference = 0.00406235 * q * a.powi(4) / material.bending_stiffness();
 //! assert!((w / reference - 1.0).abs() < 2e-3);
 //! ```

@@ -279,34 +279,37 @@ fn load(path: Option<&PathBuf>, overrides: &Overrides) -> Result<(Scenario, Opti
 }
 
 fn describe(s: &Scenario) -> String {
-    let model_free = lamina::model::DofMap::new(&s.mesh(), &s.supports).n_free();
-    let (nx, ny) = s.elements;
     let parts = if s.bodies.is_empty() && s.joints.is_empty() {
         String::new()
     } else {
         format!(", {} bodies, {} joints", s.bodies.len(), s.joints.len())
     };
+    let loads: usize = s.plates.iter().map(|p| p.loads.len()).sum::<usize>() + s.body_loads.len();
     if !s.plate {
         return format!(
             "{} analysis, no plate{parts} ({} coordinates), {} loads",
             s.analysis.name(),
             12 * s.bodies.len(),
-            s.loads.len()
+            s.body_loads.len() + usize::from(s.gravity != [0.0; 3])
         );
     }
-    format!(
-        "{} analysis, formulation {}, {} x {} elements, {} nodes, {} coordinates ({} free), {} supports, {} loads, {} sensors{parts}",
-        s.analysis.name(),
-        s.formulation.name(),
-        nx,
-        ny,
-        (nx + 1) * (ny + 1),
-        12 * (nx + 1) * (ny + 1),
-        model_free,
-        s.supports.len(),
-        s.loads.len(),
-        s.sensors.len()
-    )
+    let plates: Vec<String> = s
+        .plates
+        .iter()
+        .map(|p| {
+            let (nx, ny) = p.elements;
+            let free = lamina::model::DofMap::new(&p.mesh(), &p.supports).n_free();
+            let name = if s.plates.len() > 1 { format!("plate {}: ", p.name) } else { String::new() };
+            format!(
+                "{name}formulation {}, {nx} x {ny} elements, {} nodes, {} coordinates ({free} free), {} supports",
+                p.formulation.name(),
+                (nx + 1) * (ny + 1),
+                12 * (nx + 1) * (ny + 1),
+                p.supports.len(),
+            )
+        })
+        .collect();
+    format!("{} analysis, {}, {loads} loads, {} sensors{parts}", s.analysis.name(), plates.join("; "), s.sensors.len())
 }
 
 /// What `summary.json` says of `s` if the run is ended before it can say
@@ -314,9 +317,10 @@ fn describe(s: &Scenario) -> String {
 fn interrupted_summary(s: &Scenario) -> serde_json::Value {
     serde_json::json!({
         "analysis": s.analysis.name(),
-        "formulation": s.formulation.name(),
-        "elements": [s.elements.0, s.elements.1],
-        "coordinates": lamina::model::DofMap::new(&s.mesh(), &s.supports).n_free(),
+        "formulation": s.first_plate().formulation.name(),
+        "elements": [s.first_plate().elements.0, s.first_plate().elements.1],
+        "coordinates": s.plates.iter().map(|p| lamina::model::DofMap::new(&p.mesh(), &p.supports).n_free()).sum::<usize>()
+            + 12 * s.bodies.len(),
         "wall_time_s": 0.0,
         "status": "interrupted",
         "sensors": {},

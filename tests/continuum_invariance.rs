@@ -19,7 +19,7 @@ fn model(placement: Placement) -> Model {
 fn rigid_displacement(model: &Model, rot: &[[f64; 3]; 3], pivot: [f64; 3], t: [f64; 3]) -> Vec<f64> {
     let q = &model.q_ref;
     let mut u = vec![0.0; q.len()];
-    for n in 0..model.mesh.n_nodes() {
+    for n in 0..model.plates[0].mesh.n_nodes() {
         let b = 12 * n;
         let r = [q[b], q[b + 1], q[b + 2]];
         let rp = sub(&r, &pivot);
@@ -41,10 +41,10 @@ fn rigid_displacement(model: &Model, rot: &[[f64; 3]; 3], pivot: [f64; 3], t: [f
 /// Norm of the elastic force of a unit uniaxial strain `u = X e1` (the
 /// scale "relative to a unit-strain force").
 fn unit_strain_force(model: &Model) -> f64 {
-    let p = model.mesh.placement;
+    let p = model.plates[0].mesh.placement;
     let mut u = vec![0.0; model.q_ref.len()];
-    for n in 0..model.mesh.n_nodes() {
-        let (x, _) = model.mesh.node_material(n);
+    for n in 0..model.plates[0].mesh.n_nodes() {
+        let (x, _) = model.plates[0].mesh.node_material(n);
         for c in 0..3 {
             u[12 * n + c] = x * p.e1[c];
             u[12 * n + 3 + c] = p.e1[c];
@@ -93,12 +93,12 @@ fn elastic_forces_of_each_element_sum_to_zero_force_and_moment() {
         *v = 0.02 * ((i as f64) * 0.77).sin();
     }
     let q = m.positions(&u);
-    let formulation = &m.formulation;
-    for e in 0..m.mesh.n_elements() {
+    let formulation = &m.plates[0].formulation;
+    for e in 0..m.plates[0].mesh.n_elements() {
         let mut ue = [0.0; 48];
         let mut qe = [0.0; 48];
-        m.mesh.gather(e, &u, &mut ue);
-        m.mesh.gather(e, &q, &mut qe);
+        m.plates[0].mesh.gather(e, &u, &mut ue);
+        m.plates[0].mesh.gather(e, &q, &mut qe);
         let mut f = [0.0; 48];
         formulation.force(&ue, &mut f);
         let fmax = f.iter().fold(0.0f64, |a, v| a.max(v.abs()));

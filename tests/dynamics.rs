@@ -80,7 +80,7 @@ impl Case {
         let mut sys = System::new(&model, damping).unwrap();
         let n = model.n_free();
         let (mut x, mut v) = (vec![0.0; n], vec![0.0; n]);
-        model.dofs.restrict(&s.initial.coordinates(&model.mesh), &mut v);
+        model.dofs.restrict(&s.initial.model_coordinates(&model), &mut v);
         let opts = DynamicOptions { t_end, ..opts };
         let mut rec = Recorder { model: &model, sensors: &s.sensors, trace: Trace::default() };
         let stats = match integrator {
@@ -246,9 +246,10 @@ fn generalized_alpha_accepts_a_residual_at_its_round_off_floor() {
     let s = &case.scenario;
     let (exact_stats, exact) = case.run("generalized-alpha", Some(1e-3), Some(0.05), 0.9);
     let (stats, noisy) = case.run_with("generalized-alpha", Some(1e-3), Some(0.05), 0.9, |m| {
-        let axes = (s.placement.e1, s.placement.e2);
-        let exact = FormulationKind::Continuum.build(m.mesh.element(), &m.material, s.quadrature, axes);
-        m.formulation = Box::new(RoundOff { exact, level: 1e-7, size: (0.3 / 4.0, 0.3 / 4.0) });
+        let axes = (s.first_plate().placement.e1, s.first_plate().placement.e2);
+        let exact =
+            FormulationKind::Continuum.build(m.plates[0].mesh.element(), &m.plates[0].material, s.quadrature, axes);
+        m.plates[0].formulation = Box::new(RoundOff { exact, level: 1e-7, size: (0.3 / 4.0, 0.3 / 4.0) });
     });
     println!(
         "B3 4x4 continuum with force errors of 1e-7 of the element force: {} steps, {} Newton iterations, {} \
@@ -445,7 +446,7 @@ fn kelvin_voigt_rate_force_vanishes_for_rigid_velocities_at_any_state() {
         let w = [0.7, -1.3, 2.1];
         let vt = [0.4, 0.1, -0.2];
         let mut v = vec![0.0; n];
-        for node in 0..model.mesh.n_nodes() {
+        for node in 0..model.plates[0].mesh.n_nodes() {
             for slot in 0..4 {
                 let b = 12 * node + 3 * slot;
                 let s = cross(&w, &[q[b], q[b + 1], q[b + 2]]);
@@ -495,7 +496,7 @@ fn b1_formulations_differ_because_the_strains_are_large() {
     let mut max_strain = 0.0f64;
     for i in 0..=30 {
         for j in 0..=30 {
-            let f = model.mesh.field(&q, 0.01 * i as f64, 0.01 * j as f64).unwrap();
+            let f = model.plates[0].mesh.field(&q, 0.01 * i as f64, 0.01 * j as f64).unwrap();
             max_strain = max_strain.max(0.5 * (dot(&f.r_x, &f.r_x) - 1.0)).max(0.5 * (dot(&f.r_y, &f.r_y) - 1.0));
         }
     }

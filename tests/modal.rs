@@ -30,7 +30,7 @@ fn builtin_with(name: &str, kind: FormulationKind, n: i64) -> Scenario {
 
 /// The modes of `model` about the flat reference.
 fn about_reference(model: &Model, method: Method, modes: usize) -> ModalSolution {
-    let u = vec![0.0; model.mesh.n_coords()];
+    let u = vec![0.0; model.n_coords()];
     modal::solve(model, &u, 0.0, &ModalOptions { modes, method, ..Default::default() }).unwrap()
 }
 
@@ -39,7 +39,7 @@ fn errors(s: &Scenario, sol: &ModalSolution, lambda: &[f64; 6]) -> Vec<f64> {
     lambda
         .iter()
         .zip(&sol.frequencies_hz)
-        .map(|(l, f)| f / plate_frequency_hz(*l, s.size.0, &s.material) - 1.0)
+        .map(|(l, f)| f / plate_frequency_hz(*l, s.first_plate().size.0, &s.first_plate().material) - 1.0)
         .collect()
 }
 
@@ -192,7 +192,7 @@ fn dense_and_shift_invert_agree() {
 fn mode_shapes_are_mass_orthonormal_and_stiffness_orthogonal() {
     let model = builtin_with("m2", FormulationKind::LocalVonKarman, 6).build_model();
     let m = model.mass_matrix();
-    let k = modal::stiffness_about(&model, &vec![0.0; model.mesh.n_coords()], 0.0);
+    let k = modal::stiffness_about(&model, &vec![0.0; model.n_coords()], 0.0);
     for method in [Method::Dense, Method::ShiftInvert] {
         let sol = about_reference(&model, method, 10);
         let pm = m_products(&m, &sol.shapes, &sol.shapes);
@@ -276,7 +276,7 @@ fn membrane_tension_raises_and_compression_lowers_the_bending_frequencies() {
     let n = 8;
     for kind in FORMULATIONS {
         let unstressed = Scenario::parse(&prestressed(kind, n, 0.0), "n0.toml").unwrap();
-        let m = unstressed.material;
+        let m = unstressed.first_plate().material;
         let (d, rho_h, pi2) = (m.bending_stiffness(), m.areal_density(), std::f64::consts::PI.powi(2));
         let exact = |n_x: f64, mm: f64, nn: f64| {
             ((d * pi2 * pi2 * (mm * mm + nn * nn).powi(2) + n_x * pi2 * mm * mm) / rho_h).sqrt()
@@ -332,7 +332,7 @@ fn membrane_tension_raises_and_compression_lowers_the_bending_frequencies() {
     // Local Cauchy in tension, mode (1,1), on 6, 8, 10 elements: its error
     // falls as h^2.
     let kind = FormulationKind::LocalCauchy;
-    let m = Scenario::parse(&prestressed(kind, 4, 0.0), "n0.toml").unwrap().material;
+    let m = Scenario::parse(&prestressed(kind, 4, 0.0), "n0.toml").unwrap().first_plate().material;
     let (d, rho_h, pi2) = (m.bending_stiffness(), m.areal_density(), std::f64::consts::PI.powi(2));
     let n_x = 2.0 * pi2 * d;
     let exact = ((d * pi2 * pi2 * 4.0 + n_x * pi2) / rho_h).sqrt() / (2.0 * std::f64::consts::PI);
@@ -366,7 +366,7 @@ fn a_modal_run_writes_frequencies_and_mode_shapes() {
     let f: Vec<f64> = json["frequencies_hz"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     assert_eq!(f.len(), 10);
     assert!(f.windows(2).all(|w| w[0] <= w[1]), "{f:?}");
-    assert!((f[0] / plate_frequency_hz(M1_LAMBDA[0], 1.0, &s.material) - 1.0).abs() < 5e-3, "{}", f[0]);
+    assert!((f[0] / plate_frequency_hz(M1_LAMBDA[0], 1.0, &s.first_plate().material) - 1.0).abs() < 5e-3, "{}", f[0]);
     assert_eq!(json["modal"]["about"], "reference");
     let csv = std::fs::read_to_string(dir.join("frequencies.csv")).unwrap();
     let mut lines = csv.lines();

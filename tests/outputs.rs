@@ -201,8 +201,8 @@ fn raw_and_compressed_vtk_files_read_back_the_same() {
     let u = lamina::study::bench::deformed_state(&model);
     let q = model.positions(&u);
     let read = |compression: Compression, name: &str| {
-        let mut w = VtkWriter::new(&model.mesh, &dir).named(name, name).compression(compression);
-        w.write(&model.mesh, 1, 0.5, &q, &u).unwrap();
+        let mut w = VtkWriter::new(&model.plates[0].mesh, &dir).named(name, name).compression(compression);
+        w.write(&model.plates[0].mesh, 1, 0.5, &q, &u).unwrap();
         read_vtu(&dir.join(format!("{name}_000001.vtu")))
     };
     let raw = read(Compression::None, "raw");

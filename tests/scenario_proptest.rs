@@ -357,7 +357,7 @@ fn apply(text: &str, m: &Mutation) -> String {
 
 /// Small enough to run inside the test's time budget.
 fn small(s: &Scenario) -> bool {
-    let (nx, ny) = s.elements;
+    let (nx, ny) = s.first_plate().elements;
     let static_ok = match s.analysis {
         lamina::scenario::Analysis::Static { load_steps } => load_steps <= 4,
         _ => true,

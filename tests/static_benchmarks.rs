@@ -114,10 +114,12 @@ fn s4_quadrature_order_5_is_converged() {
 #[test]
 fn s5_roll_up_under_end_moment() {
     let (s, d) = run("s5", None, None);
-    let (l, _) = s.size;
-    let ei = s.material.youngs_modulus * s.size.1 * s.material.thickness.powi(3) / 12.0;
-    let lamina::model::Load::EdgeMoment { per_length, .. } = s.loads[0] else { panic!("edge moment") };
-    let m_max = per_length * s.size.1;
+    let (l, _) = s.first_plate().size;
+    let ei =
+        s.first_plate().material.youngs_modulus * s.first_plate().size.1 * s.first_plate().material.thickness.powi(3)
+            / 12.0;
+    let lamina::model::Load::EdgeMoment { per_length, .. } = s.first_plate().loads[0] else { panic!("edge moment") };
+    let m_max = per_length * s.first_plate().size.1;
     assert!(rel(m_max, 2.0 * std::f64::consts::PI * ei / l) < 1e-12);
     // Step 10 of 20 is half the moment.
     let (u_ex, w_ex) = benchmarks::s5_tip(0.5 * m_max, l, ei);
@@ -141,9 +143,9 @@ fn cut_back_recovers_a_load_step_too_large_for_newton() {
     let sol = solve(&model, &StaticOptions { load_steps: 1, max_iterations: 15, ..Default::default() }).unwrap();
     assert!(sol.cutbacks > 0, "expected cut-backs");
     let d = read_sensors(&model, &s.sensors, &sol.steps[0].u, &[]).into_values().next().unwrap().displacement;
-    let gap = ((s.size.0 + d[0]).powi(2) + d[2].powi(2)).sqrt();
+    let gap = ((s.first_plate().size.0 + d[0]).powi(2) + d[2].powi(2)).sqrt();
     println!("S5 in one step: {} cut-backs, tip {gap:.2e} m from the clamp", sol.cutbacks);
-    assert!(gap < 0.01 * s.size.0);
+    assert!(gap < 0.01 * s.first_plate().size.0);
 }
 
 const LOCAL: [FormulationKind; 2] = [FormulationKind::LocalCauchy, FormulationKind::LocalVonKarman];
@@ -181,8 +183,8 @@ fn s4_with_the_local_formulations() {
 fn s5_with_the_local_formulations() {
     for kind in LOCAL {
         let (s, d) = run_with("s5", kind, Some((64, 1)), None);
-        let (l, b) = s.size;
-        let ei = s.material.youngs_modulus * b * s.material.thickness.powi(3) / 12.0;
+        let (l, b) = s.first_plate().size;
+        let ei = s.first_plate().material.youngs_modulus * b * s.first_plate().material.thickness.powi(3) / 12.0;
         let (u_ex, w_ex) = benchmarks::s5_tip(0.5 * 2.0 * std::f64::consts::PI * ei / l, l, ei);
         let half = d[9];
         assert!(rel(-half[0], u_ex) < 0.01 && rel(half[2], w_ex) < 0.01, "{kind:?}: {half:?}");

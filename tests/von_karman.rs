@@ -54,7 +54,7 @@ fn sweep(kind: FormulationKind, n: usize, q_top: f64) -> Vec<(f64, f64)> {
     sol.steps
         .iter()
         .map(|st| {
-            let w = model.mesh.field(&model.positions(&st.u), 0.5 * a, 0.5 * a).unwrap().r[2];
+            let w = model.plates[0].mesh.field(&model.positions(&st.u), 0.5 * a, 0.5 * a).unwrap().r[2];
             (q_top * st.factor, w / h)
         })
         .collect()

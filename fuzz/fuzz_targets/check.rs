@@ -13,8 +13,8 @@ pub fn check(data: &[u8]) {
     let text = String::from_utf8_lossy(data);
     match Scenario::parse(&text, "fuzz.toml") {
         Ok(s) => {
-            let (nx, ny) = s.elements;
-            if nx * ny <= 64 {
+            let elements: usize = s.plates.iter().map(|p| p.elements.0 * p.elements.1).sum();
+            if elements <= 64 {
                 let model = s.build_model();
                 // Something moves: the plate, or (a file of bodies alone) the bodies.
                 let moving = if s.plate { model.n_free() } else { model.n_system() };

@@ -170,7 +170,8 @@ class Simulation:
 
     @property
     def coordinates(self) -> np.ndarray:
-        """Every plate coordinate now, 12 per node (r, r_x, r_y, r_z) [m] (a copy)."""
+        """Every plate coordinate now, 12 per node (r, r_x, r_y, r_z) [m] (a copy;
+        with several plates, theirs side by side in file order)."""
         return self._sim.coordinates
 
     @property
@@ -183,9 +184,9 @@ class Simulation:
         return self._sim.nodes()
 
     def position(self, point: Sequence[float], plate: Optional[str] = None) -> np.ndarray:
-        """Position now of material point ``point = (X, Y)`` [m], numpy ``(3,)``."""
-        _one_plate(plate)
-        return self._sim.position(float(point[0]), float(point[1]))
+        """Position now of material point ``point = (X, Y)`` [m] of the plate
+        named ``plate`` (needed with several plates), numpy ``(3,)``."""
+        return self._sim.position(float(point[0]), float(point[1]), plate)
 
     def energies(self) -> Dict[str, float]:
         """Energies at the last output step [J]."""
@@ -194,8 +195,7 @@ class Simulation:
     def set_point_force(self, point: Sequence[float], force: Sequence[float], plate: Optional[str] = None) -> None:
         """Replace the point force at material point ``point`` [m] by ``force``
         [N, global axes] (or add one there), from the next advance on."""
-        _one_plate(plate)
-        self._sim.set_point_force(float(point[0]), float(point[1]), [float(f) for f in force])
+        self._sim.set_point_force(float(point[0]), float(point[1]), [float(f) for f in force], plate)
 
     def result(self) -> Result:
         """The :class:`Result` so far."""
@@ -203,11 +203,6 @@ class Simulation:
 
     def __repr__(self) -> str:
         return f"Simulation(t={self.t}, steps={self.steps}, t_end={self.t_end})"
-
-
-def _one_plate(plate: Optional[str]) -> None:
-    if plate is not None:
-        raise ValueError(f"plate={plate!r}: this version of Lamina has one plate per scenario; leave plate out")
 
 
 def _run_one(scenario: Scenario, values: Mapping[str, Any], out: Optional[str], threads: Optional[int]) -> Result:

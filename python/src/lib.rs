@@ -232,12 +232,17 @@ impl Scenario {
     }
 
     fn __repr__(&self) -> String {
-        let (nx, ny) = self.checked.elements;
+        let plates: Vec<String> = self
+            .checked
+            .plates
+            .iter()
+            .map(|p| format!("{} formulation, {} x {} elements", p.formulation.name(), p.elements.0, p.elements.1))
+            .collect();
         format!(
-            "Scenario({:?}, {} analysis, {} formulation, {nx} x {ny} elements, {} setting(s))",
+            "Scenario({:?}, {} analysis, {}, {} setting(s))",
             self.file,
             self.checked.analysis.name(),
-            self.checked.formulation.name(),
+            plates.join("; "),
             self.sets.len()
         )
     }
@@ -441,10 +446,18 @@ impl Simulation {
         Ok(PyArray1::from_vec(py, xyz).reshape([n, 3])?.into_any())
     }
 
-    fn position<'py>(&self, py: Python<'py>, x: f64, y: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    #[pyo3(signature = (x, y, plate=None))]
+    fn position<'py>(
+        &self,
+        py: Python<'py>,
+        x: f64,
+        y: f64,
+        plate: Option<&str>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let r = self
             .inner
-            .position(x, y)
+            .position(plate, x, y)
+            .map_err(PyValueError::new_err)?
             .ok_or_else(|| PyValueError::new_err(format!("({x}, {y}) is not on the plate")))?;
         Ok(PyArray1::from_vec(py, r.to_vec()))
     }
@@ -466,8 +479,9 @@ impl Simulation {
         Ok(d)
     }
 
-    fn set_point_force(&mut self, x: f64, y: f64, force: [f64; 3]) -> PyResult<()> {
-        self.inner.set_point_force((x, y), force).map_err(PyValueError::new_err)
+    #[pyo3(signature = (x, y, force, plate=None))]
+    fn set_point_force(&mut self, x: f64, y: f64, force: [f64; 3], plate: Option<&str>) -> PyResult<()> {
+        self.inner.set_point_force(plate, (x, y), force).map_err(PyValueError::new_err)
     }
 
     fn result<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {

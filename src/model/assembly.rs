@@ -7,6 +7,7 @@
 //! tangent is a plain indexed add with no search and no allocation.
 
 use super::supports::DofMap;
+use super::Plate;
 use crate::formulation::NE;
 use crate::mesh::{Mesh, COORDS_PER_NODE};
 
@@ -64,13 +65,17 @@ pub struct SparseTangent {
 }
 
 impl SparseTangent {
-    /// Build the pattern of all element couplings between free coordinates.
-    pub fn new(mesh: &Mesh, dofs: &DofMap) -> Self {
+    /// Build the pattern of all element couplings between free coordinates
+    /// of the plates, numbered side by side (`dofs` their joint map,
+    /// [`DofMap::concat`]); element `e` of plate `p` is entry
+    /// `p.elements.start + e`.
+    pub fn new(plates: &[Plate], dofs: &DofMap) -> Self {
         let n = dofs.n_free();
         let mut cols: Vec<Vec<usize>> = vec![Vec::new(); n];
-        let free_of = |e: usize| -> [Option<usize>; NE] { mesh.element_dofs(e).map(|d| dofs.full_to_free[d]) };
-        for e in 0..mesh.n_elements() {
-            let f = free_of(e);
+        let elements = || plates.iter().flat_map(|p| (0..p.mesh.n_elements()).map(move |e| p.element_dofs(e)));
+        let free_of = |d: [usize; NE]| -> [Option<usize>; NE] { d.map(|d| dofs.full_to_free[d]) };
+        for d in elements() {
+            let f = free_of(d);
             for c in f.iter().flatten() {
                 cols[*c].extend(f.iter().flatten());
             }
@@ -85,9 +90,10 @@ impl SparseTangent {
             col_ptr.push(row_idx.len());
         }
         assert!(row_idx.len() < NONE as usize, "tangent too large for 32-bit entry maps");
-        let mut element_map = vec![NONE; mesh.n_elements() * NE * NE];
-        for e in 0..mesh.n_elements() {
-            let f = free_of(e);
+        let n_elements: usize = plates.iter().map(|p| p.mesh.n_elements()).sum();
+        let mut element_map = vec![NONE; n_elements * NE * NE];
+        for (e, d) in elements().enumerate() {
+            let f = free_of(d);
             let map = &mut element_map[e * NE * NE..(e + 1) * NE * NE];
             for (j, cj) in f.iter().enumerate() {
                 let Some(cj) = cj else { continue };
@@ -100,7 +106,11 @@ impl SparseTangent {
             }
         }
         let values = vec![0.0; row_idx.len()];
-        let fill_order = nested_dissection(mesh, dofs);
+        // No element couples two plates: each is dissected on its own.
+        let fill_order = plates
+            .iter()
+            .flat_map(|p| nested_dissection(&p.mesh, &p.dofs).into_iter().map(move |i| p.free.start + i))
+            .collect();
         Self { n, col_ptr, row_idx, values, element_map, fill_order }
     }
 
@@ -117,7 +127,8 @@ impl SparseTangent {
         self.values.fill(0.0);
     }
 
-    /// Add `scale * ke` (row-major `48 x 48`, element order) of element `e`.
+    /// Add `scale * ke` (row-major `48 x 48`, element order) of element `e`
+    /// (numbered over all plates, [`SparseTangent::new`]).
     pub fn add_element(&mut self, e: usize, ke: &[f64], scale: f64) {
         let map = &self.element_map[e * NE * NE..(e + 1) * NE * NE];
         for (m, k) in map.iter().zip(ke) {

@@ -30,9 +30,10 @@
 //!   the twist stay perpendicular to b's copy of the plate normal at t = 0.
 
 use crate::math::{cross, dot, sub, Vec3};
-use crate::mesh::{Edge, Mesh};
+use crate::mesh::Edge;
 use crate::model::body::{RigidBody, BODY_COORDS};
 use crate::model::supports::DofMap;
+use crate::model::Plate;
 
 /// An affine form `constant + sum c_i z_i`.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -134,15 +135,15 @@ impl Equation {
     }
 }
 
-/// Where the system's coordinates are: the plate's free coordinates first,
-/// then 12 per body.
+/// Where the system's coordinates are: the plates' free coordinates first
+/// (side by side, [`crate::model::Model::from_plates`]), then 12 per body.
 #[derive(Clone, Copy, Debug)]
 pub struct Layout<'a> {
-    /// The plate mesh.
-    pub mesh: &'a Mesh,
-    /// Its free / prescribed split.
+    /// The plates.
+    pub plates: &'a [Plate],
+    /// Their free / prescribed split, side by side.
     pub dofs: &'a DofMap,
-    /// Its reference coordinates (full).
+    /// Their reference coordinates (full).
     pub q_ref: &'a [f64],
 }
 
@@ -152,7 +153,7 @@ impl Layout<'_> {
         self.dofs.n_free() + BODY_COORDS * b
     }
 
-    /// Plate coordinate `d` (full index) as an affine form.
+    /// Plate coordinate `d` (full index over all plates) as an affine form.
     fn plate_coord(&self, d: usize) -> Affine {
         match self.dofs.full_to_free[d] {
             Some(i) => Affine { terms: vec![(i, 1.0)], constant: 0.0 },
@@ -160,24 +161,27 @@ impl Layout<'_> {
         }
     }
 
-    /// Nodal vector `slot` (0 position, 1 `R_X`, 2 `R_Y`, 3 `R_XY`) of `node`.
-    pub fn node_vector(&self, node: usize, slot: usize) -> AffineVec {
-        std::array::from_fn(|c| self.plate_coord(12 * node + 3 * slot + c))
+    /// Nodal vector `slot` (0 position, 1 `R_X`, 2 `R_Y`, 3 `R_XY`) of
+    /// plate `p`'s `node`.
+    pub fn node_vector(&self, p: usize, node: usize, slot: usize) -> AffineVec {
+        let base = self.plates[p].coords.start;
+        std::array::from_fn(|c| self.plate_coord(base + 12 * node + 3 * slot + c))
     }
 
-    /// The position of the plate's material point `(X, Y)`, or `None` off
+    /// The position of plate `p`'s material point `(X, Y)`, or `None` off
     /// the plate.
-    pub fn plate_point(&self, x: f64, y: f64) -> Option<AffineVec> {
-        self.plate_field(x, y, crate::element::D_N)
+    pub fn plate_point(&self, p: usize, x: f64, y: f64) -> Option<AffineVec> {
+        self.plate_field(p, x, y, crate::element::D_N)
     }
 
-    /// A field of the plate at material point `(X, Y)`: the position
+    /// A field of plate `p` at material point `(X, Y)`: the position
     /// (`derivative` [`crate::element::D_N`]) or a slope `r_X`, `r_Y`
     /// ([`crate::element::D_X`], [`crate::element::D_Y`]); `None` off the plate.
-    pub fn plate_field(&self, x: f64, y: f64, derivative: usize) -> Option<AffineVec> {
-        let (e, lx, ly) = self.mesh.locate(x, y)?;
-        let s = self.mesh.element().shape(lx, ly);
-        let dofs = self.mesh.element_dofs(e);
+    pub fn plate_field(&self, p: usize, x: f64, y: f64, derivative: usize) -> Option<AffineVec> {
+        let plate = &self.plates[p];
+        let (e, lx, ly) = plate.mesh.locate(x, y)?;
+        let s = plate.mesh.element().shape(lx, ly);
+        let dofs = plate.element_dofs(e);
         let mut r: AffineVec = Default::default();
         for k in 0..16 {
             let n = s.d[derivative][k];
@@ -230,10 +234,10 @@ pub enum Side {
     Ground,
     /// A rigid body (its index).
     Body(usize),
-    /// The plate's material point `(X, Y)`.
-    PlatePoint(f64, f64),
-    /// A plate edge.
-    PlateEdge(Edge),
+    /// Plate `index`'s material point `(X, Y)`.
+    PlatePoint(usize, f64, f64),
+    /// Plate `index`'s edge.
+    PlateEdge(usize, Edge),
 }
 
 /// The joint kinds.
@@ -374,8 +378,16 @@ pub struct TorsionSpring {
     pub stiffness: f64,
     /// [N m s / rad]
     pub damping: f64,
-    /// Unstressed angle [rad].
-    pub angle0: f64,
+    /// Unstressed angle [rad]; `None`, the angle at t = 0 (which
+    /// [`Joint::new`] puts in).
+    pub angle0: Option<f64>,
+}
+
+impl TorsionSpring {
+    /// The unstressed angle [rad] (0 until [`Joint::new`] resolves it).
+    pub fn rest(&self) -> f64 {
+        self.angle0.unwrap_or(0.0)
+    }
 }
 
 /// A joint built into equations.
@@ -397,10 +409,45 @@ pub struct Joint {
     /// that is `|u| sin(theta - theta_d) = 0`, bilinear with time-dependent
     /// coefficients. It is the joint's last equation.
     pub drive: Option<(Equation, Equation)>,
-    /// For the angle of a revolute: a direction fixed in a and one fixed in b
-    /// (equal at t = 0), the axis in b; for a hinge: the plate normal's
-    /// pieces are read by [`Joint::angle`].
-    pub angle_vectors: Option<(AffineVec, AffineVec, AffineVec)>,
+    /// What [`Joint::angle`] reads: for a revolute, a direction fixed in a,
+    /// one fixed in b (equal at t = 0) and the axis in b, weight 1; for a
+    /// hinge, the same at every edge node, with the trapezoid weights along
+    /// the edge (the angle is their mean, so that a torsion spring acts
+    /// along the whole edge, not on one node). Empty for the other kinds.
+    pub angle_vectors: Vec<AngleVectors>,
+}
+
+/// The branch of the first node's angle: the others are taken within pi of
+/// it, so that the mean of a hinge's angles has no jump where they straddle
+/// +-pi.
+#[derive(Default)]
+struct Branch(Option<f64>);
+
+impl Branch {
+    /// `theta` [rad] shifted by whole turns to within pi of the first.
+    fn continued(&mut self, theta: f64) -> f64 {
+        use std::f64::consts::TAU;
+        match self.0 {
+            None => {
+                self.0 = Some(theta);
+                theta
+            }
+            Some(first) => theta + TAU * ((first - theta) / TAU).round(),
+        }
+    }
+}
+
+/// `(u, p, n)` and a weight: one term of a joint's angle ([`Joint::angle`]).
+#[derive(Clone, Debug)]
+pub struct AngleVectors {
+    /// Fixed in side a.
+    pub u: AffineVec,
+    /// Fixed in side b.
+    pub p: AffineVec,
+    /// The axis.
+    pub n: AffineVec,
+    /// Its share of the angle.
+    pub weight: f64,
 }
 
 /// Why a joint cannot be built.
@@ -416,6 +463,76 @@ fn perpendiculars(n: &Vec3) -> (Vec3, Vec3) {
 /// The body components of the global vector `v` for body `b` at t = 0.
 fn in_body(body: &RigidBody, v: &Vec3) -> Vec3 {
     std::array::from_fn(|i| dot(&RigidBody::axis(&body.q0, i), v))
+}
+
+/// The nodal slots of an edge: the slope along it and the slope across it.
+fn edge_slots(edge: Edge) -> (usize, usize) {
+    if edge.runs_along_y() {
+        (2, 1)
+    } else {
+        (1, 2)
+    }
+}
+
+/// The sign that turns an edge's slope across it into the direction
+/// pointing into the plate (`+` on `x0`, `y0`).
+fn inward(edge: Edge) -> f64 {
+    if matches!(edge, Edge::X0 | Edge::Y0) {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+/// `s v`.
+fn scaled(s: f64, v: &AffineVec) -> AffineVec {
+    std::array::from_fn(|c| {
+        let mut a = Affine::default();
+        a.add_scaled(s, &v[c]);
+        a
+    })
+}
+
+/// For an edge-to-edge hinge: plate `b`'s edge node at each node of plate
+/// `a`'s edge, matched by position at `z0`, and the sign of b's slope along
+/// its edge against a's (`-1` where the edges run opposite ways). The edges
+/// must have the same length and node count and meet node for node.
+fn edge_partners(
+    layout: &Layout,
+    z0: &[f64],
+    (pa, ea): (usize, Edge),
+    (pb, eb): (usize, Edge),
+) -> Result<(Vec<usize>, f64), JointError> {
+    if pa == pb {
+        return Err("an edge-to-edge hinge joins two different plates".into());
+    }
+    let (ma, mb) = (&layout.plates[pa].mesh, &layout.plates[pb].mesh);
+    let length = |m: &crate::mesh::Mesh, e: Edge| if e.runs_along_y() { m.ly } else { m.lx };
+    let (la, lb) = (length(ma, ea), length(mb, eb));
+    let (na, nb) = (ma.edge_nodes(ea), mb.edge_nodes(eb));
+    if na.len() != nb.len() || (la - lb).abs() > 1e-9 * la.max(lb) {
+        return Err(format!(
+            "the edges must have the same length and node count: {la} m with {} nodes against {lb} m with {} nodes",
+            na.len(),
+            nb.len()
+        ));
+    }
+    let at = |p: usize, n: usize| value(&layout.node_vector(p, n, 0), z0);
+    let gap = |order: &mut dyn Iterator<Item = &usize>| {
+        na.iter().zip(order).map(|(&i, &j)| crate::math::norm(&sub(&at(pa, i), &at(pb, j)))).fold(0.0, f64::max)
+    };
+    let (same, reversed) = (gap(&mut nb.iter()), gap(&mut nb.iter().rev()));
+    let tol = 1e-9 * la.max(1.0);
+    if same <= tol {
+        Ok((nb, 1.0))
+    } else if reversed <= tol {
+        Ok((nb.into_iter().rev().collect(), -1.0))
+    } else {
+        Err(format!(
+            "the edges do not meet at t = 0: their nodes are {:.3e} m apart, matched by position",
+            same.min(reversed)
+        ))
+    }
 }
 
 impl Joint {
@@ -436,11 +553,12 @@ impl Joint {
                         })
                         .collect()
                 }
-                Side::PlatePoint(..) | Side::PlateEdge(_) => (0..layout.mesh.n_nodes())
+                Side::PlatePoint(p, ..) | Side::PlateEdge(p, _) => (0..layout.plates[p].mesh.n_nodes())
                     .flat_map(|n| (0..4).map(move |s| (n, s)))
                     .map(|(n, s)| {
-                        let idx = std::array::from_fn(|c| layout.dofs.full_to_free[12 * n + 3 * s + c]);
-                        (layout.node_vector(n, s), s == 0, idx)
+                        let base = layout.plates[p].coords.start + 12 * n + 3 * s;
+                        let idx = std::array::from_fn(|c| layout.dofs.full_to_free[base + c]);
+                        (layout.node_vector(p, n, s), s == 0, idx)
                     })
                     .filter(|(_, _, idx)| idx.iter().any(Option::is_some))
                     .collect(),
@@ -458,21 +576,25 @@ impl Joint {
                     let x = in_body(&bodies[b], &sub(&p, &RigidBody::center(&bodies[b].q0)));
                     Ok(layout.body_point(b, &x))
                 }
-                Side::PlatePoint(x, y) => {
-                    layout.plate_point(x, y).ok_or_else(|| format!("the point [{x}, {y}] is off the plate"))
+                Side::PlatePoint(p, x, y) => {
+                    layout.plate_point(p, x, y).ok_or_else(|| format!("the point [{x}, {y}] is off the plate"))
                 }
-                Side::PlateEdge(_) => Err(format!("a {} joint takes points or bodies, not an edge", spec.kind.name())),
+                Side::PlateEdge(..) => Err(format!("a {} joint takes points or bodies, not an edge", spec.kind.name())),
             }
         };
         // A direction fixed in a side (global `v` at t = 0). At a plate
         // point only directions in the plate's plane are affine in the
         // coordinates (`alpha r_X + beta r_Y`; the normal is a product).
-        let placement = layout.mesh.placement;
+        let placement_of = |side: Side| match side {
+            Side::PlatePoint(p, ..) | Side::PlateEdge(p, _) => layout.plates[p].mesh.placement,
+            _ => crate::mesh::Placement::identity(),
+        };
         let direction_of = |side: Side, v: &Vec3| -> Result<AffineVec, JointError> {
             match side {
                 Side::Ground => Ok(fixed_vector(v)),
                 Side::Body(b) => Ok(layout.body_vector(b, &in_body(&bodies[b], v))),
-                Side::PlatePoint(x, y) => {
+                Side::PlatePoint(p, x, y) => {
+                    let placement = placement_of(side);
                     let (alpha, beta, gamma) =
                         (dot(v, &placement.e1), dot(v, &placement.e2), dot(v, &placement.normal()));
                     if gamma.abs() > 1e-9 * crate::math::norm(v) {
@@ -483,8 +605,8 @@ impl Joint {
                         ));
                     }
                     let off = || format!("the point [{x}, {y}] is off the plate");
-                    let rx = layout.plate_field(x, y, crate::element::D_X).ok_or_else(off)?;
-                    let ry = layout.plate_field(x, y, crate::element::D_Y).ok_or_else(off)?;
+                    let rx = layout.plate_field(p, x, y, crate::element::D_X).ok_or_else(off)?;
+                    let ry = layout.plate_field(p, x, y, crate::element::D_Y).ok_or_else(off)?;
                     Ok(std::array::from_fn(|c| {
                         let mut a = Affine::default();
                         a.add_scaled(alpha, &rx[c]);
@@ -492,11 +614,11 @@ impl Joint {
                         a
                     }))
                 }
-                Side::PlateEdge(_) => Err(format!("a {} joint takes points or bodies, not an edge", spec.kind.name())),
+                Side::PlateEdge(..) => Err(format!("a {} joint takes points or bodies, not an edge", spec.kind.name())),
             }
         };
         let mut equations = Vec::new();
-        let mut angle_vectors = None;
+        let mut angle_vectors = Vec::new();
         let mut drive = None;
         if spec.drive.is_some() && spec.kind != JointKind::Revolute {
             return Err(format!(
@@ -509,7 +631,13 @@ impl Joint {
             JointKind::Spherical | JointKind::Revolute | JointKind::Fixed => {
                 let (pa, pb) = (point_of(spec.a, spec.at)?, point_of(spec.b, spec.at)?);
                 let gap = crate::math::norm(&sub(&value(&pa, &z0), &value(&pb, &z0)));
-                let size = layout.mesh.lx.max(layout.mesh.ly);
+                let size = [spec.a, spec.b]
+                    .iter()
+                    .filter_map(|s| match s {
+                        Side::PlatePoint(p, ..) => Some(layout.plates[*p].mesh.lx.max(layout.plates[*p].mesh.ly)),
+                        _ => None,
+                    })
+                    .fold(0.0, f64::max);
                 if gap > 1e-9 * size.max(1.0) {
                     return Err(format!("the sides of the joint do not meet at t = 0: they are {gap:.3e} m apart"));
                 }
@@ -528,17 +656,20 @@ impl Joint {
                     // On a plate point side a, the first perpendicular is
                     // taken in the plate's plane (its direction is affine there).
                     let (p1, p2) = match spec.a {
-                        Side::PlatePoint(..) => match crate::math::normalized(&cross(&placement.normal(), &axis)) {
-                            Some(p1) => (p1, cross(&axis, &p1)),
-                            None => perpendiculars(&axis),
-                        },
+                        Side::PlatePoint(..) => {
+                            match crate::math::normalized(&cross(&placement_of(spec.a).normal(), &axis)) {
+                                Some(p1) => (p1, cross(&axis, &p1)),
+                                None => perpendiculars(&axis),
+                            }
+                        }
                         _ => perpendiculars(&axis),
                     };
                     let on_a = direction_of(spec.a, &axis)?;
                     let (b1, b2) = (direction_of(spec.b, &p1)?, direction_of(spec.b, &p2)?);
                     equations.push(Equation::dot(&on_a, &b1));
                     equations.push(Equation::dot(&on_a, &b2));
-                    angle_vectors = Some((direction_of(spec.a, &p1)?, b1.clone(), direction_of(spec.b, &axis)?));
+                    let (u, p, n) = (direction_of(spec.a, &p1)?, b1.clone(), direction_of(spec.b, &axis)?);
+                    angle_vectors = vec![AngleVectors { u, p, n, weight: 1.0 }];
                     if spec.drive.is_some() {
                         let u = direction_of(spec.a, &p1)?;
                         // q = n x p = axis x p1 = p2 (right-handed perpendiculars).
@@ -560,6 +691,7 @@ impl Joint {
                         );
                     }
                     let e: [Vec3; 3] = if plate_a || plate_b {
+                        let placement = placement_of(if plate_a { spec.a } else { spec.b });
                         [placement.e1, placement.e2, placement.normal()]
                     } else {
                         [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
@@ -578,27 +710,48 @@ impl Joint {
                 reaction_point = pa;
             }
             JointKind::Hinge | JointKind::Clamp => {
-                let Side::PlateEdge(edge) = spec.a else {
+                let Side::PlateEdge(pa, edge) = spec.a else {
                     return Err(format!(
                         "side a of a {} joint must be a plate edge, {{ plate, edge }}",
                         spec.kind.name()
                     ));
                 };
-                let (along, across) = if edge.runs_along_y() { (2, 1) } else { (1, 2) };
-                let nodes = layout.mesh.edge_nodes(edge);
+                let (along, across) = edge_slots(edge);
+                let mesh = &layout.plates[pa].mesh;
+                let nodes = mesh.edge_nodes(edge);
                 // The plate normal at t = 0, for the clamp.
-                let n0 = layout.mesh.placement.normal();
-                for &node in &nodes {
-                    let r = layout.node_vector(node, 0);
-                    let t = layout.node_vector(node, along);
+                let n0 = mesh.placement.normal();
+                // Edge to edge: side b's node at each of a's, and the sign
+                // of b's slope along its edge against a's.
+                let partner = match spec.b {
+                    Side::PlateEdge(pb, eb) => Some((pb, eb, edge_partners(layout, &z0, (pa, edge), (pb, eb))?)),
+                    Side::PlatePoint(..) => {
+                        return Err(format!(
+                            "side b of a {} joint must be a body, the ground or (hinge) another plate's edge",
+                            spec.kind.name()
+                        ))
+                    }
+                    _ => None,
+                };
+                if partner.is_some() && spec.kind == JointKind::Clamp {
+                    return Err("a clamp holds a plate edge to a body or the ground; two plates are joined edge to \
+                                edge by a hinge"
+                        .into());
+                }
+                for (k, &node) in nodes.iter().enumerate() {
+                    let r = layout.node_vector(pa, node, 0);
+                    let t = layout.node_vector(pa, node, along);
                     let (r0, t0) = (value(&r, &z0), value(&t, &z0));
-                    let (rb, tb) = match spec.b {
-                        Side::Ground => (fixed_vector(&r0), fixed_vector(&t0)),
-                        Side::Body(b) => {
+                    let (rb, tb) = match (spec.b, &partner) {
+                        (_, Some((pb, eb, (matched, sign)))) => (
+                            layout.node_vector(*pb, matched[k], 0),
+                            scaled(*sign, &layout.node_vector(*pb, matched[k], edge_slots(*eb).0)),
+                        ),
+                        (Side::Body(b), _) => {
                             let x = in_body(&bodies[b], &sub(&r0, &RigidBody::center(&bodies[b].q0)));
                             (layout.body_point(b, &x), layout.body_vector(b, &in_body(&bodies[b], &t0)))
                         }
-                        _ => return Err("side b of a hinge or clamp must be a body or the ground (edge to edge needs several plates)".into()),
+                        _ => (fixed_vector(&r0), fixed_vector(&t0)),
                     };
                     for c in 0..3 {
                         equations.push(Equation { length: true, ..Equation::difference(&r[c], &rb[c]) });
@@ -611,52 +764,86 @@ impl Joint {
                             Side::Body(b) => layout.body_vector(b, &in_body(&bodies[b], &n0)),
                             _ => fixed_vector(&n0),
                         };
-                        equations.push(Equation::dot(&layout.node_vector(node, across), &nb));
-                        equations.push(Equation::dot(&layout.node_vector(node, 3), &nb));
+                        equations.push(Equation::dot(&layout.node_vector(pa, node, across), &nb));
+                        equations.push(Equation::dot(&layout.node_vector(pa, node, 3), &nb));
                     }
                 }
-                // The angle: the slope across the edge at its middle node
-                // against b's copy of it at t = 0, about b's copy of the
-                // slope along it.
-                let middle = nodes[nodes.len() / 2];
-                let (c0, t0) =
-                    (value(&layout.node_vector(middle, across), &z0), value(&layout.node_vector(middle, along), &z0));
-                let carried = |v: &Vec3| match spec.b {
-                    Side::Body(b) => layout.body_vector(b, &in_body(&bodies[b], v)),
-                    _ => fixed_vector(v),
-                };
                 if spec.kind == JointKind::Hinge {
-                    angle_vectors = Some((layout.node_vector(middle, across), carried(&c0), carried(&t0)));
+                    let last = nodes.len() - 1;
+                    for (k, &node) in nodes.iter().enumerate() {
+                        let weight = if k == 0 || k == last { 0.5 } else { 1.0 } / last as f64;
+                        let (u, p, n) = match &partner {
+                            // Between plates (MULTIBODY.md): about a's edge
+                            // tangent, from the direction out of b across its
+                            // edge to the direction into a.
+                            Some((pb, eb, (matched, _))) => (
+                                scaled(inward(edge), &layout.node_vector(pa, node, across)),
+                                scaled(-inward(*eb), &layout.node_vector(*pb, matched[k], edge_slots(*eb).1)),
+                                layout.node_vector(pa, node, along),
+                            ),
+                            // To a body or the ground: the slope across the
+                            // edge against b's copy of it at t = 0, about b's
+                            // copy of the slope along it.
+                            None => {
+                                let (c0, t0) = (
+                                    value(&layout.node_vector(pa, node, across), &z0),
+                                    value(&layout.node_vector(pa, node, along), &z0),
+                                );
+                                let carried = |v: &Vec3| match spec.b {
+                                    Side::Body(b) => layout.body_vector(b, &in_body(&bodies[b], v)),
+                                    _ => fixed_vector(v),
+                                };
+                                (layout.node_vector(pa, node, across), carried(&c0), carried(&t0))
+                            }
+                        };
+                        angle_vectors.push(AngleVectors { u, p, n, weight });
+                    }
                 }
                 // Reactions about the edge midpoint.
-                let (x0, y0) = layout.mesh.node_material(nodes[0]);
-                let (x1, y1) = layout.mesh.node_material(nodes[nodes.len() - 1]);
+                let (x0, y0) = mesh.node_material(nodes[0]);
+                let (x1, y1) = mesh.node_material(nodes[nodes.len() - 1]);
                 reaction_point = layout
-                    .plate_point(0.5 * (x0 + x1), 0.5 * (y0 + y1))
+                    .plate_point(pa, 0.5 * (x0 + x1), 0.5 * (y0 + y1))
                     .expect("the midpoint of an edge is on the plate");
             }
         }
         // Drop equations that hold trivially (both sides held by supports).
         equations
             .retain(|e| !(e.linear.iter().all(|t| t.1 == 0.0) && e.bilinear.is_empty()) || e.constant.abs() > 1e-12);
-        Ok(Self { a_blocks: blocks(spec.a), spec, equations, reaction_point, drive, angle_vectors })
+        let mut joint = Self { a_blocks: blocks(spec.a), spec, equations, reaction_point, drive, angle_vectors };
+        // A spring's unstressed angle defaults to the angle at t = 0.
+        let start = joint.angle(&z0, &vec![0.0; z0.len()]).map_or(0.0, |a| a.0);
+        if let Some(sp) = &mut joint.spec.spring {
+            sp.angle0.get_or_insert(start);
+        }
+        Ok(joint)
     }
 
-    /// The angle of a revolute or hinge [rad] in `(-pi, pi]` and its rate
-    /// [rad/s] at `(z, z')`: with `u` fixed in a, `p` fixed in b (equal at
-    /// t = 0) and the axis `n` carried by b, `theta = atan2(n . (p x u), p . u)`
-    /// (right-handed about the axis, a relative to b). `None` for other kinds.
+    /// The angle of a revolute or hinge [rad] and its rate [rad/s] at
+    /// `(z, z')`: with `u` fixed in a, `p` fixed in b and the axis `n`,
+    /// `theta = atan2(n . (p x u), p . u)` in `(-pi, pi]` (right-handed
+    /// about the axis, a relative to b), or for a hinge the weighted mean
+    /// of that at its edge nodes ([`Joint::angle_vectors`]), each within pi
+    /// of the first node's. `None` for other kinds.
     pub fn angle(&self, z: &[f64], zdot: &[f64]) -> Option<(f64, f64)> {
-        let (u, p, n) = self.angle_vectors.as_ref()?;
-        let (uv, pv, nv) = (value(u, z), value(p, z), value(n, z));
-        let (ud, pd, nd) = (rate(u, zdot), rate(p, zdot), rate(n, zdot));
-        let pu = cross(&pv, &uv);
-        let s = dot(&nv, &pu);
-        let c = dot(&pv, &uv);
-        let sd = dot(&nd, &pu) + dot(&nv, &cross(&pd, &uv)) + dot(&nv, &cross(&pv, &ud));
-        let cd = dot(&pd, &uv) + dot(&pv, &ud);
-        let r2 = s * s + c * c;
-        Some((s.atan2(c), if r2 > 0.0 { (c * sd - s * cd) / r2 } else { 0.0 }))
+        if self.angle_vectors.is_empty() {
+            return None;
+        }
+        let (mut theta, mut theta_rate) = (0.0, 0.0);
+        let mut first = Branch::default();
+        for AngleVectors { u, p, n, weight } in &self.angle_vectors {
+            let (uv, pv, nv) = (value(u, z), value(p, z), value(n, z));
+            let (ud, pd, nd) = (rate(u, zdot), rate(p, zdot), rate(n, zdot));
+            let pu = cross(&pv, &uv);
+            let s = dot(&nv, &pu);
+            let c = dot(&pv, &uv);
+            let sd = dot(&nd, &pu) + dot(&nv, &cross(&pd, &uv)) + dot(&nv, &cross(&pv, &ud));
+            let cd = dot(&pd, &uv) + dot(&pv, &ud);
+            let r2 = s * s + c * c;
+            theta += weight * first.continued(s.atan2(c));
+            theta_rate += weight * if r2 > 0.0 { (c * sd - s * cd) / r2 } else { 0.0 };
+        }
+        Some((theta, theta_rate))
     }
 
     /// The drive's equation at `t`, `cos theta_d (u . q) - sin theta_d (u . p)`.
@@ -701,34 +888,41 @@ impl Joint {
     /// `(i, value)` pairs (indices may repeat), with `theta`. `None` for
     /// joints without an angle.
     pub fn angle_gradient(&self, z: &[f64], out: &mut Vec<(usize, f64)>) -> Option<f64> {
-        let (u, p, n) = self.angle_vectors.as_ref()?;
-        let (uv, pv, nv) = (value(u, z), value(p, z), value(n, z));
-        let s = dot(&nv, &cross(&pv, &uv));
-        let c = dot(&pv, &uv);
-        let r2 = s * s + c * c;
-        if r2 <= 0.0 {
-            return Some(0.0);
+        if self.angle_vectors.is_empty() {
+            return None;
         }
-        // s = n . (p x u): ds/du = n x p, ds/dp = u x n, ds/dn = p x u;
-        // c = p . u: dc/du = p, dc/dp = u.
-        let (su, sp, sn) = (cross(&nv, &pv), cross(&uv, &nv), cross(&pv, &uv));
-        let mut push = |v: &AffineVec, dsv: &Vec3, dcv: &Vec3| {
-            for k in 0..3 {
-                let d = (c * dsv[k] - s * dcv[k]) / r2;
-                out.extend(v[k].terms.iter().map(|&(i, coef)| (i, d * coef)));
+        let mut theta = 0.0;
+        let mut first = Branch::default();
+        for AngleVectors { u, p, n, weight } in &self.angle_vectors {
+            let (uv, pv, nv) = (value(u, z), value(p, z), value(n, z));
+            let s = dot(&nv, &cross(&pv, &uv));
+            let c = dot(&pv, &uv);
+            let r2 = s * s + c * c;
+            if r2 <= 0.0 {
+                continue;
             }
-        };
-        push(u, &su, &pv);
-        push(p, &sp, &uv);
-        push(n, &sn, &[0.0; 3]);
-        Some(s.atan2(c))
+            theta += weight * first.continued(s.atan2(c));
+            // s = n . (p x u): ds/du = n x p, ds/dp = u x n, ds/dn = p x u;
+            // c = p . u: dc/du = p, dc/dp = u.
+            let (su, sp, sn) = (cross(&nv, &pv), cross(&uv, &nv), cross(&pv, &uv));
+            let mut push = |v: &AffineVec, dsv: &Vec3, dcv: &Vec3| {
+                for k in 0..3 {
+                    let d = weight * (c * dsv[k] - s * dcv[k]) / r2;
+                    out.extend(v[k].terms.iter().map(|&(i, coef)| (i, d * coef)));
+                }
+            };
+            push(u, &su, &pv);
+            push(p, &sp, &uv);
+            push(n, &sn, &[0.0; 3]);
+        }
+        Some(theta)
     }
 
     /// The spring and damper moment about the axis at `(z, z')` [N m]
     /// (0 without a spring).
     pub fn spring_moment(&self, z: &[f64], zdot: &[f64]) -> f64 {
         match (self.spec.spring, self.angle(z, zdot)) {
-            (Some(sp), Some((theta, rate))) => -sp.stiffness * (theta - sp.angle0) - sp.damping * rate,
+            (Some(sp), Some((theta, rate))) => -sp.stiffness * (theta - sp.rest()) - sp.damping * rate,
             _ => 0.0,
         }
     }
@@ -795,7 +989,7 @@ pub fn orthonormality(layout: &Layout, b: usize) -> Vec<Equation> {
         .collect()
 }
 
-/// The absolute system coordinates at t = 0: the plate's free reference
+/// The absolute system coordinates at t = 0: the plates' free reference
 /// coordinates, then the bodies'.
 pub fn reference(layout: &Layout, bodies: &[RigidBody]) -> Vec<f64> {
     let mut z: Vec<f64> = layout.dofs.free.iter().map(|&d| layout.q_ref[d]).collect();
@@ -809,8 +1003,21 @@ pub fn reference(layout: &Layout, bodies: &[RigidBody]) -> Vec<f64> {
 mod tests {
     use super::*;
     use crate::math::{normalized, rotation};
-    use crate::mesh::Placement;
+    use crate::mesh::{Mesh, Placement};
     use crate::model::body::inertia_tensor;
+
+    /// A model of one steel plate on `mesh`.
+    fn plate_model(mesh: Mesh, supports: Vec<crate::model::Support>) -> crate::model::Model {
+        let m = crate::formulation::Material {
+            youngs_modulus: 2.1e11,
+            poisson_ratio: 0.3,
+            density: 7850.0,
+            thickness: 0.01,
+        };
+        let axes = (mesh.placement.e1, mesh.placement.e2);
+        let f = crate::formulation::FormulationKind::LocalCauchy.build(mesh.element(), &m, 5, axes);
+        crate::model::Model::new(mesh, m, f, supports, &[])
+    }
 
     fn finite_difference_check(e: &Equation, z: &[f64]) {
         let mut g = Vec::new();
@@ -831,10 +1038,8 @@ mod tests {
 
     #[test]
     fn joint_equations_hold_at_the_start_and_their_gradients_are_exact() {
-        let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
-        let dofs = DofMap::new(&mesh, &[]);
-        let q_ref = mesh.reference_coordinates();
-        let layout = Layout { mesh: &mesh, dofs: &dofs, q_ref: &q_ref };
+        let model = plate_model(Mesh::new(0.3, 0.2, 3, 2, Placement::identity()), vec![]);
+        let layout = model.layout();
         let r = rotation(&normalized(&[0.3, 0.4, 0.5]).expect("axis"), 0.6);
         let body =
             RigidBody::new("hub", 2.0, inertia_tensor(&[0.1, 0.2, 0.25]).expect("three"), [-0.1, 0.1, 0.05], &r, None)
@@ -845,7 +1050,7 @@ mod tests {
             JointSpec {
                 name: "s".into(),
                 kind: JointKind::Spherical,
-                a: Side::PlatePoint(0.3, 0.2),
+                a: Side::PlatePoint(0, 0.3, 0.2),
                 b: Side::Ground,
                 at: Some([0.3, 0.2, 0.0]),
                 axis: None,
@@ -875,7 +1080,7 @@ mod tests {
             JointSpec {
                 name: "c".into(),
                 kind: JointKind::Clamp,
-                a: Side::PlateEdge(Edge::X0),
+                a: Side::PlateEdge(0, Edge::X0),
                 b: Side::Body(0),
                 at: None,
                 axis: None,
@@ -905,7 +1110,7 @@ mod tests {
             JointSpec {
                 name: "h".into(),
                 kind: JointKind::Hinge,
-                a: Side::PlateEdge(Edge::X0),
+                a: Side::PlateEdge(0, Edge::X0),
                 b: Side::Body(0),
                 at: None,
                 axis: None,
@@ -935,7 +1140,7 @@ mod tests {
         let apart = JointSpec {
             name: "x".into(),
             kind: JointKind::Spherical,
-            a: Side::PlatePoint(0.3, 0.2),
+            a: Side::PlatePoint(0, 0.3, 0.2),
             b: Side::Ground,
             at: Some([0.3, 0.2, 0.1]),
             axis: None,
@@ -949,11 +1154,9 @@ mod tests {
     fn the_reaction_of_a_spherical_joint_on_a_body() {
         // Body point X = (0.1, 0, 0) at the joint: multipliers lambda give the
         // force -lambda on the body (g = r_a - r_b) and no moment about the point.
-        let mesh = Mesh::new(0.3, 0.2, 1, 1, Placement::identity());
-        let dofs =
-            DofMap::new(&mesh, &[crate::model::Support::Clamped(Edge::X0), crate::model::Support::Clamped(Edge::X1)]);
-        let q_ref = mesh.reference_coordinates();
-        let layout = Layout { mesh: &mesh, dofs: &dofs, q_ref: &q_ref };
+        let supports = vec![crate::model::Support::Clamped(Edge::X0), crate::model::Support::Clamped(Edge::X1)];
+        let model = plate_model(Mesh::new(0.3, 0.2, 1, 1, Placement::identity()), supports);
+        let layout = model.layout();
         let id = rotation(&[0.0, 0.0, 1.0], 0.0);
         let bodies = vec![RigidBody::new(
             "b",
@@ -979,5 +1182,85 @@ mod tests {
         let (f, m) = j.reaction(&z0, &[1.0, -2.0, 3.0]);
         assert_eq!(f, [-1.0, 2.0, -3.0]);
         assert!(m.iter().all(|v| v.abs() < 1e-15), "{m:?}");
+    }
+
+    /// Two 0.4 x 0.3 plates folded at the edge x = 0.4: the second's X axis
+    /// `fold` deg up from -X, its Y axis along -Y (the edges run opposite
+    /// ways).
+    fn folded(fold: f64) -> crate::model::Model {
+        let plate = |name: &str, placement: Placement| {
+            let mesh = Mesh::new(0.4, 0.3, 2, 3, placement);
+            let m = crate::formulation::Material {
+                youngs_modulus: 7e10,
+                poisson_ratio: 0.3,
+                density: 2700.0,
+                thickness: 0.002,
+            };
+            let f = crate::formulation::FormulationKind::LocalCauchy.build(
+                mesh.element(),
+                &m,
+                5,
+                (placement.e1, placement.e2),
+            );
+            crate::model::Plate::new(name, mesh, m, f, vec![], &[])
+        };
+        let (c, s) = (fold.to_radians().cos(), fold.to_radians().sin());
+        let second = Placement::new([0.4, 0.3, 0.0], [-c, 0.0, s], [0.0, -1.0, 0.0]).expect("axes");
+        crate::model::Model::from_plates(vec![plate("a", Placement::identity()), plate("b", second)])
+    }
+
+    #[test]
+    fn an_edge_to_edge_hinge_holds_its_edges_together_and_reads_its_angle() {
+        use crate::mesh::Edge;
+        for fold in [10.0, 60.0, 135.0] {
+            let model = folded(fold);
+            let layout = model.layout();
+            let spec = JointSpec {
+                name: "fold".into(),
+                kind: JointKind::Hinge,
+                a: Side::PlateEdge(1, Edge::X0),
+                b: Side::PlateEdge(0, Edge::X1),
+                at: None,
+                axis: None,
+                spring: Some(TorsionSpring { stiffness: 2.0, damping: 0.0, angle0: None }),
+                drive: None,
+            };
+            let j = Joint::new(spec, &layout, &[]).expect("joint");
+            let z0 = reference(&layout, &[]);
+            // 6 per node of the edge, all holding at t = 0.
+            assert_eq!(j.equations.len(), 6 * 4);
+            assert!(j.equations.iter().all(|e| e.value(&z0).abs() < 1e-14));
+            // Side a (the second plate) leaves the edge fold deg up from
+            // over the first: about its edge tangent (-Y) the angle from
+            // the first's outward direction (+X) is 180 - fold deg; the
+            // spring's rest angle defaults to it.
+            let (theta, rate) = j.angle(&z0, &vec![0.0; z0.len()]).expect("angle");
+            assert!((theta.to_degrees() - (180.0 - fold)).abs() < 1e-9, "{fold}: {}", theta.to_degrees());
+            assert_eq!(rate, 0.0);
+            assert_eq!(j.spec.spring.and_then(|s| s.angle0), Some(theta));
+            // The angle's gradient against central differences, at a
+            // perturbed state.
+            let z: Vec<f64> = z0.iter().enumerate().map(|(i, v)| v + 1e-3 * ((i as f64) * 0.37).sin()).collect();
+            let mut g = Vec::new();
+            let at = j.angle_gradient(&z, &mut g).expect("angle");
+            assert!((at - j.angle(&z, &vec![0.0; z.len()]).expect("angle").0).abs() < 1e-15);
+            let mut dense = vec![0.0; z.len()];
+            for (i, v) in g {
+                dense[i] += v;
+            }
+            for i in 0..z.len() {
+                let h = 1e-7;
+                let (mut zp, mut zm) = (z.clone(), z.clone());
+                zp[i] += h;
+                zm[i] -= h;
+                let zero = vec![0.0; z.len()];
+                let fd = (j.angle(&zp, &zero).expect("a").0 - j.angle(&zm, &zero).expect("a").0) / (2.0 * h);
+                assert!((fd - dense[i]).abs() < 1e-7, "{fold}, coordinate {i}: {fd} vs {}", dense[i]);
+            }
+            // The equations' gradients are exact too.
+            for e in &j.equations {
+                finite_difference_check(e, &z);
+            }
+        }
     }
 }

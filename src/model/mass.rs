@@ -421,7 +421,7 @@ mod tests {
             let mesh = Mesh::new(0.3, 0.2, 5, 3, Placement::identity());
             let f = FormulationKind::LocalCauchy.build(mesh.element(), &m, 5, (mesh.placement.e1, mesh.placement.e2));
             let model = Model::new(mesh, m, f, supports.clone(), &[]);
-            let kron = KroneckerMass::new(&model.mesh, &model.dofs, m.areal_density());
+            let kron = KroneckerMass::new(&model.plates[0].mesh, &model.dofs, m.areal_density());
             assert_eq!(kron.is_some(), structured, "{supports:?}");
             let mass = model.mass_matrix();
             let sparse = crate::solver::linear::cholesky(&mass).unwrap();

@@ -66,8 +66,8 @@ impl LinearSpring {
         let end = |e: &Anchor, which: &str| -> Result<AffineVec, String> {
             match e {
                 Anchor::Body(b, x) => Ok(layout.body_point(*b, x)),
-                Anchor::PlatePoint(x, y) => {
-                    layout.plate_point(*x, *y).ok_or_else(|| format!("end {which}: ({x}, {y}) is off the plate"))
+                Anchor::PlatePoint(p, x, y) => {
+                    layout.plate_point(*p, *x, *y).ok_or_else(|| format!("end {which}: ({x}, {y}) is off the plate"))
                 }
                 Anchor::Ground(p) => Ok(super::joint::fixed_vector(p)),
             }
@@ -123,6 +123,17 @@ impl LinearSpring {
         }
     }
 
+    /// `dl/dz` at `z`, as `(i, value)` pairs (indices may repeat): the
+    /// direction of the damper's force, `-c l' dl/dz`.
+    pub fn length_gradient(&self, z: &[f64], out: &mut Vec<(usize, f64)>) {
+        let (_, _, e) = self.geometry(z, &vec![0.0; z.len()]);
+        for (side, sign) in [(&self.a, 1.0), (&self.b, -1.0)] {
+            for (c, form) in side.iter().enumerate() {
+                out.extend(form.terms.iter().map(|&(i, k)| (i, sign * e[c] * k)));
+            }
+        }
+    }
+
     /// The system coordinates its ends depend on (indices may repeat).
     pub fn coordinates(&self) -> impl Iterator<Item = usize> + '_ {
         self.a.iter().chain(&self.b).flat_map(|c| c.terms.iter().map(|t| t.0))
@@ -141,14 +152,24 @@ mod tests {
     use crate::mesh::{Mesh, Placement};
     use crate::model::body::{inertia_tensor, RigidBody};
     use crate::model::joint::reference;
-    use crate::model::supports::DofMap;
 
     #[test]
     fn the_force_is_minus_the_gradient_of_the_potential_and_damping_opposes_the_rate() {
         let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
-        let dofs = DofMap::new(&mesh, &[]);
-        let q_ref = mesh.reference_coordinates();
-        let layout = Layout { mesh: &mesh, dofs: &dofs, q_ref: &q_ref };
+        let m = crate::formulation::Material {
+            youngs_modulus: 2.1e11,
+            poisson_ratio: 0.3,
+            density: 7850.0,
+            thickness: 0.01,
+        };
+        let f = crate::formulation::FormulationKind::LocalCauchy.build(
+            mesh.element(),
+            &m,
+            5,
+            (mesh.placement.e1, mesh.placement.e2),
+        );
+        let model = crate::model::Model::new(mesh, m, f, vec![], &[]);
+        let layout = model.layout();
         let r = crate::math::rotation(&[0.0, 0.6, 0.8], 0.4);
         let body =
             RigidBody::new("tip", 1.5, inertia_tensor(&[0.1, 0.2, 0.25]).expect("three"), [0.5, 0.1, 0.3], &r, None)
@@ -157,7 +178,7 @@ mod tests {
         let spec = SpringSpec {
             name: "s".into(),
             a: Anchor::Body(0, [0.05, -0.02, 0.01]),
-            b: Anchor::PlatePoint(0.17, 0.11),
+            b: Anchor::PlatePoint(0, 0.17, 0.11),
             stiffness: 250.0,
             damping: 0.0,
             length: Some(0.2),
@@ -193,13 +214,24 @@ mod tests {
     #[test]
     fn ends_that_meet_at_the_start_are_refused() {
         let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
-        let dofs = DofMap::new(&mesh, &[]);
-        let q_ref = mesh.reference_coordinates();
-        let layout = Layout { mesh: &mesh, dofs: &dofs, q_ref: &q_ref };
+        let m = crate::formulation::Material {
+            youngs_modulus: 2.1e11,
+            poisson_ratio: 0.3,
+            density: 7850.0,
+            thickness: 0.01,
+        };
+        let f = crate::formulation::FormulationKind::LocalCauchy.build(
+            mesh.element(),
+            &m,
+            5,
+            (mesh.placement.e1, mesh.placement.e2),
+        );
+        let model = crate::model::Model::new(mesh, m, f, vec![], &[]);
+        let layout = model.layout();
         let z0 = reference(&layout, &[]);
         let spec = SpringSpec {
             name: "s".into(),
-            a: Anchor::PlatePoint(0.1, 0.1),
+            a: Anchor::PlatePoint(0, 0.1, 0.1),
             b: Anchor::Ground([0.1, 0.1, 0.0]),
             stiffness: 1.0,
             damping: 0.0,

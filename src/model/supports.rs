@@ -135,6 +135,19 @@ impl DofMap {
         self.free.len()
     }
 
+    /// The maps of several plates side by side: plate `k`'s coordinates
+    /// follow plate `k - 1`'s, in full and free numbering alike.
+    pub fn concat<'a>(parts: impl IntoIterator<Item = &'a DofMap>) -> Self {
+        let mut out = Self { free: Vec::new(), full_to_free: Vec::new(), prescribed: Vec::new() };
+        for p in parts {
+            let (full0, free0) = (out.full_to_free.len(), out.free.len());
+            out.free.extend(p.free.iter().map(|i| full0 + i));
+            out.full_to_free.extend(p.full_to_free.iter().map(|f| f.map(|i| free0 + i)));
+            out.prescribed.extend_from_slice(&p.prescribed);
+        }
+        out
+    }
+
     /// The full coordinate vector for free values `x`.
     pub fn expand(&self, x: &[f64], q: &mut [f64]) {
         q.copy_from_slice(&self.prescribed);

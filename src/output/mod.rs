@@ -39,17 +39,32 @@ pub struct LoadStepSummary {
     pub sensors: SensorReadings,
 }
 
-/// The contents of `summary.json`.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct Summary {
-    /// `"static"`, `"dynamic"` or `"modal"`.
-    pub analysis: String,
+/// One plate in the summary of a file with several.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PlateSummary {
     /// Formulation name.
     pub formulation: String,
     /// `[nx, ny]`.
     pub elements: [usize; 2],
     /// Free coordinates.
     pub coordinates: usize,
+}
+
+/// The contents of `summary.json`.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Summary {
+    /// `"static"`, `"dynamic"` or `"modal"`.
+    pub analysis: String,
+    /// Formulation name (of the first plate; see `plates`).
+    pub formulation: String,
+    /// `[nx, ny]` (of the first plate; see `plates`).
+    pub elements: [usize; 2],
+    /// Free coordinates.
+    pub coordinates: usize,
+    /// With several plates: each one's formulation, elements and free
+    /// coordinates, by name.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plates: Option<std::collections::BTreeMap<String, PlateSummary>>,
     /// Wall time of the solve [s].
     pub wall_time_s: f64,
     /// `"ok"` or the error.

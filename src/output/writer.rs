@@ -57,13 +57,13 @@ pub struct Written {
     pub outputs: usize,
     /// Plate lines drawn in `plate.png`, with their times.
     pub shapes: Vec<(f64, Vec<Vec<[f64; 3]>>)>,
-    /// VTK steps written, `(t, file name)` (filled in for the jobs of
-    /// [`OutputThread::after_written`] and by [`OutputThread::finish`]).
-    pub vtk_series: Vec<(f64, String)>,
+    /// Each plate's VTK steps written, `(t, file name)` (filled in for the
+    /// jobs of [`OutputThread::after_written`] and by [`OutputThread::finish`]).
+    pub vtk_series: Vec<Vec<(f64, String)>>,
     /// The same for the bodies' VTK steps.
     pub bodies_vtk_series: Vec<(f64, String)>,
-    /// The largest strains of the steps written.
-    pub extremes: StrainExtremes,
+    /// Each plate's largest strains of the steps written.
+    pub extremes: Vec<StrainExtremes>,
     /// Time of the last step written [s].
     pub last_t: f64,
     /// Its sensor readings.
@@ -81,12 +81,40 @@ enum Job {
     Run(WrittenJob),
 }
 
+/// A plate's part of the outputs.
+pub struct PlateFiles {
+    /// Its mesh.
+    pub mesh: Mesh,
+    /// Its thickness [m] (for the strain range).
+    pub thickness: f64,
+    /// Its coordinates in the model's full vectors.
+    pub coords: std::ops::Range<usize>,
+    /// Its VTK series, if written.
+    pub vtk: Option<VtkWriter>,
+}
+
+impl PlateFiles {
+    /// The files of each plate of `model`, with a VTK series named after
+    /// the plate (`NAME.pvd`, `NAME_NNNNNN.vtu`) in `dir` if `vtk` is given
+    /// (its precision).
+    pub fn of(model: &crate::model::Model, dir: &std::path::Path, vtk: Option<super::vtk::Precision>) -> Vec<Self> {
+        model
+            .plates
+            .iter()
+            .map(|p| Self {
+                mesh: p.mesh.clone(),
+                thickness: p.material.thickness,
+                coords: p.coords.clone(),
+                vtk: vtk.map(|precision| VtkWriter::new(&p.mesh, dir).named(&p.name, &p.name).precision(precision)),
+            })
+            .collect()
+    }
+}
+
 /// Everything the writer writes into, handed to [`OutputThread::spawn`].
 pub struct OutputFiles {
-    /// The plate's mesh.
-    pub mesh: Mesh,
-    /// Plate thickness [m] (for the strain range).
-    pub thickness: f64,
+    /// The plates' meshes and VTK series.
+    pub plates: Vec<PlateFiles>,
     /// `sensors.csv` (`None`: a run kept in memory only).
     pub sensors_csv: Option<CsvWriter>,
     /// `energy.csv` (`None`: a run kept in memory only).
@@ -95,8 +123,6 @@ pub struct OutputFiles {
     pub multibody_csv: Option<(CsvWriter, CsvWriter)>,
     /// The bodies' VTK series, when written.
     pub bodies_vtk: Option<super::multibody::BodiesVtk>,
-    /// The VTK series, if written.
-    pub vtk: Option<VtkWriter>,
     /// Draw `sensors.png`, `energy.png` and `plate.png` at the end.
     pub plots: bool,
     /// `false` for a file of bodies alone: no plate snapshots.
@@ -121,7 +147,7 @@ impl OutputThread {
     /// Start the writer; the queue holds as many steps of `mesh`'s size as
     /// fit in [`QUEUE_BYTES`].
     pub fn spawn(files: OutputFiles) -> Result<Self, String> {
-        let step_bytes = 8 * (2 * files.mesh.n_coords() + 64);
+        let step_bytes = 8 * (2 * files.plates.iter().map(|p| p.coords.len()).sum::<usize>() + 64);
         let capacity = (QUEUE_BYTES / step_bytes).clamp(2, MAX_QUEUED);
         let (tx, rx) = sync_channel(capacity);
         let handle = std::thread::Builder::new()
@@ -184,14 +210,15 @@ impl Drop for OutputThread {
 
 /// The writer's loop: every job in order, then the closing files.
 fn writer(mut f: OutputFiles, rx: Receiver<Job>) -> (Written, Option<String>) {
-    let probe = StrainProbe::new(&f.mesh, f.thickness);
+    let probes: Vec<StrainProbe> = f.plates.iter().map(|p| StrainProbe::new(&p.mesh, p.thickness)).collect();
+    f.written.extremes.resize(f.plates.len(), StrainExtremes::default());
     let mut result = Ok(());
     for job in rx.iter() {
         result = match job {
-            Job::Step(step) => write_step(&mut f, &probe, &step),
+            Job::Step(step) => write_step(&mut f, &probes, &step),
             Job::Run(job) => {
                 let mut w = f.written.clone();
-                w.vtk_series = f.vtk.as_ref().map(|v| v.series().to_vec()).unwrap_or_default();
+                w.vtk_series = vtk_series(&f.plates);
                 w.bodies_vtk_series = f.bodies_vtk.as_ref().map(|v| v.series.clone()).unwrap_or_default();
                 job(&w)
             }
@@ -202,7 +229,7 @@ fn writer(mut f: OutputFiles, rx: Receiver<Job>) -> (Written, Option<String>) {
     }
     // What was written stays valid: close the series, draw what there is.
     let mut errors: Vec<String> = result.err().into_iter().collect();
-    if let Some(vtk) = &f.vtk {
+    for vtk in f.plates.iter().filter_map(|p| p.vtk.as_ref()) {
         errors.extend(vtk.finish().err());
     }
     if let Some(vtk) = &f.bodies_vtk {
@@ -214,15 +241,22 @@ fn writer(mut f: OutputFiles, rx: Receiver<Job>) -> (Written, Option<String>) {
             errors.extend(super::plots::snapshots(&f.dir.join("plate.png"), &f.written.shapes).err());
         }
     }
-    f.written.vtk_series = f.vtk.as_ref().map(|v| v.series().to_vec()).unwrap_or_default();
+    f.written.vtk_series = vtk_series(&f.plates);
     f.written.bodies_vtk_series = f.bodies_vtk.as_ref().map(|v| v.series.clone()).unwrap_or_default();
     (f.written, (!errors.is_empty()).then(|| errors.join("; ")))
 }
 
-fn write_step(f: &mut OutputFiles, probe: &StrainProbe, s: &OutputStep) -> Result<(), String> {
+/// Each plate's VTK steps written (empty where none are).
+fn vtk_series(plates: &[PlateFiles]) -> Vec<Vec<(f64, String)>> {
+    plates.iter().map(|p| p.vtk.as_ref().map(|v| v.series().to_vec()).unwrap_or_default()).collect()
+}
+
+fn write_step(f: &mut OutputFiles, probes: &[StrainProbe], s: &OutputStep) -> Result<(), String> {
     let w = &mut f.written;
-    if let Some(vtk) = &mut f.vtk {
-        vtk.write(&f.mesh, w.outputs, s.t, &s.q, &s.v)?;
+    for p in &mut f.plates {
+        if let Some(vtk) = &mut p.vtk {
+            vtk.write(&p.mesh, w.outputs, s.t, &s.q[p.coords.clone()], &s.v[p.coords.clone()])?;
+        }
     }
     let io = |e: std::io::Error, csv: &CsvWriter| format!("cannot write {}: {e}", csv.path().display());
     for (csv, row) in [(&mut f.sensors_csv, &s.sensors), (&mut f.energy_csv, &s.energy)] {
@@ -242,9 +276,11 @@ fn write_step(f: &mut OutputFiles, probe: &StrainProbe, s: &OutputStep) -> Resul
     }
     let next = w.shapes.len() as f64 * f.t_end / (SNAPSHOTS - 1) as f64;
     if f.plate && w.shapes.len() < SNAPSHOTS && s.t >= next - 1e-9 * f.t_end {
-        w.shapes.push((s.t, lines(&f.mesh, &s.q)));
+        w.shapes.push((s.t, f.plates.iter().flat_map(|p| lines(&p.mesh, &s.q[p.coords.clone()])).collect()));
     }
-    w.extremes.merge(&probe.extremes(&f.mesh, &s.q, s.t));
+    for ((e, p), probe) in w.extremes.iter_mut().zip(&f.plates).zip(probes) {
+        e.merge(&probe.extremes(&p.mesh, &s.q[p.coords.clone()], s.t));
+    }
     w.outputs += 1;
     w.last_t = s.t;
     w.last_sensors.clone_from(&s.readings);
@@ -281,21 +317,24 @@ mod tests {
         OutputFiles {
             sensors_csv: Some(CsvWriter::create(&dir.join("sensors.csv"), &cols(2)).unwrap()),
             energy_csv: Some(CsvWriter::create(&dir.join("energy.csv"), &cols(2)).unwrap()),
-            vtk: vtk.then(|| VtkWriter::new(&mesh, dir)),
             multibody_csv: None,
             bodies_vtk: None,
             plate: true,
-            thickness: 0.01,
             plots: false,
             dir: dir.to_path_buf(),
             t_end: 1.0,
             written: Written::default(),
-            mesh,
+            plates: vec![PlateFiles {
+                vtk: vtk.then(|| VtkWriter::new(&mesh, dir)),
+                coords: 0..mesh.n_coords(),
+                thickness: 0.01,
+                mesh,
+            }],
         }
     }
 
     fn step(f: &OutputFiles, t: f64) -> OutputStep {
-        let q = f.mesh.reference_coordinates();
+        let q = f.plates[0].mesh.reference_coordinates();
         let v = vec![0.0; q.len()];
         OutputStep {
             t,
@@ -325,7 +364,7 @@ mod tests {
             w.step(s).unwrap();
             let seen = seen.clone();
             w.after_written(Box::new(move |done: &Written| {
-                seen.lock().unwrap().push((k + 1, done.outputs, done.vtk_series.len()));
+                seen.lock().unwrap().push((k + 1, done.outputs, done.vtk_series[0].len()));
                 Ok(())
             }))
             .unwrap();

@@ -49,16 +49,16 @@ pub struct RecorderState {
     pub energy_scale: f64,
     /// Total energy less follower work at the first output.
     pub first_net: Option<f64>,
-    /// VTK steps written.
-    pub vtk_series: Vec<(f64, String)>,
+    /// Each plate's VTK steps written.
+    pub vtk_series: Vec<Vec<(f64, String)>>,
     /// The bodies' VTK steps written.
     #[serde(default)]
     pub bodies_vtk_series: Vec<(f64, String)>,
     /// Time of the next checkpoint [s].
     pub next_checkpoint: f64,
-    /// The largest strains of the output steps so far.
+    /// Each plate's largest strains of the output steps so far.
     #[serde(default)]
-    pub extremes: StrainExtremes,
+    pub extremes: Vec<StrainExtremes>,
     /// Bodies and joints: each joint's last angle (continued across +-pi),
     /// the momentum at the first output and the largest drifts so far.
     #[serde(default)]

@@ -163,7 +163,7 @@ impl Recorder<'_> {
                 vtk_series: Vec::new(),
                 bodies_vtk_series: Vec::new(),
                 next_checkpoint: self.next_checkpoint,
-                extremes: StrainExtremes::default(),
+                extremes: Vec::new(),
                 multibody: self.track.clone(),
             },
             integrator: state,
@@ -190,7 +190,7 @@ fn fill_written(ck: &mut Checkpoint, w: &Written) {
     ck.recorder.shapes = w.shapes.clone();
     ck.recorder.vtk_series = w.vtk_series.clone();
     ck.recorder.bodies_vtk_series = w.bodies_vtk_series.clone();
-    ck.recorder.extremes = w.extremes;
+    ck.recorder.extremes.clone_from(&w.extremes);
 }
 
 impl Observer for Recorder<'_> {
@@ -327,7 +327,7 @@ impl Observer for Recorder<'_> {
 struct DynamicOutcome {
     stats: Option<DynamicStats>,
     sensors: SensorReadings,
-    extremes: Option<StrainExtremes>,
+    extremes: Option<Vec<StrainExtremes>>,
     error: Option<String>,
     /// Stopped by the progress callback after the step at this time [s],
     /// where its checkpoint was written (the integrators call
@@ -416,7 +416,8 @@ fn dynamic(
         Ok(s) => s,
         Err(e) => return fail(e.to_string(), record),
     };
-    let kept: Vec<(f64, String)> = recorded.vtk_series.iter().chain(&recorded.bodies_vtk_series).cloned().collect();
+    let kept: Vec<(f64, String)> =
+        recorded.vtk_series.iter().flatten().chain(&recorded.bodies_vtk_series).cloned().collect();
     if let Some(dir) = dir {
         remove_stale_outputs(dir, state.is_some(), &kept);
     }
@@ -468,14 +469,15 @@ fn dynamic(
         record.energy.columns.clone_from(&energy_cols);
     }
     let files_dir = dir.map(Path::to_path_buf).unwrap_or_default();
-    let vtk = (scenario.output.vtk && scenario.plate && dir.is_some()).then(|| {
-        let mut w = VtkWriter::new(&model.mesh, &files_dir).precision(scenario.output.vtk_precision);
-        w.restore_series(recorded.vtk_series);
-        w
-    });
+    let vtk = (scenario.output.vtk && scenario.plate && dir.is_some()).then_some(scenario.output.vtk_precision);
+    let mut plates = PlateFiles::of(model, &files_dir, vtk);
+    for (p, series) in plates.iter_mut().zip(recorded.vtk_series) {
+        if let Some(w) = &mut p.vtk {
+            w.restore_series(series);
+        }
+    }
     let files = OutputFiles {
-        mesh: model.mesh.clone(),
-        thickness: model.material.thickness,
+        plates,
         sensors_csv,
         energy_csv,
         multibody_csv,
@@ -484,7 +486,6 @@ fn dynamic(
             b.series = recorded.bodies_vtk_series.clone();
             b
         }),
-        vtk,
         plots: scenario.output.plots && dir.is_some(),
         plate: scenario.plate,
         dir: files_dir,
@@ -590,7 +591,7 @@ fn dynamic(
         (track, held)
     });
     let (written, post) = writer.finish();
-    let extremes = written.as_ref().map(|w| w.extremes);
+    let extremes = written.as_ref().map(|w| w.extremes.clone());
     standing.resume = resume.map(|mut ck| {
         if let Some(w) = &written {
             fill_written(&mut ck, w);

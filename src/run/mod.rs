@@ -13,7 +13,7 @@ use crate::model::{Anchor, Model};
 use crate::output::csv::CsvWriter;
 use crate::output::multibody::{BodiesVtk, Momentum, MultibodyProbe, Snapshot};
 use crate::output::vtk::VtkWriter;
-use crate::output::writer::{OutputFiles, OutputStep, OutputThread, Written};
+use crate::output::writer::{OutputFiles, OutputStep, OutputThread, PlateFiles, Written};
 use crate::output::{
     self, ConstraintSummary, EnergySummary, LoadStepSummary, ModalSummary, MomentumSummary, SensorReadings,
     SensorValue, Summary,
@@ -160,9 +160,9 @@ pub fn read_sensors(model: &Model, sensors: &[Sensor], u: &[f64], bodies: &[f64]
         .iter()
         .map(|s| {
             let (r, r0) = match &s.at {
-                Anchor::PlatePoint(x, y) => (
-                    model.mesh.field(&q, *x, *y).map(|f| f.r).unwrap_or([f64::NAN; 3]),
-                    model.mesh.placement.position(*x, *y),
+                Anchor::PlatePoint(p, x, y) => (
+                    model.plates[*p].field(&q, *x, *y).map(|f| f.r).unwrap_or([f64::NAN; 3]),
+                    model.plates[*p].mesh.placement.position(*x, *y),
                 ),
                 Anchor::Body(b, p) => (body_point(*b, p, true), body_point(*b, p, false)),
                 Anchor::Ground(p) => (*p, *p),
@@ -178,7 +178,7 @@ pub fn read_sensors(model: &Model, sensors: &[Sensor], u: &[f64], bodies: &[f64]
 fn initial_velocities(scenario: &Scenario, model: &Model) -> Vec<f64> {
     let nf = model.n_free();
     let mut v = vec![0.0; model.n_system()];
-    model.dofs.restrict(&scenario.initial.coordinates(&model.mesh), &mut v[..nf]);
+    model.dofs.restrict(&scenario.initial.model_coordinates(model), &mut v[..nf]);
     for (k, b) in scenario.bodies.iter().enumerate() {
         let vb = RigidBody::velocities(&b.body.q0, &b.velocity, &b.angular_velocity);
         v[nf + 12 * k..nf + 12 * (k + 1)].copy_from_slice(&vb);
@@ -258,9 +258,24 @@ pub(crate) fn run_model(
 fn new_summary(scenario: &Scenario, model: &Model) -> Summary {
     Summary {
         analysis: scenario.analysis.name().to_string(),
-        formulation: scenario.formulation.name().to_string(),
-        elements: if scenario.plate { [scenario.elements.0, scenario.elements.1] } else { [0, 0] },
+        formulation: scenario.first_plate().formulation.name().to_string(),
+        elements: if scenario.plate {
+            [scenario.first_plate().elements.0, scenario.first_plate().elements.1]
+        } else {
+            [0, 0]
+        },
         coordinates: model.n_system(),
+        plates: (scenario.plates.len() > 1).then(|| {
+            let each = scenario.plates.iter().zip(&model.plates).map(|(d, p)| {
+                let s = crate::output::PlateSummary {
+                    formulation: d.formulation.name().to_string(),
+                    elements: [d.elements.0, d.elements.1],
+                    coordinates: p.free.len(),
+                };
+                (d.name.clone(), s)
+            });
+            each.collect()
+        }),
         wall_time_s: 0.0,
         status: "ok".to_string(),
         sensors: SensorReadings::new(),
@@ -393,10 +408,10 @@ fn static_run(scenario: &Scenario, model: &Model, sopts: &StaticOptions, summary
             sensors: read_sensors(model, &scenario.sensors, &s.u, &s.x[model.n_free()..]),
         })
         .collect();
-    let probe = StrainProbe::new(&model.mesh, model.material.thickness);
-    let mut extremes = StrainExtremes::default();
+    let probes = strain_probes(model);
+    let mut extremes = vec![StrainExtremes::default(); model.plates.len()];
     for s in &converged {
-        extremes.merge(&probe.extremes(&model.mesh, &model.positions(&s.u), s.factor));
+        merge_extremes(&mut extremes, &probe_extremes(model, &probes, &model.positions(&s.u), s.factor));
     }
     if steps.iter().any(|s| !all_finite(&s.sensors)) {
         return Err("the solution holds non-finite values".to_string());
@@ -415,11 +430,39 @@ fn static_run(scenario: &Scenario, model: &Model, sopts: &StaticOptions, summary
     result
 }
 
-/// The strain range of a run in its summary, with the warnings for its
-/// formulation (`when` names what the extremes are stamped with).
-fn report_range(summary: &mut Summary, extremes: &StrainExtremes, scenario: &Scenario, when: &str) {
-    summary.max_membrane_strain = Some(extremes.membrane);
-    summary.max_curvature_thickness = Some(extremes.curvature_thickness);
-    summary.min_membrane_stretch = Some(extremes.min_stretch);
-    summary.warnings.extend(extremes.warnings(scenario.formulation, when));
+/// A strain probe for each plate of `model`.
+fn strain_probes(model: &Model) -> Vec<StrainProbe> {
+    model.plates.iter().map(|p| StrainProbe::new(&p.mesh, p.material.thickness)).collect()
+}
+
+/// Each plate's strain extremes in the model's full configuration `q`,
+/// stamped `at`.
+fn probe_extremes(model: &Model, probes: &[StrainProbe], q: &[f64], at: f64) -> Vec<StrainExtremes> {
+    model.plates.iter().zip(probes).map(|(p, probe)| probe.extremes(&p.mesh, p.part(q), at)).collect()
+}
+
+/// Merge each plate's `new` extremes into `into`.
+fn merge_extremes(into: &mut [StrainExtremes], new: &[StrainExtremes]) {
+    for (a, b) in into.iter_mut().zip(new) {
+        a.merge(b);
+    }
+}
+
+/// The strain range of a run in its summary (over all plates), with the
+/// warnings for each plate's formulation (named by the plate where there
+/// are several; `when` names what the extremes are stamped with).
+fn report_range(summary: &mut Summary, extremes: &[StrainExtremes], scenario: &Scenario, when: &str) {
+    let mut all = StrainExtremes::default();
+    for (e, p) in extremes.iter().zip(&scenario.plates) {
+        all.merge(e);
+        let warnings = e.warnings(p.formulation, when);
+        if scenario.plates.len() > 1 {
+            summary.warnings.extend(warnings.into_iter().map(|w| format!("plate {}: {w}", p.name)));
+        } else {
+            summary.warnings.extend(warnings);
+        }
+    }
+    summary.max_membrane_strain = Some(all.membrane);
+    summary.max_curvature_thickness = Some(all.curvature_thickness);
+    summary.min_membrane_stretch = Some(all.min_stretch);
 }

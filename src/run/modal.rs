@@ -19,14 +19,17 @@ pub(super) fn modal_run(
     if let Some(Ok(entries)) = dir.map(std::fs::read_dir) {
         for entry in entries.flatten() {
             let name = entry.file_name().to_string_lossy().into_owned();
-            if (name.starts_with("mode_") && name.ends_with(".vtu")) || name == "modes.pvd" || name == "frequencies.csv"
-            {
+            let ours = model.plates.iter().any(|p| {
+                let (collection, stem) = mode_files(&p.name);
+                (name.starts_with(&format!("{stem}_")) && name.ends_with(".vtu")) || name == format!("{collection}.pvd")
+            });
+            if ours || name == "frequencies.csv" {
                 let _ = std::fs::remove_file(entry.path());
             }
         }
     }
     let (u, x, mu, factor) = match about {
-        About::Reference => (vec![0.0; model.mesh.n_coords()], vec![0.0; model.n_system()], Vec::new(), 0.0),
+        About::Reference => (vec![0.0; model.n_coords()], vec![0.0; model.n_system()], Vec::new(), 0.0),
         About::Static => {
             let s = crate::solver::modal::static_state(model, sopts).map_err(|e| e.to_string())?;
             (s.u, s.x, s.lambda, 1.0)
@@ -62,20 +65,39 @@ pub(super) fn modal_run(
     let path = dir.join("frequencies.csv");
     output::write_atomic(&path, csv.as_bytes()).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     if scenario.output.vtk {
-        let mut vtk = VtkWriter::new(&model.mesh, dir).named("modes", "mode").precision(scenario.output.vtk_precision);
-        let size = model.mesh.lx.max(model.mesh.ly);
-        let rest = vec![0.0; model.mesh.n_coords()];
-        for (i, phi) in sol.shapes.iter().enumerate() {
-            let q = model.positions(&mode_displacement(model, &u, phi, MODE_AMPLITUDE * size));
-            vtk.write(&model.mesh, i + 1, (i + 1) as f64, &q, &rest)?;
+        let size = model.length_scale();
+        let shapes: Vec<Vec<f64>> = sol
+            .shapes
+            .iter()
+            .map(|phi| model.positions(&mode_displacement(model, &u, phi, MODE_AMPLITUDE * size)))
+            .collect();
+        for p in &model.plates {
+            let (collection, stem) = mode_files(&p.name);
+            let mut vtk =
+                VtkWriter::new(&p.mesh, dir).named(&collection, &stem).precision(scenario.output.vtk_precision);
+            let rest = vec![0.0; p.mesh.n_coords()];
+            for (i, q) in shapes.iter().enumerate() {
+                vtk.write(&p.mesh, i + 1, (i + 1) as f64, p.part(q), &rest)?;
+            }
+            vtk.finish()?;
         }
-        vtk.finish()?;
     }
     Ok(())
 }
 
+/// The mode shapes' files of the plate named `name`: `modes.pvd` and
+/// `mode_NNNNNN.vtu` for the plate named "plate", `NAME_modes.pvd` and
+/// `NAME_mode_NNNNNN.vtu` for the others.
+pub fn mode_files(name: &str) -> (String, String) {
+    if name == "plate" {
+        ("modes".into(), "mode".into())
+    } else {
+        (format!("{name}_modes"), format!("{name}_mode"))
+    }
+}
+
 /// The largest nodal displacement of a mode shape in `modes.pvd`, as a
-/// fraction of the larger side of the plate.
+/// fraction of the longest side of any plate.
 pub const MODE_AMPLITUDE: f64 = 0.1;
 
 /// The full displacement drawn for mode shape `phi` (free coordinates) about
@@ -83,7 +105,7 @@ pub const MODE_AMPLITUDE: f64 = 0.1;
 /// displacement `|s phi_R|` is `amplitude` [m] (`phi` itself if it moves no node).
 pub fn mode_displacement(model: &Model, u: &[f64], phi: &[f64], amplitude: f64) -> Vec<f64> {
     let full = model.expand_velocity(phi);
-    let largest = (0..model.mesh.n_nodes())
+    let largest = (0..model.n_coords() / 12)
         .map(|n| (0..3).map(|c| full[12 * n + c].powi(2)).sum::<f64>().sqrt())
         .fold(0.0f64, f64::max);
     let s = if largest > 0.0 { amplitude / largest } else { 1.0 };

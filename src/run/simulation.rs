@@ -127,9 +127,25 @@ impl Simulation {
         self.model.expand_velocity(&self.standing.v)
     }
 
-    /// The position of material point `(x, y)` [m] now (`None` off the plate).
-    pub fn position(&self, x: f64, y: f64) -> Option<[f64; 3]> {
-        self.model.mesh.field(&self.coordinates(), x, y).map(|f| f.r)
+    /// The index of the plate named `plate` (`None`: the only plate), or
+    /// an error naming the plates there are (`what` names the caller).
+    fn plate(&self, plate: Option<&str>, what: &str) -> Result<usize, String> {
+        let names = || self.model.plates.iter().map(|p| format!("\"{}\"", p.name)).collect::<Vec<_>>().join(", ");
+        match plate {
+            None if self.model.plates.len() == 1 => Ok(0),
+            None => Err(format!("{what}: this model has several plates ({}): name one with plate=", names())),
+            Some(n) => self
+                .model
+                .plate_index(n)
+                .ok_or_else(|| format!("{what}: no plate named \"{n}\"; the plates are {}", names())),
+        }
+    }
+
+    /// The position of material point `(x, y)` [m] of `plate` (`None`: the
+    /// only plate) now; `Ok(None)` off the plate.
+    pub fn position(&self, plate: Option<&str>, x: f64, y: f64) -> Result<Option<[f64; 3]>, String> {
+        let p = self.plate(plate, "position")?;
+        Ok(self.model.plates[p].field(&self.coordinates(), x, y).map(|f| f.r))
     }
 
     /// The energies at the last output step.
@@ -137,10 +153,12 @@ impl Simulation {
         self.standing.energies
     }
 
-    /// Replace the point force at material point `at` [m] by `force` [N]
-    /// (global axes), or add one there; it acts from the next advance on.
-    pub fn set_point_force(&mut self, at: (f64, f64), force: [f64; 3]) -> Result<(), String> {
-        let (lx, ly) = self.scenario.size;
+    /// Replace the point force at material point `at` [m] of `plate`
+    /// (`None`: the only plate) by `force` [N] (global axes), or add one
+    /// there; it acts from the next advance on.
+    pub fn set_point_force(&mut self, plate: Option<&str>, at: (f64, f64), force: [f64; 3]) -> Result<(), String> {
+        let p = self.plate(plate, "set_point_force")?;
+        let (lx, ly) = self.scenario.plates[p].size;
         let inside = |v: f64, l: f64| v.is_finite() && (-1e-12 * l..=l * (1.0 + 1e-12)).contains(&v);
         if !self.scenario.plate || !inside(at.0, lx) || !inside(at.1, ly) {
             return Err(format!("set_point_force: the point ({}, {}) is not on the {lx} x {ly} m plate", at.0, at.1));
@@ -153,16 +171,17 @@ impl Simulation {
         if !force.iter().all(|f| f.is_finite()) {
             return Err(format!("set_point_force: the force must be finite numbers [N], got {force:?}"));
         }
-        let loads = &mut self.scenario.loads;
+        let loads = &mut self.scenario.plates[p].loads;
         match loads.iter_mut().find(|l| matches!(l, Load::Point { at: p, .. } if *p == at)) {
             Some(Load::Point { force: f, .. }) => *f = force,
             _ => loads.push(Load::Point { at, force }),
         }
-        let loads = LoadSet::new(&self.model.mesh, self.model.material.areal_density(), &self.scenario.loads);
+        let plate = &self.model.plates[p];
+        let loads = LoadSet::new(&plate.mesh, plate.material.areal_density(), &self.scenario.plates[p].loads);
         // The potential of the constant loads, -f . u, jumps with them: the
         // jump is work done on the system now.
         let u = self.model.expand(&self.standing.x);
-        let jump = loads.dead_potential(&u) - self.model.loads.dead_potential(&u);
+        let jump = loads.dead_potential(plate.part(&u)) - plate.loads.dead_potential(plate.part(&u));
         if let Some(ck) = self.standing.resume.as_mut() {
             ck.integrator.add_external_work(jump);
             ck.recorder.last_energies.external_work += jump;
@@ -170,7 +189,7 @@ impl Simulation {
         }
         self.standing.energies.potential += jump;
         self.standing.energies.external_work += jump;
-        self.model.loads = loads;
+        self.model.plates[p].loads = loads;
         Ok(())
     }
 

@@ -12,7 +12,7 @@ pub mod set;
 use crate::formulation::{Continuum, FormulationKind, Material};
 use crate::mesh::{Edge, Mesh, Placement};
 use crate::model::body::{inertia_tensor, BodyError, BodyLoad, RigidBody};
-use crate::model::joint::{DriveLaw, Joint, JointKind, JointSpec, Layout, Side, TorsionSpring};
+use crate::model::joint::{DriveLaw, Joint, JointKind, JointSpec, Side, TorsionSpring};
 use crate::model::spring::{LinearSpring, SpringSpec};
 use crate::model::table::TimeTable;
 use crate::model::{Anchor, Load, Model, Slot, Support};
@@ -168,6 +168,12 @@ impl InitialVelocity {
         }
         v
     }
+
+    /// [`InitialVelocity::coordinates`] on every plate of `model`, side by
+    /// side (the model's full vector).
+    pub fn model_coordinates(&self, model: &Model) -> Vec<f64> {
+        model.plates.iter().flat_map(|p| self.coordinates(&p.mesh)).collect()
+    }
 }
 
 /// A rigid body of the scenario and its motion at `t = 0`.
@@ -181,11 +187,11 @@ pub struct BodyStart {
     pub angular_velocity: crate::math::Vec3,
 }
 
-/// A checked scenario: every value physical, every reference on the plate.
+/// One plate of a scenario, checked (MULTIBODY.md `[[plate]]`).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Scenario {
-    /// Where it came from (for messages).
-    pub file: String,
+pub struct PlateDef {
+    /// Its name (`"plate"` unless the file names it).
+    pub name: String,
     /// Material size `(Lx, Ly)` [m].
     pub size: (f64, f64),
     /// Elements `(nx, ny)`.
@@ -194,18 +200,50 @@ pub struct Scenario {
     pub placement: Placement,
     /// Material and thickness.
     pub material: Material,
+    /// Elastic model.
+    pub formulation: FormulationKind,
+    /// Its supports.
+    pub supports: Vec<Support>,
+    /// Its loads (gravity included).
+    pub loads: Vec<Load>,
+}
+
+impl PlateDef {
+    /// Its mesh.
+    pub fn mesh(&self) -> Mesh {
+        Mesh::new(self.size.0, self.size.1, self.elements.0, self.elements.1, self.placement)
+    }
+}
+
+/// The model's plates for `defs`, each with its formulation (continuum
+/// with `quadrature` Gauss points per direction where that applies).
+pub fn model_plates(defs: &[PlateDef], quadrature: usize) -> Vec<crate::model::Plate> {
+    defs.iter()
+        .map(|d| {
+            let mesh = d.mesh();
+            let axes = (d.placement.e1, d.placement.e2);
+            let formulation = d.formulation.build(mesh.element(), &d.material, quadrature, axes);
+            crate::model::Plate::new(&d.name, mesh, d.material, formulation, d.supports.clone(), &d.loads)
+        })
+        .collect()
+}
+
+/// A checked scenario: every value physical, every reference on a plate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    /// Where it came from (for messages).
+    pub file: String,
+    /// The plates, in file order (a file of bodies alone: one stand-in
+    /// plate, see [`Scenario::plate`](#structfield.plate)).
+    pub plates: Vec<PlateDef>,
+    /// The sum of the gravity loads [m/s^2] (on every plate and body).
+    pub gravity: crate::math::Vec3,
     /// Mass-proportional damping `alpha` [1/s].
     pub damping_mass: f64,
     /// Kelvin–Voigt damping `beta` [s].
     pub damping_stiffness: f64,
-    /// Elastic model.
-    pub formulation: FormulationKind,
     /// Gauss points per direction of the continuum formulation.
     pub quadrature: usize,
-    /// Supports.
-    pub supports: Vec<Support>,
-    /// Loads.
-    pub loads: Vec<Load>,
     /// Analysis.
     pub analysis: Analysis,
     /// Sensors.
@@ -512,14 +550,17 @@ impl Scenario {
                     "this file has no [plate]: [material] has nothing to apply to",
                 ));
             }
-            spec.plate = Some(schema::PlateSpec {
+            spec.plate = Some(schema::Plates::One(Box::new(schema::PlateSpec {
+                name: None,
+                material: None,
+                formulation: None,
                 size: over([1.0, 1.0]),
                 thickness: over(0.01),
                 elements: over([1, 1]),
                 origin: None,
                 x_axis: None,
                 y_axis: None,
-            });
+            })));
             spec.material = Some(schema::MaterialSpec {
                 youngs_modulus: over(1.0e9),
                 poisson_ratio: over(0.3),
@@ -529,6 +570,7 @@ impl Scenario {
             });
             for edge in ["x0", "x1"] {
                 spec.support.push(SupportSpec {
+                    plate: None,
                     kind: over("clamped".to_string()),
                     edge: Some(over(edge.to_string())),
                     point: None,
@@ -538,108 +580,91 @@ impl Scenario {
                 });
             }
         }
-        if spec.material.is_none() {
-            return Err(ck.err(Some(0..0), "material", "missing field `material`"));
-        }
         overrides.apply(&mut spec);
-        // [plate]
-        let p = spec.plate.as_ref().expect("set above");
-        let [lx, ly] = ck.finite(&p.size, "plate.size")?;
-        if lx <= 0.0 || ly <= 0.0 {
+        let tables = spec.plate.as_ref().expect("set above").tables();
+        // The defaults of every plate: [material] (with the damping, which
+        // is the same for all plates) and [model].
+        let shared = spec.material.as_ref().map(|m| material(&ck, m, "material")).transpose()?;
+        let (damping_mass, damping_stiffness) = match &spec.material {
+            None => (0.0, 0.0),
+            Some(m) => (
+                ck.non_negative(&m.damping_mass, "material.damping_mass", "1/s")?,
+                ck.non_negative(&m.damping_stiffness, "material.damping_stiffness", "s")?,
+            ),
+        };
+        if tables.len() > 1 && damping_mass > 0.0 {
+            let span = spec.material.as_ref().and_then(|m| m.damping_mass.as_ref()).map(|d| d.span());
             return Err(ck.err(
-                Some(p.size.span()),
-                "plate.size",
-                format!("both sides must be positive [m], got [{lx}, {ly}]"),
+                span,
+                "material.damping_mass",
+                "mass-proportional damping takes one plate (it spares the rigid motion of a single plate); \
+                 with several plates use damping_stiffness",
             ));
         }
-        let thickness = ck.positive(&p.thickness, "plate.thickness", "m")?;
-        let [nx, ny] = *p.elements.get_ref();
-        for n in [nx, ny] {
-            if !(1..=MAX_ELEMENTS_PER_SIDE).contains(&n) {
-                return Err(ck.err(
-                    Some(p.elements.span()),
-                    "plate.elements",
-                    format!("element counts must be whole numbers from 1 to {MAX_ELEMENTS_PER_SIDE}, got [{nx}, {ny}]"),
-                ));
-            }
-        }
-        if nx * ny > MAX_ELEMENTS {
-            return Err(ck.err(
-                Some(p.elements.span()),
-                "plate.elements",
-                format!(
-                    "{nx} x {ny} = {} elements is more than this version handles ({MAX_ELEMENTS}, e.g. 200 x 200)",
-                    nx * ny
-                ),
-            ));
-        }
-        let origin = p.origin.as_ref().map(|v| ck.finite(v, "plate.origin")).transpose()?.unwrap_or([0.0; 3]);
-        let x_axis = p.x_axis.as_ref().map(|v| ck.finite(v, "plate.x_axis")).transpose()?.unwrap_or([1.0, 0.0, 0.0]);
-        let y_axis = p.y_axis.as_ref().map(|v| ck.finite(v, "plate.y_axis")).transpose()?.unwrap_or([0.0, 1.0, 0.0]);
-        let placement = Placement::new(origin, x_axis, y_axis).ok_or_else(|| {
-            let span = p.y_axis.as_ref().or(p.x_axis.as_ref()).map(|s| s.span());
-            ck.err(span, "plate.y_axis", "x_axis and y_axis must be non-zero and not parallel")
-        })?;
-        // [material]
-        let m = spec.material.as_ref().expect("checked above");
-        let youngs_modulus = ck.positive(&m.youngs_modulus, "material.youngs_modulus", "Pa")?;
-        let nu = *m.poisson_ratio.get_ref();
-        if !(nu > -1.0 && nu < 0.5) {
-            return Err(ck.err(
-                Some(m.poisson_ratio.span()),
-                "material.poisson_ratio",
-                format!("must lie in (-1, 0.5) for an isotropic solid, got {nu}"),
-            ));
-        }
-        let density = ck.positive(&m.density, "material.density", "kg/m^3")?;
-        let damping_mass = ck.non_negative(&m.damping_mass, "material.damping_mass", "1/s")?;
-        let damping_stiffness = ck.non_negative(&m.damping_stiffness, "material.damping_stiffness", "s")?;
-        let material = Material { youngs_modulus, poisson_ratio: nu, density, thickness };
-        // [model]
-        let (formulation, quadrature) = match &spec.model {
-            None => (FormulationKind::Continuum, Continuum::DEFAULT_ORDER),
-            Some(mspec) => {
-                let formulation = match &mspec.formulation {
-                    None => FormulationKind::Continuum,
-                    Some(f) => FormulationKind::parse(f.get_ref()).ok_or_else(|| {
-                        ck.err(
-                            Some(f.span()),
-                            "model.formulation",
-                            format!(
-                                "unknown formulation '{}'; expected one of {}",
-                                f.get_ref(),
-                                FormulationKind::NAMES.join(", ")
-                            ),
-                        )
-                    })?,
-                };
-                let quadrature = match &mspec.quadrature {
-                    None => Continuum::DEFAULT_ORDER,
-                    Some(q) => {
-                        let n = *q.get_ref();
-                        if !(4..=10).contains(&n) {
-                            return Err(ck.err(
-                                Some(q.span()),
-                                "model.quadrature",
-                                format!("must be a whole number from 4 to 10 (fewer points under-integrate the stiffness), got {n}"),
-                            ));
-                        }
-                        n as usize
-                    }
-                };
-                (formulation, quadrature)
+        let model_formulation = spec.model.as_ref().and_then(|m| m.formulation.as_ref());
+        let quadrature = match spec.model.as_ref().and_then(|m| m.quadrature.as_ref()) {
+            None => Continuum::DEFAULT_ORDER,
+            Some(q) => {
+                let n = *q.get_ref();
+                if !(4..=10).contains(&n) {
+                    return Err(ck.err(
+                        Some(q.span()),
+                        "model.quadrature",
+                        format!(
+                            "must be a whole number from 4 to 10 (fewer points under-integrate the stiffness), got {n}"
+                        ),
+                    ));
+                }
+                n as usize
             }
         };
-        let mesh = Mesh::new(lx, ly, nx as usize, ny as usize, placement);
-        let supports =
-            spec.support.iter().enumerate().map(|(i, s)| support(&ck, &mesh, i, s)).collect::<Result<Vec<_>, _>>()?;
-        let loads = spec
-            .load
-            .iter()
-            .enumerate()
-            .filter(|(_, l)| l.kind.get_ref() != "body-force")
-            .map(|(i, l)| load(&ck, &mesh, i, l))
-            .collect::<Result<Vec<_>, _>>()?;
+        let mut plates: Vec<PlateDef> = Vec::new();
+        for (key, p) in &tables {
+            plates.push(plate_def(&ck, key, p, shared, model_formulation, tables.len(), &plates)?);
+        }
+        let owned: Vec<String> = plates.iter().map(|p| p.name.clone()).collect();
+        let names: Vec<&str> = owned.iter().map(String::as_str).collect();
+        let meshes: Vec<Mesh> = plates.iter().map(PlateDef::mesh).collect();
+        // [initial]'s centre defaults to the placement origin of a plate
+        // alone, else to the centre of mass of all parts at t = 0.
+        let mut parts: Vec<(f64, crate::math::Vec3)> = Vec::new();
+        if plate {
+            parts.extend(plates.iter().map(|p| {
+                let m = p.material.areal_density() * p.size.0 * p.size.1;
+                (m, p.placement.position(0.5 * p.size.0, 0.5 * p.size.1))
+            }));
+        }
+        parts.extend(spec.body.iter().map(|b| (*b.mass.get_ref(), *b.position.get_ref())));
+        let origin = if parts.len() > 1 && parts.iter().all(|(m, x)| *m > 0.0 && x.iter().all(|c| c.is_finite())) {
+            let total: f64 = parts.iter().map(|p| p.0).sum();
+            std::array::from_fn(|c| parts.iter().map(|(m, x)| m * x[c]).sum::<f64>() / total)
+        } else {
+            plates[0].placement.origin
+        };
+        // Supports and plate loads go to the plate they name.
+        let mut owners = Vec::new();
+        for (i, sp) in spec.support.iter().enumerate() {
+            let p = which_plate(&ck, &sp.plate, &format!("support[{i}]"), &names, sp.kind.span())?;
+            plates[p].supports.push(support(&ck, &meshes[p], i, sp)?);
+            owners.push(p);
+        }
+        let mut gravity = [0.0; 3];
+        for (i, l) in spec.load.iter().enumerate().filter(|(_, l)| l.kind.get_ref() != "body-force") {
+            let key = format!("load[{i}]");
+            if l.kind.get_ref() == "gravity" {
+                let load = load(&ck, &meshes[0], i, l)?;
+                if let Load::Gravity(g) = load {
+                    gravity = crate::math::add(&gravity, &g);
+                }
+                for p in &mut plates {
+                    p.loads.push(load.clone());
+                }
+                continue;
+            }
+            let p = which_plate(&ck, &l.plate, &key, &names, l.kind.span())?;
+            let load = load(&ck, &meshes[p], i, l)?;
+            plates[p].loads.push(load);
+        }
         let analysis = analysis(&ck, &spec.analysis)?;
         let parts = !(spec.body.is_empty() && spec.joint.is_empty() && spec.spring.is_empty());
         if let (Analysis::Modal { method, .. }, true) = (&analysis, parts) {
@@ -653,7 +678,7 @@ impl Scenario {
             }
         }
         if matches!(analysis, Analysis::Static { .. })
-            && supports.is_empty()
+            && spec.support.is_empty()
             && spec.joint.is_empty()
             && spec.spring.is_empty()
         {
@@ -683,11 +708,12 @@ impl Scenario {
         };
         // The initial velocity must leave the supported coordinates at rest
         // (a file of bodies alone has no supports of its own).
-        let v0 = initial.coordinates(&mesh);
-        let vmax = v0.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if vmax > 0.0 && plate {
-            let dofs = crate::model::DofMap::new(&mesh, &supports);
-            if let Some(i) = (0..v0.len()).find(|&i| dofs.full_to_free[i].is_none() && v0[i].abs() > 1e-9 * vmax) {
+        for (p, mesh) in plates.iter().zip(&meshes).filter(|_| plate) {
+            let v0 = initial.coordinates(mesh);
+            let vmax = v0.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let dofs = crate::model::DofMap::new(mesh, &p.supports);
+            let moved = (0..v0.len()).find(|&i| dofs.full_to_free[i].is_none() && v0[i].abs() > 1e-9 * vmax);
+            if let (Some(i), true) = (moved, vmax > 0.0) {
                 let (x, y) = mesh.node_material(i / 12);
                 let span = spec
                     .initial
@@ -716,8 +742,11 @@ impl Scenario {
         if let Analysis::Modal { modes, about, method, .. } = &analysis {
             // Bodies add 12 coordinates each (joints then take some away: the
             // solver says so if too few are left).
-            let n_free = if plate { crate::model::DofMap::new(&mesh, &supports).n_free() } else { 0 }
-                + crate::model::body::BODY_COORDS * spec.body.len();
+            let n_free = if plate {
+                plates.iter().zip(&meshes).map(|(p, m)| crate::model::DofMap::new(m, &p.supports).n_free()).sum()
+            } else {
+                0
+            } + crate::model::body::BODY_COORDS * spec.body.len();
             if *modes > n_free {
                 let span = spec.analysis.modes.as_ref().map(|m| m.span()).or(Some(spec.analysis.kind.span()));
                 return Err(ck.err(
@@ -749,7 +778,7 @@ impl Scenario {
                     ),
                 ));
             }
-            if *about == About::Static && supports.is_empty() && spec.joint.is_empty() && spec.spring.is_empty() {
+            if *about == About::Static && spec.support.is_empty() && spec.joint.is_empty() && spec.spring.is_empty() {
                 return Err(ck.err(
                     spec.analysis.about.as_ref().map(|m| m.span()),
                     "analysis.about",
@@ -787,9 +816,9 @@ impl Scenario {
                 ));
             }
         }
-        consistency(&ck, &spec, &mesh, &supports, &analysis, formulation)?;
+        consistency(&ck, &spec, &tables, &plates, &owners, &analysis)?;
         let Parts { bodies, joints, springs, loads: body_loads } =
-            multibody(&ck, &spec, &mesh, &supports, &analysis, &initial, plate)?;
+            multibody(&ck, &spec, &plates, quadrature, &analysis, &initial, plate)?;
         let mut sensors: Vec<Sensor> = Vec::new();
         for (i, s) in spec.sensor.iter().enumerate() {
             let key = format!("sensor[{i}]");
@@ -799,11 +828,18 @@ impl Scenario {
             // (A file without a plate has no plate sensor: checked above.)
             let at = match (&s.body, &s.plate) {
                 (None, None) => {
-                    let end =
-                        PointSpec { plate: Some(Spanned::new(s.name.span(), "plate".to_string())), ..end.into_inner() };
-                    point_end(&ck, &Spanned::new(s.name.span(), end), &key, &bodies, &mesh, plate)?
+                    if plates.len() > 1 {
+                        return Err(ck.err(
+                            Some(s.name.span()),
+                            &key,
+                            format!("this file has {} plates: name the sensor's with plate = NAME", plates.len()),
+                        ));
+                    }
+                    let name = Spanned::new(s.name.span(), plates[0].name.clone());
+                    let end = PointSpec { plate: Some(name), ..end.into_inner() };
+                    point_end(&ck, &Spanned::new(s.name.span(), end), &key, &bodies, &plates, plate)?
                 }
-                _ => point_end(&ck, &end, &key, &bodies, &mesh, plate)?,
+                _ => point_end(&ck, &end, &key, &bodies, &plates, plate)?,
             };
             sensors.push(Sensor { name, at });
         }
@@ -849,16 +885,11 @@ impl Scenario {
         };
         Ok(Self {
             file: file.to_string(),
-            size: (lx, ly),
-            elements: (nx as usize, ny as usize),
-            placement,
-            material,
+            plates,
+            gravity,
             damping_mass,
             damping_stiffness,
-            formulation,
             quadrature,
-            supports,
-            loads,
             analysis,
             sensors,
             output,
@@ -874,21 +905,15 @@ impl Scenario {
         })
     }
 
-    /// The mesh this scenario describes.
-    pub fn mesh(&self) -> Mesh {
-        Mesh::new(self.size.0, self.size.1, self.elements.0, self.elements.1, self.placement)
+    /// The first plate (the only one of a file with a single `[plate]`).
+    pub fn first_plate(&self) -> &PlateDef {
+        &self.plates[0]
     }
 
-    /// Build the model: mesh, formulation, supports and loads.
+    /// Build the model: plates (mesh, formulation, supports and loads),
+    /// bodies, joints and springs.
     pub fn build_model(&self) -> Model {
-        let mesh = self.mesh();
-        let formulation = self.formulation.build(
-            mesh.element(),
-            &self.material,
-            self.quadrature,
-            (self.placement.e1, self.placement.e2),
-        );
-        let mut model = Model::new(mesh, self.material, formulation, self.supports.clone(), &self.loads);
+        let mut model = Model::from_plates(model_plates(&self.plates, self.quadrature));
         if !self.bodies.is_empty() || !self.joints.is_empty() || !self.springs.is_empty() {
             // (Body loads need bodies: the scenario checked that.)
             let bodies: Vec<RigidBody> = self.bodies.iter().map(|b| b.body.clone()).collect();
@@ -904,12 +929,8 @@ impl Scenario {
                 .iter()
                 .map(|s| LinearSpring::new(s.clone(), &layout, &z0).expect("checked when the scenario was read"))
                 .collect();
-            let gravity = self.loads.iter().fold([0.0; 3], |g, l| match l {
-                crate::model::Load::Gravity(a) => crate::math::add(&g, a),
-                _ => g,
-            });
             let body_loads = self.body_loads.clone();
-            model.multibody = crate::model::Multibody { bodies, joints, springs, body_loads, gravity };
+            model.multibody = crate::model::Multibody { bodies, joints, springs, body_loads, gravity: self.gravity };
         }
         model
     }
@@ -995,8 +1016,8 @@ struct Parts {
 fn multibody(
     ck: &Checker,
     spec: &FileSpec,
-    mesh: &Mesh,
-    supports: &[Support],
+    plates: &[PlateDef],
+    quadrature: usize,
     analysis: &Analysis,
     initial: &InitialVelocity,
     plate: bool,
@@ -1069,9 +1090,9 @@ fn multibody(
         };
         bodies.push(BodyStart { body, velocity, angular_velocity });
     }
-    let dofs = crate::model::DofMap::new(mesh, supports);
-    let q_ref = mesh.reference_coordinates();
-    let layout = Layout { mesh, dofs: &dofs, q_ref: &q_ref };
+    let model = Model::from_plates(model_plates(plates, quadrature));
+    let layout = model.layout();
+    let names: Vec<&str> = plates.iter().map(|p| p.name.as_str()).collect();
     let rigid: Vec<RigidBody> = bodies.iter().map(|b| b.body.clone()).collect();
     let mut joints: Vec<JointSpec> = Vec::new();
     for (i, j) in spec.joint.iter().enumerate() {
@@ -1113,8 +1134,8 @@ fn multibody(
                 ));
             }
             let angle0 = match &j.angle0 {
-                None => 0.0,
-                Some(a) if a.get_ref().is_finite() && a.get_ref().abs() < std::f64::consts::PI => *a.get_ref(),
+                None => None,
+                Some(a) if a.get_ref().is_finite() && a.get_ref().abs() < std::f64::consts::PI => Some(*a.get_ref()),
                 Some(a) => {
                     return Err(ck.err(
                         Some(a.span()),
@@ -1141,22 +1162,25 @@ fn multibody(
                     "this file has no [plate]: a joint's sides are bodies or the ground",
                 ));
             }
-            if let Some(p) = &v.plate {
-                plate_name(ck, p, &k)?;
-            }
+            let on_plate = || which_plate(ck, &v.plate, &k, &names, s.span());
             match (&v.body, &v.edge, &v.point) {
                 (Some(b), None, None) if v.plate.is_none() => {
                     bodies.iter().position(|o| o.body.name == *b.get_ref()).map(Side::Body).ok_or_else(|| {
                         ck.err(Some(b.span()), &format!("{k}.body"), format!("unknown body '{}'", b.get_ref()))
                     })
                 }
-                (None, Some(e), None) => Ok(Side::PlateEdge(ck.edge(e, &format!("{k}.edge"))?)),
+                (None, Some(e), None) => {
+                    let plate = on_plate()?;
+                    Ok(Side::PlateEdge(plate, ck.edge(e, &format!("{k}.edge"))?))
+                }
                 (None, None, Some(p)) => {
+                    let plate = on_plate()?;
                     let [x, y] = ck.finite(p, &format!("{k}.point"))?;
-                    if !mesh.contains(x, y) {
-                        return Err(ck.err(Some(p.span()), &format!("{k}.point"), off_plate(x, y, mesh.lx, mesh.ly)));
+                    let (lx, ly) = plates[plate].size;
+                    if !model.plates[plate].mesh.contains(x, y) {
+                        return Err(ck.err(Some(p.span()), &format!("{k}.point"), off_plate(x, y, lx, ly)));
                     }
-                    Ok(Side::PlatePoint(x, y))
+                    Ok(Side::PlatePoint(plate, x, y))
                 }
                 _ => Err(ck.err(
                     Some(s.span()),
@@ -1180,9 +1204,9 @@ fn multibody(
         let name = ck.column_name(&t.name, &key, "joint or spring", |n| {
             joints.iter().any(|o| o.name == n) || springs.iter().any(|o| o.name == n)
         })?;
-        let a = point_end(ck, &t.a, &format!("{key}.a"), &bodies, mesh, plate)?;
+        let a = point_end(ck, &t.a, &format!("{key}.a"), &bodies, plates, plate)?;
         let b = match (&t.b, &t.at) {
-            (Some(b), None) => point_end(ck, b, &format!("{key}.b"), &bodies, mesh, plate)?,
+            (Some(b), None) => point_end(ck, b, &format!("{key}.b"), &bodies, plates, plate)?,
             (None, Some(at)) => Anchor::Ground(ck.finite(at, &format!("{key}.at"))?),
             (Some(b), Some(_)) => {
                 return Err(ck.err(Some(b.span()), &key, "give end b or the ground point `at`, not both"))
@@ -1242,18 +1266,6 @@ fn body_load(ck: &Checker, i: usize, l: &LoadSpec, bodies: &[BodyStart]) -> Resu
     Ok(BodyLoad { body, force, torque, table })
 }
 
-/// The `plate` of a side or point table `k`: the one plate is "plate".
-fn plate_name(ck: &Checker, p: &Spanned<String>, k: &str) -> Result<(), ScenarioError> {
-    if p.get_ref() == "plate" {
-        return Ok(());
-    }
-    Err(ck.err(
-        Some(p.span()),
-        &format!("{k}.plate"),
-        format!("unknown plate '{}'; this file has one plate, named \"plate\"", p.get_ref()),
-    ))
-}
-
 /// A spring's end or a sensor's point: `{ body, point }` (body axes,
 /// default the centre of mass) or `{ plate, point = [X, Y] }` (MULTIBODY.md).
 fn point_end(
@@ -1261,7 +1273,7 @@ fn point_end(
     s: &Spanned<PointSpec>,
     k: &str,
     bodies: &[BodyStart],
-    mesh: &Mesh,
+    plates: &[PlateDef],
     plate: bool,
 ) -> Result<Anchor, ScenarioError> {
     let v = s.get_ref();
@@ -1290,15 +1302,17 @@ fn point_end(
             if !plate {
                 return Err(ck.err(Some(p.span()), &format!("{k}.plate"), "this file has no [plate]"));
             }
-            plate_name(ck, p, k)?;
+            let names: Vec<&str> = plates.iter().map(|p| p.name.as_str()).collect();
+            let index = which_plate(ck, &v.plate, k, &names, s.span())?;
             let Some([x, y]) = point(2)?.map(|p| [p[0], p[1]]) else {
                 return Err(ck.err(Some(s.span()), k, "a plate end needs point = [X, Y] [m]"));
             };
-            if !mesh.contains(x, y) {
+            let (lx, ly) = plates[index].size;
+            if !plates[index].mesh().contains(x, y) {
                 let span = v.point.as_ref().map(|p| p.span());
-                return Err(ck.err(span, &format!("{k}.point"), off_plate(x, y, mesh.lx, mesh.ly)));
+                return Err(ck.err(span, &format!("{k}.point"), off_plate(x, y, lx, ly)));
             }
-            Ok(Anchor::PlatePoint(x, y))
+            Ok(Anchor::PlatePoint(index, x, y))
         }
         _ => Err(ck.err(
             Some(s.span()),
@@ -1313,26 +1327,28 @@ fn point_end(
 fn consistency(
     ck: &Checker,
     spec: &FileSpec,
-    mesh: &Mesh,
-    supports: &[Support],
+    tables: &[(String, &schema::PlateSpec)],
+    plates: &[PlateDef],
+    owners: &[usize],
     analysis: &Analysis,
-    formulation: FormulationKind,
 ) -> Result<(), ScenarioError> {
     // A thin plate: thicker than it is wide is a unit slip (mm for m).
-    let plate = spec.plate.as_ref().expect("set when parsed");
-    let h = *plate.thickness.get_ref();
-    if h >= mesh.lx.min(mesh.ly) {
-        return Err(ck.err(
-            Some(plate.thickness.span()),
-            "plate.thickness",
-            format!("{h} m is not thin: it must be smaller than both sides of the plate ({} x {} m)", mesh.lx, mesh.ly),
-        ));
+    for ((key, table), p) in tables.iter().zip(plates) {
+        let (h, (lx, ly)) = (p.material.thickness, p.size);
+        if h >= lx.min(ly) {
+            return Err(ck.err(
+                Some(table.thickness.span()),
+                &format!("{key}.thickness"),
+                format!("{h} m is not thin: it must be smaller than both sides of the plate ({lx} x {ly} m)"),
+            ));
+        }
     }
     // `quadrature` where the file itself names local-cauchy, which has no
     // Gauss points (a formulation switched on the command line keeps it).
     if let Some(m) = &spec.model {
         let named = m.formulation.as_ref().is_some_and(|f| !overridden(f.span().start));
-        if let (Some(q), FormulationKind::LocalCauchy, true) = (&m.quadrature, formulation, named) {
+        let gauss = plates.iter().any(|p| p.formulation != FormulationKind::LocalCauchy);
+        if let (Some(q), false, true) = (&m.quadrature, gauss, named) {
             return Err(ck.err(
                 Some(q.span()),
                 "model.quadrature",
@@ -1358,7 +1374,8 @@ fn consistency(
     let last = spec.support.len().saturating_sub(1);
     let last_span = spec.support.last().map(|s| s.kind.span());
     // Supports that fix everything: nothing left to solve for.
-    if !supports.is_empty() && crate::model::DofMap::new(mesh, supports).n_free() == 0 && spec.body.is_empty() {
+    let n_free: usize = plates.iter().map(|p| crate::model::DofMap::new(&p.mesh(), &p.supports).n_free()).sum();
+    if !spec.support.is_empty() && n_free == 0 && spec.body.is_empty() {
         return Err(ck.err(
             last_span,
             &format!("support[{last}]"),
@@ -1368,10 +1385,13 @@ fn consistency(
     // One coordinate prescribed two different values by two supports.
     let prescribes =
         |s: &Support| matches!(s, Support::Coordinates { offsets, .. } if offsets.iter().any(|o| *o != 0.0));
-    if supports.iter().any(prescribes) {
+    for (p, plate) in plates.iter().enumerate().filter(|(_, p)| p.supports.iter().any(prescribes)) {
+        let mesh = plate.mesh();
+        // The file's index of each of this plate's supports.
+        let index: Vec<usize> = (0..owners.len()).filter(|&j| owners[j] == p).collect();
         let mut owner: Vec<Option<(usize, f64)>> = vec![None; mesh.n_coords()];
-        for (j, s) in supports.iter().enumerate() {
-            let dofs = crate::model::DofMap::new(mesh, std::slice::from_ref(s));
+        for (s, &j) in plate.supports.iter().zip(&index) {
+            let dofs = crate::model::DofMap::new(&mesh, std::slice::from_ref(s));
             for (i, free) in dofs.full_to_free.iter().enumerate() {
                 if free.is_some() {
                     continue;
@@ -1399,6 +1419,175 @@ fn consistency(
         }
     }
     Ok(())
+}
+
+/// The plate a table names with `plate = NAME` (`name`; `key` the table,
+/// `span` where to point if it is left out): by index among `names`. With
+/// one plate the key may be left out.
+fn which_plate(
+    ck: &Checker,
+    name: &Option<Spanned<String>>,
+    key: &str,
+    names: &[&str],
+    span: Range<usize>,
+) -> Result<usize, ScenarioError> {
+    match name {
+        Some(n) => names.iter().position(|p| *p == n.get_ref()).ok_or_else(|| {
+            let list = names.iter().map(|p| format!("\"{p}\"")).collect::<Vec<_>>().join(", ");
+            let has = if names.len() == 1 { format!("one plate, named {list}") } else { format!("the plates {list}") };
+            ck.err(
+                Some(n.span()),
+                &format!("{key}.plate"),
+                format!("unknown plate '{}'; this file has {has}", n.get_ref()),
+            )
+        }),
+        None if names.len() == 1 => Ok(0),
+        None => Err(ck.err(
+            Some(span),
+            key,
+            format!("this file has {} plates ({}): name this one's with plate = NAME", names.len(), names.join(", ")),
+        )),
+    }
+}
+
+/// `[material]` or a plate's `material = { ... }` (key `key`): the elastic
+/// constants and density, checked (the thickness, 0 here, is the plate's).
+fn material(ck: &Checker, m: &schema::MaterialSpec, key: &str) -> Result<Material, ScenarioError> {
+    let youngs_modulus = ck.positive(&m.youngs_modulus, &format!("{key}.youngs_modulus"), "Pa")?;
+    let nu = *m.poisson_ratio.get_ref();
+    if !(nu > -1.0 && nu < 0.5) {
+        return Err(ck.err(
+            Some(m.poisson_ratio.span()),
+            &format!("{key}.poisson_ratio"),
+            format!("must lie in (-1, 0.5) for an isotropic solid, got {nu}"),
+        ));
+    }
+    let density = ck.positive(&m.density, &format!("{key}.density"), "kg/m^3")?;
+    Ok(Material { youngs_modulus, poisson_ratio: nu, density, thickness: 0.0 })
+}
+
+/// One `[plate]` or `[[plate]]` table `p` (key `key`), checked, with the
+/// file's `[material]` (`shared`) and `[model]` formulation as defaults;
+/// `count` plates in all, `earlier` those before it. No supports or loads
+/// yet.
+fn plate_def(
+    ck: &Checker,
+    key: &str,
+    p: &schema::PlateSpec,
+    shared: Option<Material>,
+    model_formulation: Option<&Spanned<String>>,
+    count: usize,
+    earlier: &[PlateDef],
+) -> Result<PlateDef, ScenarioError> {
+    let k = |n: &str| format!("{key}.{n}");
+    let name = match &p.name {
+        Some(n) => {
+            let name = ck.column_name(n, key, "plate", |x| earlier.iter().any(|o| o.name == x))?;
+            if name == "bodies" {
+                return Err(ck.err(
+                    Some(n.span()),
+                    &k("name"),
+                    "\"bodies\" names the bodies' VTK files (bodies.pvd): choose another plate name",
+                ));
+            }
+            name
+        }
+        None if count == 1 => "plate".to_string(),
+        None => {
+            return Err(ck.err(
+                Some(p.size.span()),
+                key,
+                format!(
+                    "this file has {count} plates: give each a name = \"...\" (supports, loads and joints name them)"
+                ),
+            ))
+        }
+    };
+    let [lx, ly] = ck.finite(&p.size, &k("size"))?;
+    if lx <= 0.0 || ly <= 0.0 {
+        return Err(ck.err(
+            Some(p.size.span()),
+            &k("size"),
+            format!("both sides must be positive [m], got [{lx}, {ly}]"),
+        ));
+    }
+    let thickness = ck.positive(&p.thickness, &k("thickness"), "m")?;
+    let [nx, ny] = *p.elements.get_ref();
+    for n in [nx, ny] {
+        if !(1..=MAX_ELEMENTS_PER_SIDE).contains(&n) {
+            return Err(ck.err(
+                Some(p.elements.span()),
+                &k("elements"),
+                format!("element counts must be whole numbers from 1 to {MAX_ELEMENTS_PER_SIDE}, got [{nx}, {ny}]"),
+            ));
+        }
+    }
+    let total = nx * ny + earlier.iter().map(|o| (o.elements.0 * o.elements.1) as i64).sum::<i64>();
+    if total > MAX_ELEMENTS {
+        return Err(ck.err(
+            Some(p.elements.span()),
+            &k("elements"),
+            format!(
+                "{nx} x {ny} = {} elements{} is more than this version handles ({MAX_ELEMENTS}, e.g. 200 x 200)",
+                nx * ny,
+                if earlier.is_empty() { String::new() } else { format!(" ({total} with the plates before)") }
+            ),
+        ));
+    }
+    let origin = p.origin.as_ref().map(|v| ck.finite(v, &k("origin"))).transpose()?.unwrap_or([0.0; 3]);
+    let x_axis = p.x_axis.as_ref().map(|v| ck.finite(v, &k("x_axis"))).transpose()?.unwrap_or([1.0, 0.0, 0.0]);
+    let y_axis = p.y_axis.as_ref().map(|v| ck.finite(v, &k("y_axis"))).transpose()?.unwrap_or([0.0, 1.0, 0.0]);
+    let placement = Placement::new(origin, x_axis, y_axis).ok_or_else(|| {
+        let span = p.y_axis.as_ref().or(p.x_axis.as_ref()).map(|s| s.span());
+        ck.err(span, &k("y_axis"), "x_axis and y_axis must be non-zero and not parallel")
+    })?;
+    let material = match (&p.material, shared) {
+        (Some(m), _) => {
+            let damping = m.damping_mass.as_ref().or(m.damping_stiffness.as_ref());
+            if let Some(d) = damping {
+                return Err(ck.err(
+                    Some(d.span()),
+                    &k("material"),
+                    "damping is set once for all plates, in [material]",
+                ));
+            }
+            material(ck, m, &k("material"))?
+        }
+        (None, Some(m)) => m,
+        (None, None) if count == 1 => return Err(ck.err(Some(0..0), "material", "missing field `material`")),
+        (None, None) => {
+            return Err(ck.err(
+                Some(p.size.span()),
+                &k("material"),
+                "needs material = { youngs_modulus, poisson_ratio, density } or a [material] table",
+            ))
+        }
+    };
+    let material = Material { thickness, ..material };
+    let (formulation, fkey) = match (&p.formulation, model_formulation) {
+        (Some(f), _) => (Some(f), k("formulation")),
+        (None, f) => (f, "model.formulation".to_string()),
+    };
+    let formulation = match formulation {
+        None => FormulationKind::Continuum,
+        Some(f) => FormulationKind::parse(f.get_ref()).ok_or_else(|| {
+            ck.err(
+                Some(f.span()),
+                &fkey,
+                format!("unknown formulation '{}'; expected one of {}", f.get_ref(), FormulationKind::NAMES.join(", ")),
+            )
+        })?,
+    };
+    Ok(PlateDef {
+        name,
+        size: (lx, ly),
+        elements: (nx as usize, ny as usize),
+        placement,
+        material,
+        formulation,
+        supports: Vec::new(),
+        loads: Vec::new(),
+    })
 }
 
 fn off_plate(x: f64, y: f64, lx: f64, ly: f64) -> String {
@@ -1506,8 +1695,9 @@ fn support(ck: &Checker, mesh: &Mesh, i: usize, s: &SupportSpec) -> Result<Suppo
 }
 
 /// Every optional key of a `[[load]]` with its span where given.
-fn load_keys(l: &LoadSpec) -> [(&'static str, Option<Range<usize>>); 11] {
+fn load_keys(l: &LoadSpec) -> [(&'static str, Option<Range<usize>>); 12] {
     [
+        ("plate", l.plate.as_ref().map(|v| v.span())),
         ("acceleration", l.acceleration.as_ref().map(|v| v.span())),
         ("value", l.value.as_ref().map(|v| v.span())),
         ("follower", l.follower.as_ref().map(|v| v.span())),
@@ -1529,10 +1719,10 @@ fn load(ck: &Checker, mesh: &Mesh, i: usize, l: &LoadSpec) -> Result<Load, Scena
     let all = load_keys(l);
     let allowed: &[&str] = match kind {
         "gravity" => &["acceleration"],
-        "pressure" => &["value", "follower"],
-        "point" => &["point", "force"],
-        "edge-force" => &["edge", "force_per_length"],
-        "edge-moment" => &["edge", "moment_per_length"],
+        "pressure" => &["plate", "value", "follower"],
+        "point" => &["plate", "point", "force"],
+        "edge-force" => &["plate", "edge", "force_per_length"],
+        "edge-moment" => &["plate", "edge", "moment_per_length"],
         other => {
             return Err(ck.err(
                 Some(l.kind.span()),
@@ -1768,14 +1958,21 @@ pub struct Overrides {
 impl Overrides {
     fn apply(&self, spec: &mut FileSpec) {
         let sp = |v| Spanned::new(OVERRIDE..OVERRIDE, v);
+        // Formulation and elements apply to every plate.
+        let plates = spec.plate.as_mut().map(|p| p.tables_mut()).unwrap_or_default();
+        for p in plates {
+            if let Some(f) = &self.formulation {
+                if p.formulation.is_some() {
+                    p.formulation = Some(sp(f.clone()));
+                }
+            }
+            if let Some((nx, ny)) = self.elements {
+                p.elements = Spanned::new(OVERRIDE..OVERRIDE, [nx, ny]);
+            }
+        }
         if let Some(f) = &self.formulation {
             let m = spec.model.get_or_insert(schema::ModelSpec { formulation: None, quadrature: None });
             m.formulation = Some(sp(f.clone()));
-        }
-        if let Some((nx, ny)) = self.elements {
-            if let Some(p) = spec.plate.as_mut() {
-                p.elements = Spanned::new(OVERRIDE..OVERRIDE, [nx, ny]);
-            }
         }
         if let Some(dt) = self.dt {
             spec.analysis.dt = Some(Spanned::new(OVERRIDE..OVERRIDE, schema::Dt::Value(dt)));
@@ -1820,6 +2017,8 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("m2", include_str!("../../examples/m2.toml")),
     ("mb1", include_str!("../../examples/mb1.toml")),
     ("mb3", include_str!("../../examples/mb3.toml")),
+    ("mb4", include_str!("../../examples/mb4.toml")),
     ("mb5", include_str!("../../examples/mb5.toml")),
     ("mb6", include_str!("../../examples/mb6.toml")),
+    ("mb7", include_str!("../../examples/mb7.toml")),
 ];

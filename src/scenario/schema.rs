@@ -10,8 +10,8 @@ use toml::Spanned;
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FileSpec {
-    /// `[plate]` (may be left out in a file of bodies alone)
-    pub plate: Option<PlateSpec>,
+    /// `[plate]` or `[[plate]]` (may be left out in a file of bodies alone)
+    pub plate: Option<Plates>,
     /// `[material]` (the same)
     pub material: Option<MaterialSpec>,
     /// `[model]`
@@ -153,10 +153,64 @@ pub struct InitialSpec {
     pub center: Option<Spanned<[f64; 3]>>,
 }
 
-/// `[plate]`
+/// One `[plate]` table, or several `[[plate]]` (MULTIBODY.md).
+#[derive(Debug)]
+pub enum Plates {
+    /// `[plate]`
+    One(Box<PlateSpec>),
+    /// `[[plate]]`
+    Many(Vec<PlateSpec>),
+}
+
+impl Plates {
+    /// Each plate's table with its key (`plate`, or `plate[i]`).
+    pub fn tables(&self) -> Vec<(String, &PlateSpec)> {
+        match self {
+            Self::One(p) => vec![("plate".to_string(), &**p)],
+            Self::Many(v) => v.iter().enumerate().map(|(i, p)| (format!("plate[{i}]"), p)).collect(),
+        }
+    }
+
+    /// Each plate's table, to change.
+    pub fn tables_mut(&mut self) -> Vec<&mut PlateSpec> {
+        match self {
+            Self::One(p) => vec![&mut **p],
+            Self::Many(v) => v.iter_mut().collect(),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Plates {
+    /// A table (`[plate]`) or an array of tables (`[[plate]]`).
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Plates;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a [plate] table or [[plate]] tables")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Plates, A::Error> {
+                PlateSpec::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+                    .map(|p| Plates::One(Box::new(p)))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, seq: A) -> Result<Plates, A::Error> {
+                Vec::<PlateSpec>::deserialize(serde::de::value::SeqAccessDeserializer::new(seq)).map(Plates::Many)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// `[plate]`, or one `[[plate]]`
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlateSpec {
+    /// its name (default `"plate"`; needed with several plates)
+    pub name: Option<Spanned<String>>,
+    /// its own material (else `[material]`)
+    pub material: Option<MaterialSpec>,
+    /// its own formulation (else `[model]`)
+    pub formulation: Option<Spanned<String>>,
     /// `[Lx, Ly]` [m]
     pub size: Spanned<[f64; 2]>,
     /// [m]
@@ -201,6 +255,8 @@ pub struct ModelSpec {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SupportSpec {
+    /// the plate (with one plate it may be left out)
+    pub plate: Option<Spanned<String>>,
     /// `"hinged" | "clamped" | "pinned" | "fixed" | "coordinates"`
     pub kind: Spanned<String>,
     /// `"x0" | "x1" | "y0" | "y1"`
@@ -221,6 +277,8 @@ pub struct SupportSpec {
 pub struct LoadSpec {
     /// `"gravity" | "pressure" | "point" | "edge-force" | "edge-moment" | "body-force"`
     pub kind: Spanned<String>,
+    /// the plate of a plate load (with one plate it may be left out)
+    pub plate: Option<Spanned<String>>,
     /// body-force: the body's name
     pub body: Option<Spanned<String>>,
     /// body-force: torque, global components [N m]

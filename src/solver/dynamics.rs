@@ -29,14 +29,15 @@ use serde::{Deserialize, Serialize};
 
 /// How `M` and `M^-1` are applied.
 enum MassOperator {
-    /// Banded 1-D products and solves (structured supports), O(N).
-    Kronecker(KroneckerMass),
+    /// Banded 1-D products and solves (structured supports), O(N): one per
+    /// plate, on its range of the free coordinates.
+    Kronecker(Vec<(std::ops::Range<usize>, KroneckerMass)>),
     /// The sparse matrix and its Cholesky factor (any supports).
     Sparse {
         /// `M` over the free coordinates.
-        matrix: SparseTangent,
+        matrix: Box<SparseTangent>,
         /// Its factor.
-        factor: Factor,
+        factor: Box<Factor>,
     },
     /// No free plate coordinate (a file of bodies alone).
     Empty,
@@ -403,23 +404,35 @@ impl<'a> System<'a> {
     /// the supports allow it (free, hinged and clamped edges), the sparse
     /// matrix and its Cholesky factor otherwise.
     pub fn new(model: &'a Model, damping: Damping) -> Result<Self, DynamicError> {
-        let rho_h = model.material.areal_density();
-        let kronecker = || KroneckerMass::new(&model.mesh, &model.dofs, rho_h);
+        // Each plate's Kronecker form, if every plate has one.
+        let kronecker = || -> Option<Vec<_>> {
+            let plates = model.plates.iter().filter(|p| !p.free.is_empty());
+            plates
+                .map(|p| Some((p.free.clone(), KroneckerMass::new(&p.mesh, &p.dofs, p.material.areal_density())?)))
+                .collect()
+        };
         let mass = match (model.n_free() > 0).then(kronecker) {
             None => MassOperator::Empty,
             Some(Some(k)) => MassOperator::Kronecker(k),
             Some(None) => {
                 let matrix = model.mass_matrix();
                 let factor = cholesky(&matrix).map_err(DynamicError::Mass)?;
-                MassOperator::Sparse { matrix, factor }
+                MassOperator::Sparse { matrix: Box::new(matrix), factor: Box::new(factor) }
             }
         };
-        let n = model.mesh.n_coords();
+        let n = model.n_coords();
         let nf = model.n_free();
         let z = || vec![0.0; n];
+        if damping.mass > 0.0 && model.plates.len() > 1 {
+            return Err(DynamicError::Options(
+                "mass-proportional damping (damping_mass) takes one plate; with several, use damping_stiffness".into(),
+            ));
+        }
         let rigid = (damping.mass > 0.0).then(|| {
-            let all = crate::model::DofMap::new(&model.mesh, &[]);
-            let mass = KroneckerMass::new(&model.mesh, &all, rho_h).expect("a free mesh keeps the Kronecker form");
+            let plate = &model.plates[0];
+            let all = crate::model::DofMap::new(&plate.mesh, &[]);
+            let rho_h = plate.material.areal_density();
+            let mass = KroneckerMass::new(&plate.mesh, &all, rho_h).expect("a free mesh keeps the Kronecker form");
             let mut ones = z();
             for k in 0..n / 12 {
                 ones[12 * k] = 1.0;
@@ -511,14 +524,11 @@ impl<'a> System<'a> {
         m.external_force(&self.u, &mut self.f_ext);
         let mut info = ForceInfo { elastic, ..Default::default() };
         let mut scale = 0.0f64;
-        let followers = m.loads.has_followers();
-        for ((o, &d), vi) in out.iter_mut().zip(&m.dofs.free).zip(v) {
+        for (o, &d) in out.iter_mut().zip(&m.dofs.free) {
             *o = self.f_ext[d] - self.f_el[d];
             scale = scale.max(self.f_ext[d].abs()).max(self.f_el[d].abs());
-            if followers {
-                info.load_power += vi * (self.f_ext[d] - m.loads.constant[d]);
-            }
         }
+        info.load_power = m.follower_power(&self.f_ext, v);
         self.force_scale = scale;
         if self.damping.stiffness > 0.0 || self.damping.mass > 0.0 {
             self.v.fill(0.0);
@@ -545,6 +555,15 @@ impl<'a> System<'a> {
             }
         }
         info
+    }
+
+    /// The absolute coordinates `reference + x` of the system's `x` (with
+    /// bodies, joints or springs; else `x` itself).
+    pub fn absolute(&self, x: &[f64]) -> Vec<f64> {
+        if self.reference.is_empty() {
+            return x.to_vec();
+        }
+        self.reference.iter().zip(x).map(|(r, xi)| r + xi).collect()
     }
 
     /// The springs' potential at `x` [J] (torsion and linear).
@@ -629,8 +648,10 @@ impl<'a> System<'a> {
         }
         let b = &mut b[..nf];
         match &mut self.mass {
-            MassOperator::Kronecker(k) => {
-                k.solve(b);
+            MassOperator::Kronecker(parts) => {
+                for (r, k) in parts {
+                    k.solve(&mut b[r.clone()]);
+                }
                 if b.iter().all(|v| v.is_finite()) {
                     Ok(())
                 } else {
@@ -664,7 +685,11 @@ impl<'a> System<'a> {
         }
         let (x, y) = (&x[..nf], &mut y[..nf]);
         match &mut self.mass {
-            MassOperator::Kronecker(k) => k.mul(x, y),
+            MassOperator::Kronecker(parts) => {
+                for (r, k) in parts {
+                    k.mul(&x[r.clone()], &mut y[r.clone()]);
+                }
+            }
             MassOperator::Sparse { matrix, .. } => matrix.mul_vec(x, y),
             MassOperator::Empty => {}
         }
@@ -709,7 +734,7 @@ impl<'a> System<'a> {
                 -b.mass * crate::math::dot(&m.multibody.gravity, &c)
             })
             .sum();
-        self.model.loads.dead_potential(&self.u) + bodies + self.spring_potential(x)
+        self.model.dead_potential(&self.u) + bodies + self.spring_potential(x)
     }
 
     /// RATTLE's position projection (see [`crate::solver::constraints`]):

@@ -101,7 +101,7 @@ use super::dynamics::{
     schedule, DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, IntegratorState, Observer, System,
 };
 use super::krylov::{self, Preconditioner};
-use super::linear::{Factor, SparseSolver};
+use super::linear::{solve_entries, Factor, SparseSolver};
 use super::rotation::{best_fit_rotation, NodalBlocks};
 use crate::model::SparseTangent;
 use serde::{Deserialize, Serialize};
@@ -296,7 +296,7 @@ impl Stepper<'_, '_> {
 
     /// Whether the iteration matrix is symmetric (no follower loads).
     fn symmetric(&self) -> bool {
-        !self.sys.model.loads.has_followers()
+        !self.sys.model.has_followers()
     }
 
     /// Factorize the assembled iteration matrix (for step `h`).
@@ -401,50 +401,58 @@ impl Stepper<'_, '_> {
         }
     }
 
-    /// `S^-1 y` in place with the iteration matrix `S`: the plate's
-    /// factorization on its coordinates, the bodies' mass (they have no
-    /// stiffness) on theirs.
-    fn solve_iteration(&mut self, y: &mut [f64]) -> Result<(), String> {
-        let nf = self.sys.model.n_free();
-        let (f, _) = self.factor.as_ref().expect("factorized");
-        if nf > 0 {
-            f.solve(&mut y[..nf]).map_err(|e| e.to_string())?;
-        }
-        for (k, b) in self.sys.model.multibody.bodies.iter().enumerate() {
-            b.solve_mass(&mut y[nf + 12 * k..nf + 12 * (k + 1)]);
-        }
-        Ok(())
-    }
-
     /// The Newton iteration of a step with constraints (bodies, joints):
     /// index 3 with the scaling of Bottasso, Bauchau & Cardona (2007),
     ///
     /// ```text
     /// M acc1 + G(x1)^T lambda - f(x1, v1) = 0,      g(x1) / c = 0,
-    /// [ S  G^T ] [ d acc    ]   [ -r   ]
-    /// [ G  0   ] [ d lambda ] = [ -g/c ]     c = h^2 beta (1 - alpha_f) / (1 - alpha_m)
+    /// [ S + c H  G^T ] [ d acc    ]   [ -r   ]
+    /// [ G        0   ] [ d lambda ] = [ -g/c ]     c = h^2 beta (1 - alpha_f) / (1 - alpha_m)
     /// ```
     ///
-    /// solved by its Schur complement `G S^-1 G^T` (dense, of the size of
-    /// the constraint count) with the plate's factorization of `S`. The
-    /// constraints' Hessian `lambda . g''` is left out of `S` (the residual
-    /// is exact; Newton converges linearly instead of quadratically when
-    /// the multipliers are large). The plate's matrix is factorized at the
-    /// predictor of every step and again when a correction does not cut the
-    /// residual by [`REFRESH_RATIO`] (no factorization is carried over
-    /// steps here, nor are corrections solved by conjugate gradients).
+    /// with `S` the plate's iteration matrix and the bodies' masses, and
+    /// `H` the constraints' Hessian `lambda . g''` and the springs' and body
+    /// torques' stiffness ([`crate::model::Multibody::tangent_entries`]).
+    /// The whole saddle-point matrix is assembled at every iterate and
+    /// solved by sparse LU ([`solve_entries`]), its constraint rows scaled
+    /// to the largest entry, with a line search (a correction that makes
+    /// `|res| + s |g| / c` grow is halved, up to [`LINE_SEARCH_HALVINGS`]
+    /// times). With the Hessians, Newton converges quadratically where the
+    /// multipliers or the springs are large: a clamp joint holding MB7's
+    /// stiff 2 mm panel converges in 4 corrections a step, where the
+    /// Hessian-free Schur form of earlier versions did not converge at all,
+    /// and the dampers' share keeps the slope coordinates that a hinge's
+    /// damper acts on (tiny mass, large damping) in reach.
     fn iterate_constrained(&mut self, h: f64, w: &mut Work) -> Result<Step, String> {
         use crate::solver::constraints::POSITION_TOLERANCE;
-        use faer::linalg::solvers::Solve;
         let c = self.c;
         let n = self.x.len();
+        let nf = self.sys.model.n_free();
         let Work { x1, v1, a1, acc1, r, res, ma, da } = w;
         acc1.copy_from_slice(&self.acc);
         let mut lambda = self.lambda.clone();
         let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
-        let mut last = f64::INFINITY;
         let t1 = self.time + h;
         self.sys.constraints.as_mut().expect("constrained").set_time(t1);
+        // The bodies' masses, entry by entry (constant).
+        let mut body_mass = Vec::new();
+        for (k, b) in self.sys.model.multibody.bodies.iter().enumerate() {
+            let base = nf + 12 * k;
+            let (mut e, mut col) = ([0.0; 12], [0.0; 12]);
+            for j in 0..12 {
+                e.fill(0.0);
+                e[j] = 1.0;
+                b.mul_mass(&e, &mut col);
+                body_mass
+                    .extend(col.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, v)| (base + i, base + j, *v)));
+            }
+        }
+        let gp = h * c.gamma * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
+        let cm = 1.0 + gp * self.sys.damping.mass;
+        // Line search: the last correction, its fraction taken, the merit
+        // before it and the scale of its constraint rows.
+        let (mut dl, mut alpha, mut last, mut s) = (Vec::new(), 1.0f64, f64::INFINITY, 0.0f64);
+        let mut stalls = 0;
         for it in 0..=self.opts.max_iterations {
             self.predict(h, acc1, a1, x1, v1);
             let clock = Instant::now();
@@ -467,12 +475,26 @@ impl Stepper<'_, '_> {
                 scale = scale.max(ma[i].abs()).max(r[i].abs());
                 rn = rn.max(res[i].abs());
             }
-            let rn = rn / scale.max(1e-300);
             let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            // Force residual and constraint rows in one measure, as the
+            // system below weighs them.
+            let (rn_abs, merit) = (rn, rn + s * gmax / bp);
+            let rn = rn / scale.max(1e-300);
             if !rn.is_finite() || !gmax.is_finite() {
                 return Err("the residual is not finite".into());
             }
-            if rn <= self.opts.tolerance && gmax <= POSITION_TOLERANCE {
+            // Stalled at the residual's round-off floor (as in
+            // `iterate`): two full corrections in a row that did not cut the
+            // merit by REFRESH_RATIO, with the residual below
+            // ROUND_OFF_RESIDUAL and the joints held. A settling run's
+            // forces fall towards the round-off of a stiff plate's.
+            if alpha == 1.0 && it > 0 && merit > REFRESH_RATIO * last {
+                stalls += 1;
+            } else if alpha == 1.0 {
+                stalls = 0;
+            }
+            let stalled = stalls >= 2 && rn <= ROUND_OFF_RESIDUAL;
+            if (rn <= self.opts.tolerance || stalled) && gmax <= POSITION_TOLERANCE {
                 self.stats.newton_iterations += it;
                 cons.record(x1, v1);
                 cons.multipliers.clone_from(&lambda);
@@ -488,42 +510,61 @@ impl Stepper<'_, '_> {
             if it == self.opts.max_iterations {
                 break;
             }
-            let progress = rn.max(gmax);
-            if it == 0 || progress > REFRESH_RATIO * last {
-                self.refresh(x1, h)?;
+            if merit > last && alpha > 0.5f64.powi(LINE_SEARCH_HALVINGS) {
+                // The correction overshot (stiff plates from a poor
+                // predictor): take half of it instead.
+                alpha *= 0.5;
+                for (ai, di) in acc1.iter_mut().zip(da.iter()) {
+                    *ai -= alpha * di;
+                }
+                for (l, d) in lambda.iter_mut().zip(&dl) {
+                    *l -= alpha * d;
+                }
+                continue;
             }
-            last = progress;
-            // W = S^-1 G^T by columns, y = -S^-1 res.
+            // The saddle-point matrix at x1, entry by entry.
+            self.assemble(x1, h);
             let clock = Instant::now();
-            let mut cols = Vec::with_capacity(rows.len());
-            for row in &rows {
-                let mut col = vec![0.0; n];
-                for &(i, gi) in row {
-                    col[i] += gi;
+            let t = &self.iteration;
+            let mut entries: Vec<(usize, usize, f64)> = Vec::with_capacity(t.values.len() + body_mass.len() + 16 * n);
+            for j in 0..t.n {
+                entries.extend((t.col_ptr[j]..t.col_ptr[j + 1]).map(|k| (t.row_idx[k], j, t.values[k])));
+            }
+            entries.extend(body_mass.iter().map(|&(i, j, v)| (i, j, cm * v)));
+            let cons = self.sys.constraints.as_ref().expect("constrained");
+            for (e, l) in cons.equations.iter().zip(&lambda) {
+                for &(i, j, hij) in &e.bilinear {
+                    entries.push((i, j, bp * l * hij));
+                    entries.push((j, i, bp * l * hij));
                 }
-                self.solve_iteration(&mut col)?;
-                cols.push(col);
             }
-            for (d, rv) in da.iter_mut().zip(res.iter()) {
-                *d = -rv;
+            let mb = &self.sys.model.multibody;
+            if mb.has_forces() {
+                let z = self.sys.absolute(x1);
+                entries.extend(mb.tangent_entries(nf, 1.0, &z).into_iter().map(|(i, j, k)| (i, j, bp * k)));
+                entries.extend(mb.damping_entries(&z).into_iter().map(|(i, j, k)| (i, j, gp * k)));
             }
-            self.solve_iteration(da)?;
+            s = entries.iter().fold(1e-300f64, |m, e| m.max(e.2.abs()));
             let nc = rows.len();
-            let schur = faer::Mat::<f64>::from_fn(nc, nc, |i, j| rows[i].iter().map(|&(k, gk)| gk * cols[j][k]).sum());
-            let mut rhs = faer::Mat::<f64>::from_fn(nc, 1, |i, _| {
-                rows[i].iter().map(|&(k, gk)| gk * da[k]).sum::<f64>() + g[i] / bp
-            });
-            schur.full_piv_lu().solve_in_place(rhs.as_mut());
-            for (k, col) in cols.iter().enumerate() {
-                let dl = rhs[(k, 0)];
-                lambda[k] += dl;
-                for (d, ci) in da.iter_mut().zip(col) {
-                    *d -= dl * ci;
+            for (k, row) in rows.iter().enumerate() {
+                for &(i, gi) in row {
+                    entries.push((n + k, i, s * gi));
+                    entries.push((i, n + k, s * gi));
                 }
             }
+            let mut rhs: Vec<f64> = res.iter().map(|v| -v).chain(g.iter().map(|v| -s * v / bp)).collect();
+            solve_entries(n + nc, &entries, &mut rhs).map_err(|e| format!("the step's saddle-point system: {e}"))?;
+            self.stats.factorizations += 1;
+            da.copy_from_slice(&rhs[..n]);
+            dl = rhs[n..].iter().map(|d| s * d).collect();
             for (ai, di) in acc1.iter_mut().zip(da.iter()) {
                 *ai += di;
             }
+            for (l, d) in lambda.iter_mut().zip(&dl) {
+                *l += d;
+            }
+            last = rn_abs + s * gmax / bp;
+            alpha = 1.0;
             self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
         }
         self.stats.newton_iterations += self.opts.max_iterations;
@@ -540,7 +581,7 @@ impl Stepper<'_, '_> {
         let Work { x1, v1, a1, acc1, r, res, ma, da } = w;
         acc1.copy_from_slice(&self.acc);
         let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
-        let length = self.sys.model.mesh.lx.max(self.sys.model.mesh.ly);
+        let length = self.sys.model.length_scale();
         let usable = self.factor.as_ref().is_some_and(|(_, hf)| (hf - h).abs() <= 1e-12 * h);
         // Try the factorization of an earlier step unless that failed lately.
         let mut mode = if usable && self.skip_carry == 0 { Matrix::Carried } else { Matrix::Unset };
@@ -891,18 +932,18 @@ pub fn integrate_from(
         solver: SparseSolver::new(),
         factor: None,
         factor_x: Vec::new(),
-        factor_full: vec![0.0; sys.model.mesh.n_coords()],
+        factor_full: vec![0.0; sys.model.n_coords()],
         iteration_x: Vec::new(),
         blocks: NodalBlocks::new(&sys.model.dofs),
         positions: (sys.model.dofs.free.iter().enumerate())
             .filter(|(_, &i)| i % crate::mesh::COORDS_PER_NODE < 3)
             .map(|(k, _)| k)
             .collect(),
-        iterate_full: vec![0.0; sys.model.mesh.n_coords()],
+        iterate_full: vec![0.0; sys.model.n_coords()],
         krylov: krylov::Workspace::default(),
         work: Work::default(),
-        full_u: vec![0.0; sys.model.mesh.n_coords()],
-        full_f: vec![0.0; sys.model.mesh.n_coords()],
+        full_u: vec![0.0; sys.model.n_coords()],
+        full_f: vec![0.0; sys.model.n_coords()],
         skip_carry: 0,
         lambda: vec![0.0; sys.constraints.as_ref().map_or(0, |c| c.len())],
         time: 0.0,

@@ -128,9 +128,9 @@ mod tests {
         let model = Model::new(mesh, m, f, vec![Support::Hinged(Edge::X0)], &[]);
         let mass = model.mass_matrix();
         let matrix = |amp: f64| {
-            let u: Vec<f64> = (0..model.mesh.n_coords()).map(|i| amp * (0.3 * i as f64).sin()).collect();
+            let u: Vec<f64> = (0..model.n_coords()).map(|i| amp * (0.3 * i as f64).sin()).collect();
             let mut k = model.new_tangent();
-            let mut f = vec![0.0; model.mesh.n_coords()];
+            let mut f = vec![0.0; model.n_coords()];
             model.elastic_tangent(&u, &mut f, &mut k);
             for (s, m) in k.values.iter_mut().zip(&mass.values) {
                 *s = m + 1e-4 * *s;

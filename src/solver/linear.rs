@@ -430,7 +430,7 @@ mod tests {
         let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
         let f = FormulationKind::LocalCauchy.build(mesh.element(), &m, 5, (mesh.placement.e1, mesh.placement.e2));
         let model = Model::new(mesh, m, f, vec![], &[]);
-        let mut a = crate::solver::modal::stiffness_about(&model, &vec![0.0; model.mesh.n_coords()], 0.0);
+        let mut a = crate::solver::modal::stiffness_about(&model, &vec![0.0; model.n_coords()], 0.0);
         let mass = model.mass_matrix();
         assert_eq!((&a.col_ptr, &a.row_idx), (&mass.col_ptr, &mass.row_idx));
         let sigma = (2.0 * std::f64::consts::PI * 40.0f64).powi(2);

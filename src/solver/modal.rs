@@ -308,9 +308,9 @@ pub fn shift_of_frequency(f: f64) -> f64 {
 /// add none). `factor = 0` at the reference, `1` at a static equilibrium.
 pub fn stiffness_about(model: &Model, u: &[f64], factor: f64) -> SparseTangent {
     let mut k = model.new_tangent();
-    let mut f = vec![0.0; model.mesh.n_coords()];
+    let mut f = vec![0.0; model.n_coords()];
     model.elastic_tangent(u, &mut f, &mut k);
-    if factor != 0.0 && model.loads.has_followers() {
+    if factor != 0.0 && model.has_followers() {
         model.subtract_load_tangent(u, factor, &mut k);
     }
     k
@@ -1004,7 +1004,7 @@ mod tests {
         // modes, so shift-invert's basis is the whole space.
         let model = clamped(2, "");
         assert_eq!(model.n_free(), 12);
-        let u = vec![0.0; model.mesh.n_coords()];
+        let u = vec![0.0; model.n_coords()];
         let opts = |method| ModalOptions { modes: 12, method, ..Default::default() };
         let d = solve(&model, &u, 0.0, &opts(Method::Dense)).unwrap();
         let s = solve(&model, &u, 0.0, &opts(Method::ShiftInvert)).unwrap();
@@ -1019,7 +1019,7 @@ mod tests {
     #[test]
     fn an_explicit_shift_finds_the_modes_nearest_it() {
         let model = clamped(6, "");
-        let u = vec![0.0; model.mesh.n_coords()];
+        let u = vec![0.0; model.n_coords()];
         let low = solve(&model, &u, 0.0, &ModalOptions { modes: 10, ..Default::default() }).unwrap();
         // Between modes 5 and 6 (0-based 4 and 5): the four nearest are 3..6.
         let f = 0.5 * (low.frequencies_hz[4] + low.frequencies_hz[5]);

@@ -36,7 +36,7 @@ pub const IDENTITY: Rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0
 /// their centroids. The identity if the fit is degenerate (fewer than three
 /// nodes off one line).
 pub fn best_fit_rotation(model: &Model, from: &[f64], to: &[f64]) -> Rotation {
-    let nodes = model.mesh.n_nodes();
+    let nodes = model.n_coords() / COORDS_PER_NODE;
     let position = |u: &[f64], n: usize| -> [f64; 3] {
         let b = COORDS_PER_NODE * n;
         std::array::from_fn(|c| model.q_ref[b + c] + u[b + c])
@@ -154,7 +154,7 @@ mod tests {
         let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
         let f = kind.build(mesh.element(), &m, 5, (mesh.placement.e1, mesh.placement.e2));
         let model = Model::new(mesh, m, f, vec![], &[]);
-        let n = model.mesh.n_coords();
+        let n = model.n_coords();
         let u0: Vec<f64> = (0..n).map(|i| 2e-3 * (((i * 7919) % 13) as f64 - 6.0)).collect();
         let mut u1 = vec![0.0; n];
         for (k, (b1, b0)) in u1.chunks_exact_mut(3).zip(u0.chunks_exact(3)).enumerate() {
@@ -194,7 +194,7 @@ mod tests {
             let mass = model.mass_matrix();
             let matrix = |u: &[f64]| {
                 let mut k = model.new_tangent();
-                let mut f = vec![0.0; model.mesh.n_coords()];
+                let mut f = vec![0.0; model.n_coords()];
                 model.elastic_tangent(u, &mut f, &mut k);
                 for (s, m) in k.values.iter_mut().zip(&mass.values) {
                     *s = m + 1e-4 * *s;

@@ -274,7 +274,7 @@ impl<'a> Context<'a> {
         let nf = model.n_free();
         let n = x.len();
         let nc = mu.len();
-        let ncoords = model.mesh.n_coords();
+        let ncoords = model.n_coords();
         let (mut fint, mut fext) = (vec![0.0; ncoords], vec![0.0; ncoords]);
         let mut fmb = vec![0.0; n];
         let mut grad = Vec::new();
@@ -327,7 +327,7 @@ impl<'a> Context<'a> {
             if let Some(v) = self.verdict(factor, it, (rn, first), done, " (with the joints)") {
                 return v;
             }
-            if model.loads.has_followers() {
+            if model.has_followers() {
                 model.subtract_load_tangent(&q, factor, &mut self.tangent);
             }
             // The saddle-point matrix, entry by entry.
@@ -400,11 +400,11 @@ impl<'a> Context<'a> {
 
     fn newton(&mut self, x: &mut [f64], factor: f64) -> Newton {
         let model = self.model;
-        let nc = model.mesh.n_coords();
+        let nc = model.n_coords();
         let mut fint = vec![0.0; nc];
         let mut fext = vec![0.0; nc];
         let mut r = vec![0.0; x.len()];
-        let symmetric = !model.loads.has_followers();
+        let symmetric = !model.has_followers();
         let mut first = f64::NAN;
         let mut last_increment = 0.0;
         for it in 0..=self.opts.max_iterations {

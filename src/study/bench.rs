@@ -350,9 +350,9 @@ fn scenario(name: &str, overrides: Overrides, auto: bool) -> Result<Scenario, St
 /// and bent (the state at which element costs are measured).
 pub fn deformed_state(model: &Model) -> Vec<f64> {
     let mut u = vec![0.0; model.q_ref.len()];
-    let l = model.mesh.lx;
-    for n in 0..model.mesh.n_nodes() {
-        let (x, y) = model.mesh.node_material(n);
+    let l = model.plates[0].mesh.lx;
+    for n in 0..model.plates[0].mesh.n_nodes() {
+        let (x, y) = model.plates[0].mesh.node_material(n);
         let angle = 1.2 * x / l;
         u[12 * n] = l * (angle.sin() / 1.2) * (x / l) - x + 0.01 * y;
         u[12 * n + 2] = -0.2 * x * angle.sin();
@@ -391,7 +391,7 @@ pub fn element_costs() -> Result<Vec<ElementCost>, String> {
         let u = deformed_state(&model);
         let mut f = vec![0.0; u.len()];
         let mut work = ForceWork::new(&model);
-        let n = model.mesh.n_elements() as f64;
+        let n = model.plates[0].mesh.n_elements() as f64;
         let force = |threads: usize, f: &mut Vec<f64>, work: &mut ForceWork| {
             pool(threads).install(|| {
                 median_time(15, 20, || {

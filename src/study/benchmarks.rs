@@ -46,9 +46,9 @@ pub fn s5_tip(moment: f64, l: f64, ei: f64) -> (f64, f64) {
 /// the scenario's own size, material and load.
 pub fn linear_reference(name: &str, s: &crate::scenario::Scenario) -> Option<f64> {
     use crate::model::Load;
-    let (lx, ly) = s.size;
-    let m = &s.material;
-    let load = s.loads.first()?;
+    let (lx, ly) = s.first_plate().size;
+    let m = &s.first_plate().material;
+    let load = s.first_plate().loads.first()?;
     match (name, load) {
         ("s1", Load::Pressure { value, .. }) => Some(s1_centre(*value, lx, m)),
         ("s1p", Load::Point { force, .. }) => Some(s1p_centre(force[2], lx, m)),

@@ -81,8 +81,10 @@ pub fn s4_error(d: &[[f64; 3]]) -> f64 {
 /// against the exact tip) and the distance of the tip from the clamp at the
 /// full moment relative to `L`.
 pub fn s5_errors(s: &Scenario, d: &[[f64; 3]]) -> Result<(f64, f64), String> {
-    let (l, _) = s.size;
-    let Load::EdgeMoment { per_length, .. } = s.loads[0] else { return Err("S5 has an edge moment".into()) };
+    let (l, _) = s.first_plate().size;
+    let Load::EdgeMoment { per_length, .. } = s.first_plate().loads[0] else {
+        return Err("S5 has an edge moment".into());
+    };
     if d.len() < 2 || d.len() % 2 != 0 {
         return Err(format!("S5 needs an even number of load steps, not {}", d.len()));
     }
@@ -97,8 +99,8 @@ pub fn s5_errors(s: &Scenario, d: &[[f64; 3]]) -> Result<(f64, f64), String> {
 /// S5: the exact tip `(-u, w)` of scenario `s` at half of its end moment
 /// `per_length` [N m / m].
 pub fn s5_half_moment_tip(s: &Scenario, per_length: f64) -> (f64, f64) {
-    let (l, b) = s.size;
-    let ei = s.material.youngs_modulus * b * s.material.thickness.powi(3) / 12.0;
+    let (l, b) = s.first_plate().size;
+    let ei = s.first_plate().material.youngs_modulus * b * s.first_plate().material.thickness.powi(3) / 12.0;
     s5_tip(0.5 * per_length * b, l, ei)
 }
 

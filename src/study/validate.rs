@@ -89,8 +89,10 @@ impl Check {
             Self::Multibody(n) => match n {
                 "mb1" => "MB1",
                 "mb2" => "MB2",
+                "mb4" => "MB4",
                 "mb5" => "MB5",
                 "mb6" => "MB6",
+                "mb7" => "MB7",
                 _ => "MB3",
             },
         }
@@ -115,6 +117,8 @@ impl Check {
                 "tip lag in the hub frame against a beam solution, 0-20 s, generalized-alpha, dt = 5 ms"
             }
             Self::Multibody("mb6") => "clamp force against the plate's weight, static",
+            Self::Multibody("mb4") => "largest momentum drift of two hinged plates and a body in free flight, Verlet",
+            Self::Multibody("mb7") => "largest hinge angle at t = 20 s of three panels deployed from +-170 deg [deg]",
             Self::Multibody(_) => "period of the plate pendulum, generalized-alpha, dt = 2 ms",
         }
     }
@@ -130,6 +134,8 @@ impl Check {
             Self::Multibody("mb2") => "gap 0",
             Self::Multibody("mb5") => "linear beam with centrifugal stiffening (20 elements)",
             Self::Multibody("mb6") => "weight 77.0085 N",
+            Self::Multibody("mb4") => "conserved",
+            Self::Multibody("mb7") => "flat",
             Self::Multibody(_) => "elliptic integral",
             _ => "",
         }
@@ -216,6 +222,10 @@ impl Case {
             format!("{n} x 1")
         } else if self.check == Check::Multibody("mb6") {
             format!("{n} x 4")
+        } else if self.check == Check::Multibody("mb4") {
+            "3 x 2 and 2 x 2".to_string()
+        } else if self.check == Check::Multibody("mb7") {
+            format!("3 panels of {n} x {n}")
         } else if self.check.strip() {
             format!("{n} x 1")
         } else {
@@ -291,8 +301,10 @@ pub fn cases(quick: bool) -> Vec<Case> {
         ("mb1", F::Continuum, 0, Tolerance::Below(1e-4)),
         ("mb2", F::LocalCauchy, 8, Tolerance::Length(1e-6)),
         ("mb3", F::Continuum, 2, Tolerance::Below(5e-3)),
+        ("mb4", F::Continuum, 3, Tolerance::Below(1e-9)),
         ("mb5", F::LocalCauchy, 10, Tolerance::Below(1e-2)),
         ("mb6", F::Continuum, 10, Tolerance::Below(1e-8)),
+        ("mb7", F::LocalCauchy, 4, Tolerance::Below(1.0)),
     ] {
         out.push(Case {
             check: Check::Multibody(name),
@@ -300,12 +312,15 @@ pub fn cases(quick: bool) -> Vec<Case> {
             meshes: vec![mesh],
             checked_mesh: mesh,
             tolerance,
-            source: Source::Test(mb),
+            source: Source::Test(if matches!(name, "mb4" | "mb7") { "tests/plates.rs" } else { mb }),
         });
     }
     // Grouped by problem, in the order of BENCHMARKS.md's tables.
     let rank = |c: &Case| {
-        let problems = ["S1", "S1p", "S2", "S3", "S4", "S5", "M1", "M2", "B1", "B2", "MB1", "MB2", "MB3", "MB5", "MB6"];
+        let problems = [
+            "S1", "S1p", "S2", "S3", "S4", "S5", "M1", "M2", "B1", "B2", "MB1", "MB2", "MB3", "MB4", "MB5", "MB6",
+            "MB7",
+        ];
         problems.iter().position(|p| *p == c.check.problem()).unwrap_or(problems.len())
     };
     out.sort_by_key(|c| rank(c));
@@ -456,7 +471,9 @@ fn one_mesh(check: Check, f: FormulationKind, n: usize) -> Result<(String, Strin
         Check::S5 => {
             let (s, d) = solve_static("s5", f, (n, 1))?;
             let (e_half, gap) = s5_errors(&s, &d)?;
-            let Load::EdgeMoment { per_length, .. } = s.loads[0] else { return Err("S5 has an edge moment".into()) };
+            let Load::EdgeMoment { per_length, .. } = s.first_plate().loads[0] else {
+                return Err("S5 has an edge moment".into());
+            };
             let (u, w) = s5_half_moment_tip(&s, per_length);
             let half = d[d.len() / 2 - 1];
             let reference = format!("M_max/2: -u = {u:.4}, w = {w:.4}; M_max: tip at the clamp");
@@ -474,7 +491,7 @@ fn one_mesh(check: Check, f: FormulationKind, n: usize) -> Result<(String, Strin
             let src = builtin(name).ok_or("not built in")?;
             let s = Scenario::parse_with(src, name, &o).map_err(|e| e.to_string())?;
             let model = s.build_model();
-            let u = vec![0.0; model.mesh.n_coords()];
+            let u = vec![0.0; model.n_coords()];
             let sol = modal::solve(&model, &u, 0.0, &ModalOptions { modes: lambda.len(), ..Default::default() })
                 .map_err(|e| e.to_string())?;
             if sol.frequencies_hz.len() < lambda.len() {
@@ -483,7 +500,7 @@ fn one_mesh(check: Check, f: FormulationKind, n: usize) -> Result<(String, Strin
             let computed: Vec<f64> = lambda
                 .iter()
                 .zip(&sol.frequencies_hz)
-                .map(|(l, f)| l * f / plate_frequency_hz(*l, s.size.0, &s.material))
+                .map(|(l, f)| l * f / plate_frequency_hz(*l, s.first_plate().size.0, &s.first_plate().material))
                 .collect();
             let worst =
                 lambda.iter().zip(&computed).map(|(l, c)| c / l - 1.0).fold(
@@ -702,7 +719,7 @@ impl Dynamic {
         let mut sys = System::new(&model, damping).map_err(|e| e.to_string())?;
         let n = model.n_free();
         let (mut x, mut v) = (vec![0.0; n], vec![0.0; n]);
-        model.dofs.restrict(&s.initial.coordinates(&model.mesh), &mut v);
+        model.dofs.restrict(&s.initial.model_coordinates(&model), &mut v);
         let mut track = Track { first: None, drift: 0.0, exchanged: 0.0, last_x: Vec::new() };
         let stats = if implicit {
             generalized_alpha::integrate(&mut sys, &mut x, &mut v, &opts, &mut track)
@@ -891,7 +908,7 @@ fn run_and_read(src: &str, name: &str, file: &str) -> Result<(Vec<String>, Vec<V
     run_scratch(src, name, |_, dir| crate::output::csv::read(&dir.join(file)).map_err(|e| format!("{file}: {e}")))
 }
 
-/// MB1, MB2, MB3, MB5, MB6 (see [`Check::Multibody`]).
+/// MB1 to MB7 (see [`Check::Multibody`]).
 fn multibody(name: &'static str) -> Result<Measured, String> {
     let column = |h: &[String], key: &str| h.iter().position(|c| c == key).ok_or(format!("no column {key}"));
     let measured =
@@ -934,6 +951,24 @@ fn multibody(name: &'static str) -> Result<Measured, String> {
                 .fold(0.0f64, f64::max);
             let err = worst / peak;
             Ok(measured(format!("off by {worst:.2e} m at most (peak lag {peak:.4} m)"), err, percent(err)))
+        }
+        "mb4" => {
+            let drift = run_scratch(builtin("mb4").expect("built in"), name, |summary, _| {
+                let m = summary.momentum.as_ref().ok_or("no momentum in the summary")?;
+                Ok(m.max_linear_drift.max(m.max_angular_drift))
+            })?;
+            Ok(measured(format!("{drift:.2e} (linear or angular)"), drift, format!("{drift:.2e}")))
+        }
+        "mb7" => {
+            let (h, rows) = run_and_read(builtin("mb7").expect("built in"), name, "joints.csv")?;
+            let last = rows.last().ok_or("no output")?;
+            let worst = ["hinge12.angle", "hinge23.angle"]
+                .iter()
+                .map(|k| column(&h, k).map(|c| last[c].abs().to_degrees()))
+                .collect::<Result<Vec<f64>, String>>()?
+                .into_iter()
+                .fold(0.0f64, f64::max);
+            Ok(measured(format!("{worst:.3} deg (from 170 deg)"), worst, format!("{worst:.3} deg")))
         }
         "mb6" => {
             let force = run_scratch(builtin("mb6").expect("built in"), name, |summary, _| {
