@@ -284,7 +284,11 @@ fn describe(s: &Scenario) -> String {
     } else {
         format!(", {} bodies, {} joints", s.bodies.len(), s.joints.len())
     };
-    let loads: usize = s.plates.iter().map(|p| p.loads.len()).sum::<usize>() + s.body_loads.len();
+    // (Gravity is in every plate's loads: counted once.)
+    let own = |p: &lamina::scenario::PlateDef| {
+        p.loads.iter().filter(|l| !matches!(l, lamina::model::Load::Gravity(_))).count()
+    };
+    let loads = s.plates.iter().map(own).sum::<usize>() + s.body_loads.len() + usize::from(s.gravity != [0.0; 3]);
     if !s.plate {
         return format!(
             "{} analysis, no plate{parts} ({} coordinates), {} loads",

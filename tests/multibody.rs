@@ -10,17 +10,10 @@ use lamina::study::benchmarks::{mean_period, pendulum_period};
 use std::path::Path;
 
 fn out_dir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("lamina-mb-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    common::out_dir("mb", name)
 }
 
-fn run_file(src: &str, dir: &Path) -> serde_json::Value {
-    let src = src.replace("OUT", &dir.display().to_string());
-    let s = Scenario::parse(&src, "case.toml").unwrap_or_else(|e| panic!("{e}"));
-    run(&s, &RunOptions::default(), &mut Silent).unwrap_or_else(|e| panic!("{e}"));
-    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).expect("summary")).expect("json")
-}
+use common::run_file;
 
 /// A file of bodies alone starts with gravity (no [plate], no [material]).
 const HELD_PLATE: &str = r#"[[load]]

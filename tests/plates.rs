@@ -5,22 +5,14 @@
 
 mod common;
 
-use lamina::run::{run, RunOptions, Silent};
+use lamina::run::Silent;
 use lamina::scenario::Scenario;
-use std::path::Path;
 
 fn out_dir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("lamina-plates-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    common::out_dir("plates", name)
 }
 
-fn run_file(src: &str, dir: &Path) -> serde_json::Value {
-    let src = src.replace("OUT", &dir.display().to_string());
-    let s = Scenario::parse(&src, "case.toml").unwrap_or_else(|e| panic!("{e}"));
-    run(&s, &RunOptions::default(), &mut Silent).unwrap_or_else(|e| panic!("{e}"));
-    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).expect("summary")).expect("json")
-}
+use common::run_file;
 
 /// B1's plate (hinged at x0, gravity) and a smaller continuum plate of
 /// another material, clamped at y0 and placed elsewhere: `[plate]` tables

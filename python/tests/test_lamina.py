@@ -231,6 +231,30 @@ def test_static_reactions_and_modal_frequencies_with_joints(root):
     assert 0.99 * beam < m.frequencies_hz[0] < 1.01 * strip, m.frequencies_hz
 
 
+def test_several_plates_by_name(root):
+    # MB4 (two plates hinged edge to edge, a body clamped to the left one)
+    # for a few steps: positions are asked of a plate by name, and a plate
+    # is set by its name as a dotted key.
+    sc = lamina.Scenario.load(str(root / "examples" / "mb4.toml"))
+    sc["analysis.t_end"] = 0.002
+    sc["plate.right.elements"] = [4, 2]
+    sim = lamina.Simulation(sc)
+    sim.advance_to(0.002)
+    # The hinge holds the right plate's edge x0 on the left plate's edge x1.
+    a = sim.position([0.3, 0.1], plate="left")
+    b = sim.position([0.0, 0.1], plate="right")
+    assert np.max(np.abs(a - b)) < 1e-9, (a, b)
+    with pytest.raises(ValueError, match="several plates"):
+        sim.position([0.1, 0.1])
+    with pytest.raises(ValueError, match="no plate named"):
+        sim.position([0.1, 0.1], plate="middle")
+    res = sim.result()
+    assert res.summary["plates"]["right"]["elements"] == [4, 2]
+    assert set(res.joints) == {"root", "fold"}
+    with pytest.raises(lamina.ScenarioError, match="plate"):
+        sc["plate.left.thickness"] = 0.5
+
+
 def _combos(results):
     return [r.sensors["corner"] for r in results]
 

@@ -388,6 +388,15 @@ impl TorsionSpring {
     pub fn rest(&self) -> f64 {
         self.angle0.unwrap_or(0.0)
     }
+
+    /// The spring's turn from rest at the angle `theta` [rad], taken within
+    /// `(-pi, pi]` (the angle itself jumps by a turn where it passes +-pi,
+    /// as a hinge between plates folded onto each other can).
+    pub fn deflection(&self, theta: f64) -> f64 {
+        use std::f64::consts::{PI, TAU};
+        let d = theta - self.rest();
+        d - TAU * ((d - PI) / TAU).ceil()
+    }
 }
 
 /// A joint built into equations.
@@ -922,7 +931,7 @@ impl Joint {
     /// (0 without a spring).
     pub fn spring_moment(&self, z: &[f64], zdot: &[f64]) -> f64 {
         match (self.spec.spring, self.angle(z, zdot)) {
-            (Some(sp), Some((theta, rate))) => -sp.stiffness * (theta - sp.rest()) - sp.damping * rate,
+            (Some(sp), Some((theta, rate))) => -sp.stiffness * sp.deflection(theta) - sp.damping * rate,
             _ => 0.0,
         }
     }
@@ -1006,19 +1015,6 @@ mod tests {
     use crate::mesh::{Mesh, Placement};
     use crate::model::body::inertia_tensor;
 
-    /// A model of one steel plate on `mesh`.
-    fn plate_model(mesh: Mesh, supports: Vec<crate::model::Support>) -> crate::model::Model {
-        let m = crate::formulation::Material {
-            youngs_modulus: 2.1e11,
-            poisson_ratio: 0.3,
-            density: 7850.0,
-            thickness: 0.01,
-        };
-        let axes = (mesh.placement.e1, mesh.placement.e2);
-        let f = crate::formulation::FormulationKind::LocalCauchy.build(mesh.element(), &m, 5, axes);
-        crate::model::Model::new(mesh, m, f, supports, &[])
-    }
-
     fn finite_difference_check(e: &Equation, z: &[f64]) {
         let mut g = Vec::new();
         e.gradient(z, &mut g);
@@ -1038,7 +1034,7 @@ mod tests {
 
     #[test]
     fn joint_equations_hold_at_the_start_and_their_gradients_are_exact() {
-        let model = plate_model(Mesh::new(0.3, 0.2, 3, 2, Placement::identity()), vec![]);
+        let model = crate::model::testing::steel_plate(Mesh::new(0.3, 0.2, 3, 2, Placement::identity()), vec![]);
         let layout = model.layout();
         let r = rotation(&normalized(&[0.3, 0.4, 0.5]).expect("axis"), 0.6);
         let body =
@@ -1155,7 +1151,7 @@ mod tests {
         // Body point X = (0.1, 0, 0) at the joint: multipliers lambda give the
         // force -lambda on the body (g = r_a - r_b) and no moment about the point.
         let supports = vec![crate::model::Support::Clamped(Edge::X0), crate::model::Support::Clamped(Edge::X1)];
-        let model = plate_model(Mesh::new(0.3, 0.2, 1, 1, Placement::identity()), supports);
+        let model = crate::model::testing::steel_plate(Mesh::new(0.3, 0.2, 1, 1, Placement::identity()), supports);
         let layout = model.layout();
         let id = rotation(&[0.0, 0.0, 1.0], 0.0);
         let bodies = vec![RigidBody::new(
@@ -1261,6 +1257,17 @@ mod tests {
             for e in &j.equations {
                 finite_difference_check(e, &z);
             }
+        }
+    }
+
+    #[test]
+    fn a_torsion_spring_turns_the_short_way_across_half_a_turn() {
+        // A hinge at rest at -175 deg that turns 7 deg on, past -180 deg,
+        // reads +178 deg: the spring's turn from rest is -7 deg, not +353.
+        let sp = TorsionSpring { stiffness: 1.0, damping: 0.0, angle0: Some((-175.0f64).to_radians()) };
+        for (theta, turn) in [(178.0, -7.0), (-178.0, -3.0), (-175.0, 0.0), (5.0, 180.0), (4.0, 179.0), (6.0, -179.0)] {
+            let d = sp.deflection(f64::to_radians(theta)).to_degrees();
+            assert!((d - turn).abs() < 1e-9, "{theta}: {d} against {turn}");
         }
     }
 }

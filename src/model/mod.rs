@@ -248,7 +248,7 @@ impl Multibody {
             .filter_map(|j| {
                 let sp = j.spec.spring?;
                 let (theta, _) = j.angle(z, &zero)?;
-                Some(0.5 * sp.stiffness * (theta - sp.rest()).powi(2))
+                Some(0.5 * sp.stiffness * sp.deflection(theta).powi(2))
             })
             .sum();
         torsion + self.springs.iter().map(|s| s.potential(z)).sum::<f64>()
@@ -290,11 +290,11 @@ impl Multibody {
     }
 
     /// The tangent `-d F / dz` of the forces of [`Multibody::add_forces`]
-    /// (at rest, load factor `factor`) at the absolute coordinates `z`, by
+    /// (at rest, time `t` [s], load factor `factor`) at the absolute coordinates `z`, by
     /// forward differences over [`Multibody::force_coordinates`]: entries
     /// `(row, column, value)`, zeros left out. The springs' and body
     /// torques' share of a static or modal tangent.
-    pub fn tangent_entries(&self, nf: usize, factor: f64, z: &[f64]) -> Vec<(usize, usize, f64)> {
+    pub fn tangent_entries(&self, nf: usize, t: f64, factor: f64, z: &[f64]) -> Vec<(usize, usize, f64)> {
         if !self.has_forces() {
             return Vec::new();
         }
@@ -304,7 +304,7 @@ impl Multibody {
         let force = |z: &[f64], out: &mut Vec<f64>, grad: &mut Vec<(usize, f64)>| {
             out.clear();
             out.resize(z.len(), 0.0);
-            self.add_forces(nf, 0.0, factor, z, &still, out, grad);
+            self.add_forces(nf, t, factor, z, &still, out, grad);
         };
         let (mut f0, mut fp) = (Vec::new(), Vec::new());
         force(z, &mut f0, &mut grad);
@@ -684,6 +684,20 @@ impl Model {
     /// A fresh tangent with this model's pattern.
     pub fn new_tangent(&self) -> SparseTangent {
         SparseTangent::new(&self.plates, &self.dofs)
+    }
+}
+
+/// Fixtures of the model's unit tests.
+#[cfg(test)]
+pub(crate) mod testing {
+    use super::*;
+
+    /// A model of one local-cauchy steel plate (h = 0.01 m) on `mesh`.
+    pub(crate) fn steel_plate(mesh: Mesh, supports: Vec<Support>) -> Model {
+        let m = Material { youngs_modulus: 2.1e11, poisson_ratio: 0.3, density: 7850.0, thickness: 0.01 };
+        let axes = (mesh.placement.e1, mesh.placement.e2);
+        let f = crate::formulation::FormulationKind::LocalCauchy.build(mesh.element(), &m, 5, axes);
+        Model::new(mesh, m, f, supports, &[])
     }
 }
 

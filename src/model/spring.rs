@@ -155,20 +155,7 @@ mod tests {
 
     #[test]
     fn the_force_is_minus_the_gradient_of_the_potential_and_damping_opposes_the_rate() {
-        let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
-        let m = crate::formulation::Material {
-            youngs_modulus: 2.1e11,
-            poisson_ratio: 0.3,
-            density: 7850.0,
-            thickness: 0.01,
-        };
-        let f = crate::formulation::FormulationKind::LocalCauchy.build(
-            mesh.element(),
-            &m,
-            5,
-            (mesh.placement.e1, mesh.placement.e2),
-        );
-        let model = crate::model::Model::new(mesh, m, f, vec![], &[]);
+        let model = crate::model::testing::steel_plate(Mesh::new(0.3, 0.2, 3, 2, Placement::identity()), vec![]);
         let layout = model.layout();
         let r = crate::math::rotation(&[0.0, 0.6, 0.8], 0.4);
         let body =
@@ -213,20 +200,7 @@ mod tests {
 
     #[test]
     fn ends_that_meet_at_the_start_are_refused() {
-        let mesh = Mesh::new(0.3, 0.2, 3, 2, Placement::identity());
-        let m = crate::formulation::Material {
-            youngs_modulus: 2.1e11,
-            poisson_ratio: 0.3,
-            density: 7850.0,
-            thickness: 0.01,
-        };
-        let f = crate::formulation::FormulationKind::LocalCauchy.build(
-            mesh.element(),
-            &m,
-            5,
-            (mesh.placement.e1, mesh.placement.e2),
-        );
-        let model = crate::model::Model::new(mesh, m, f, vec![], &[]);
+        let model = crate::model::testing::steel_plate(Mesh::new(0.3, 0.2, 3, 2, Placement::identity()), vec![]);
         let layout = model.layout();
         let z0 = reference(&layout, &[]);
         let spec = SpringSpec {

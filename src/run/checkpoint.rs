@@ -11,7 +11,7 @@ pub const CHECKPOINT: &str = "checkpoint.json";
 /// one output step. Numbers round-trip exactly through JSON.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Checkpoint {
-    /// Format version (1).
+    /// Format version (2: a VTK series and a strain range per plate).
     pub version: u32,
     /// The scenario file as named when the run started.
     pub file: String,
@@ -111,7 +111,7 @@ pub fn load_checkpoint(dir: &Path) -> Result<(Scenario, Checkpoint), RunError> {
         .map_err(|e| RunError::Unsupported(format!("{}: cannot read the checkpoint: {e}", path.display())))?;
     let ck: Checkpoint = serde_json::from_str(&text)
         .map_err(|e| RunError::Unsupported(format!("{}: not a checkpoint of this version: {e}", path.display())))?;
-    if ck.version != 1 {
+    if ck.version != 2 {
         return Err(RunError::Unsupported(format!("{}: checkpoint version {} unknown", path.display(), ck.version)));
     }
     let overrides = Overrides { out: Some(dir.to_path_buf()), ..ck.overrides.clone() };

@@ -145,7 +145,7 @@ impl Recorder<'_> {
     /// is filled in by [`fill_written`] from what the writer has written.
     fn checkpoint_of(&self, state: IntegratorState) -> Checkpoint {
         Checkpoint {
-            version: 1,
+            version: 2,
             file: self.scenario.file.clone(),
             source: self.scenario.source.clone(),
             overrides: self.scenario.overrides.clone(),
@@ -361,17 +361,20 @@ const DYNAMIC_FILES: [&str; 12] = [
 ];
 
 /// Remove what an earlier dynamic run left in `dir`: the files of
-/// [`DYNAMIC_FILES`] (unless `keep_files`, when resuming) and every
-/// `plate_NNNNNN.vtu` not named in `keep_vtu` — so that a resumed run drops
-/// the steps the stopped run wrote after its checkpoint.
-fn remove_stale_outputs(dir: &Path, keep_files: bool, keep_vtu: &[(f64, String)]) {
+/// [`DYNAMIC_FILES`] and each plate's `NAME.pvd` (unless `keep_files`, when
+/// resuming) and every `NAME_NNNNNN.vtu` of a plate, or `bodies_NNNNNN.vtu`,
+/// not named in `keep_vtu` — so that a resumed run drops the steps the
+/// stopped run wrote after its checkpoint.
+fn remove_stale_outputs(dir: &Path, plates: &[&str], keep_files: bool, keep_vtu: &[(f64, String)]) {
     let Ok(entries) = std::fs::read_dir(dir) else { return };
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
-        let stale = if (name.starts_with("plate_") || name.starts_with("bodies_")) && name.ends_with(".vtu") {
+        let series = plates.iter().chain(&["bodies"]).any(|p| name.starts_with(&format!("{p}_")));
+        let collection = plates.iter().any(|p| name == format!("{p}.pvd"));
+        let stale = if series && name.ends_with(".vtu") {
             !keep_vtu.iter().any(|(_, kept)| *kept == name)
         } else {
-            !keep_files && DYNAMIC_FILES.contains(&name.as_str())
+            !keep_files && (collection || DYNAMIC_FILES.contains(&name.as_str()))
         };
         if stale {
             let _ = std::fs::remove_file(entry.path());
@@ -419,7 +422,8 @@ fn dynamic(
     let kept: Vec<(f64, String)> =
         recorded.vtk_series.iter().flatten().chain(&recorded.bodies_vtk_series).cloned().collect();
     if let Some(dir) = dir {
-        remove_stale_outputs(dir, state.is_some(), &kept);
+        let plates: Vec<&str> = model.plates.iter().map(|p| p.name.as_str()).collect();
+        remove_stale_outputs(dir, &plates, state.is_some(), &kept);
     }
     let mut columns = vec!["t".to_string()];
     for s in &scenario.sensors {

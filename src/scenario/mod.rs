@@ -1140,7 +1140,7 @@ fn multibody(
                     return Err(ck.err(
                         Some(a.span()),
                         &format!("{key}.angle0"),
-                        format!("must lie within (-pi, pi) [rad] of the angle at t = 0, got {}", a.get_ref()),
+                        format!("must lie in (-pi, pi) [rad], got {}", a.get_ref()),
                     ))
                 }
             };

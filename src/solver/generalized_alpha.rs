@@ -448,11 +448,11 @@ impl Stepper<'_, '_> {
             }
         }
         let gp = h * c.gamma * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
-        let cm = 1.0 + gp * self.sys.damping.mass;
         // Line search: the last correction, its fraction taken, the merit
         // before it and the scale of its constraint rows.
         let (mut dl, mut alpha, mut last, mut s) = (Vec::new(), 1.0f64, f64::INFINITY, 0.0f64);
-        let mut stalls = 0;
+        let (mut stalls, mut last_force, mut tiny) = (0, f64::INFINITY, false);
+        let length = self.sys.model.length_scale();
         for it in 0..=self.opts.max_iterations {
             self.predict(h, acc1, a1, x1, v1);
             let clock = Instant::now();
@@ -483,18 +483,19 @@ impl Stepper<'_, '_> {
             if !rn.is_finite() || !gmax.is_finite() {
                 return Err("the residual is not finite".into());
             }
-            // Stalled at the residual's round-off floor (as in
-            // `iterate`): two full corrections in a row that did not cut the
-            // merit by REFRESH_RATIO, with the residual below
-            // ROUND_OFF_RESIDUAL and the joints held. A settling run's
-            // forces fall towards the round-off of a stiff plate's.
-            if alpha == 1.0 && it > 0 && merit > REFRESH_RATIO * last {
+            // At the residual's round-off floor, accepted as in `iterate`:
+            // below ROUND_OFF_RESIDUAL, with the joints held, after a
+            // correction at the round-off of the positions or two full ones
+            // in a row that did not cut the force residual by
+            // REFRESH_RATIO. A settling run's forces fall towards the
+            // round-off of a stiff plate's.
+            if alpha == 1.0 && it > 0 && rn_abs > REFRESH_RATIO * last_force {
                 stalls += 1;
             } else if alpha == 1.0 {
                 stalls = 0;
             }
-            let stalled = stalls >= 2 && rn <= ROUND_OFF_RESIDUAL;
-            if (rn <= self.opts.tolerance || stalled) && gmax <= POSITION_TOLERANCE {
+            let floor = (tiny || stalls >= 2) && rn <= ROUND_OFF_RESIDUAL;
+            if (rn <= self.opts.tolerance || floor) && gmax <= POSITION_TOLERANCE {
                 self.stats.newton_iterations += it;
                 cons.record(x1, v1);
                 cons.multipliers.clone_from(&lambda);
@@ -530,7 +531,8 @@ impl Stepper<'_, '_> {
             for j in 0..t.n {
                 entries.extend((t.col_ptr[j]..t.col_ptr[j + 1]).map(|k| (t.row_idx[k], j, t.values[k])));
             }
-            entries.extend(body_mass.iter().map(|&(i, j, v)| (i, j, cm * v)));
+            // (Mass-proportional damping acts on the plates alone.)
+            entries.extend(body_mass.iter().copied());
             let cons = self.sys.constraints.as_ref().expect("constrained");
             for (e, l) in cons.equations.iter().zip(&lambda) {
                 for &(i, j, hij) in &e.bilinear {
@@ -541,7 +543,7 @@ impl Stepper<'_, '_> {
             let mb = &self.sys.model.multibody;
             if mb.has_forces() {
                 let z = self.sys.absolute(x1);
-                entries.extend(mb.tangent_entries(nf, 1.0, &z).into_iter().map(|(i, j, k)| (i, j, bp * k)));
+                entries.extend(mb.tangent_entries(nf, t1, 1.0, &z).into_iter().map(|(i, j, k)| (i, j, bp * k)));
                 entries.extend(mb.damping_entries(&z).into_iter().map(|(i, j, k)| (i, j, gp * k)));
             }
             s = entries.iter().fold(1e-300f64, |m, e| m.max(e.2.abs()));
@@ -564,7 +566,11 @@ impl Stepper<'_, '_> {
                 *l += d;
             }
             last = rn_abs + s * gmax / bp;
+            last_force = rn_abs;
             alpha = 1.0;
+            let dx = bp * da.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let xs = x1.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(length);
+            tiny = dx <= ROUND_OFF_CORRECTION * xs;
             self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
         }
         self.stats.newton_iterations += self.opts.max_iterations;

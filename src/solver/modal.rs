@@ -401,7 +401,7 @@ pub fn solve_system(
             k[(j, i)] += l * h;
         }
     }
-    for (i, j, kij) in model.multibody.tangent_entries(nf, factor, &z) {
+    for (i, j, kij) in model.multibody.tangent_entries(nf, 0.0, factor, &z) {
         k[(i, j)] += 0.5 * kij;
         k[(j, i)] += 0.5 * kij;
     }

@@ -350,7 +350,7 @@ impl<'a> Context<'a> {
             }
             // The springs' and body torques' tangent, by finite differences.
             let z: Vec<f64> = self.reference.iter().zip(x.iter()).map(|(r, xi)| r + xi).collect();
-            for (i, j, kij) in model.multibody.tangent_entries(nf, factor, &z) {
+            for (i, j, kij) in model.multibody.tangent_entries(nf, 0.0, factor, &z) {
                 entries.push((i, j, kij));
                 s = s.max(kij.abs());
             }

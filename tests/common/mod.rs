@@ -144,3 +144,20 @@ pub fn check_dynamic_outputs(dir: &Path, summary: &serde_json::Value, sensor_hea
     }
     sensors.len()
 }
+
+/// A fresh scratch directory `lamina-{tag}-{name}-{pid}` in the temporary
+/// directory.
+pub fn out_dir(tag: &str, name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("lamina-{tag}-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Run scenario text `src` with its `OUT` replaced by `dir`; its summary.
+pub fn run_file(src: &str, dir: &Path) -> serde_json::Value {
+    let src = src.replace("OUT", &dir.display().to_string());
+    let s = lamina::scenario::Scenario::parse(&src, "case.toml").unwrap_or_else(|e| panic!("{e}"));
+    lamina::run::run(&s, &lamina::run::RunOptions::default(), &mut lamina::run::Silent)
+        .unwrap_or_else(|e| panic!("{e}"));
+    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).expect("summary")).expect("json")
+}
