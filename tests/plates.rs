@@ -396,3 +396,41 @@ fn bad_plates_are_named_with_their_line() {
     let e = Scenario::parse(&damped, "case.toml").expect_err("mass damping");
     assert!(e.key == "material.damping_mass" && e.message.contains("one plate"), "{e}");
 }
+
+/// Stops a run at the first step at or after `at` [s].
+struct StopAt(f64);
+
+impl lamina::run::Progress for StopAt {
+    fn update(&mut self, t: f64, _steps: usize) -> bool {
+        t < self.0
+    }
+}
+
+/// MB7's first 0.3 s with checkpoints, stopped at 0.123 s and resumed:
+/// the same CSV rows and the same VTK series of every plate and the body
+/// as the run in one go.
+#[test]
+fn a_resumed_run_of_several_plates_equals_the_whole_one() {
+    let src = lamina::scenario::builtin("mb7")
+        .expect("built in")
+        .replace("t_end = 20.0", "t_end = 0.3")
+        .replace("every = 0.2", "every = 0.05\ncheckpoint_every = 0.05")
+        .replace("plots = true", "plots = false")
+        .replace("out/mb7", "OUT");
+    let (whole, parted) = (out_dir("resume-whole"), out_dir("resume-parted"));
+    run_file(&src, &whole);
+    let s = Scenario::parse(&src.replace("OUT", &parted.display().to_string()), "mb7.toml").expect("scenario");
+    let stopped = lamina::run::run(&s, &lamina::run::RunOptions::default(), &mut StopAt(0.123));
+    assert!(stopped.is_err(), "the run stops");
+    lamina::run::resume(&parted, &lamina::run::RunOptions::default(), &mut Silent).unwrap_or_else(|e| panic!("{e}"));
+    let mut files = vec!["bodies.csv".to_string(), "joints.csv".into(), "sensors.csv".into(), "energy.csv".into()];
+    for series in ["panel1", "panel2", "panel3", "bodies"] {
+        files.push(format!("{series}.pvd"));
+        files.push(format!("{series}_000006.vtu"));
+    }
+    for file in &files {
+        let (a, b) = (std::fs::read(whole.join(file)).expect(file), std::fs::read(parted.join(file)).expect(file));
+        assert!(a == b, "{file} differs after the resume");
+    }
+    assert!(!parted.join("panel1_000007.vtu").exists(), "no step after the end");
+}
