@@ -409,14 +409,7 @@ fn redundant_joints_are_refused_before_the_run_naming_the_joint() {
     assert!(text.contains("again") && text.contains("singular") && !text.contains("pivot,"), "{text}");
 }
 
-/// Stops a run at the first step at or after `at` [s].
-struct StopAt(f64);
-
-impl lamina::run::Progress for StopAt {
-    fn update(&mut self, t: f64, _steps: usize) -> bool {
-        t < self.0
-    }
-}
+use common::StopAt;
 
 /// A plate clamped to a body on a revolute joint to ground (bilinear
 /// constraints: no cached projection), a body on a driven revolute

@@ -397,14 +397,7 @@ fn bad_plates_are_named_with_their_line() {
     assert!(e.key == "material.damping_mass" && e.message.contains("one plate"), "{e}");
 }
 
-/// Stops a run at the first step at or after `at` [s].
-struct StopAt(f64);
-
-impl lamina::run::Progress for StopAt {
-    fn update(&mut self, t: f64, _steps: usize) -> bool {
-        t < self.0
-    }
-}
+use common::StopAt;
 
 /// MB7's first 0.3 s with checkpoints, stopped at 0.123 s and resumed:
 /// the same CSV rows and the same VTK series of every plate and the body

@@ -161,3 +161,12 @@ pub fn run_file(src: &str, dir: &Path) -> serde_json::Value {
         .unwrap_or_else(|e| panic!("{e}"));
     serde_json::from_slice(&std::fs::read(dir.join("summary.json")).expect("summary")).expect("json")
 }
+
+/// Stops a run at the first step at or after `.0` [s].
+pub struct StopAt(pub f64);
+
+impl lamina::run::Progress for StopAt {
+    fn update(&mut self, t: f64, _steps: usize) -> bool {
+        t < self.0
+    }
+}
