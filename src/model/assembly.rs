@@ -122,6 +122,13 @@ impl SparseTangent {
         &self.fill_order
     }
 
+    /// Its entries `(row, column, value)`, column by column.
+    pub fn entries(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        (0..self.n).flat_map(move |j| {
+            (self.col_ptr[j]..self.col_ptr[j + 1]).map(move |k| (self.row_idx[k], j, self.values[k]))
+        })
+    }
+
     /// Set every value to zero (pattern kept).
     pub fn clear(&mut self) {
         self.values.fill(0.0);

@@ -419,11 +419,6 @@ impl Model {
         self.plates.iter().map(|p| p.mesh.lx.max(p.mesh.ly)).fold(0.0, f64::max)
     }
 
-    /// Number of elements (all plates).
-    pub fn n_elements(&self) -> usize {
-        self.plates.iter().map(|p| p.mesh.n_elements()).sum()
-    }
-
     /// `true` if some plate's load follows the deformation.
     pub fn has_followers(&self) -> bool {
         self.plates.iter().any(|p| p.loads.has_followers())

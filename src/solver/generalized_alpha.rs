@@ -97,6 +97,7 @@
 //! [`CALM_STEPS`]). The steps up to the next output are made equal, so that
 //! outputs land on their times.
 
+use super::constraints::Constraints;
 use super::dynamics::{
     schedule, DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, IntegratorState, Observer, System,
 };
@@ -227,6 +228,10 @@ struct Stepper<'s, 'm> {
     /// The constraints' multipliers at the current state (bodies and
     /// joints; empty without).
     lambda: Vec<f64>,
+    /// The bodies' mass matrices as `(row, column, value)` entries of the
+    /// system's (constant; part of the saddle-point matrix of
+    /// [`Stepper::iterate_constrained`]).
+    body_mass: Vec<(usize, usize, f64)>,
     /// The time of the state a step starts from [s] (the drives' clock),
     /// set by the callers of [`Stepper::attempt`].
     time: f64,
@@ -434,19 +439,6 @@ impl Stepper<'_, '_> {
         let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
         let t1 = self.time + h;
         self.sys.constraints.as_mut().expect("constrained").set_time(t1);
-        // The bodies' masses, entry by entry (constant).
-        let mut body_mass = Vec::new();
-        for (k, b) in self.sys.model.multibody.bodies.iter().enumerate() {
-            let base = nf + 12 * k;
-            let (mut e, mut col) = ([0.0; 12], [0.0; 12]);
-            for j in 0..12 {
-                e.fill(0.0);
-                e[j] = 1.0;
-                b.mul_mass(&e, &mut col);
-                body_mass
-                    .extend(col.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, v)| (base + i, base + j, *v)));
-            }
-        }
         let gp = h * c.gamma * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
         // Line search: the last correction, its fraction taken, the merit
         // before it and the scale of its constraint rows.
@@ -527,19 +519,13 @@ impl Stepper<'_, '_> {
             self.assemble(x1, h);
             let clock = Instant::now();
             let t = &self.iteration;
-            let mut entries: Vec<(usize, usize, f64)> = Vec::with_capacity(t.values.len() + body_mass.len() + 16 * n);
-            for j in 0..t.n {
-                entries.extend((t.col_ptr[j]..t.col_ptr[j + 1]).map(|k| (t.row_idx[k], j, t.values[k])));
-            }
+            let mut entries: Vec<(usize, usize, f64)> =
+                Vec::with_capacity(t.values.len() + self.body_mass.len() + 16 * n);
+            entries.extend(t.entries());
             // (Mass-proportional damping acts on the plates alone.)
-            entries.extend(body_mass.iter().copied());
+            entries.extend(self.body_mass.iter().copied());
             let cons = self.sys.constraints.as_ref().expect("constrained");
-            for (e, l) in cons.equations.iter().zip(&lambda) {
-                for &(i, j, hij) in &e.bilinear {
-                    entries.push((i, j, bp * l * hij));
-                    entries.push((j, i, bp * l * hij));
-                }
-            }
+            cons.hessian_entries(&lambda, bp, &mut entries);
             let mb = &self.sys.model.multibody;
             if mb.has_forces() {
                 let z = self.sys.absolute(x1);
@@ -548,12 +534,7 @@ impl Stepper<'_, '_> {
             }
             s = entries.iter().fold(1e-300f64, |m, e| m.max(e.2.abs()));
             let nc = rows.len();
-            for (k, row) in rows.iter().enumerate() {
-                for &(i, gi) in row {
-                    entries.push((n + k, i, s * gi));
-                    entries.push((i, n + k, s * gi));
-                }
-            }
+            Constraints::border_entries(n, &rows, s, &mut entries);
             let mut rhs: Vec<f64> = res.iter().map(|v| -v).chain(g.iter().map(|v| -s * v / bp)).collect();
             solve_entries(n + nc, &entries, &mut rhs).map_err(|e| format!("the step's saddle-point system: {e}"))?;
             self.stats.factorizations += 1;
@@ -922,6 +903,18 @@ pub fn integrate_from(
     let tangent = sys.model.new_tangent();
     let iteration = tangent.clone();
     let mass = sys.model.mass_matrix();
+    let nf = sys.model.n_free();
+    let mut body_mass = Vec::new();
+    for (k, b) in sys.model.multibody.bodies.iter().enumerate() {
+        let base = nf + crate::model::body::BODY_COORDS * k;
+        let (mut e, mut col) = ([0.0; 12], [0.0; 12]);
+        for j in 0..12 {
+            e.fill(0.0);
+            e[j] = 1.0;
+            b.mul_mass(&e, &mut col);
+            body_mass.extend(col.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, v)| (base + i, base + j, *v)));
+        }
+    }
     let mut st = Stepper {
         c: Coefficients::new(opts.rho_inf),
         opts,
@@ -952,6 +945,7 @@ pub fn integrate_from(
         full_f: vec![0.0; sys.model.n_coords()],
         skip_carry: 0,
         lambda: vec![0.0; sys.constraints.as_ref().map_or(0, |c| c.len())],
+        body_mass,
         time: 0.0,
         stats: DynamicStats { dt: h, ..Default::default() },
         sys,

@@ -333,20 +333,10 @@ impl<'a> Context<'a> {
             // The saddle-point matrix, entry by entry.
             let t = &self.tangent;
             let mut entries: Vec<(usize, usize, f64)> = Vec::with_capacity(t.values.len() + 8 * n);
-            let mut s = 0.0f64;
-            for j in 0..t.n {
-                for k in t.col_ptr[j]..t.col_ptr[j + 1] {
-                    entries.push((t.row_idx[k], j, t.values[k]));
-                    s = s.max(t.values[k].abs());
-                }
-            }
+            entries.extend(t.entries());
+            let mut s = t.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             if let Some(c) = &self.constraints {
-                for (e, m) in c.equations.iter().zip(mu.iter()) {
-                    for &(i, j, h) in &e.bilinear {
-                        entries.push((i, j, m * h));
-                        entries.push((j, i, m * h));
-                    }
-                }
+                c.hessian_entries(mu, 1.0, &mut entries);
             }
             // The springs' and body torques' tangent, by finite differences.
             let z: Vec<f64> = self.reference.iter().zip(x.iter()).map(|(r, xi)| r + xi).collect();
@@ -355,12 +345,7 @@ impl<'a> Context<'a> {
                 s = s.max(kij.abs());
             }
             let s = s.max(1.0);
-            for (k, row) in rows.iter().enumerate() {
-                for &(i, gi) in row {
-                    entries.push((n + k, i, s * gi));
-                    entries.push((i, n + k, s * gi));
-                }
-            }
+            Constraints::border_entries(n, &rows, s, &mut entries);
             for v in &mut r[..n] {
                 *v = -*v;
             }
