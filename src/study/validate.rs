@@ -162,13 +162,15 @@ pub enum Tolerance {
     Range(f64, f64),
     /// A length [m] whose magnitude is below this.
     Length(f64),
+    /// An angle [deg] whose magnitude is below this.
+    Degrees(f64),
 }
 
 impl Tolerance {
     /// Whether `v` meets it (never for a value that is not finite).
     pub fn admits(self, v: f64) -> bool {
         match self {
-            Self::Below(t) | Self::Length(t) => v.abs() < t,
+            Self::Below(t) | Self::Length(t) | Self::Degrees(t) => v.abs() < t,
             Self::Range(lo, hi) => (lo..hi).contains(&v),
         }
     }
@@ -183,6 +185,7 @@ impl Tolerance {
             }
             Self::Range(lo, hi) => format!("{lo} to {hi}"),
             Self::Length(t) => format!("< {t:e} m"),
+            Self::Degrees(t) => format!("< {t} deg"),
         }
     }
 }
@@ -304,7 +307,7 @@ pub fn cases(quick: bool) -> Vec<Case> {
         ("mb4", F::Continuum, 3, Tolerance::Below(1e-9)),
         ("mb5", F::LocalCauchy, 10, Tolerance::Below(1e-2)),
         ("mb6", F::Continuum, 10, Tolerance::Below(1e-8)),
-        ("mb7", F::LocalCauchy, 4, Tolerance::Below(1.0)),
+        ("mb7", F::LocalCauchy, 4, Tolerance::Degrees(1.0)),
     ] {
         out.push(Case {
             check: Check::Multibody(name),
@@ -1054,7 +1057,7 @@ pub fn write_plots(report: &Report, dir: &Path) -> Result<(), String> {
             .collect();
         let tolerance = match first.case.tolerance {
             Tolerance::Below(t) => Some(t),
-            Tolerance::Range(..) | Tolerance::Length(_) => None,
+            Tolerance::Range(..) | Tolerance::Length(_) | Tolerance::Degrees(_) => None,
         };
         let (title, y) = match first.case.check {
             Check::MeshConvergence(_) => {
