@@ -388,13 +388,13 @@ fn bad_joints_are_named_with_their_line() {
     let bad = pendulum_with("").replace("inertia = [0.01, 0.01, 0.01]", "inertia = [0.01, 0.01, 0.03]");
     let e = Scenario::parse(&bad, "case.toml").expect_err("unphysical");
     assert!(e.key == "body[0].inertia" && e.message.contains("not a physical"), "{e}");
-    // Joints with a modal analysis take the dense method only.
+    // More modes than the system has coordinates.
     let modal = pendulum_with("").replace(
         "kind = \"dynamic\"\nintegrator = \"verlet\"\nt_end = 0.01\ndt = 1.0e-3",
-        "kind = \"modal\"\nmodes = 3\nmethod = \"shift-invert\"",
+        "kind = \"modal\"\nmodes = 5000\nmethod = \"shift-invert\"",
     );
     let e = Scenario::parse(&modal, "case.toml").expect_err("modal");
-    assert!(e.key == "analysis.method" && e.message.contains("dense"), "{e}");
+    assert!(e.key == "analysis.modes" && e.message.contains("free coordinates"), "{e}");
 }
 
 #[test]
@@ -1220,6 +1220,32 @@ dir = "OUT"
     assert!((fz - 0.5 * 9.81).abs() < 1e-9, "{fz}");
 }
 
+/// B1's plate on `n x n` elements held by `how` (TOML), six modes about the
+/// reference.
+fn b1_modal(n: usize, how: &str) -> String {
+    format!(
+        r#"[plate]
+size = [0.3, 0.3]
+thickness = 0.01
+elements = [{n}, {n}]
+
+[material]
+youngs_modulus = 1.0e5
+poisson_ratio = 0.3
+density = 7810.0
+
+{how}
+
+[analysis]
+kind = "modal"
+modes = 6
+
+[output]
+dir = "OUT"
+"#
+    )
+}
+
 #[test]
 fn modal_analyses_with_joints_give_the_pendulum_and_the_supported_plate() {
     // A bob hanging 0.5 m under a spherical joint, linearized about its
@@ -1250,41 +1276,23 @@ modes = 3
 dir = "OUT"
 "#
     );
-    let summary = run_file(&src, &out_dir("modal-pendulum"));
-    let f: Vec<f64> = summary["frequencies_hz"].as_array().expect("f").iter().map(|v| v.as_f64().expect("f")).collect();
     let exact = (m * g * d / (i + m * d * d)).sqrt() / std::f64::consts::TAU;
-    println!("modal pendulum: {f:?} Hz, the pendulum's {exact:.10} Hz");
-    assert!(f[0].abs() < 1e-6 * exact, "the spin about the arm is free: {}", f[0]);
-    for fi in &f[1..] {
-        assert!((fi / exact - 1.0).abs() < 1e-9, "{fi} against {exact}");
+    for method in ["dense", "shift-invert"] {
+        let src = src.replace("modes = 3", &format!("modes = 3\nmethod = \"{method}\""));
+        let summary = run_file(&src, &out_dir(&format!("modal-pendulum-{method}")));
+        assert_eq!(summary["modal"]["method"], method);
+        let f: Vec<f64> =
+            summary["frequencies_hz"].as_array().expect("f").iter().map(|v| v.as_f64().expect("f")).collect();
+        println!("modal pendulum ({method}): {f:?} Hz, the pendulum's {exact:.10} Hz");
+        assert!(f[0].abs() < 1e-6 * exact, "the spin about the arm is free: {}", f[0]);
+        for fi in &f[1..] {
+            assert!((fi / exact - 1.0).abs() < 1e-9, "{fi} against {exact}");
+        }
     }
     // B1's plate hinged at x0 by the support and by a hinge joint to the
     // ground: the same lowest frequencies.
-    let plate = |how: &str| {
-        format!(
-            r#"[plate]
-size = [0.3, 0.3]
-thickness = 0.01
-elements = [4, 4]
-
-[material]
-youngs_modulus = 1.0e5
-poisson_ratio = 0.3
-density = 7810.0
-
-{how}
-
-[analysis]
-kind = "modal"
-modes = 6
-
-[output]
-dir = "OUT"
-"#
-        )
-    };
     let freqs = |how: &str, name: &str| -> Vec<f64> {
-        let s = run_file(&plate(how), &out_dir(name));
+        let s = run_file(&b1_modal(4, how), &out_dir(name));
         s["frequencies_hz"].as_array().expect("f").iter().map(|v| v.as_f64().expect("f")).collect()
     };
     let support = freqs("[[support]]\nkind = \"hinged\"\nedge = \"x0\"", "modal-support");
@@ -1325,6 +1333,36 @@ dir = "OUT"
     let exact = 10.0 / std::f64::consts::TAU;
     println!("torsion spring: {f:.10} Hz against {exact:.10} Hz");
     assert!((f / exact - 1.0).abs() < 1e-12, "{f} against {exact}");
+}
+
+#[test]
+fn a_modal_analysis_with_joints_beyond_the_dense_limit_is_sparse() {
+    // B1's plate on 20 x 20 elements (5292 coordinates, more than the dense
+    // method takes) hinged at x0 by the support (eliminated) and by a hinge
+    // joint to the ground (126 equations): `auto` takes shift-invert for both,
+    // the second on the saddle-point matrix, and the frequencies agree.
+    let run = |how: &str, name: &str| -> serde_json::Value { run_file(&b1_modal(20, how), &out_dir(name)) };
+    let support = run("[[support]]\nkind = \"hinged\"\nedge = \"x0\"", "modal-large-support");
+    let joint = run(
+        "[[joint]]\nname = \"edge\"\nkind = \"hinge\"\na = { plate = \"plate\", edge = \"x0\" }",
+        "modal-large-joint",
+    );
+    let freqs = |s: &serde_json::Value| -> Vec<f64> {
+        s["frequencies_hz"].as_array().expect("f").iter().map(|v| v.as_f64().expect("f")).collect()
+    };
+    let (a, b) = (freqs(&support), freqs(&joint));
+    println!(
+        "20 x 20 hinged support: {a:?} Hz ({} solves)\nhinge joint:            {b:?} Hz ({} solves, residual {:.2e})",
+        support["modal"]["solves"],
+        joint["modal"]["solves"],
+        joint["modal"]["max_residual"].as_f64().unwrap_or(f64::NAN)
+    );
+    assert_eq!(joint["modal"]["method"], "shift-invert");
+    assert!(joint["modal"]["max_residual"].as_f64().expect("residual") < 1e-9);
+    assert!(a[0].abs() < 1e-5 && b[0].abs() < 1e-5, "the turn about the hinge: {} {}", a[0], b[0]);
+    for (x, y) in a.iter().zip(&b).skip(1) {
+        assert!((x / y - 1.0).abs() < 1e-9, "{x} against {y}");
+    }
 }
 
 #[test]

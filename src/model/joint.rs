@@ -95,6 +95,15 @@ impl Equation {
         }
     }
 
+    /// Append `scale g''(z)` to `out` as `(row, column, value)` entries,
+    /// both triangles (repeated positions are to be summed).
+    pub fn hessian_entries(&self, _z: &[f64], scale: f64, out: &mut Vec<(usize, usize, f64)>) {
+        for &(i, j, h) in &self.bilinear {
+            out.push((i, j, scale * h));
+            out.push((j, i, scale * h));
+        }
+    }
+
     /// `true` if the gradient does not depend on `z`.
     pub fn is_linear(&self) -> bool {
         self.bilinear.is_empty()

@@ -289,6 +289,24 @@ impl Multibody {
         out
     }
 
+    /// The bodies' constant mass matrices ([`body::RigidBody::mul_mass`]) as
+    /// `(row, column, value)` entries of the system's matrix, whose first
+    /// `nf` coordinates are the plates'; zeros left out.
+    pub fn mass_entries(&self, nf: usize) -> Vec<(usize, usize, f64)> {
+        let mut out = Vec::new();
+        for (k, b) in self.bodies.iter().enumerate() {
+            let base = nf + body::BODY_COORDS * k;
+            let (mut e, mut col) = ([0.0; body::BODY_COORDS], [0.0; body::BODY_COORDS]);
+            for j in 0..body::BODY_COORDS {
+                e.fill(0.0);
+                e[j] = 1.0;
+                b.mul_mass(&e, &mut col);
+                out.extend(col.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, v)| (base + i, base + j, *v)));
+            }
+        }
+        out
+    }
+
     /// The tangent `-d F / dz` of the forces of [`Multibody::add_forces`]
     /// (at rest, time `t` [s], load factor `factor`) at the absolute coordinates `z`, by
     /// forward differences over [`Multibody::force_coordinates`]: entries

@@ -666,17 +666,6 @@ impl Scenario {
             plates[p].loads.push(load);
         }
         let analysis = analysis(&ck, &spec.analysis)?;
-        let parts = !(spec.body.is_empty() && spec.joint.is_empty() && spec.spring.is_empty());
-        if let (Analysis::Modal { method, .. }, true) = (&analysis, parts) {
-            if *method == Method::ShiftInvert {
-                return Err(ck.err(
-                    spec.analysis.method.as_ref().map(|m| m.span()),
-                    "analysis.method",
-                    "a modal analysis with bodies, joints or springs uses the dense method (on the joints' null space): \
-                     give \"dense\" or \"auto\"",
-                ));
-            }
-        }
         if matches!(analysis, Analysis::Static { .. })
             && spec.support.is_empty()
             && spec.joint.is_empty()
@@ -755,16 +744,6 @@ impl Scenario {
                     format!(
                         "{modes} modes asked for{}, but the model has only {n_free} free coordinates",
                         if spec.analysis.modes.is_none() { " (the default)" } else { "" }
-                    ),
-                ));
-            }
-            if parts && n_free > DENSE_MAX {
-                return Err(ck.err(
-                    spec.analysis.method.as_ref().map(|m| m.span()).or(Some(spec.analysis.kind.span())),
-                    "analysis.method",
-                    format!(
-                        "a modal analysis with bodies, joints or springs uses the dense method, which handles at most \
-                         {DENSE_MAX} coordinates; this model has {n_free}: use fewer elements"
                     ),
                 ));
             }

@@ -467,10 +467,7 @@ impl Constraints {
     /// value)` entries, both triangles.
     pub fn hessian_entries(&self, lambda: &[f64], scale: f64, out: &mut Vec<(usize, usize, f64)>) {
         for (e, l) in self.equations.iter().zip(lambda) {
-            for &(i, j, h) in &e.bilinear {
-                out.push((i, j, scale * l * h));
-                out.push((j, i, scale * l * h));
-            }
+            e.hessian_entries(&self.z, scale * l, out);
         }
     }
 

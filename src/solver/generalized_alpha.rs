@@ -904,17 +904,7 @@ pub fn integrate_from(
     let iteration = tangent.clone();
     let mass = sys.model.mass_matrix();
     let nf = sys.model.n_free();
-    let mut body_mass = Vec::new();
-    for (k, b) in sys.model.multibody.bodies.iter().enumerate() {
-        let base = nf + crate::model::body::BODY_COORDS * k;
-        let (mut e, mut col) = ([0.0; 12], [0.0; 12]);
-        for j in 0..12 {
-            e.fill(0.0);
-            e[j] = 1.0;
-            b.mul_mass(&e, &mut col);
-            body_mass.extend(col.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, v)| (base + i, base + j, *v)));
-        }
-    }
+    let body_mass = sys.model.multibody.mass_entries(nf);
     let mut st = Stepper {
         c: Coefficients::new(opts.rho_inf),
         opts,

@@ -398,12 +398,19 @@ impl Factor {
 /// with partial pivoting: for matrices without a fixed pattern, such as the
 /// saddle-point systems of statics with joints (zero diagonal block).
 pub fn solve_entries(n: usize, entries: &[(usize, usize, f64)], rhs: &mut [f64]) -> Result<(), LinearError> {
+    lu_of_entries(n, entries)?.solve(rhs)
+}
+
+/// The sparse LU factorization (partial pivoting) of the square `n x n`
+/// matrix whose entries are `entries` (repeated positions are summed), kept
+/// for repeated solves ([`solve_entries`] solves once).
+pub fn lu_of_entries(n: usize, entries: &[(usize, usize, f64)]) -> Result<Factor, LinearError> {
     use faer::sparse::{SparseColMat, Triplet};
     let triplets: Vec<Triplet<usize, usize, f64>> = entries.iter().map(|&(i, j, v)| Triplet::new(i, j, v)).collect();
     let a = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
         .map_err(|e| LinearError::Factorization(format!("{e:?}")))?;
     let lu = a.sp_lu().map_err(|e| LinearError::Factorization(format!("{e:?}")))?;
-    Factor::Lu(Box::new(lu)).solve(rhs)
+    Ok(Factor::Lu(Box::new(lu)))
 }
 
 /// Cholesky of a matrix that must be symmetric positive definite (the mass

@@ -60,6 +60,10 @@
 //!   multiplicity of the six rigid-body modes and of the double modes of square
 //!   plates, which a single-vector Lanczos would miss.
 //!
+//! With bodies and joints ([`solve_system`]) both methods solve the constrained
+//! eigenproblem: dense on a basis of the joints' null space, shift-invert on
+//! the sparse saddle-point matrix `[K - sigma M, G^T; G, 0]` ([`Saddle`]).
+//!
 //! The default shift starts at `sigma = -1e-9 max_i(|K_ii| / M_ii)`: slightly
 //! below zero relative to the largest eigenvalue scale, so that rigid-body modes
 //! are found and `K - sigma M` is not singular. The images `A x` are only accurate
@@ -91,7 +95,8 @@
 //!   rotations and is within 0.75 %, its frequency shift 2.5 to 6.5 % short, O(h^2)).
 //!   The README's "Modal analysis" section has the tables.
 
-use super::linear::{Factor, LinearError, SparseSolver};
+use super::constraints::Constraints;
+use super::linear::{lu_of_entries, Factor, LinearError, SparseSolver};
 use super::statics::{self, StaticError, StaticOptions};
 use crate::model::{Model, SparseTangent};
 use faer::linalg::triangular_solve::{solve_lower_triangular_in_place, solve_upper_triangular_in_place};
@@ -335,28 +340,39 @@ pub fn solve(model: &Model, u: &[f64], factor: f64, opts: &ModalOptions) -> Resu
 }
 
 /// Eigenpairs of a model with bodies, joints or springs (MULTIBODY.md)
-/// linearized about the system displacements `x` (the plate's free
+/// linearized about the system displacements `x` (the plates' free
 /// coordinates, then the bodies') with the multipliers `mu` at load factor
 /// `factor` (`x = 0`, `mu = 0`, `factor = 0` at the reference; a static
 /// solution's at a static equilibrium).
 ///
 /// The motions the joints allow are those with `G phi = 0` (`G` the
-/// constraints' Jacobian at `x`), spanned by the columns of `N`, an
-/// orthonormal basis of the null space of `G` from a column-pivoted QR of
-/// `G^T` (a column counts when its `|R_kk|` exceeds 1e-10 of the largest). On it
+/// constraints' Jacobian at `x`). On them
 ///
 /// ```text
-/// N^T (K + mu . g'' + K_mb) N y = lambda N^T M N y,     phi = N y,
+/// (K + mu . g'' + K_mb) phi + G^T nu = lambda M phi,     G phi = 0,
 /// ```
 ///
-/// with `K` the plate's tangent ([`stiffness_about`]), `mu . g''` the
+/// with `K` the plates' tangent ([`stiffness_about`]), `mu . g''` the
 /// constraints' Hessian weighted by the multipliers (the prestress of the
 /// joints: a pendulum's `m g / d`), `K_mb` the springs' and body torques'
-/// tangent ([`crate::model::Multibody::tangent_entries`]) and `M` the plate's
+/// tangent ([`crate::model::Multibody::tangent_entries`]) and `M` the plates'
 /// and the bodies' constant mass (`K` is symmetrized, as in [`eigen`]; its
-/// asymmetry is reported as the plate's tangent's). The basis `N` is dense, so this is the
-/// dense method ([`Method::Dense`]) whatever `opts.method` says, for at most
-/// [`DENSE_MAX`] system coordinates.
+/// asymmetry is reported as the plates' tangent's). The two methods:
+///
+/// - dense: on `N`, an orthonormal basis of the null space of `G` from a
+///   column-pivoted QR of `G^T` (a column counts when its `|R_kk|` exceeds
+///   1e-10 of the largest), `N^T K N y = lambda N^T M N y`, `phi = N y`; for
+///   at most [`DENSE_MAX`] system coordinates;
+/// - shift-invert: the block Krylov iteration of [`eigen`] on the constrained
+///   inverse ([`Saddle`]), the sparse saddle-point matrix
+///   `[K - sigma M, G^T; G, 0]` factorized by sparse LU; it never forms a dense
+///   matrix of the system's size, and its start vectors are mapped into the
+///   joints' motions, so that every basis vector keeps `G v = 0`.
+///
+/// `auto` chooses as [`Method::resolve`] does on the `n - (number of
+/// equations)` motions. The residual reported is that of the constrained
+/// problem: `K phi - lambda M phi` and `M phi` projected onto the null space of
+/// `G` (the same measure as the dense method's on `N`).
 pub fn solve_system(
     model: &Model,
     x: &[f64],
@@ -366,56 +382,73 @@ pub fn solve_system(
 ) -> Result<ModalSolution, ModalError> {
     let nf = model.n_free();
     let n = model.n_system();
-    if n > DENSE_MAX {
-        return Err(ModalError::TooLargeForDense(n));
-    }
     let u = model.expand_at(&x[..nf], factor);
     let reference = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
     let z: Vec<f64> = reference.iter().zip(x).map(|(r, xi)| r + xi).collect();
-    // K and M over the system's coordinates.
+    // K and M over the system's coordinates, as entries.
     let plate_tangent = stiffness_about(model, &u, factor);
     let stiffness_asymmetry = plate_tangent.asymmetry();
-    let kp = to_dense(&symmetric_part(&plate_tangent));
-    let mp = to_dense(&model.mass_matrix());
-    let mut k = Mat::<f64>::zeros(n, n);
-    let mut m = Mat::<f64>::zeros(n, n);
-    k.as_mut().submatrix_mut(0, 0, nf, nf).copy_from(&kp);
-    m.as_mut().submatrix_mut(0, 0, nf, nf).copy_from(&mp);
-    for (b, body) in model.multibody.bodies.iter().enumerate() {
-        let o = nf + 12 * b;
-        let mut e = [0.0; 12];
-        let mut col = [0.0; 12];
-        for j in 0..12 {
-            e.fill(0.0);
-            e[j] = 1.0;
-            body.mul_mass(&e, &mut col);
-            for (i, v) in col.iter().enumerate() {
-                m[(o + i, o + j)] = *v;
-            }
-        }
-    }
+    let mut k: Vec<(usize, usize, f64)> = symmetric_part(&plate_tangent).entries().filter(|e| e.2 != 0.0).collect();
+    let mut m: Vec<(usize, usize, f64)> = model.mass_matrix().entries().filter(|e| e.2 != 0.0).collect();
+    m.extend(model.multibody.mass_entries(nf));
     let (equations, _) = model.constraint_equations();
     for (e, l) in equations.iter().zip(mu) {
-        for &(i, j, h) in &e.bilinear {
-            k[(i, j)] += l * h;
-            k[(j, i)] += l * h;
-        }
+        e.hessian_entries(&z, *l, &mut k);
     }
     for (i, j, kij) in model.multibody.tangent_entries(nf, 0.0, factor, &z) {
-        k[(i, j)] += 0.5 * kij;
-        k[(j, i)] += 0.5 * kij;
+        k.push((i, j, 0.5 * kij));
+        k.push((j, i, 0.5 * kij));
     }
-    // The null space of G.
-    let nc = equations.len();
+    let rows: Vec<Vec<(usize, f64)>> = equations
+        .iter()
+        .map(|e| {
+            let mut r = Vec::new();
+            e.gradient(&z, &mut r);
+            r
+        })
+        .collect();
+    let (ks, ms) = (Symmetric::from_entries(n, &k), Symmetric::from_entries(n, &m));
+    let scale = scale_of_diagonals(&ks.diagonal(), &ms.diagonal());
+    let mut sigma = opts.shift.unwrap_or(-DEFAULT_SHIFT_FRACTION * scale);
+    if !sigma.is_finite() {
+        return Err(ModalError::Numerical(format!("the shift must be finite, got {sigma}")));
+    }
+    let motions = n.saturating_sub(rows.len());
+    let method = opts.method.resolve(motions, opts.modes);
+    let (pairs, cycles, solves) = if method == Method::Dense {
+        if n > DENSE_MAX {
+            return Err(ModalError::TooLargeForDense(n));
+        }
+        (dense_on_null_space(&to_dense_entries(n, &k), &to_dense_entries(n, &m), &rows, sigma, opts.modes)?, 0, 0)
+    } else {
+        if opts.modes == 0 || opts.modes > motions {
+            return Err(ModalError::Modes { modes: opts.modes, n: motions });
+        }
+        let mut op = Saddle::new(n, &k, &m, &rows);
+        let r = shift_invert(&mut op, &ms, motions, sigma, opts)?;
+        sigma = r.sigma;
+        (r.pairs, r.cycles, r.solves)
+    };
+    finish(pairs, &ks, &ms, &rows, scale, method, sigma, (cycles, solves), stiffness_asymmetry)
+}
+
+/// The dense method of [`solve_system`]: the `modes` eigenpairs nearest
+/// `sigma` of `(k, m)` (dense, symmetric) on the null space of the rows `rows`.
+fn dense_on_null_space(
+    k: &Mat<f64>,
+    m: &Mat<f64>,
+    rows: &[Vec<(usize, f64)>],
+    sigma: f64,
+    modes: usize,
+) -> Result<Pairs, ModalError> {
+    let n = k.nrows();
+    let nc = rows.len();
     let basis = if nc == 0 {
         Mat::<f64>::identity(n, n)
     } else {
         let mut gt = Mat::<f64>::zeros(n, nc);
-        let mut grad = Vec::new();
-        for (c, e) in equations.iter().enumerate() {
-            grad.clear();
-            e.gradient(&z, &mut grad);
-            for &(i, g) in &grad {
+        for (c, row) in rows.iter().enumerate() {
+            for &(i, g) in row {
                 gt[(i, c)] += g;
             }
         }
@@ -430,48 +463,102 @@ pub fn solve_system(
     if nr == 0 {
         return Err(ModalError::Numerical("the joints leave no motion: every coordinate is held".to_string()));
     }
-    if opts.modes == 0 || opts.modes > nr {
-        return Err(ModalError::Modes { modes: opts.modes, n: nr });
+    if modes == 0 || modes > nr {
+        return Err(ModalError::Modes { modes, n: nr });
     }
-    let kr = basis.transpose() * &k * &basis;
-    let mr = basis.transpose() * &m * &basis;
+    let kr = basis.transpose() * k * &basis;
+    let mr = basis.transpose() * m * &basis;
     let kr = Mat::<f64>::from_fn(nr, nr, |i, j| 0.5 * (kr[(i, j)] + kr[(j, i)]));
     let mr = Mat::<f64>::from_fn(nr, nr, |i, j| 0.5 * (mr[(i, j)] + mr[(j, i)]));
-    let scale = (0..nr).map(|i| kr[(i, i)].abs() / mr[(i, i)]).fold(0.0f64, f64::max);
-    let sigma = opts.shift.unwrap_or(-DEFAULT_SHIFT_FRACTION * scale);
-    let mut pairs = dense_pencil(kr.clone(), mr.clone(), sigma, opts.modes)?;
+    let pairs = dense_pencil(kr, mr, sigma, modes)?;
+    Ok(pairs
+        .into_iter()
+        .map(|(lambda, y)| {
+            let yc = Mat::<f64>::from_fn(nr, 1, |i, _| y[i]);
+            let phi = &basis * &yc;
+            (lambda, (0..n).map(|i| phi[(i, 0)]).collect())
+        })
+        .collect())
+}
+
+/// Sort the pairs, give each shape its sign (largest entry positive), measure
+/// the residuals (of the constrained problem when there are constraint rows:
+/// both `K phi - lambda M phi` and `M phi` projected onto the null space of
+/// `G`) and make the solution.
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    mut pairs: Pairs,
+    k: &Symmetric,
+    m: &Symmetric,
+    rows: &[Vec<(usize, f64)>],
+    scale: f64,
+    method: Method,
+    shift: f64,
+    (cycles, solves): (usize, usize),
+    stiffness_asymmetry: f64,
+) -> Result<ModalSolution, ModalError> {
     pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut max_residual = 0.0f64;
-    let mut out = Vec::with_capacity(pairs.len());
-    for (lambda, y) in pairs {
-        let yc = Mat::<f64>::from_fn(nr, 1, |i, _| y[i]);
-        let (ky, my) = (&kr * &yc, &mr * &yc);
-        let res = (0..nr).map(|i| (ky[(i, 0)] - lambda * my[(i, 0)]).powi(2)).sum::<f64>().sqrt();
-        let d = (0..nr).map(|i| my[(i, 0)].powi(2)).sum::<f64>().sqrt() * scale;
-        max_residual = max_residual.max(if d > 0.0 { res / d } else { res });
-        let phi = &basis * &yc;
-        let mut phi: Vec<f64> = (0..n).map(|i| phi[(i, 0)]).collect();
+    if pairs.iter().any(|(l, p)| !l.is_finite() || p.iter().any(|v| !v.is_finite())) {
+        return Err(ModalError::Numerical("the eigenpairs hold non-finite values".to_string()));
+    }
+    let n = k.col_ptr.len() - 1;
+    // Columns: r_j = K phi_j - lambda_j M phi_j, then M phi_j.
+    let mut res = Mat::<f64>::zeros(n, 2 * pairs.len());
+    let mut kx = vec![0.0; n];
+    for (j, (lambda, phi)) in pairs.iter_mut().enumerate() {
         let big = phi.iter().fold(0.0f64, |b, v| if v.abs() > b.abs() { *v } else { b });
         if big < 0.0 {
             phi.iter_mut().for_each(|v| *v = -*v);
         }
-        out.push((lambda, phi));
+        k.mul_vec(phi, &mut kx);
+        m.mul_vec(phi, res.col_as_slice_mut(2 * j + 1));
+        for i in 0..n {
+            res[(i, 2 * j)] = kx[i] - *lambda * res[(i, 2 * j + 1)];
+        }
     }
-    if out.iter().any(|(l, p)| !l.is_finite() || p.iter().any(|v| !v.is_finite())) {
-        return Err(ModalError::Numerical("the eigenpairs hold non-finite values".to_string()));
+    if !rows.is_empty() {
+        project_on_null_space(rows, &mut res)?;
     }
-    let eigenvalues: Vec<f64> = out.iter().map(|p| p.0).collect();
+    let norm = |c: usize| res.col_as_slice(c).iter().map(|v| v * v).sum::<f64>().sqrt();
+    let max_residual = (0..pairs.len())
+        .map(|j| {
+            let d = norm(2 * j + 1) * scale;
+            if d > 0.0 {
+                norm(2 * j) / d
+            } else {
+                norm(2 * j)
+            }
+        })
+        .fold(0.0f64, f64::max);
+    let eigenvalues: Vec<f64> = pairs.iter().map(|p| p.0).collect();
     Ok(ModalSolution {
         frequencies_hz: eigenvalues.iter().map(|&l| frequency_hz(l)).collect(),
         eigenvalues,
-        shapes: out.into_iter().map(|p| p.1).collect(),
-        method: Method::Dense,
-        shift: sigma,
-        cycles: 0,
-        solves: 0,
+        shapes: pairs.into_iter().map(|p| p.1).collect(),
+        method,
+        shift,
+        cycles,
+        solves,
         max_residual,
         stiffness_asymmetry,
     })
+}
+
+/// Replace each column `r` of `cols` by its orthogonal projection onto the
+/// null space of `G` (rows `rows`): `r - G^T nu` from the sparse saddle-point
+/// system `[I, G^T; G, 0] [p; nu] = [r; 0]`.
+fn project_on_null_space(rows: &[Vec<(usize, f64)>], cols: &mut Mat<f64>) -> Result<(), ModalError> {
+    let n = cols.nrows();
+    let mut entries: Vec<(usize, usize, f64)> = (0..n).map(|i| (i, i, 1.0)).collect();
+    Constraints::border_entries(n, rows, 1.0, &mut entries);
+    let lu = lu_of_entries(n + rows.len(), &entries)
+        .map_err(|e| ModalError::Numerical(format!("the projection onto the joints' motions: {e}")))?;
+    let mut big = Mat::<f64>::zeros(n + rows.len(), cols.ncols());
+    big.as_mut().subrows_mut(0, n).copy_from(&*cols);
+    lu.solve_columns(big.as_mut())
+        .map_err(|e| ModalError::Numerical(format!("the projection onto the joints' motions: {e}")))?;
+    cols.copy_from(big.as_ref().subrows(0, n));
+    Ok(())
 }
 
 /// Eigenpairs of `K phi = lambda M phi` (1) for sparse `k` and `m` of the
@@ -503,42 +590,23 @@ pub fn eigen(k: &SparseTangent, m: &SparseTangent, opts: &ModalOptions) -> Resul
             (dense(&k, m, sigma, opts.modes)?, 0, 0)
         }
         _ => {
-            let r = shift_invert(&k, m, sigma, opts)?;
+            let mut op = Shifted { k: &k, m, solver: SparseSolver::new(), factor: None };
+            let r = shift_invert(&mut op, &Symmetric::new(m), n, sigma, opts)?;
             sigma = r.sigma;
             (r.pairs, r.cycles, r.solves)
         }
     };
-    let mut pairs = pairs;
-    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut max_residual = 0.0f64;
-    let (mut kx, mut mx) = (vec![0.0; n], vec![0.0; n]);
-    for (lambda, phi) in &mut pairs {
-        // Deterministic sign: the largest entry positive.
-        let big = phi.iter().fold(0.0f64, |b, v| if v.abs() > b.abs() { *v } else { b });
-        if big < 0.0 {
-            phi.iter_mut().for_each(|v| *v = -*v);
-        }
-        k.mul_vec(phi, &mut kx);
-        m.mul_vec(phi, &mut mx);
-        let r = kx.iter().zip(&mx).map(|(a, b)| (a - *lambda * b).powi(2)).sum::<f64>().sqrt();
-        let d = mx.iter().map(|v| v * v).sum::<f64>().sqrt() * scale;
-        max_residual = max_residual.max(if d > 0.0 { r / d } else { r });
-    }
-    if pairs.iter().any(|(l, p)| !l.is_finite() || p.iter().any(|v| !v.is_finite())) {
-        return Err(ModalError::Numerical("the eigenpairs hold non-finite values".to_string()));
-    }
-    let eigenvalues: Vec<f64> = pairs.iter().map(|p| p.0).collect();
-    Ok(ModalSolution {
-        frequencies_hz: eigenvalues.iter().map(|&l| frequency_hz(l)).collect(),
-        eigenvalues,
-        shapes: pairs.into_iter().map(|p| p.1).collect(),
+    finish(
+        pairs,
+        &Symmetric::new(&k),
+        &Symmetric::new(m),
+        &[],
+        scale,
         method,
-        shift: sigma,
-        cycles,
-        solves,
-        max_residual,
+        sigma,
+        (cycles, solves),
         stiffness_asymmetry,
-    })
+    )
 }
 
 /// `(A + A^T) / 2` of a matrix whose pattern is symmetric (the tangent's is).
@@ -559,11 +627,13 @@ fn symmetric_part(a: &SparseTangent) -> SparseTangent {
 /// `max_i |K_ii| / M_ii`: a lower estimate of the largest eigenvalue, the
 /// scale of the default shift and of the residuals.
 fn eigenvalue_scale(k: &SparseTangent, m: &SparseTangent) -> f64 {
-    let diag = |a: &SparseTangent, c: usize| {
-        let rows = &a.row_idx[a.col_ptr[c]..a.col_ptr[c + 1]];
-        rows.binary_search(&c).map(|q| a.values[a.col_ptr[c] + q]).unwrap_or(0.0)
-    };
-    let s = (0..k.n).map(|c| diag(k, c).abs() / diag(m, c)).filter(|v| v.is_finite()).fold(0.0f64, f64::max);
+    scale_of_diagonals(&Symmetric::new(k).diagonal(), &Symmetric::new(m).diagonal())
+}
+
+/// `max_i |K_ii| / M_ii` of the diagonals `k` and `m` (the finite ratios; 1
+/// if none is positive).
+fn scale_of_diagonals(k: &[f64], m: &[f64]) -> f64 {
+    let s = k.iter().zip(m).map(|(a, b)| a.abs() / b).filter(|v| v.is_finite()).fold(0.0f64, f64::max);
     if s > 0.0 {
         s
     } else {
@@ -597,11 +667,15 @@ fn symmetric_eigen(a: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>), ModalErro
 }
 
 fn to_dense(a: &SparseTangent) -> Mat<f64> {
-    let mut d = Mat::zeros(a.n, a.n);
-    for c in 0..a.n {
-        for p in a.col_ptr[c]..a.col_ptr[c + 1] {
-            d[(a.row_idx[p], c)] = a.values[p];
-        }
+    to_dense_entries(a.n, &a.entries().collect::<Vec<_>>())
+}
+
+/// The dense `n x n` matrix of `(row, column, value)` entries (repeated
+/// positions summed).
+fn to_dense_entries(n: usize, entries: &[(usize, usize, f64)]) -> Mat<f64> {
+    let mut d = Mat::zeros(n, n);
+    for &(i, j, v) in entries {
+        d[(i, j)] += v;
     }
     d
 }
@@ -711,6 +785,7 @@ struct Symmetric {
 }
 
 impl Symmetric {
+    /// The non-zero entries of `a`.
     fn new(a: &SparseTangent) -> Self {
         let mut col_ptr = Vec::with_capacity(a.n + 1);
         let (mut row_idx, mut values) = (Vec::new(), Vec::new());
@@ -725,6 +800,40 @@ impl Symmetric {
             col_ptr.push(row_idx.len());
         }
         Self { col_ptr, row_idx, values }
+    }
+
+    /// The symmetric `n x n` matrix of `(row, column, value)` entries
+    /// (repeated positions summed; both triangles given).
+    fn from_entries(n: usize, entries: &[(usize, usize, f64)]) -> Self {
+        let mut sorted: Vec<(usize, usize, f64)> = entries.iter().map(|&(i, j, v)| (j, i, v)).collect();
+        sorted.sort_unstable_by_key(|a| (a.0, a.1));
+        let mut col_ptr = vec![0; n + 1];
+        let (mut row_idx, mut values): (Vec<usize>, Vec<f64>) = (Vec::new(), Vec::new());
+        let mut last: Option<(usize, usize)> = None;
+        for (c, r, v) in sorted {
+            if last == Some((c, r)) {
+                *values.last_mut().expect("an entry") += v;
+            } else {
+                row_idx.push(r);
+                values.push(v);
+                col_ptr[c + 1] += 1;
+                last = Some((c, r));
+            }
+        }
+        for c in 0..n {
+            col_ptr[c + 1] += col_ptr[c];
+        }
+        Self { col_ptr, row_idx, values }
+    }
+
+    /// The diagonal.
+    fn diagonal(&self) -> Vec<f64> {
+        (0..self.col_ptr.len() - 1)
+            .map(|c| {
+                let (a, b) = (self.col_ptr[c], self.col_ptr[c + 1]);
+                self.row_idx[a..b].iter().zip(&self.values[a..b]).filter(|(r, _)| **r == c).map(|(_, v)| v).sum()
+            })
+            .collect()
     }
 
     /// `y = A x`, as `y_c = sum_r A_rc x_r` (column `c` is row `c`).
@@ -782,45 +891,209 @@ impl Basis {
         true
     }
 
-    /// `w_j = (K - sigma M)^-1 (M v_j)` for the columns `start..start + count`.
-    fn images(&mut self, factor: &Factor, start: usize, count: usize) -> Result<(), ModalError> {
+    /// `w_j = A_sigma^-1 (M v_j)` for the columns `start..start + count`.
+    fn images(&mut self, op: &dyn ShiftedSolve, start: usize, count: usize) -> Result<(), ModalError> {
         let mut rhs = self.mv.subcols(start, count).to_owned();
-        solve_in_place(factor, &mut rhs)?;
+        op.solve(&mut rhs)?;
         self.w.subcols_mut(start, count).copy_from(&rhs);
         Ok(())
     }
+
+    /// Fill column `j` of `v` with a random vector in the operator's range:
+    /// random entries, mapped by `A_sigma^-1 M` when the range is the joints'
+    /// motions (so that the basis stays in it); the solves spent.
+    fn random(&mut self, j: usize, rng: &mut Rng, m: &Symmetric, op: &dyn ShiftedSolve) -> Result<usize, ModalError> {
+        rng.fill(self.v.col_as_slice_mut(j));
+        if !op.constrained() {
+            return Ok(0);
+        }
+        let n = self.v.nrows();
+        let mut mv = Mat::<f64>::zeros(n, 1);
+        m.mul_vec(self.v.col_as_slice(j), mv.col_as_slice_mut(0));
+        op.solve(&mut mv)?;
+        self.v.col_mut(j).copy_from(mv.col(0));
+        Ok(1)
+    }
 }
 
-/// `rhs <- (K - sigma M)^-1 rhs` with the factorization of `K - sigma M`.
-fn solve_in_place(factor: &Factor, rhs: &mut Mat<f64>) -> Result<(), ModalError> {
-    Ok(factor.solve_columns(rhs.as_mut())?)
+/// The linear solve of the shift-invert iteration, `y <- A_sigma^-1 y`: with
+/// `A_sigma = K - sigma M` on a plate without joints ([`Shifted`]), and the
+/// constrained inverse (the `x` block of the inverse of the saddle-point
+/// matrix) with them ([`Saddle`]).
+trait ShiftedSolve {
+    /// Factorize for the shift `sigma` [rad^2/s^2].
+    fn factor(&mut self, sigma: f64) -> Result<(), ModalError>;
+    /// `rhs <- A_sigma^-1 rhs`, column by column, with the last factorization.
+    fn solve(&self, rhs: &mut Mat<f64>) -> Result<(), ModalError>;
+    /// `true` if the operator's range is a subspace (the motions the joints
+    /// allow), into which start vectors must be mapped.
+    fn constrained(&self) -> bool;
+}
+
+/// `K - sigma M` of one sparsity pattern, by the sparse symmetric solver.
+struct Shifted<'a> {
+    k: &'a SparseTangent,
+    m: &'a SparseTangent,
+    solver: SparseSolver,
+    factor: Option<Factor>,
+}
+
+impl ShiftedSolve for Shifted<'_> {
+    fn factor(&mut self, sigma: f64) -> Result<(), ModalError> {
+        let mut shifted = self.k.clone();
+        for (a, mv) in shifted.values.iter_mut().zip(&self.m.values) {
+            *a -= sigma * mv;
+        }
+        self.factor = Some(self.solver.factor(&shifted, true)?);
+        Ok(())
+    }
+
+    fn solve(&self, rhs: &mut Mat<f64>) -> Result<(), ModalError> {
+        Ok(self.factor.as_ref().expect("factorized before solving").solve_columns(rhs.as_mut())?)
+    }
+
+    fn constrained(&self) -> bool {
+        false
+    }
+}
+
+/// The saddle-point matrix of the constrained eigenproblem,
+///
+/// ```text
+/// [ K - sigma M   G^T ] [ x  ]   [ y ]
+/// [ G             0   ] [ nu ] = [ 0 ]
+/// ```
+///
+/// factorized by sparse LU ([`lu_of_entries`]): `x` is the constrained inverse
+/// applied to `y`, with `G x = 0`. The matrix is scaled first: the unknowns
+/// `x` by `D = |diag(K - sigma M)|^-1/2` (ANCF slopes and positions differ in
+/// scale by powers of the element size) and each constraint row of `G D` to
+/// unit length, so that the pivoting sees comparable entries; two steps of
+/// iterative refinement then bring the solve to round-off (measured on B1's
+/// plate, 20 x 20, hinged by a joint: without them the Krylov residuals stall
+/// near 2e-9).
+struct Saddle<'a> {
+    n: usize,
+    k: &'a [(usize, usize, f64)],
+    m: &'a [(usize, usize, f64)],
+    rows: &'a [Vec<(usize, f64)>],
+    /// The scaled matrix's entries, its factorization and the scaling of
+    /// the `x` block.
+    scaled: Vec<(usize, usize, f64)>,
+    factor: Option<Factor>,
+    d: Vec<f64>,
+}
+
+impl<'a> Saddle<'a> {
+    fn new(
+        n: usize,
+        k: &'a [(usize, usize, f64)],
+        m: &'a [(usize, usize, f64)],
+        rows: &'a [Vec<(usize, f64)>],
+    ) -> Self {
+        Self { n, k, m, rows, scaled: Vec::new(), factor: None, d: Vec::new() }
+    }
+
+    /// `out = A_scaled v`.
+    fn product(&self, v: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        for &(i, j, a) in &self.scaled {
+            out[i] += a * v[j];
+        }
+    }
+}
+
+/// Steps of iterative refinement of a [`Saddle`] solve.
+const REFINEMENTS: usize = 2;
+
+impl ShiftedSolve for Saddle<'_> {
+    fn factor(&mut self, sigma: f64) -> Result<(), ModalError> {
+        let n = self.n;
+        let mut entries: Vec<(usize, usize, f64)> = Vec::with_capacity(self.k.len() + self.m.len());
+        entries.extend(self.k.iter().copied());
+        entries.extend(self.m.iter().map(|&(i, j, v)| (i, j, -sigma * v)));
+        let mut diag = vec![0.0; n];
+        for &(i, j, v) in &entries {
+            if i == j {
+                diag[i] += v;
+            }
+        }
+        self.d = diag.iter().map(|a| if a.abs() > 0.0 { 1.0 / a.abs().sqrt() } else { 1.0 }).collect();
+        for e in &mut entries {
+            e.2 *= self.d[e.0] * self.d[e.1];
+        }
+        let rows: Vec<Vec<(usize, f64)>> = self
+            .rows
+            .iter()
+            .map(|row| {
+                let norm = row.iter().map(|&(i, g)| (g * self.d[i]).powi(2)).sum::<f64>().sqrt();
+                let s = if norm > 0.0 { 1.0 / norm } else { 1.0 };
+                row.iter().map(|&(i, g)| (i, s * g * self.d[i])).collect()
+            })
+            .collect();
+        Constraints::border_entries(n, &rows, 1.0, &mut entries);
+        self.factor = Some(lu_of_entries(n + rows.len(), &entries).map_err(|e| {
+            ModalError::Numerical(format!(
+                "shift-invert: the saddle-point matrix of K - sigma M and the joints: {e}; \
+                 if the shift is an eigenvalue, choose another"
+            ))
+        })?);
+        self.scaled = entries;
+        Ok(())
+    }
+
+    fn solve(&self, rhs: &mut Mat<f64>) -> Result<(), ModalError> {
+        let (n, size) = (self.n, self.n + self.rows.len());
+        let factor = self.factor.as_ref().expect("factorized before solving");
+        let mut b = vec![0.0; size];
+        let (mut x, mut r, mut ax) = (vec![0.0; size], vec![0.0; size], vec![0.0; size]);
+        for j in 0..rhs.ncols() {
+            b.fill(0.0);
+            for i in 0..n {
+                b[i] = self.d[i] * rhs[(i, j)];
+            }
+            x.copy_from_slice(&b);
+            factor.solve(&mut x)?;
+            for _ in 0..REFINEMENTS {
+                self.product(&x, &mut ax);
+                for ((ri, bi), ai) in r.iter_mut().zip(&b).zip(&ax) {
+                    *ri = bi - ai;
+                }
+                factor.solve(&mut r)?;
+                x.iter_mut().zip(&r).for_each(|(xi, ri)| *xi += ri);
+            }
+            for i in 0..n {
+                rhs[(i, j)] = self.d[i] * x[i];
+            }
+        }
+        Ok(())
+    }
+
+    fn constrained(&self) -> bool {
+        true
+    }
 }
 
 /// The shift-invert block Krylov iteration (module docs); the `modes`
 /// eigenpairs nearest `sigma` (re-placed once when it is the default), the
 /// shift used, the cycles and the solves spent.
+///
+/// `op` is the shifted solve, `m` the mass matrix (of `n` rows) and `dim` the
+/// dimension of the space the modes live in (`n`, or `n` less the
+/// constraints).
 fn shift_invert(
-    k: &SparseTangent,
-    m: &SparseTangent,
+    op: &mut dyn ShiftedSolve,
+    m: &Symmetric,
+    dim: usize,
     sigma: f64,
     opts: &ModalOptions,
 ) -> Result<ShiftInvertResult, ModalError> {
-    let n = k.n;
+    let n = m.col_ptr.len() - 1;
     let nev = opts.modes;
-    let b = block_size(nev, n);
-    let kmax = (BLOCKS * b).min(n);
-    let m_full = m;
-    let m = &Symmetric::new(m_full);
-    let mut solver = SparseSolver::new();
-    let mut factorize = |sigma: f64| {
-        let mut shifted = k.clone();
-        for (a, mv) in shifted.values.iter_mut().zip(&m_full.values) {
-            *a -= sigma * mv;
-        }
-        solver.factor(&shifted, true)
-    };
+    let b = block_size(nev, dim);
+    let kmax = (BLOCKS * b).min(dim);
     let mut sigma = sigma;
-    let mut factor = factorize(sigma)?;
+    op.factor(sigma)?;
     // The default shift may be re-placed once, closer to the wanted spectrum.
     let mut may_reshift = opts.shift.is_none();
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
@@ -830,7 +1103,7 @@ fn shift_invert(
     for j in 0..b {
         let mut tries = 0;
         loop {
-            rng.fill(basis.v.col_as_slice_mut(j));
+            solves += basis.random(j, &mut rng, m, op)?;
             if basis.orthonormalize(j, m) {
                 break;
             }
@@ -840,7 +1113,7 @@ fn shift_invert(
             }
         }
     }
-    basis.images(&factor, 0, b)?;
+    basis.images(op, 0, b)?;
     solves += b;
     let mut last_residual = f64::INFINITY;
     let mut last_converged = 0;
@@ -865,7 +1138,7 @@ fn shift_invert(
                     if tries > 10 {
                         break;
                     }
-                    rng.fill(basis.v.col_as_slice_mut(col));
+                    solves += basis.random(col, &mut rng, m, op)?;
                 }
                 if tries <= 10 {
                     added += 1;
@@ -874,7 +1147,7 @@ fn shift_invert(
             if added == 0 {
                 break;
             }
-            basis.images(&factor, filled, added)?;
+            basis.images(op, filled, added)?;
             solves += added;
             filled += added;
         }
@@ -920,7 +1193,7 @@ fn shift_invert(
                 "  modal cycle {cycle}: basis {filled}, {converged} of {nev} converged, largest residual {worst:.3e}"
             );
         }
-        if converged == nev || filled == n {
+        if converged == nev || filled == dim {
             let pairs = (0..nev).map(|j| (sigma + 1.0 / theta[j], x.col_as_slice(j).to_vec())).collect();
             return Ok(ShiftInvertResult { pairs, sigma, cycles: cycle, solves });
         }
@@ -953,11 +1226,11 @@ fn shift_invert(
             let farthest = theta[..nev].iter().map(|t| (sigma + 1.0 / t).abs()).fold(0.0f64, f64::max);
             if sigma.abs() < 1e-4 * farthest {
                 sigma = -1e-3 * farthest;
-                factor = factorize(sigma)?;
+                op.factor(sigma)?;
                 if opts.verbose {
                     eprintln!("  modal: shift moved to {sigma:.6e} (1e-3 of the farthest wanted eigenvalue)");
                 }
-                basis.images(&factor, 0, b)?;
+                basis.images(op, 0, b)?;
                 solves += b;
             }
         }
@@ -1028,6 +1301,100 @@ mod tests {
             let near = solve(&model, &u, 0.0, &opts).unwrap();
             for (a, b) in near.eigenvalues.iter().zip(&low.eigenvalues[3..7]) {
                 assert!((a / b - 1.0).abs() < 1e-9, "{method:?}: {a} {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_plate_on_a_sprung_hub_by_both_methods_with_the_joints_kept() {
+        // A 4 x 4 plate clamped at x0 to a hub on a revolute joint with a
+        // torsion spring, about the reference: dense on the joints' null space
+        // and shift-invert on the saddle-point matrix give the same pairs, and
+        // every shape moves as the joints allow. (Measured: the eigenvalues agree
+        // to 6e-10; shift-invert's match their Rayleigh quotients to 2e-12,
+        // the dense ones to 6e-10: its null-space basis mixes the scales of
+        // positions and slopes.)
+        let src = r#"[plate]
+size = [0.3, 0.2]
+thickness = 0.01
+elements = [4, 4]
+
+[material]
+youngs_modulus = 2.0e9
+poisson_ratio = 0.3
+density = 2700.0
+
+[[body]]
+name = "hub"
+mass = 2.0
+inertia = [0.01, 0.02, 0.03]
+position = [-0.05, 0.1, 0.0]
+
+[[joint]]
+name = "axle"
+kind = "revolute"
+a = { body = "hub" }
+at = [-0.05, 0.1, 0.0]
+axis = [0.0, 1.0, 0.0]
+stiffness = 50.0
+
+[[joint]]
+name = "root"
+kind = "clamp"
+a = { plate = "plate", edge = "x0" }
+b = { body = "hub" }
+
+[analysis]
+kind = "modal"
+modes = 8
+"#;
+        let model = Scenario::parse(src, "hub.toml").unwrap().build_model();
+        let n = model.n_system();
+        let (x, mu) = (vec![0.0; n], vec![0.0; model.constraint_equations().0.len()]);
+        let opts = |method| ModalOptions { modes: 8, method, ..Default::default() };
+        let d = solve_system(&model, &x, &mu, 0.0, &opts(Method::Dense)).unwrap();
+        let s = solve_system(&model, &x, &mu, 0.0, &opts(Method::ShiftInvert)).unwrap();
+        assert_eq!((d.method, s.method), (Method::Dense, Method::ShiftInvert));
+        println!(
+            "hub: dense {:?} Hz (residual {:.1e})\n     shift-invert {:?} Hz (residual {:.1e})",
+            d.frequencies_hz, d.max_residual, s.frequencies_hz, s.max_residual
+        );
+        assert!(d.max_residual < 1e-10 && s.max_residual < 1e-9, "{} {}", d.max_residual, s.max_residual);
+        // The hub turns on its spring (the lowest mode, well above zero).
+        assert!(d.frequencies_hz[0] > 0.1, "{}", d.frequencies_hz[0]);
+        for (a, b) in d.eigenvalues.iter().zip(&s.eigenvalues) {
+            assert!((a / b - 1.0).abs() < 1e-9, "{a} against {b}");
+        }
+        // G phi = 0 (relative to the shape's size), Phi^T M Phi = I, and the
+        // Rayleigh quotient phi^T K phi / phi^T M phi (K: the plate's and the
+        // spring's stiffness; no prestress about the reference) is the eigenvalue.
+        let (equations, _) = model.constraint_equations();
+        let z = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
+        let nf = model.n_free();
+        let mut m = model.mass_matrix().entries().collect::<Vec<_>>();
+        m.extend(model.multibody.mass_entries(nf));
+        let m = Symmetric::from_entries(n, &m);
+        let mut k: Vec<_> = stiffness_about(&model, &vec![0.0; model.n_coords()], 0.0).entries().collect();
+        k.extend(model.multibody.tangent_entries(nf, 0.0, 0.0, &z));
+        let k = Symmetric::from_entries(n, &k);
+        let (mut mphi, mut kphi) = (vec![0.0; n], vec![0.0; n]);
+        for (i, phi) in s.shapes.iter().enumerate() {
+            k.mul_vec(phi, &mut kphi);
+            let rq: f64 = phi.iter().zip(&kphi).map(|(a, b)| a * b).sum();
+            assert!((rq / s.eigenvalues[i] - 1.0).abs() < 1e-10, "mode {i}: {rq} against {}", s.eigenvalues[i]);
+            let size = phi.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let mut grad = Vec::new();
+            for e in &equations {
+                grad.clear();
+                e.gradient(&z, &mut grad);
+                let g: f64 = grad.iter().map(|&(k, gk)| gk * phi[k]).sum();
+                assert!(g.abs() < 1e-10 * size, "mode {i}: G phi = {g:e}");
+            }
+            m.mul_vec(phi, &mut mphi);
+            for (j, psi) in s.shapes.iter().enumerate() {
+                let p: f64 = psi.iter().zip(&mphi).map(|(a, b)| a * b).sum();
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((p - want).abs() < 1e-9, "phi_{j}^T M phi_{i} = {p}");
             }
         }
     }
