@@ -1,7 +1,9 @@
 //! Several plates in one scenario (MULTIBODY.md `[[plate]]`): plates that
 //! do not touch move as each would alone, an edge-to-edge hinge to a held
-//! plate is the hinged support, MB4's free flight of two hinged plates and
-//! a body, MB7's deployment, and the bad input several plates bring.
+//! plate is the hinged support, an edge-to-edge clamp splices a cantilever
+//! as one plate and keeps a fold in free flight, MB4's free flight of two
+//! hinged plates and a body, MB7's deployment, and the bad input several
+//! plates bring.
 
 mod common;
 
@@ -217,6 +219,130 @@ b = { plate = "frame", edge = "x1" }
     }
 }
 
+/// A cantilever 0.6 m x 0.1 m (h = 5 mm, continuum), clamped at x0: whole
+/// (12 x 2 elements), or as two plates 0.3 m long (6 x 2 each) joined by an
+/// edge-to-edge clamp at mid-length (the tip plate's x0 to the root plate's
+/// x1), with the `load` and the `analysis` and `[output]` tables.
+fn cantilever(spliced: bool, load: &str, analysis: &str) -> String {
+    let plates = if spliced {
+        r#"[[plate]]
+name = "root"
+size = [0.3, 0.1]
+thickness = 0.005
+elements = [6, 2]
+
+[[plate]]
+name = "tip"
+size = [0.3, 0.1]
+thickness = 0.005
+elements = [6, 2]
+origin = [0.3, 0.0, 0.0]
+
+[[support]]
+plate = "root"
+kind = "clamped"
+edge = "x0"
+
+[[joint]]
+name = "splice"
+kind = "clamp"
+a = { plate = "tip", edge = "x0" }
+b = { plate = "root", edge = "x1" }
+
+[[sensor]]
+name = "end"
+plate = "tip"
+point = [0.3, 0.05]
+"#
+    } else {
+        r#"[[plate]]
+name = "tip"
+size = [0.6, 0.1]
+thickness = 0.005
+elements = [12, 2]
+
+[[support]]
+kind = "clamped"
+edge = "x0"
+
+[[sensor]]
+name = "end"
+point = [0.6, 0.05]
+"#
+    };
+    format!(
+        r#"{plates}
+[material]
+youngs_modulus = 2.0e9
+poisson_ratio = 0.3
+density = 1000.0
+
+[model]
+formulation = "continuum"
+
+{load}
+
+{analysis}
+"#
+    )
+}
+
+#[test]
+fn an_edge_clamp_between_plates_carries_the_cantilever_as_one_plate() {
+    // The spliced cantilever against the whole one: statics under a tip line
+    // load (small, and large: the tip drops 0.38 m of 0.6), and dynamics
+    // under gravity with both integrators. The splice is not the same
+    // discretization (the stretch across the edge is free at the splice, and
+    // the clamp's second equation leaves out b's curvature along the edge),
+    // hence not equal to round-off.
+    let tip = |force: f64| {
+        format!(
+            "[[load]]\nplate = \"tip\"\nkind = \"edge-force\"\nedge = \"x1\"\nforce_per_length = [0.0, 0.0, {force}]"
+        )
+    };
+    let header = "t,end.x,end.y,end.z";
+    let statics =
+        |steps: usize| format!("[analysis]\nkind = \"static\"\nload_steps = {steps}\n\n[output]\ndir = \"OUT\"");
+    let dynamics = |integrator: &str, dt: &str| {
+        format!(
+            "[analysis]\nkind = \"dynamic\"\nintegrator = \"{integrator}\"\nt_end = 0.05\ndt = {dt}\n\n\
+             [output]\ndir = \"OUT\"\nevery = 0.005"
+        )
+    };
+    let gravity = "[[load]]\nkind = \"gravity\"\nacceleration = [0.0, 0.0, -9.81]".to_string();
+    for (name, load, analysis, tol) in [
+        ("small", tip(-10.0), statics(1), 1e-6),
+        ("large", tip(-200.0), statics(10), 1e-5),
+        ("verlet", gravity.clone(), dynamics("verlet", "4.0e-6"), 1e-5),
+        ("generalized-alpha", gravity.clone(), dynamics("generalized-alpha", "1.0e-3"), 1e-5),
+    ] {
+        let (d1, d2) = (out_dir(&format!("splice-{name}")), out_dir(&format!("whole-{name}")));
+        let summary = run_file(&cantilever(true, &load, &analysis), &d1);
+        run_file(&cantilever(false, &load, &analysis), &d2);
+        let (a, b) = if name == "small" || name == "large" {
+            let end = |s: &serde_json::Value| -> Vec<f64> {
+                let p = &s["sensors"]["end"]["position"];
+                vec![0.0, p[0].as_f64().expect("x"), p[1].as_f64().expect("y"), p[2].as_f64().expect("z")]
+            };
+            let whole: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(d2.join("summary.json")).expect("summary"))
+                    .expect("json");
+            (vec![end(&summary)], vec![end(&whole)])
+        } else {
+            (common::csv_rows(&d1.join("sensors.csv"), header), common::csv_rows(&d2.join("sensors.csv"), header))
+        };
+        assert_eq!(a.len(), b.len());
+        let worst = a.iter().zip(&b).flat_map(|(x, y)| (1..4).map(move |c| (x[c] - y[c]).abs())).fold(0.0, f64::max);
+        let drop = b.iter().map(|r| (r[3]).abs()).fold(0.0, f64::max);
+        println!(
+            "spliced cantilever ({name}): the end within {worst:.2e} m of the whole plate's (largest drop {drop:.4} m)"
+        );
+        assert!(drop > 0.005, "{name}: the cantilever bends: {drop}");
+        assert!(worst < tol * drop, "{name}: {worst:e} m against a drop of {drop} m");
+        assert!(summary["constraints"]["max_position_violation"].as_f64().expect("v") < 1e-9);
+    }
+}
+
 /// MB4, free flight: two plates joined by an edge hinge and a body clamped
 /// to one of them, no gravity, given a spin and a drift: momentum conserved
 /// (RATTLE exactly; generalized-alpha with rho_inf = 1 to its tolerances),
@@ -256,16 +382,61 @@ fn mb4_free_flight_of_two_hinged_plates_and_a_body() {
     }
 }
 
-/// The unit normal of plate `name` at its centre, from positions (the
-/// plane through four points about it).
-fn normal(sim: &lamina::run::Simulation, name: &str) -> [f64; 3] {
+/// The unit normal of plate `name` at the material point `(x, y)`, from
+/// positions (the plane through four points `d` [m] about it).
+fn normal(sim: &lamina::run::Simulation, name: &str, (x, y): (f64, f64), d: f64) -> [f64; 3] {
     let p = |x: f64, y: f64| sim.position(Some(name), x, y).expect("plate").expect("on it");
-    let (a, b, c, d) = (p(0.4, 0.5), p(0.6, 0.5), p(0.5, 0.4), p(0.5, 0.6));
+    let (a, b, c, d) = (p(x - d, y), p(x + d, y), p(x, y - d), p(x, y + d));
     let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
     let v = [d[0] - c[0], d[1] - c[1], d[2] - c[2]];
     let n = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
     let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
     [n[0] / l, n[1] / l, n[2] / l]
+}
+
+/// MB4 with the right plate folded up 90 deg and clamped, not hinged, to
+/// the left one (the clamp's cubic equations): free flight conserves
+/// momentum and energy, and the fold stays at 90 deg where a hinge lets it
+/// open.
+#[test]
+fn a_folded_pair_clamped_edge_to_edge_flies_free_and_keeps_its_fold() {
+    let src = lamina::scenario::builtin("mb4").expect("built in").replace(
+        "origin = [0.3, 0.0, 0.0]\n",
+        "origin = [0.3, 0.0, 0.0]\nx_axis = [0.0, 0.0, 1.0]\ny_axis = [0.0, 1.0, 0.0]\n",
+    );
+    let fixed = "integrator = \"verlet\"\ndt = 2.0e-5";
+    let mut folds = Vec::new();
+    for (kind, integrator, setting, lin_tol, ang_tol) in [
+        ("clamp", "verlet", fixed, 1e-12, 1e-12),
+        ("clamp", "generalized-alpha", "integrator = \"generalized-alpha\"\nrho_inf = 1.0\ndt = 1.0e-3", 1e-12, 1e-5),
+        ("hinge", "verlet", fixed, 1e-12, 1e-12),
+    ] {
+        let src = src
+            .replace(fixed, setting)
+            .replace("name = \"fold\"\nkind = \"hinge\"", &format!("name = \"fold\"\nkind = \"{kind}\""));
+        let s = Scenario::parse(&src, "fold.toml").unwrap_or_else(|e| panic!("{e}"));
+        let opts = lamina::run::RunOptions { in_memory: true, ..Default::default() };
+        let mut sim = lamina::run::Simulation::new(s, opts).unwrap_or_else(|e| panic!("{e}"));
+        sim.advance_to(0.5, &mut Silent).unwrap_or_else(|e| panic!("{e}"));
+        // At the fold: 2 mm from the common edge on either side.
+        let (left, right) = (normal(&sim, "left", (0.298, 0.1), 0.002), normal(&sim, "right", (0.002, 0.1), 0.002));
+        let fold = (0..3).map(|k| left[k] * right[k]).sum::<f64>().clamp(-1.0, 1.0).acos().to_degrees();
+        let summary = sim.summary();
+        let m = summary.momentum.as_ref().expect("momentum");
+        let drift = summary.energy.as_ref().expect("energy").max_abs_drift;
+        let c = summary.constraints.as_ref().expect("constraints");
+        println!(
+            "folded pair, {kind} ({integrator}): fold {fold:.4} deg at t = 0.5 s; momentum drifts {:.2e} and {:.2e}, \
+             energy {drift:.2e} J, position violation {:.2e} m",
+            m.max_linear_drift, m.max_angular_drift, c.max_position_violation
+        );
+        assert!(m.max_linear_drift < lin_tol && m.max_angular_drift < ang_tol, "{kind} ({integrator})");
+        assert!(drift < 1e-6 * 3.7e-2, "{kind} ({integrator}): energy drifts by {drift:e} J of 3.7e-2 J");
+        assert!(c.max_position_violation < 1e-12, "{}", c.max_position_violation);
+        folds.push(fold);
+    }
+    assert!((folds[0] - 90.0).abs() < 0.5 && (folds[1] - 90.0).abs() < 0.5, "the clamp keeps the fold: {folds:?}");
+    assert!((folds[2] - 90.0).abs() > 5.0, "a hinge lets it open: {folds:?}");
 }
 
 /// MB7 (`examples/mb7.toml`): three panels folded at -170 and +170 deg,
@@ -294,7 +465,7 @@ fn mb7_three_panels_deploy_and_settle_flat() {
     assert!((first[h23].to_degrees() - 170.0).abs() < 1e-6, "{}", first[h23].to_degrees());
     assert!(last[h12].to_degrees().abs() < 1.0 && last[h23].to_degrees().abs() < 1.0, "{last:?}");
     // The normals agree within 1 deg.
-    let n: Vec<[f64; 3]> = ["panel1", "panel2", "panel3"].iter().map(|p| normal(&sim, p)).collect();
+    let n: Vec<[f64; 3]> = ["panel1", "panel2", "panel3"].iter().map(|p| normal(&sim, p, (0.5, 0.5), 0.1)).collect();
     for (i, j) in [(0, 1), (1, 2), (0, 2)] {
         let c: f64 = (0..3).map(|k| n[i][k] * n[j][k]).sum();
         let deg = c.clamp(-1.0, 1.0).acos().to_degrees();
@@ -340,11 +511,11 @@ fn bad_plates_are_named_with_their_line() {
             "joint[0]",
             "do not meet",
         ),
-        // A clamp between two plates, an unknown plate, a plate not named.
+        // A clamp of a plate's edge to its own, an unknown plate, a plate not named.
         (
-            two(a, b, &hinge("a = { plate = \"b\", edge = \"x0\" }\nb = { plate = \"a\", edge = \"x1\" }").replace("\"hinge\"", "\"clamp\"")),
+            two(a, b, &hinge("a = { plate = \"b\", edge = \"x0\" }\nb = { plate = \"b\", edge = \"x1\" }").replace("\"hinge\"", "\"clamp\"")),
             "joint[0]",
-            "joined edge to edge by a hinge",
+            "joins two different plates",
         ),
         (
             two(a, b, &hinge("a = { plate = \"c\", edge = \"x0\" }")),

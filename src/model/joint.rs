@@ -11,7 +11,9 @@
 //! equation is then a difference of two such vectors (coincident points,
 //! equal slopes: linear in `z`) or a dot product of two (perpendicular
 //! directions: bilinear). Every equation is at most quadratic, so its
-//! Jacobian is exact and its Hessian constant ([`Equation`]).
+//! Jacobian is exact and its Hessian constant ([`Equation`]), except a clamp
+//! between two plates: there b's copy of the plate normal is a cross product
+//! of b's slopes, and the equations are cubic (their Hessians linear in `z`).
 //!
 //! The kinds (MULTIBODY.md, "Meaning"):
 //! - **spherical** (3): the point of side a and the point of side b coincide;
@@ -27,7 +29,10 @@
 //! - **hinge** (6 per edge node): the node's `R` and its slope along the
 //!   edge follow side b (the hinged support, carried by b);
 //! - **clamp** (8 per edge node): hinge, and the slope across the edge and
-//!   the twist stay perpendicular to b's copy of the plate normal at t = 0.
+//!   the twist stay perpendicular to b's copy of the plate normal at t = 0:
+//!   a body's or the ground's fixed vector, or on a plate edge
+//!   `alpha t_b + beta u_b + gamma t_b x u_b` in b's slopes along and across
+//!   its edge, with the coefficients that give a's normal at t = 0.
 
 use crate::math::{cross, dot, sub, Vec3};
 use crate::mesh::Edge;
@@ -63,13 +68,17 @@ impl Affine {
 /// A vector whose components are affine in `z`.
 pub type AffineVec = [Affine; 3];
 
-/// One constraint equation `g(z) = constant + sum c_i z_i + sum h_ij z_i z_j`.
+/// One constraint equation
+/// `g(z) = constant + sum c_i z_i + sum h_ij z_i z_j + sum t_ijk z_i z_j z_k`
+/// (the cubic terms only in a clamp between two plates).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Equation {
     /// `(i, c_i)`.
     pub linear: Vec<(usize, f64)>,
     /// `(i, j, h_ij)`.
     pub bilinear: Vec<(usize, usize, f64)>,
+    /// `(i, j, k, t_ijk)`.
+    pub trilinear: Vec<(usize, usize, usize, f64)>,
     /// The constant.
     pub constant: f64,
     /// `true` if `g` is a length [m] (points that coincide), `false` if
@@ -83,6 +92,7 @@ impl Equation {
         self.constant
             + self.linear.iter().map(|&(i, c)| c * z[i]).sum::<f64>()
             + self.bilinear.iter().map(|&(i, j, h)| h * z[i] * z[j]).sum::<f64>()
+            + self.trilinear.iter().map(|&(i, j, k, t)| t * z[i] * z[j] * z[k]).sum::<f64>()
     }
 
     /// Append `dg/dz` at `z` to `out` as `(i, value)` pairs (an index may
@@ -93,27 +103,50 @@ impl Equation {
             out.push((i, h * z[j]));
             out.push((j, h * z[i]));
         }
+        for &(i, j, k, t) in &self.trilinear {
+            out.push((i, t * z[j] * z[k]));
+            out.push((j, t * z[i] * z[k]));
+            out.push((k, t * z[i] * z[j]));
+        }
     }
 
     /// Append `scale g''(z)` to `out` as `(row, column, value)` entries,
-    /// both triangles (repeated positions are to be summed).
-    pub fn hessian_entries(&self, _z: &[f64], scale: f64, out: &mut Vec<(usize, usize, f64)>) {
+    /// both triangles (repeated positions are to be summed). Constant but
+    /// for the cubic terms.
+    pub fn hessian_entries(&self, z: &[f64], scale: f64, out: &mut Vec<(usize, usize, f64)>) {
         for &(i, j, h) in &self.bilinear {
             out.push((i, j, scale * h));
             out.push((j, i, scale * h));
         }
+        for &(i, j, k, t) in &self.trilinear {
+            for (a, b, c) in [(i, j, k), (i, k, j), (j, k, i)] {
+                out.push((a, b, scale * t * z[c]));
+                out.push((b, a, scale * t * z[c]));
+            }
+        }
+    }
+
+    /// `v^T g''(z) v`: with the gradient's rate `G z''`, the second time
+    /// derivative of `g` along a motion with velocity `v`.
+    pub fn curvature(&self, z: &[f64], v: &[f64]) -> f64 {
+        self.bilinear.iter().map(|&(i, j, h)| 2.0 * h * v[i] * v[j]).sum::<f64>()
+            + self
+                .trilinear
+                .iter()
+                .map(|&(i, j, k, t)| 2.0 * t * (v[i] * v[j] * z[k] + v[i] * z[j] * v[k] + z[i] * v[j] * v[k]))
+                .sum::<f64>()
     }
 
     /// `true` if the gradient does not depend on `z`.
     pub fn is_linear(&self) -> bool {
-        self.bilinear.is_empty()
+        self.bilinear.is_empty() && self.trilinear.is_empty()
     }
 
     /// `u - v` component `c`.
     fn difference(u: &Affine, v: &Affine) -> Self {
         let mut a = u.clone();
         a.add_scaled(-1.0, v);
-        Self { linear: a.terms, bilinear: Vec::new(), constant: a.constant, length: false }
+        Self { linear: a.terms, constant: a.constant, ..Self::default() }
     }
 
     /// `a e + b f`.
@@ -122,6 +155,7 @@ impl Equation {
         for (s, x) in [(a, e), (b, f)] {
             out.linear.extend(x.linear.iter().map(|&(i, c)| (i, s * c)));
             out.bilinear.extend(x.bilinear.iter().map(|&(i, j, h)| (i, j, s * h)));
+            out.trilinear.extend(x.trilinear.iter().map(|&(i, j, k, t)| (i, j, k, s * t)));
         }
         out
     }
@@ -138,6 +172,33 @@ impl Equation {
                 for &(j, cj) in &b.terms {
                     e.bilinear.push((i, j, ci * cj));
                 }
+            }
+        }
+        e
+    }
+
+    /// `u . (v x w)`: every product of three affine components expanded
+    /// (constant, linear, bilinear and trilinear terms).
+    fn triple(u: &AffineVec, v: &AffineVec, w: &AffineVec) -> Self {
+        let mut e = Self::default();
+        for (a, b, c, sign) in
+            [(0, 1, 2, 1.0), (1, 2, 0, 1.0), (2, 0, 1, 1.0), (0, 2, 1, -1.0), (1, 0, 2, -1.0), (2, 1, 0, -1.0)]
+        {
+            let (x, y, z) = (&u[a], &v[b], &w[c]);
+            let (x0, y0, z0) = (x.constant, y.constant, z.constant);
+            e.constant += sign * x0 * y0 * z0;
+            e.linear.extend(x.terms.iter().map(|&(i, ci)| (i, sign * ci * y0 * z0)));
+            e.linear.extend(y.terms.iter().map(|&(j, cj)| (j, sign * x0 * cj * z0)));
+            e.linear.extend(z.terms.iter().map(|&(k, ck)| (k, sign * x0 * y0 * ck)));
+            for &(i, ci) in &x.terms {
+                e.bilinear.extend(y.terms.iter().map(|&(j, cj)| (i, j, sign * ci * cj * z0)));
+                e.bilinear.extend(z.terms.iter().map(|&(k, ck)| (i, k, sign * ci * y0 * ck)));
+                for &(j, cj) in &y.terms {
+                    e.trilinear.extend(z.terms.iter().map(|&(k, ck)| (i, j, k, sign * ci * cj * ck)));
+                }
+            }
+            for &(j, cj) in &y.terms {
+                e.bilinear.extend(z.terms.iter().map(|&(k, ck)| (j, k, sign * x0 * cj * ck)));
             }
         }
         e
@@ -511,7 +572,7 @@ fn scaled(s: f64, v: &AffineVec) -> AffineVec {
     })
 }
 
-/// For an edge-to-edge hinge: plate `b`'s edge node at each node of plate
+/// For an edge-to-edge hinge or clamp: plate `b`'s edge node at each node of plate
 /// `a`'s edge, matched by position at `z0`, and the sign of b's slope along
 /// its edge against a's (`-1` where the edges run opposite ways). The edges
 /// must have the same length and node count and meet node for node.
@@ -522,7 +583,7 @@ fn edge_partners(
     (pb, eb): (usize, Edge),
 ) -> Result<(Vec<usize>, f64), JointError> {
     if pa == pb {
-        return Err("an edge-to-edge hinge joins two different plates".into());
+        return Err("an edge-to-edge joint joins two different plates".into());
     }
     let (ma, mb) = (&layout.plates[pa].mesh, &layout.plates[pb].mesh);
     let length = |m: &crate::mesh::Mesh, e: Edge| if e.runs_along_y() { m.ly } else { m.lx };
@@ -551,6 +612,46 @@ fn edge_partners(
             same.min(reversed)
         ))
     }
+}
+
+/// The two clamp equations at one node of an edge-to-edge clamp, beyond the
+/// hinge's: side a's slope across the edge `u` and twist `w`; side b's slope
+/// along the edge `t_b` (the hinge makes it a's), across it `u_b`, and its
+/// twist `w_b` (both derivatives along a's edge); `n0` a's normal at t = 0.
+///
+/// b's copy of `n0` is `n_b = alpha t_b + beta u_b + gamma t_b x u_b`, the
+/// coefficients solved at t = 0 (`n_b = n0` there). The first equation is
+/// the body clamp's `u . n_b = 0`: a does not turn about the edge relative
+/// to b at the node. The second keeps that along the edge: its derivative
+/// along the edge, `w . n_b + u . n_b' = 0`, with
+/// `n_b' ~ beta w_b + gamma t_b x w_b` (the terms in b's curvature along
+/// the edge, which multiply `alpha` or `u . (u_b x ...)` and vanish with the
+/// plates' in-plane shear at the edge, are left out: the second derivative
+/// along an edge is not a nodal coordinate). Against a body the second
+/// equation is `w . n_b = 0` (a rigid copy does not twist); between plates
+/// the literal `w . n_b = 0` would hold a's twist at zero while b's is free,
+/// leaving the turn free between the nodes: measured on a cantilever spliced
+/// at mid-length, that made it 1.0, 1.6 and 1.9 % softer than the whole plate
+/// on 6, 12 and 24 elements per half, growing with refinement. Both
+/// equations are cubic ([`Equation::triple`]).
+fn plate_clamp(
+    n0: &Vec3,
+    z0: &[f64],
+    (u, w): (&AffineVec, &AffineVec),
+    (tb, ub, wb): (&AffineVec, &AffineVec, &AffineVec),
+) -> [Equation; 2] {
+    let (t0, u0) = (value(tb, z0), value(ub, z0));
+    let w0 = cross(&t0, &u0);
+    let det = dot(&t0, &cross(&u0, &w0));
+    let (alpha, beta, gamma) =
+        (dot(n0, &cross(&u0, &w0)) / det, dot(&t0, &cross(n0, &w0)) / det, dot(&t0, &cross(&u0, n0)) / det);
+    // v . n_b
+    let along_normal = |v: &AffineVec| {
+        let plane = Equation::combine(alpha, &Equation::dot(v, tb), beta, &Equation::dot(v, ub));
+        Equation::combine(1.0, &plane, gamma, &Equation::triple(v, tb, ub))
+    };
+    let turn_rate = Equation::combine(beta, &Equation::dot(u, wb), gamma, &Equation::triple(u, tb, wb));
+    [along_normal(u), Equation::combine(1.0, &along_normal(w), 1.0, &turn_rate)]
 }
 
 impl Joint {
@@ -745,17 +846,12 @@ impl Joint {
                     Side::PlateEdge(pb, eb) => Some((pb, eb, edge_partners(layout, &z0, (pa, edge), (pb, eb))?)),
                     Side::PlatePoint(..) => {
                         return Err(format!(
-                            "side b of a {} joint must be a body, the ground or (hinge) another plate's edge",
+                            "side b of a {} joint must be a body, the ground or another plate's edge",
                             spec.kind.name()
                         ))
                     }
                     _ => None,
                 };
-                if partner.is_some() && spec.kind == JointKind::Clamp {
-                    return Err("a clamp holds a plate edge to a body or the ground; two plates are joined edge to \
-                                edge by a hinge"
-                        .into());
-                }
                 for (k, &node) in nodes.iter().enumerate() {
                     let r = layout.node_vector(pa, node, 0);
                     let t = layout.node_vector(pa, node, along);
@@ -778,12 +874,22 @@ impl Joint {
                         equations.push(Equation::difference(&t[c], &tb[c]));
                     }
                     if spec.kind == JointKind::Clamp {
-                        let nb = match spec.b {
-                            Side::Body(b) => layout.body_vector(b, &in_body(&bodies[b], &n0)),
-                            _ => fixed_vector(&n0),
-                        };
-                        equations.push(Equation::dot(&layout.node_vector(pa, node, across), &nb));
-                        equations.push(Equation::dot(&layout.node_vector(pa, node, 3), &nb));
+                        let (u, w) = (layout.node_vector(pa, node, across), layout.node_vector(pa, node, 3));
+                        match (spec.b, &partner) {
+                            (_, Some((pb, eb, (matched, sign)))) => {
+                                let ub = layout.node_vector(*pb, matched[k], edge_slots(*eb).1);
+                                let wb = scaled(*sign, &layout.node_vector(*pb, matched[k], 3));
+                                equations.extend(plate_clamp(&n0, &z0, (&u, &w), (&tb, &ub, &wb)));
+                            }
+                            (Side::Body(b), _) => {
+                                let nb = layout.body_vector(b, &in_body(&bodies[b], &n0));
+                                equations.extend([Equation::dot(&u, &nb), Equation::dot(&w, &nb)]);
+                            }
+                            _ => {
+                                let nb = fixed_vector(&n0);
+                                equations.extend([Equation::dot(&u, &nb), Equation::dot(&w, &nb)]);
+                            }
+                        }
                     }
                 }
                 if spec.kind == JointKind::Hinge {
@@ -826,8 +932,7 @@ impl Joint {
             }
         }
         // Drop equations that hold trivially (both sides held by supports).
-        equations
-            .retain(|e| !(e.linear.iter().all(|t| t.1 == 0.0) && e.bilinear.is_empty()) || e.constant.abs() > 1e-12);
+        equations.retain(|e| !(e.linear.iter().all(|t| t.1 == 0.0) && e.is_linear()) || e.constant.abs() > 1e-12);
         let mut joint = Self { a_blocks: blocks(spec.a), spec, equations, reaction_point, drive, angle_vectors };
         // A spring's unstressed angle defaults to the angle at t = 0.
         let start = joint.angle(&z0, &vec![0.0; z0.len()]).map_or(0.0, |a| a.0);
@@ -1266,6 +1371,95 @@ mod tests {
             for e in &j.equations {
                 finite_difference_check(e, &z);
             }
+        }
+    }
+
+    /// `z` with plate `p`'s nodes turned by `q` about the point `o`
+    /// (positions `o + q (r - o)`, slopes and twist `q r'`).
+    fn turned(layout: &Layout, z: &[f64], p: usize, q: &[[f64; 3]; 3], o: &Vec3) -> Vec<f64> {
+        let mut out = z.to_vec();
+        for node in 0..layout.plates[p].mesh.n_nodes() {
+            for slot in 0..4 {
+                let base = layout.plates[p].coords.start + 12 * node + 3 * slot;
+                let idx: [usize; 3] = std::array::from_fn(|c| layout.dofs.full_to_free[base + c].expect("free"));
+                let v: Vec3 = std::array::from_fn(|c| z[idx[c]]);
+                let w = if slot == 0 {
+                    crate::math::add(o, &crate::math::mat_vec(q, &sub(&v, o)))
+                } else {
+                    crate::math::mat_vec(q, &v)
+                };
+                for c in 0..3 {
+                    out[idx[c]] = w[c];
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn an_edge_to_edge_clamp_freezes_the_fold_and_its_cubic_equations_are_exact() {
+        use crate::mesh::Edge;
+        let model = folded(60.0);
+        let layout = model.layout();
+        let spec = JointSpec {
+            name: "fold".into(),
+            kind: JointKind::Clamp,
+            a: Side::PlateEdge(1, Edge::X0),
+            b: Side::PlateEdge(0, Edge::X1),
+            at: None,
+            axis: None,
+            spring: None,
+            drive: None,
+        };
+        let j = Joint::new(spec, &layout, &[]).expect("joint");
+        let z0 = reference(&layout, &[]);
+        // 8 per node of the edge, all holding at t = 0; two per node cubic.
+        assert_eq!(j.equations.len(), 8 * 4);
+        assert_eq!(j.equations.iter().filter(|e| !e.trilinear.is_empty()).count(), 2 * 4);
+        assert!(j.equations.iter().all(|e| e.value(&z0).abs() < 1e-14));
+        // Both plates turned together: every equation still holds. Plate a
+        // turned about the common edge (the line x = 0.4, z = 0 along Y):
+        // the hinge's equations hold, the clamp's across the edge do not.
+        let q = rotation(&normalized(&[0.2, -0.5, 0.8]).expect("axis"), 0.7);
+        let both = turned(&layout, &turned(&layout, &z0, 0, &q, &[0.1, 0.2, 0.3]), 1, &q, &[0.1, 0.2, 0.3]);
+        let worst = j.equations.iter().map(|e| e.value(&both).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-14, "a rigid turn of both plates breaks the clamp by {worst:e}");
+        let fold = turned(&layout, &z0, 1, &rotation(&[0.0, 1.0, 0.0], 0.1), &[0.4, 0.0, 0.0]);
+        let (held, broken): (Vec<_>, Vec<_>) = j.equations.iter().partition(|e| e.trilinear.is_empty());
+        assert!(held.iter().all(|e| e.value(&fold).abs() < 1e-14));
+        let across = broken.iter().map(|e| e.value(&fold).abs()).fold(0.0, f64::max);
+        assert!(across > 0.05, "the turn about the edge leaves the clamp at {across:e}");
+        // Gradients, Hessians and curvatures against central differences at
+        // a perturbed state.
+        let z: Vec<f64> = z0.iter().enumerate().map(|(i, v)| v + 1e-2 * ((i as f64) * 0.37).sin()).collect();
+        let v: Vec<f64> = (0..z.len()).map(|i| ((i as f64) * 0.73).cos()).collect();
+        for e in &broken {
+            finite_difference_check(e, &z);
+            let mut hess = Vec::new();
+            e.hessian_entries(&z, 1.0, &mut hess);
+            let mut hv = vec![0.0; z.len()];
+            for (r, c, h) in hess {
+                hv[r] += h * v[c];
+            }
+            let h = 1e-6;
+            let grad_at = |s: f64| {
+                let zs: Vec<f64> = z.iter().zip(&v).map(|(a, b)| a + s * b).collect();
+                let mut g = Vec::new();
+                e.gradient(&zs, &mut g);
+                let mut d = vec![0.0; z.len()];
+                for (i, gi) in g {
+                    d[i] += gi;
+                }
+                d
+            };
+            let (gp, gm) = (grad_at(h), grad_at(-h));
+            for i in 0..z.len() {
+                let fd = (gp[i] - gm[i]) / (2.0 * h);
+                assert!((fd - hv[i]).abs() < 1e-7, "Hessian row {i}: {fd} against {}", hv[i]);
+            }
+            let g2 = |s: f64| e.value(&z.iter().zip(&v).map(|(a, b)| a + s * b).collect::<Vec<_>>());
+            let fd = (g2(1e-4) - 2.0 * g2(0.0) + g2(-1e-4)) / 1e-8;
+            assert!((fd - e.curvature(&z, &v)).abs() < 1e-5, "curvature {fd} against {}", e.curvature(&z, &v));
         }
     }
 

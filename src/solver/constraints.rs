@@ -435,8 +435,8 @@ impl Constraints {
     }
 
     /// The multipliers at `(x, v)` with unconstrained accelerations `a`
-    /// (`M^-1 f`): `G M^-1 G^T lambda = G a + gamma`, `gamma = z'^T H z'`
-    /// (the equations' constant Hessians), so that `G z'' + gamma = 0`.
+    /// (`M^-1 f`): `G M^-1 G^T lambda = G a + gamma`, `gamma = z'^T g''(z) z'`
+    /// ([`Equation::curvature`]), so that `G z'' + gamma = 0`.
     pub fn acceleration_multipliers(
         &mut self,
         x: &[f64],
@@ -451,9 +451,7 @@ impl Constraints {
         self.update_columns(solve)?;
         self.ensure_lu();
         let ga = self.mul_g(a);
-        let mut rhs: Vec<f64> = (0..ga.len())
-            .map(|k| ga[k] + self.equations[k].bilinear.iter().map(|&(i, j, h)| 2.0 * h * v[i] * v[j]).sum::<f64>())
-            .collect();
+        let mut rhs: Vec<f64> = (0..ga.len()).map(|k| ga[k] + self.equations[k].curvature(&self.z, v)).collect();
         for (k, _, extra) in self.drive_rates(v) {
             rhs[k] += extra;
         }
@@ -462,9 +460,9 @@ impl Constraints {
         Ok(())
     }
 
-    /// Append `scale lambda . g''` (the equations' constant Hessians,
-    /// weighted by their multipliers `lambda`) to `out` as `(row, column,
-    /// value)` entries, both triangles.
+    /// Append `scale lambda . g''` (the equations' Hessians at the `z` of the
+    /// last [`Constraints::linearize`], weighted by their multipliers
+    /// `lambda`) to `out` as `(row, column, value)` entries, both triangles.
     pub fn hessian_entries(&self, lambda: &[f64], scale: f64, out: &mut Vec<(usize, usize, f64)>) {
         for (e, l) in self.equations.iter().zip(lambda) {
             e.hessian_entries(&self.z, scale * l, out);
