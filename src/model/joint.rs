@@ -68,22 +68,29 @@ impl Affine {
 /// A vector whose components are affine in `z`.
 pub type AffineVec = [Affine; 3];
 
-/// One constraint equation
-/// `g(z) = constant + sum c_i z_i + sum h_ij z_i z_j + sum t_ijk z_i z_j z_k`
-/// (the cubic terms only in a clamp between two plates).
+/// One constraint equation, a polynomial in `z`:
+/// `g(z) = constant + sum c_i z_i + sum h_ij z_i z_j + sum t_m prod_{k in m} z_k`,
+/// the last over monomials `m` of degree 3 or 4 (a clamp between plates, and
+/// the normal of a plate point, a product of its slopes, dotted with
+/// another direction).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Equation {
     /// `(i, c_i)`.
     pub linear: Vec<(usize, f64)>,
     /// `(i, j, h_ij)`.
     pub bilinear: Vec<(usize, usize, f64)>,
-    /// `(i, j, k, t_ijk)`.
-    pub trilinear: Vec<(usize, usize, usize, f64)>,
+    /// `(indices, t)`: the monomials of degree 3 and more.
+    pub higher: Vec<(Vec<usize>, f64)>,
     /// The constant.
     pub constant: f64,
     /// `true` if `g` is a length [m] (points that coincide), `false` if
     /// dimensionless (directions).
     pub length: bool,
+}
+
+/// `prod_k z[idx[k]]` over `k` not in `skip`.
+fn product_but(idx: &[usize], z: &[f64], skip: &[usize]) -> f64 {
+    idx.iter().enumerate().filter(|(k, _)| !skip.contains(k)).map(|(_, &i)| z[i]).product()
 }
 
 impl Equation {
@@ -92,7 +99,7 @@ impl Equation {
         self.constant
             + self.linear.iter().map(|&(i, c)| c * z[i]).sum::<f64>()
             + self.bilinear.iter().map(|&(i, j, h)| h * z[i] * z[j]).sum::<f64>()
-            + self.trilinear.iter().map(|&(i, j, k, t)| t * z[i] * z[j] * z[k]).sum::<f64>()
+            + self.higher.iter().map(|(idx, t)| t * product_but(idx, z, &[])).sum::<f64>()
     }
 
     /// Append `dg/dz` at `z` to `out` as `(i, value)` pairs (an index may
@@ -103,25 +110,24 @@ impl Equation {
             out.push((i, h * z[j]));
             out.push((j, h * z[i]));
         }
-        for &(i, j, k, t) in &self.trilinear {
-            out.push((i, t * z[j] * z[k]));
-            out.push((j, t * z[i] * z[k]));
-            out.push((k, t * z[i] * z[j]));
+        for (idx, t) in &self.higher {
+            out.extend(idx.iter().enumerate().map(|(m, &i)| (i, t * product_but(idx, z, &[m]))));
         }
     }
 
     /// Append `scale g''(z)` to `out` as `(row, column, value)` entries,
     /// both triangles (repeated positions are to be summed). Constant but
-    /// for the cubic terms.
+    /// for the monomials of degree 3 and more.
     pub fn hessian_entries(&self, z: &[f64], scale: f64, out: &mut Vec<(usize, usize, f64)>) {
         for &(i, j, h) in &self.bilinear {
             out.push((i, j, scale * h));
             out.push((j, i, scale * h));
         }
-        for &(i, j, k, t) in &self.trilinear {
-            for (a, b, c) in [(i, j, k), (i, k, j), (j, k, i)] {
-                out.push((a, b, scale * t * z[c]));
-                out.push((b, a, scale * t * z[c]));
+        for (idx, t) in &self.higher {
+            for m in 0..idx.len() {
+                for l in (0..idx.len()).filter(|&l| l != m) {
+                    out.push((idx[m], idx[l], scale * t * product_but(idx, z, &[m, l])));
+                }
             }
         }
     }
@@ -129,17 +135,26 @@ impl Equation {
     /// `v^T g''(z) v`: with the gradient's rate `G z''`, the second time
     /// derivative of `g` along a motion with velocity `v`.
     pub fn curvature(&self, z: &[f64], v: &[f64]) -> f64 {
-        self.bilinear.iter().map(|&(i, j, h)| 2.0 * h * v[i] * v[j]).sum::<f64>()
-            + self
-                .trilinear
-                .iter()
-                .map(|&(i, j, k, t)| 2.0 * t * (v[i] * v[j] * z[k] + v[i] * z[j] * v[k] + z[i] * v[j] * v[k]))
-                .sum::<f64>()
+        let mut sum = self.bilinear.iter().map(|&(i, j, h)| 2.0 * h * v[i] * v[j]).sum::<f64>();
+        for (idx, t) in &self.higher {
+            for m in 0..idx.len() {
+                for l in (0..idx.len()).filter(|&l| l != m) {
+                    sum += t * v[idx[m]] * v[idx[l]] * product_but(idx, z, &[m, l]);
+                }
+            }
+        }
+        sum
     }
 
     /// `true` if the gradient does not depend on `z`.
     pub fn is_linear(&self) -> bool {
-        self.bilinear.is_empty() && self.trilinear.is_empty()
+        self.bilinear.is_empty() && self.higher.is_empty()
+    }
+
+    /// The highest degree of its terms.
+    pub fn degree(&self) -> usize {
+        let low = if !self.bilinear.is_empty() { 2 } else { usize::from(!self.linear.is_empty()) };
+        self.higher.iter().map(|(idx, _)| idx.len()).fold(low, usize::max)
     }
 
     /// `u - v` component `c`.
@@ -149,13 +164,48 @@ impl Equation {
         Self { linear: a.terms, constant: a.constant, ..Self::default() }
     }
 
+    /// The affine form `a` as a polynomial.
+    fn of(a: &Affine) -> Self {
+        Self { linear: a.terms.clone(), constant: a.constant, ..Self::default() }
+    }
+
     /// `a e + b f`.
     pub fn combine(a: f64, e: &Equation, b: f64, f: &Equation) -> Self {
         let mut out = Self { constant: a * e.constant + b * f.constant, ..Self::default() };
         for (s, x) in [(a, e), (b, f)] {
             out.linear.extend(x.linear.iter().map(|&(i, c)| (i, s * c)));
             out.bilinear.extend(x.bilinear.iter().map(|&(i, j, h)| (i, j, s * h)));
-            out.trilinear.extend(x.trilinear.iter().map(|&(i, j, k, t)| (i, j, k, s * t)));
+            out.higher.extend(x.higher.iter().map(|(idx, t)| (idx.clone(), s * t)));
+        }
+        out
+    }
+
+    /// Its terms as `(indices, coefficient)`, the constant's indices empty.
+    fn terms(&self) -> impl Iterator<Item = (Vec<usize>, f64)> + '_ {
+        std::iter::once((Vec::new(), self.constant))
+            .chain(self.linear.iter().map(|&(i, c)| (vec![i], c)))
+            .chain(self.bilinear.iter().map(|&(i, j, h)| (vec![i, j], h)))
+            .chain(self.higher.iter().cloned())
+    }
+
+    /// Add the monomial `coef prod_k z[idx[k]]`.
+    fn add_monomial(&mut self, idx: Vec<usize>, coef: f64) {
+        match idx.len() {
+            0 => self.constant += coef,
+            1 => self.linear.push((idx[0], coef)),
+            2 => self.bilinear.push((idx[0], idx[1], coef)),
+            _ => self.higher.push((idx, coef)),
+        }
+    }
+
+    /// `e f`, expanded.
+    fn product(e: &Equation, f: &Equation) -> Self {
+        let mut out = Self::default();
+        let g: Vec<(Vec<usize>, f64)> = f.terms().filter(|t| t.1 != 0.0).collect();
+        for (a, ca) in e.terms().filter(|t| t.1 != 0.0) {
+            for (b, cb) in &g {
+                out.add_monomial(a.iter().chain(b).copied().collect(), ca * cb);
+            }
         }
         out
     }
@@ -176,33 +226,51 @@ impl Equation {
         }
         e
     }
+}
 
-    /// `u . (v x w)`: every product of three affine components expanded
-    /// (constant, linear, bilinear and trilinear terms).
-    fn triple(u: &AffineVec, v: &AffineVec, w: &AffineVec) -> Self {
-        let mut e = Self::default();
-        for (a, b, c, sign) in
-            [(0, 1, 2, 1.0), (1, 2, 0, 1.0), (2, 0, 1, 1.0), (0, 2, 1, -1.0), (1, 0, 2, -1.0), (2, 1, 0, -1.0)]
-        {
-            let (x, y, z) = (&u[a], &v[b], &w[c]);
-            let (x0, y0, z0) = (x.constant, y.constant, z.constant);
-            e.constant += sign * x0 * y0 * z0;
-            e.linear.extend(x.terms.iter().map(|&(i, ci)| (i, sign * ci * y0 * z0)));
-            e.linear.extend(y.terms.iter().map(|&(j, cj)| (j, sign * x0 * cj * z0)));
-            e.linear.extend(z.terms.iter().map(|&(k, ck)| (k, sign * x0 * y0 * ck)));
-            for &(i, ci) in &x.terms {
-                e.bilinear.extend(y.terms.iter().map(|&(j, cj)| (i, j, sign * ci * cj * z0)));
-                e.bilinear.extend(z.terms.iter().map(|&(k, ck)| (i, k, sign * ci * y0 * ck)));
-                for &(j, cj) in &y.terms {
-                    e.trilinear.extend(z.terms.iter().map(|&(k, ck)| (i, j, k, sign * ci * cj * ck)));
-                }
-            }
-            for &(j, cj) in &y.terms {
-                e.bilinear.extend(z.terms.iter().map(|&(k, ck)| (j, k, sign * x0 * cj * ck)));
-            }
-        }
-        e
-    }
+/// A vector whose components are polynomials in `z` ([`Equation`]): a
+/// direction fixed in a plate point, `alpha r_X + beta r_Y + gamma r_X x r_Y`
+/// (its normal is a product of its slopes), or any [`AffineVec`] ([`lift`]).
+pub type PolyVec = [Equation; 3];
+
+/// `v` as a [`PolyVec`].
+pub fn lift(v: &AffineVec) -> PolyVec {
+    std::array::from_fn(|c| Equation::of(&v[c]))
+}
+
+/// `u . v`, expanded.
+fn poly_dot(u: &PolyVec, v: &PolyVec) -> Equation {
+    (0..3).fold(Equation::default(), |acc, c| Equation::combine(1.0, &acc, 1.0, &Equation::product(&u[c], &v[c])))
+}
+
+/// `u x v`, expanded.
+fn poly_cross(u: &PolyVec, v: &PolyVec) -> PolyVec {
+    std::array::from_fn(|c| {
+        let (i, j) = ((c + 1) % 3, (c + 2) % 3);
+        Equation::combine(1.0, &Equation::product(&u[i], &v[j]), -1.0, &Equation::product(&u[j], &v[i]))
+    })
+}
+
+/// `sum_k s_k v_k`.
+fn poly_sum(terms: &[(f64, &PolyVec)]) -> PolyVec {
+    std::array::from_fn(|c| {
+        terms.iter().fold(Equation::default(), |acc, (s, v)| Equation::combine(1.0, &acc, *s, &v[c]))
+    })
+}
+
+/// The value of `v` at `z`.
+pub fn poly_value(v: &PolyVec, z: &[f64]) -> Vec3 {
+    std::array::from_fn(|c| v[c].value(z))
+}
+
+/// The rate of `v` at `(z, z')`.
+pub fn poly_rate(v: &PolyVec, z: &[f64], zdot: &[f64]) -> Vec3 {
+    let mut g = Vec::new();
+    std::array::from_fn(|c| {
+        g.clear();
+        v[c].gradient(z, &mut g);
+        g.iter().map(|&(i, gi)| gi * zdot[i]).sum()
+    })
 }
 
 /// Where the system's coordinates are: the plates' free coordinates first
@@ -633,7 +701,7 @@ fn edge_partners(
 /// leaving the turn free between the nodes: measured on a cantilever spliced
 /// at mid-length, that made it 1.0, 1.6 and 1.9 % softer than the whole plate
 /// on 6, 12 and 24 elements per half, growing with refinement. Both
-/// equations are cubic ([`Equation::triple`]).
+/// equations are cubic.
 fn plate_clamp(
     n0: &Vec3,
     z0: &[f64],
@@ -645,13 +713,11 @@ fn plate_clamp(
     let det = dot(&t0, &cross(&u0, &w0));
     let (alpha, beta, gamma) =
         (dot(n0, &cross(&u0, &w0)) / det, dot(&t0, &cross(n0, &w0)) / det, dot(&t0, &cross(&u0, n0)) / det);
-    // v . n_b
-    let along_normal = |v: &AffineVec| {
-        let plane = Equation::combine(alpha, &Equation::dot(v, tb), beta, &Equation::dot(v, ub));
-        Equation::combine(1.0, &plane, gamma, &Equation::triple(v, tb, ub))
-    };
-    let turn_rate = Equation::combine(beta, &Equation::dot(u, wb), gamma, &Equation::triple(u, tb, wb));
-    [along_normal(u), Equation::combine(1.0, &along_normal(w), 1.0, &turn_rate)]
+    let (tb, ub, wb) = (lift(tb), lift(ub), lift(wb));
+    let nb = poly_sum(&[(alpha, &tb), (beta, &ub), (gamma, &poly_cross(&tb, &ub))]);
+    let nb_rate = poly_sum(&[(beta, &wb), (gamma, &poly_cross(&tb, &wb))]);
+    let (u, w) = (lift(u), lift(w));
+    [poly_dot(&u, &nb), Equation::combine(1.0, &poly_dot(&w, &nb), 1.0, &poly_dot(&u, &nb_rate))]
 }
 
 impl Joint {
@@ -1415,7 +1481,7 @@ mod tests {
         let z0 = reference(&layout, &[]);
         // 8 per node of the edge, all holding at t = 0; two per node cubic.
         assert_eq!(j.equations.len(), 8 * 4);
-        assert_eq!(j.equations.iter().filter(|e| !e.trilinear.is_empty()).count(), 2 * 4);
+        assert_eq!(j.equations.iter().filter(|e| !e.higher.is_empty()).count(), 2 * 4);
         assert!(j.equations.iter().all(|e| e.value(&z0).abs() < 1e-14));
         // Both plates turned together: every equation still holds. Plate a
         // turned about the common edge (the line x = 0.4, z = 0 along Y):
@@ -1425,7 +1491,7 @@ mod tests {
         let worst = j.equations.iter().map(|e| e.value(&both).abs()).fold(0.0, f64::max);
         assert!(worst < 1e-14, "a rigid turn of both plates breaks the clamp by {worst:e}");
         let fold = turned(&layout, &z0, 1, &rotation(&[0.0, 1.0, 0.0], 0.1), &[0.4, 0.0, 0.0]);
-        let (held, broken): (Vec<_>, Vec<_>) = j.equations.iter().partition(|e| e.trilinear.is_empty());
+        let (held, broken): (Vec<_>, Vec<_>) = j.equations.iter().partition(|e| e.higher.is_empty());
         assert!(held.iter().all(|e| e.value(&fold).abs() < 1e-14));
         let across = broken.iter().map(|e| e.value(&fold).abs()).fold(0.0, f64::max);
         assert!(across > 0.05, "the turn about the edge leaves the clamp at {across:e}");
