@@ -10,10 +10,12 @@
 //! constant; a plate coordinate held by a support is a constant too). A joint
 //! equation is then a difference of two such vectors (coincident points,
 //! equal slopes: linear in `z`) or a dot product of two (perpendicular
-//! directions: bilinear). Every equation is at most quadratic, so its
-//! Jacobian is exact and its Hessian constant ([`Equation`]), except a clamp
-//! between two plates: there b's copy of the plate normal is a cross product
-//! of b's slopes, and the equations are cubic (their Hessians linear in `z`).
+//! directions: bilinear), so its Jacobian is exact and its Hessian constant
+//! ([`Equation`]). A plate's normal is the cross product of its slopes,
+//! quadratic: where a joint needs it (a clamp between two plates, a
+//! direction out of a plate point's plane) the equations are cubic or
+//! quartic polynomials ([`PolyVec`]), still with exact Jacobians and
+//! Hessians.
 //!
 //! The kinds (MULTIBODY.md, "Meaning"):
 //! - **spherical** (3): the point of side a and the point of side b coincide;
@@ -21,11 +23,13 @@
 //!   to two directions fixed in b that are perpendicular to it at t = 0;
 //! - **fixed** (6): spherical, and `e1_a . f2_b = e2_a . f3_b = e3_a . f1_b = 0`
 //!   with `f_i` a's axes at t = 0 carried by b (relative rotation frozen).
-//!   At a plate point only the slopes are affine (its normal is a product of
-//!   them), so with the frame `(e1, e2, n)` of the plate there a plate side a
-//!   takes `e1_a . f2_b = e1_a . f3_b = e2_a . f3_b = 0` (`e1_a = r_X`,
-//!   `e2_a = r_Y`): `r_X` keeps its direction and `r_Y` its plane; a plate
-//!   side b the mirror image;
+//!   At a plate point the frame is `(r_X, r_Y, r_X x r_Y)`: the slopes are
+//!   affine, the normal a product of them, so a plate side a takes
+//!   `e1_a . f2_b = e1_a . f3_b = e2_a . f3_b = 0` (`e1_a = r_X`,
+//!   `e2_a = r_Y`: `r_X` keeps its direction and `r_Y` its plane) and a
+//!   plate side b facing a body or the ground the mirror image; a direction
+//!   fixed in a plate point out of its plane is quadratic, and the equations
+//!   it enters cubic or quartic;
 //! - **hinge** (6 per edge node): the node's `R` and its slope along the
 //!   edge follow side b (the hinged support, carried by b);
 //! - **clamp** (8 per edge node): hinge, and the slope across the edge and
@@ -151,6 +155,15 @@ impl Equation {
         self.bilinear.is_empty() && self.higher.is_empty()
     }
 
+    /// The coordinates it depends on (an index may repeat).
+    pub fn coordinates(&self) -> impl Iterator<Item = usize> + '_ {
+        self.linear
+            .iter()
+            .map(|t| t.0)
+            .chain(self.bilinear.iter().flat_map(|t| [t.0, t.1]))
+            .chain(self.higher.iter().flat_map(|t| t.0.iter().copied()))
+    }
+
     /// The highest degree of its terms.
     pub fn degree(&self) -> usize {
         let low = if !self.bilinear.is_empty() { 2 } else { usize::from(!self.linear.is_empty()) };
@@ -261,6 +274,22 @@ fn poly_sum(terms: &[(f64, &PolyVec)]) -> PolyVec {
 /// The value of `v` at `z`.
 pub fn poly_value(v: &PolyVec, z: &[f64]) -> Vec3 {
     std::array::from_fn(|c| v[c].value(z))
+}
+
+/// `v` as an [`AffineVec`] if it is one.
+fn as_affine(v: &PolyVec) -> Option<AffineVec> {
+    v.iter()
+        .all(|c| c.bilinear.is_empty() && c.higher.is_empty())
+        .then(|| std::array::from_fn(|c| Affine { terms: v[c].linear.clone(), constant: v[c].constant }))
+}
+
+/// `u . v` of two directions: [`Equation::dot`] when both are affine (the
+/// usual case), else expanded.
+fn direction_dot(u: &PolyVec, v: &PolyVec) -> Equation {
+    match (as_affine(u), as_affine(v)) {
+        (Some(a), Some(b)) => Equation::dot(&a, &b),
+        _ => poly_dot(u, v),
+    }
 }
 
 /// The rate of `v` at `(z, z')`.
@@ -588,11 +617,11 @@ impl Branch {
 #[derive(Clone, Debug)]
 pub struct AngleVectors {
     /// Fixed in side a.
-    pub u: AffineVec,
+    pub u: PolyVec,
     /// Fixed in side b.
-    pub p: AffineVec,
+    pub p: PolyVec,
     /// The axis.
-    pub n: AffineVec,
+    pub n: PolyVec,
     /// Its share of the angle.
     pub weight: f64,
 }
@@ -768,36 +797,34 @@ impl Joint {
             }
         };
         // A direction fixed in a side (global `v` at t = 0). At a plate
-        // point only directions in the plate's plane are affine in the
-        // coordinates (`alpha r_X + beta r_Y`; the normal is a product).
+        // point `alpha r_X + beta r_Y + gamma r_X x r_Y`: affine in the
+        // coordinates in the plate's plane, quadratic out of it.
         let placement_of = |side: Side| match side {
             Side::PlatePoint(p, ..) | Side::PlateEdge(p, _) => layout.plates[p].mesh.placement,
             _ => crate::mesh::Placement::identity(),
         };
-        let direction_of = |side: Side, v: &Vec3| -> Result<AffineVec, JointError> {
+        let direction_of = |side: Side, v: &Vec3| -> Result<PolyVec, JointError> {
             match side {
-                Side::Ground => Ok(fixed_vector(v)),
-                Side::Body(b) => Ok(layout.body_vector(b, &in_body(&bodies[b], v))),
+                Side::Ground => Ok(lift(&fixed_vector(v))),
+                Side::Body(b) => Ok(lift(&layout.body_vector(b, &in_body(&bodies[b], v)))),
                 Side::PlatePoint(p, x, y) => {
                     let placement = placement_of(side);
                     let (alpha, beta, gamma) =
                         (dot(v, &placement.e1), dot(v, &placement.e2), dot(v, &placement.normal()));
-                    if gamma.abs() > 1e-9 * crate::math::norm(v) {
-                        return Err(format!(
-                            "a {} joint on a plate point needs a direction out of the plate's plane there, \
-                             which is not affine in the plate's coordinates; put a body between (clamp or spherical)",
-                            spec.kind.name()
-                        ));
-                    }
                     let off = || format!("the point [{x}, {y}] is off the plate");
                     let rx = layout.plate_field(p, x, y, crate::element::D_X).ok_or_else(off)?;
                     let ry = layout.plate_field(p, x, y, crate::element::D_Y).ok_or_else(off)?;
-                    Ok(std::array::from_fn(|c| {
+                    let in_plane = lift(&std::array::from_fn(|c| {
                         let mut a = Affine::default();
                         a.add_scaled(alpha, &rx[c]);
                         a.add_scaled(beta, &ry[c]);
                         a
-                    }))
+                    }));
+                    // (A direction in the plane to round-off stays affine.)
+                    if gamma.abs() <= 1e-14 * crate::math::norm(v) {
+                        return Ok(in_plane);
+                    }
+                    Ok(poly_sum(&[(1.0, &in_plane), (gamma, &poly_cross(&lift(&rx), &lift(&ry)))]))
                 }
                 Side::PlateEdge(..) => Err(format!("a {} joint takes points or bodies, not an edge", spec.kind.name())),
             }
@@ -830,16 +857,11 @@ impl Joint {
                     equations.push(Equation { length: true, ..Equation::difference(&pa[c], &pb[c]) });
                 }
                 if spec.kind == JointKind::Revolute {
-                    if matches!(spec.b, Side::PlatePoint(..)) {
-                        return Err("a revolute on a plate point takes the plate on side a (with the axis in the \
-                                    plate's plane there); on side b it would need the plate's normal, which is not \
-                                    affine in its coordinates"
-                            .into());
-                    }
                     let axis = spec.axis.ok_or("`axis` is needed by a revolute joint")?;
                     let axis = crate::math::normalized(&axis).ok_or("`axis` must not be zero")?;
                     // On a plate point side a, the first perpendicular is
-                    // taken in the plate's plane (its direction is affine there).
+                    // taken in the plate's plane (its direction is affine
+                    // there, which keeps the equations' degree low).
                     let (p1, p2) = match spec.a {
                         Side::PlatePoint(..) => {
                             match crate::math::normalized(&cross(&placement_of(spec.a).normal(), &axis)) {
@@ -851,30 +873,27 @@ impl Joint {
                     };
                     let on_a = direction_of(spec.a, &axis)?;
                     let (b1, b2) = (direction_of(spec.b, &p1)?, direction_of(spec.b, &p2)?);
-                    equations.push(Equation::dot(&on_a, &b1));
-                    equations.push(Equation::dot(&on_a, &b2));
+                    equations.push(direction_dot(&on_a, &b1));
+                    equations.push(direction_dot(&on_a, &b2));
                     let (u, p, n) = (direction_of(spec.a, &p1)?, b1.clone(), direction_of(spec.b, &axis)?);
                     angle_vectors = vec![AngleVectors { u, p, n, weight: 1.0 }];
                     if spec.drive.is_some() {
                         let u = direction_of(spec.a, &p1)?;
                         // q = n x p = axis x p1 = p2 (right-handed perpendiculars).
-                        let (uq, up) = (Equation::dot(&u, &b2), Equation::dot(&u, &b1));
+                        let (uq, up) = (direction_dot(&u, &b2), direction_dot(&u, &b1));
                         equations.push(uq.clone());
                         drive = Some((uq, up));
                     }
                 }
                 if spec.kind == JointKind::Fixed {
                     // The frame: the global axes, or the plate's (e1, e2, n)
-                    // where a side is a plate point. `a_i . b_j = 0` for three
-                    // pairs freezes the relative rotation; a plate point's
-                    // side takes no normal (only its slopes are affine).
+                    // where a side is a plate point (side a's when both are).
+                    // `a_i . b_j = 0` for three pairs freezes the relative
+                    // rotation; a plate point's side a takes no normal (its
+                    // slopes are affine, the normal a product of them), nor
+                    // a plate point's side b when side a is not a plate.
                     let plate_a = matches!(spec.a, Side::PlatePoint(..));
                     let plate_b = matches!(spec.b, Side::PlatePoint(..));
-                    if plate_a && plate_b {
-                        return Err(
-                            "a fixed joint between two plate points is not supported: put a body between".into()
-                        );
-                    }
                     let e: [Vec3; 3] = if plate_a || plate_b {
                         let placement = placement_of(if plate_a { spec.a } else { spec.b });
                         [placement.e1, placement.e2, placement.normal()]
@@ -889,7 +908,7 @@ impl Joint {
                         [(0, 1), (1, 2), (2, 0)]
                     };
                     for (i, j) in pairs {
-                        equations.push(Equation::dot(&direction_of(spec.a, &e[i])?, &direction_of(spec.b, &e[j])?));
+                        equations.push(direction_dot(&direction_of(spec.a, &e[i])?, &direction_of(spec.b, &e[j])?));
                     }
                 }
                 reaction_point = pa;
@@ -986,7 +1005,7 @@ impl Joint {
                                 (layout.node_vector(pa, node, across), carried(&c0), carried(&t0))
                             }
                         };
-                        angle_vectors.push(AngleVectors { u, p, n, weight });
+                        angle_vectors.push(AngleVectors { u: lift(&u), p: lift(&p), n: lift(&n), weight });
                     }
                 }
                 // Reactions about the edge midpoint.
@@ -1021,8 +1040,8 @@ impl Joint {
         let (mut theta, mut theta_rate) = (0.0, 0.0);
         let mut first = Branch::default();
         for AngleVectors { u, p, n, weight } in &self.angle_vectors {
-            let (uv, pv, nv) = (value(u, z), value(p, z), value(n, z));
-            let (ud, pd, nd) = (rate(u, zdot), rate(p, zdot), rate(n, zdot));
+            let (uv, pv, nv) = (poly_value(u, z), poly_value(p, z), poly_value(n, z));
+            let (ud, pd, nd) = (poly_rate(u, z, zdot), poly_rate(p, z, zdot), poly_rate(n, z, zdot));
             let pu = cross(&pv, &uv);
             let s = dot(&nv, &pu);
             let c = dot(&pv, &uv);
@@ -1083,7 +1102,7 @@ impl Joint {
         let mut theta = 0.0;
         let mut first = Branch::default();
         for AngleVectors { u, p, n, weight } in &self.angle_vectors {
-            let (uv, pv, nv) = (value(u, z), value(p, z), value(n, z));
+            let (uv, pv, nv) = (poly_value(u, z), poly_value(p, z), poly_value(n, z));
             let s = dot(&nv, &cross(&pv, &uv));
             let c = dot(&pv, &uv);
             let r2 = s * s + c * c;
@@ -1094,10 +1113,13 @@ impl Joint {
             // s = n . (p x u): ds/du = n x p, ds/dp = u x n, ds/dn = p x u;
             // c = p . u: dc/du = p, dc/dp = u.
             let (su, sp, sn) = (cross(&nv, &pv), cross(&uv, &nv), cross(&pv, &uv));
-            let mut push = |v: &AffineVec, dsv: &Vec3, dcv: &Vec3| {
+            let mut grad = Vec::new();
+            let mut push = |v: &PolyVec, dsv: &Vec3, dcv: &Vec3| {
                 for k in 0..3 {
                     let d = weight * (c * dsv[k] - s * dcv[k]) / r2;
-                    out.extend(v[k].terms.iter().map(|&(i, coef)| (i, d * coef)));
+                    grad.clear();
+                    v[k].gradient(z, &mut grad);
+                    out.extend(grad.iter().map(|&(i, g)| (i, d * g)));
                 }
             };
             push(u, &su, &pv);
@@ -1210,6 +1232,38 @@ mod tests {
             let fd = (e.value(&zp) - e.value(&zm)) / (2.0 * h);
             assert!((fd - dense[i]).abs() < 1e-8, "coordinate {i}: {fd} vs {}", dense[i]);
         }
+    }
+
+    /// The gradient, Hessian and curvature of `e` at `z` against central
+    /// differences (along a fixed direction for the last two).
+    fn second_derivatives_check(e: &Equation, z: &[f64]) {
+        finite_difference_check(e, z);
+        let v: Vec<f64> = (0..z.len()).map(|i| ((i as f64) * 0.73).cos()).collect();
+        let mut hess = Vec::new();
+        e.hessian_entries(z, 1.0, &mut hess);
+        let mut hv = vec![0.0; z.len()];
+        for (r, c, h) in hess {
+            hv[r] += h * v[c];
+        }
+        let h = 1e-6;
+        let grad_at = |s: f64| {
+            let zs: Vec<f64> = z.iter().zip(&v).map(|(a, b)| a + s * b).collect();
+            let mut g = Vec::new();
+            e.gradient(&zs, &mut g);
+            let mut d = vec![0.0; z.len()];
+            for (i, gi) in g {
+                d[i] += gi;
+            }
+            d
+        };
+        let (gp, gm) = (grad_at(h), grad_at(-h));
+        for i in 0..z.len() {
+            let fd = (gp[i] - gm[i]) / (2.0 * h);
+            assert!((fd - hv[i]).abs() < 1e-7, "Hessian row {i}: {fd} against {}", hv[i]);
+        }
+        let g2 = |s: f64| e.value(&z.iter().zip(&v).map(|(a, b)| a + s * b).collect::<Vec<_>>());
+        let fd = (g2(1e-4) - 2.0 * g2(0.0) + g2(-1e-4)) / 1e-8;
+        assert!((fd - e.curvature(z, &v)).abs() < 1e-5, "curvature {fd} against {}", e.curvature(z, &v));
     }
 
     #[test]
@@ -1498,34 +1552,47 @@ mod tests {
         // Gradients, Hessians and curvatures against central differences at
         // a perturbed state.
         let z: Vec<f64> = z0.iter().enumerate().map(|(i, v)| v + 1e-2 * ((i as f64) * 0.37).sin()).collect();
-        let v: Vec<f64> = (0..z.len()).map(|i| ((i as f64) * 0.73).cos()).collect();
         for e in &broken {
-            finite_difference_check(e, &z);
-            let mut hess = Vec::new();
-            e.hessian_entries(&z, 1.0, &mut hess);
-            let mut hv = vec![0.0; z.len()];
-            for (r, c, h) in hess {
-                hv[r] += h * v[c];
-            }
-            let h = 1e-6;
-            let grad_at = |s: f64| {
-                let zs: Vec<f64> = z.iter().zip(&v).map(|(a, b)| a + s * b).collect();
-                let mut g = Vec::new();
-                e.gradient(&zs, &mut g);
-                let mut d = vec![0.0; z.len()];
-                for (i, gi) in g {
-                    d[i] += gi;
-                }
-                d
+            second_derivatives_check(e, &z);
+        }
+    }
+
+    #[test]
+    fn joints_between_plate_points_take_their_normals() {
+        // Between the folded plates' points at the fold's middle: a
+        // revolute whose axis is out of both planes (quartic equations:
+        // normal . normal) and a fixed joint (cubic).
+        let model = folded(60.0);
+        let layout = model.layout();
+        let z0 = reference(&layout, &[]);
+        let q = rotation(&normalized(&[0.2, -0.5, 0.8]).expect("axis"), 0.7);
+        let both = turned(&layout, &turned(&layout, &z0, 0, &q, &[0.1, 0.2, 0.3]), 1, &q, &[0.1, 0.2, 0.3]);
+        let one = turned(&layout, &z0, 1, &rotation(&[1.0, 0.0, 0.0], 0.05), &[0.4, 0.15, 0.0]);
+        let z: Vec<f64> = z0.iter().enumerate().map(|(i, v)| v + 1e-2 * ((i as f64) * 0.37).sin()).collect();
+        for (kind, axis, degree) in [(JointKind::Revolute, Some([0.3, 0.0, 1.0]), 4), (JointKind::Fixed, None, 3)] {
+            let spec = JointSpec {
+                name: "j".into(),
+                kind,
+                a: Side::PlatePoint(1, 0.0, 0.15),
+                b: Side::PlatePoint(0, 0.4, 0.15),
+                at: Some([0.4, 0.15, 0.0]),
+                axis,
+                spring: None,
+                drive: None,
             };
-            let (gp, gm) = (grad_at(h), grad_at(-h));
-            for i in 0..z.len() {
-                let fd = (gp[i] - gm[i]) / (2.0 * h);
-                assert!((fd - hv[i]).abs() < 1e-7, "Hessian row {i}: {fd} against {}", hv[i]);
+            let j = Joint::new(spec, &layout, &[]).expect("joint");
+            assert_eq!(j.equations.iter().map(Equation::degree).max(), Some(degree), "{kind:?}");
+            // They hold at t = 0 and under a rigid turn of both plates, not
+            // when one plate turns about an axis off the revolute's.
+            for (state, at) in [(&z0, "t = 0"), (&both, "a rigid turn")] {
+                let worst = j.equations.iter().map(|e| e.value(state).abs()).fold(0.0, f64::max);
+                assert!(worst < 1e-14, "{kind:?} at {at}: {worst:e}");
             }
-            let g2 = |s: f64| e.value(&z.iter().zip(&v).map(|(a, b)| a + s * b).collect::<Vec<_>>());
-            let fd = (g2(1e-4) - 2.0 * g2(0.0) + g2(-1e-4)) / 1e-8;
-            assert!((fd - e.curvature(&z, &v)).abs() < 1e-5, "curvature {fd} against {}", e.curvature(&z, &v));
+            let broken = j.equations.iter().skip(3).map(|e| e.value(&one).abs()).fold(0.0, f64::max);
+            assert!(broken > 1e-3, "{kind:?}: a relative turn leaves {broken:e}");
+            for e in &j.equations {
+                second_derivatives_check(e, &z);
+            }
         }
     }
 

@@ -274,7 +274,7 @@ impl Multibody {
         for j in self.joints.iter().filter(|j| j.spec.spring.is_some()) {
             for a in &j.angle_vectors {
                 for v in [&a.u, &a.p, &a.n] {
-                    out.extend(v.iter().flat_map(|c| c.terms.iter().map(|t| t.0)));
+                    out.extend(v.iter().flat_map(|c| c.coordinates()));
                 }
             }
         }
