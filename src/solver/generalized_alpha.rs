@@ -102,7 +102,7 @@ use super::dynamics::{
     schedule, DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, IntegratorState, Observer, System,
 };
 use super::krylov::{self, Preconditioner};
-use super::linear::{solve_entries, Factor, SparseSolver};
+use super::linear::{EntryLu, Factor, SparseSolver};
 use super::rotation::{best_fit_rotation, NodalBlocks};
 use crate::model::SparseTangent;
 use serde::{Deserialize, Serialize};
@@ -232,6 +232,9 @@ struct Stepper<'s, 'm> {
     /// system's (constant; part of the saddle-point matrix of
     /// [`Stepper::iterate_constrained`]).
     body_mass: Vec<(usize, usize, f64)>,
+    /// The sparse LU of those saddle-point matrices, its symbolic analysis
+    /// kept while their pattern stays.
+    saddle_lu: EntryLu,
     /// The time of the state a step starts from [s] (the drives' clock),
     /// set by the callers of [`Stepper::attempt`].
     time: f64,
@@ -419,7 +422,7 @@ impl Stepper<'_, '_> {
     /// `H` the constraints' Hessian `lambda . g''` and the springs' and body
     /// torques' stiffness ([`crate::model::Multibody::tangent_entries`]).
     /// The whole saddle-point matrix is assembled at every iterate and
-    /// solved by sparse LU ([`solve_entries`]), its constraint rows scaled
+    /// solved by sparse LU ([`EntryLu`]), its constraint rows scaled
     /// to the largest entry, with a line search (a correction that makes
     /// `|res| + s |g| / c` grow is halved, up to [`LINE_SEARCH_HALVINGS`]
     /// times). With the Hessians, Newton converges quadratically where the
@@ -536,7 +539,10 @@ impl Stepper<'_, '_> {
             let nc = rows.len();
             Constraints::border_entries(n, &rows, s, &mut entries);
             let mut rhs: Vec<f64> = res.iter().map(|v| -v).chain(g.iter().map(|v| -s * v / bp)).collect();
-            solve_entries(n + nc, &entries, &mut rhs).map_err(|e| format!("the step's saddle-point system: {e}"))?;
+            self.saddle_lu
+                .factor(n + nc, &entries)
+                .and_then(|()| self.saddle_lu.solve(&mut rhs))
+                .map_err(|e| format!("the step's saddle-point system: {e}"))?;
             self.stats.factorizations += 1;
             da.copy_from_slice(&rhs[..n]);
             dl = rhs[n..].iter().map(|d| s * d).collect();
@@ -936,6 +942,7 @@ pub fn integrate_from(
         skip_carry: 0,
         lambda: vec![0.0; sys.constraints.as_ref().map_or(0, |c| c.len())],
         body_mass,
+        saddle_lu: EntryLu::default(),
         time: 0.0,
         stats: DynamicStats { dt: h, ..Default::default() },
         sys,

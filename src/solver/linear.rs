@@ -413,6 +413,90 @@ pub fn lu_of_entries(n: usize, entries: &[(usize, usize, f64)]) -> Result<Factor
     Ok(Factor::Lu(Box::new(lu)))
 }
 
+/// Sparse LU of a sequence of matrices given as entries (as
+/// [`lu_of_entries`]), keeping what a factorization of the same pattern of
+/// positions can reuse: the symbolic analysis (fill-reducing ordering and
+/// elimination structure), the numeric factor's storage and the work space.
+/// The Newton corrections of a constrained step factorize matrices of one
+/// pattern over and over; allocating those afresh each time cost more than
+/// the arithmetic on MB7 (page faults were a quarter of the run). The
+/// numbers are those of a fresh factorization.
+#[derive(Default)]
+pub struct EntryLu {
+    /// The pattern analysed: column pointers and row indices.
+    pattern: Option<(Vec<usize>, Vec<usize>)>,
+    symbolic: Option<faer::sparse::linalg::lu::SymbolicLu<usize>>,
+    numeric: Option<faer::sparse::linalg::lu::NumericLu<usize, f64>>,
+    /// Work space for the factorization and the solves.
+    work: Option<MemBuffer>,
+    /// `true` once `numeric` holds the factor of the last matrix.
+    factored: bool,
+}
+
+impl std::fmt::Debug for EntryLu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.factored { "EntryLu(factored)" } else { "EntryLu" })
+    }
+}
+
+impl EntryLu {
+    /// Factorize the `n x n` matrix of `entries` (repeated positions summed)
+    /// with partial pivoting.
+    pub fn factor(&mut self, n: usize, entries: &[(usize, usize, f64)]) -> Result<(), LinearError> {
+        use faer::sparse::linalg::lu::{factorize_symbolic_lu, NumericLu};
+        use faer::sparse::{SparseColMat, Triplet};
+        let err = |e: &dyn std::fmt::Debug| LinearError::Factorization(format!("{e:?}"));
+        self.factored = false;
+        let triplets: Vec<Triplet<usize, usize, f64>> =
+            entries.iter().map(|&(i, j, v)| Triplet::new(i, j, v)).collect();
+        let a = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets).map_err(|e| err(&e))?;
+        let same = self
+            .pattern
+            .as_ref()
+            .is_some_and(|(cp, ri)| cp.as_slice() == a.symbolic().col_ptr() && ri.as_slice() == a.symbolic().row_idx());
+        if !same || self.symbolic.is_none() {
+            let symbolic = factorize_symbolic_lu(a.symbolic(), Default::default()).map_err(|e| err(&e))?;
+            let need = StackReq::any_of(&[
+                symbolic.factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default()),
+                symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+            ]);
+            self.work = Some(MemBuffer::try_new(need).map_err(|e| err(&e))?);
+            self.symbolic = Some(symbolic);
+            self.pattern = Some((a.symbolic().col_ptr().to_vec(), a.symbolic().row_idx().to_vec()));
+        }
+        let (symbolic, work) = (self.symbolic.as_ref().expect("analysed"), self.work.as_mut().expect("work"));
+        let numeric = self.numeric.get_or_insert_with(NumericLu::new);
+        symbolic
+            .factorize_numeric_lu(numeric, a.as_ref(), Par::Seq, MemStack::new(work), Default::default())
+            .map_err(|e| err(&e))?;
+        self.factored = true;
+        Ok(())
+    }
+
+    /// Solve `A x = b` in place with the last factorization; an error if the
+    /// solution is not finite.
+    pub fn solve(&mut self, rhs: &mut [f64]) -> Result<(), LinearError> {
+        use faer::sparse::linalg::lu::LuRef;
+        let (Some(symbolic), Some(numeric), Some(work), true) =
+            (self.symbolic.as_ref(), self.numeric.as_ref(), self.work.as_mut(), self.factored)
+        else {
+            return Err(LinearError::Factorization("no factorization to solve with".into()));
+        };
+        let lu = LuRef::new_unchecked(symbolic, numeric);
+        lu.solve_in_place_with_conj(
+            Conj::No,
+            faer::ColMut::from_slice_mut(rhs).as_mat_mut(),
+            Par::Seq,
+            MemStack::new(work),
+        );
+        if rhs.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(LinearError::NotFinite)
+        }
+    }
+}
+
 /// Cholesky of a matrix that must be symmetric positive definite (the mass
 /// matrix): an error, not a fallback, if it is not.
 pub fn cholesky(a: &SparseTangent) -> Result<Factor, LinearError> {
