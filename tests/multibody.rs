@@ -1336,6 +1336,51 @@ dir = "OUT"
 }
 
 #[test]
+fn a_modal_analysis_takes_redundant_joints() {
+    // B1's plate hinged at x0 and y0 by hinge joints (their corner node's R
+    // held twice: 3 redundant equations) against the hinged supports, and a
+    // sprung wheel on two coaxial revolutes (5 redundant), by both methods:
+    // modal analyses keep the independent equations.
+    let joints = "[[joint]]\nname = \"x\"\nkind = \"hinge\"\na = { plate = \"plate\", edge = \"x0\" }\n\n\
+                  [[joint]]\nname = \"y\"\nkind = \"hinge\"\na = { plate = \"plate\", edge = \"y0\" }";
+    let supports = "[[support]]\nkind = \"hinged\"\nedge = \"x0\"\n\n[[support]]\nkind = \"hinged\"\nedge = \"y0\"";
+    let freqs = |s: &serde_json::Value| -> Vec<f64> {
+        s["frequencies_hz"].as_array().expect("f").iter().map(|v| v.as_f64().expect("f")).collect()
+    };
+    let held = freqs(&run_file(&b1_modal(4, supports), &out_dir("redundant-supports")));
+    // Statics refuses them, as dynamics does, naming the later joint.
+    let statics = b1_modal(4, joints).replace("kind = \"modal\"\nmodes = 6", "kind = \"static\"")
+        + "\n[[load]]\nkind = \"pressure\"\nvalue = 1.0\n";
+    let s = Scenario::parse(&statics, "case.toml").expect("each joint is fine on its own");
+    let err = lamina::run::run(&s, &RunOptions { in_memory: true, ..Default::default() }, &mut Silent)
+        .expect_err("redundant");
+    assert!(err.to_string().contains("singular: y adds"), "{err}");
+    for method in ["dense", "shift-invert"] {
+        let src = b1_modal(4, joints).replace("modes = 6", &format!("modes = 6\nmethod = \"{method}\""));
+        let f = freqs(&run_file(&src, &out_dir(&format!("redundant-{method}"))));
+        println!("hinged on two edges by joints ({method}): {f:?} Hz\n                by supports: {held:?} Hz");
+        for (a, b) in f.iter().zip(&held) {
+            assert!((a / b - 1.0).abs() < 1e-10, "{method}: {a} against {b}");
+        }
+        let wheel = format!(
+            "[[body]]\nname = \"wheel\"\nmass = 1.0\ninertia = [0.011, 0.012, 0.02]\nposition = [0.0, 0.0, 0.0]\n\n\
+             [[joint]]\nname = \"axle\"\nkind = \"revolute\"\na = {{ body = \"wheel\" }}\nat = [0.0, 0.0, 0.0]\n\
+             axis = [0.0, 0.0, 1.0]\nstiffness = 2.0\n\n\
+             [[joint]]\nname = \"axle2\"\nkind = \"revolute\"\na = {{ body = \"wheel\" }}\nat = [0.0, 0.0, 0.1]\n\
+             axis = [0.0, 0.0, 1.0]\n\n[analysis]\nkind = \"modal\"\nmodes = 1\nmethod = \"{method}\"\n\n[output]\ndir = \"OUT\"\n"
+        );
+        let s = run_file(&wheel, &out_dir(&format!("two-axles-{method}")));
+        let (f, exact) = (s["frequencies_hz"][0].as_f64().expect("f"), 10.0 / std::f64::consts::TAU);
+        assert!((f / exact - 1.0).abs() < 1e-12, "{method}: {f} against {exact}");
+        // The one motion left is all there is.
+        let e = Scenario::parse(&wheel.replace("modes = 1", "modes = 2"), "case.toml").expect("parses");
+        let err = lamina::run::run(&e, &RunOptions { in_memory: true, ..Default::default() }, &mut Silent)
+            .expect_err("one motion");
+        assert!(err.to_string().contains("the joints leave 1 motions"), "{err}");
+    }
+}
+
+#[test]
 fn a_modal_analysis_with_joints_beyond_the_dense_limit_is_sparse() {
     // B1's plate on 20 x 20 elements (5292 coordinates, more than the dense
     // method takes) hinged at x0 by the support (eliminated) and by a hinge

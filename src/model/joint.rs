@@ -3,8 +3,8 @@
 //!
 //! The system's unknowns are the plates' free coordinates followed by 12
 //! per rigid body ([`crate::model::body`]); `z` is their absolute value
-//! (reference plus displacement). Every position and direction a joint
-//! needs is **affine** in `z`: a plate's material point `r = sum_k N_k q_k`
+//! (reference plus displacement). Every position a joint needs, and most
+//! directions, are **affine** in `z`: a plate's material point `r = sum_k N_k q_k`
 //! (ANCF: positions are interpolated, not rotated), a body point
 //! `x + X_i e_i`, a body vector `a_i e_i`, a ground point or vector (a
 //! constant; a plate coordinate held by a support is a constant too). A joint
@@ -211,7 +211,7 @@ impl Equation {
         }
     }
 
-    /// `e f`, expanded.
+    /// `e f`, expanded, like monomials merged ([`Equation::merged`]).
     fn product(e: &Equation, f: &Equation) -> Self {
         let mut out = Self::default();
         let g: Vec<(Vec<usize>, f64)> = f.terms().filter(|t| t.1 != 0.0).collect();
@@ -219,6 +219,29 @@ impl Equation {
             for (b, cb) in &g {
                 out.add_monomial(a.iter().chain(b).copied().collect(), ca * cb);
             }
+        }
+        out.merged()
+    }
+
+    /// The same polynomial with each monomial's indices sorted and like
+    /// monomials summed (in the order of their first appearance), zeros
+    /// dropped: products of interpolated slopes repeat monomials many times.
+    fn merged(self) -> Self {
+        let mut slot: std::collections::HashMap<Vec<usize>, usize> = std::collections::HashMap::new();
+        let mut terms: Vec<(Vec<usize>, f64)> = Vec::new();
+        for (mut idx, c) in self.terms().skip(1) {
+            idx.sort_unstable();
+            match slot.get(&idx) {
+                Some(&k) => terms[k].1 += c,
+                None => {
+                    slot.insert(idx.clone(), terms.len());
+                    terms.push((idx, c));
+                }
+            }
+        }
+        let mut out = Self { constant: self.constant, length: self.length, ..Self::default() };
+        for (idx, c) in terms.into_iter().filter(|t| t.1 != 0.0) {
+            out.add_monomial(idx, c);
         }
         out
     }
@@ -253,14 +276,16 @@ pub fn lift(v: &AffineVec) -> PolyVec {
 
 /// `u . v`, expanded.
 fn poly_dot(u: &PolyVec, v: &PolyVec) -> Equation {
-    (0..3).fold(Equation::default(), |acc, c| Equation::combine(1.0, &acc, 1.0, &Equation::product(&u[c], &v[c])))
+    (0..3)
+        .fold(Equation::default(), |acc, c| Equation::combine(1.0, &acc, 1.0, &Equation::product(&u[c], &v[c])))
+        .merged()
 }
 
 /// `u x v`, expanded.
 fn poly_cross(u: &PolyVec, v: &PolyVec) -> PolyVec {
     std::array::from_fn(|c| {
         let (i, j) = ((c + 1) % 3, (c + 2) % 3);
-        Equation::combine(1.0, &Equation::product(&u[i], &v[j]), -1.0, &Equation::product(&u[j], &v[i]))
+        Equation::combine(1.0, &Equation::product(&u[i], &v[j]), -1.0, &Equation::product(&u[j], &v[i])).merged()
     })
 }
 
@@ -873,6 +898,15 @@ impl Joint {
                     };
                     let on_a = direction_of(spec.a, &axis)?;
                     let (b1, b2) = (direction_of(spec.b, &p1)?, direction_of(spec.b, &p2)?);
+                    if as_affine(&on_a).is_none() && (as_affine(&b1).is_none() || as_affine(&b2).is_none()) {
+                        // Its equations would be products of four
+                        // interpolated slopes: some 1e5 monomials, seconds
+                        // per Newton iteration.
+                        return Err("a revolute between two plate points needs its axis in the plane of one of \
+                                    them (the plate on side a takes it best); with the axis out of both planes, \
+                                    put a body between"
+                            .into());
+                    }
                     equations.push(direction_dot(&on_a, &b1));
                     equations.push(direction_dot(&on_a, &b2));
                     let (u, p, n) = (direction_of(spec.a, &p1)?, b1.clone(), direction_of(spec.b, &axis)?);
@@ -1560,8 +1594,9 @@ mod tests {
     #[test]
     fn joints_between_plate_points_take_their_normals() {
         // Between the folded plates' points at the fold's middle: a
-        // revolute whose axis is out of both planes (quartic equations:
-        // normal . normal) and a fixed joint (cubic).
+        // revolute whose axis is in a's plane, not in b's, and a fixed joint
+        // (both cubic: a slope . b's normal). An axis out of both planes
+        // would make them quartic: refused.
         let model = folded(60.0);
         let layout = model.layout();
         let z0 = reference(&layout, &[]);
@@ -1569,18 +1604,22 @@ mod tests {
         let both = turned(&layout, &turned(&layout, &z0, 0, &q, &[0.1, 0.2, 0.3]), 1, &q, &[0.1, 0.2, 0.3]);
         let one = turned(&layout, &z0, 1, &rotation(&[1.0, 0.0, 0.0], 0.05), &[0.4, 0.15, 0.0]);
         let z: Vec<f64> = z0.iter().enumerate().map(|(i, v)| v + 1e-2 * ((i as f64) * 0.37).sin()).collect();
-        for (kind, axis, degree) in [(JointKind::Revolute, Some([0.3, 0.0, 1.0]), 4), (JointKind::Fixed, None, 3)] {
-            let spec = JointSpec {
-                name: "j".into(),
-                kind,
-                a: Side::PlatePoint(1, 0.0, 0.15),
-                b: Side::PlatePoint(0, 0.4, 0.15),
-                at: Some([0.4, 0.15, 0.0]),
-                axis,
-                spring: None,
-                drive: None,
-            };
-            let j = Joint::new(spec, &layout, &[]).expect("joint");
+        let spec = |kind, axis| JointSpec {
+            name: "j".into(),
+            kind,
+            a: Side::PlatePoint(1, 0.0, 0.15),
+            b: Side::PlatePoint(0, 0.4, 0.15),
+            at: Some([0.4, 0.15, 0.0]),
+            axis,
+            spring: None,
+            drive: None,
+        };
+        let e = Joint::new(spec(JointKind::Revolute, Some([0.3, 0.0, 1.0])), &layout, &[]).expect_err("quartic");
+        assert!(e.contains("out of both planes"), "{e}");
+        // Plate a (the second) lies along (-cos 60, 0, sin 60) and -Y.
+        let in_a = [-0.5 * 0.6, 0.8, 0.75f64.sqrt() * 0.6];
+        for (kind, axis, degree) in [(JointKind::Revolute, Some(in_a), 3), (JointKind::Fixed, None, 3)] {
+            let j = Joint::new(spec(kind, axis), &layout, &[]).expect("joint");
             assert_eq!(j.equations.iter().map(Equation::degree).max(), Some(degree), "{kind:?}");
             // They hold at t = 0 and under a rigid turn of both plates, not
             // when one plate turns about an axis off the revolute's.

@@ -66,6 +66,68 @@ pub struct Driven {
     pub joint: Joint,
 }
 
+/// Tolerance of [`independent_rows`]: a row whose unit-length part not in the
+/// span of the rows before it has a squared length below this is dependent.
+pub const DEPENDENT_ROW: f64 = 1e-10;
+
+/// The indices (ascending) of the rows among `rows` (sparse, indices may
+/// repeat) that are linearly independent of the rows before them, taken in
+/// order: a Cholesky factorization of the Gram matrix `A = G G^T` of the rows
+/// scaled to unit length (dense of the size of the constraint count, not of
+/// the system), which skips a row whose pivot, its squared distance from the
+/// span of the rows kept before it, is below [`DEPENDENT_ROW`].
+pub fn independent_rows(rows: &[Vec<(usize, f64)>]) -> Vec<usize> {
+    let nc = rows.len();
+    // Each row summed per index and scaled to unit length.
+    let unit: Vec<Vec<(usize, f64)>> = rows
+        .iter()
+        .map(|row| {
+            let mut r = row.clone();
+            r.sort_unstable_by_key(|e| e.0);
+            let mut merged: Vec<(usize, f64)> = Vec::with_capacity(r.len());
+            for (i, v) in r {
+                match merged.last_mut() {
+                    Some(last) if last.0 == i => last.1 += v,
+                    _ => merged.push((i, v)),
+                }
+            }
+            let norm = merged.iter().map(|e| e.1 * e.1).sum::<f64>().sqrt();
+            merged.iter().map(|&(i, v)| (i, if norm > 0.0 { v / norm } else { 0.0 })).collect()
+        })
+        .collect();
+    // A = G G^T, accumulated coordinate by coordinate.
+    let mut by_coordinate: std::collections::BTreeMap<usize, Vec<(usize, f64)>> = Default::default();
+    for (k, row) in unit.iter().enumerate() {
+        for &(i, v) in row {
+            by_coordinate.entry(i).or_default().push((k, v));
+        }
+    }
+    let mut a = Mat::<f64>::zeros(nc, nc);
+    for col in by_coordinate.values() {
+        for &(k, u) in col {
+            for &(l, w) in col {
+                a[(k, l)] += u * w;
+            }
+        }
+    }
+    let mut kept = Vec::new();
+    for k in 0..nc {
+        let d = a[(k, k)];
+        if d.is_nan() || d <= DEPENDENT_ROW {
+            continue;
+        }
+        kept.push(k);
+        let root = d.sqrt();
+        let column: Vec<f64> = (k + 1..nc).map(|q| a[(q, k)] / root).collect();
+        for (x, q) in (k + 1..nc).enumerate() {
+            for (y, r) in (k + 1..nc).enumerate() {
+                a[(q, r)] -= column[x] * column[y];
+            }
+        }
+    }
+    kept
+}
+
 /// The constraints of a system and the work arrays of their projections.
 pub struct Constraints {
     /// All equations: bodies' orthonormality first, then the joints'.

@@ -95,7 +95,7 @@
 //!   rotations and is within 0.75 %, its frequency shift 2.5 to 6.5 % short, O(h^2)).
 //!   The README's "Modal analysis" section has the tables.
 
-use super::constraints::Constraints;
+use super::constraints::{independent_rows, Constraints};
 use super::linear::{lu_of_entries, Factor, LinearError, SparseSolver};
 use super::statics::{self, StaticError, StaticOptions};
 use crate::model::{Model, SparseTangent};
@@ -263,6 +263,17 @@ pub enum ModalError {
         /// Free coordinates.
         n: usize,
     },
+    /// More modes than the joints leave motions (or none).
+    #[error(
+        "{modes} modes asked for, but the joints leave {n} motions (the coordinates less the independent \
+         constraint equations; 1 to {n} modes are possible)"
+    )]
+    Motions {
+        /// Asked for.
+        modes: usize,
+        /// Motions left.
+        n: usize,
+    },
     /// The dense method on a model too large for it.
     #[error("the dense method handles at most {DENSE_MAX} free coordinates, this model has {0}; use method = \"shift-invert\"")]
     TooLargeForDense(usize),
@@ -407,6 +418,9 @@ pub fn solve_system(
             r
         })
         .collect();
+    // Redundant equations (a corner held by two edge joints, two coaxial
+    // revolutes) add nothing to G's row space: only independent rows are kept.
+    let rows: Vec<Vec<(usize, f64)>> = independent_rows(&rows).into_iter().map(|k| rows[k].clone()).collect();
     let (ks, ms) = (Symmetric::from_entries(n, &k), Symmetric::from_entries(n, &m));
     let scale = scale_of_diagonals(&ks.diagonal(), &ms.diagonal());
     let mut sigma = opts.shift.unwrap_or(-DEFAULT_SHIFT_FRACTION * scale);
@@ -414,16 +428,19 @@ pub fn solve_system(
         return Err(ModalError::Numerical(format!("the shift must be finite, got {sigma}")));
     }
     let motions = n.saturating_sub(rows.len());
-    let method = opts.method.resolve(motions, opts.modes);
+    if opts.modes == 0 || opts.modes > motions {
+        return Err(ModalError::Motions { modes: opts.modes, n: motions });
+    }
+    let method = match opts.method.resolve(motions, opts.modes) {
+        Method::Dense if opts.method == Method::Auto && n > DENSE_MAX => Method::ShiftInvert,
+        m => m,
+    };
     let (pairs, cycles, solves) = if method == Method::Dense {
         if n > DENSE_MAX {
             return Err(ModalError::TooLargeForDense(n));
         }
         (dense_on_null_space(&to_dense_entries(n, &k), &to_dense_entries(n, &m), &rows, sigma, opts.modes)?, 0, 0)
     } else {
-        if opts.modes == 0 || opts.modes > motions {
-            return Err(ModalError::Modes { modes: opts.modes, n: motions });
-        }
         let mut op = Saddle::new(n, &k, &m, &rows);
         let r = shift_invert(&mut op, &ms, motions, sigma, opts)?;
         sigma = r.sigma;

@@ -25,8 +25,8 @@
 //! with `F_mb` the springs' forces and the bodies' weights and loads (these
 //! two scaled by the load factor), `K` the plate's tangent and the springs'
 //! and body torques' (by finite differences over the few coordinates they
-//! touch), the constraints' Hessian exact (every equation is at most
-//! quadratic, [`crate::model::joint`]), and `s` the largest tangent entry,
+//! touch), the constraints' Hessian exact (the equations are polynomials,
+//! [`crate::model::joint`]), and `s` the largest tangent entry,
 //! which scales the constraint rows to the tangent's. The sparse system is
 //! factorized by LU with partial pivoting ([`super::linear::solve_entries`]).
 //! Where the matrix is singular because a mechanism moves freely at
@@ -44,7 +44,7 @@
 //! - increment: the last Newton correction `|du|_inf <= increment_tolerance
 //!   * |u|_inf` (met trivially when no correction was needed).
 
-use super::constraints::{Constraints, POSITION_TOLERANCE};
+use super::constraints::{independent_rows, Constraints, POSITION_TOLERANCE};
 use super::linear::{solve_entries, SparseSolver};
 use crate::model::Model;
 
@@ -145,6 +145,12 @@ pub enum StaticError {
     /// The model has no free coordinates.
     #[error("the model has no free coordinates: the supports fix everything")]
     NothingFree,
+    /// Joints whose equations repeat or conflict with earlier ones.
+    #[error(
+        "the joints leave the system singular: {0} adds constraints that are redundant with, or conflict with, \
+         those before it (joints are taken in file order)"
+    )]
+    Redundant(String),
 }
 
 /// The diagonal added to the saddle-point tangent, relative to its largest
@@ -166,6 +172,20 @@ pub fn solve(model: &Model, opts: &StaticOptions) -> Result<StaticSolution, Stat
     }
     let mut ctx = Context::new(model, opts);
     let mut x = vec![0.0; n];
+    if let Some(c) = ctx.constraints.as_mut() {
+        let (_, rows) = c.linearize(&x);
+        let kept = independent_rows(&rows);
+        if kept.len() < rows.len() {
+            let ranges = model.joint_ranges();
+            let joints = &model.multibody.joints;
+            let names: std::collections::BTreeSet<&str> = (0..rows.len())
+                .filter(|k| kept.binary_search(k).is_err())
+                .filter_map(|k| ranges.iter().position(|r| r.contains(&k)))
+                .map(|j| joints[j].spec.name.as_str())
+                .collect();
+            return Err(StaticError::Redundant(names.into_iter().collect::<Vec<_>>().join(", ")));
+        }
+    }
     let mut mu = vec![0.0; ctx.constraints.as_ref().map_or(0, |c| c.len())];
     let mut lambda = 0.0;
     let full = 1.0 / opts.load_steps as f64;
