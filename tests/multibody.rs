@@ -1527,16 +1527,27 @@ fn joints_on_plate_points_take_directions_out_of_the_plane() {
     let weld = "[initial]\nvelocity = [0.1, 0.0, 0.0]\nangular_velocity = [0.3, 0.2, 1.0]\n\n\
                 [[joint]]\nname = \"weld\"\nkind = \"fixed\"\na = { plate = \"right\", point = [0.0, 0.0] }\n\
                 b = { plate = \"left\", point = [0.2, 0.0] }\nat = [0.2, 0.0, 0.0]";
+    // Or pinned there by a revolute along their common normal (scissors:
+    // the axis in a normal to a, the equations take it in b).
+    let scissors = weld.replace("name = \"weld\"\nkind = \"fixed\"", "name = \"pin\"\nkind = \"revolute\"")
+        + "\naxis = [0.0, 0.0, 1.0]";
     let two = |src: String| {
         src.replace("[plate]\n", "[[plate]]\nname = \"left\"\n").replace(
             "[material]",
             "[[plate]]\nname = \"right\"\nsize = [0.2, 0.2]\nthickness = 0.01\nelements = [2, 2]\norigin = [0.2, 0.0, 0.0]\n\n[material]",
         )
     };
-    for (name, (integrator, how), lin_tol, ang_tol) in
-        [("rotor", verlet, 1e-12, 1e-12), ("weld", verlet, 1e-12, 1e-12), ("weld", alpha, 1e-12, 1e-5)]
-    {
-        let src = if name == "rotor" { steel_square(rotor, how, 0.05) } else { two(steel_square(weld, how, 0.05)) };
+    for (name, (integrator, how), lin_tol, ang_tol) in [
+        ("rotor", verlet, 1e-12, 1e-12),
+        ("weld", verlet, 1e-12, 1e-12),
+        ("weld", alpha, 1e-12, 1e-5),
+        ("scissors", verlet, 1e-12, 1e-12),
+    ] {
+        let src = match name {
+            "rotor" => steel_square(rotor, how, 0.05),
+            "weld" => two(steel_square(weld, how, 0.05)),
+            _ => two(steel_square(&scissors, how, 0.05)),
+        };
         let dir = out_dir(&format!("{name}-{integrator}"));
         let summary = run_file(&src, &dir);
         let (lin, ang) = momentum_drifts(&summary);

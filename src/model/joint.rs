@@ -898,17 +898,28 @@ impl Joint {
                     };
                     let on_a = direction_of(spec.a, &axis)?;
                     let (b1, b2) = (direction_of(spec.b, &p1)?, direction_of(spec.b, &p2)?);
-                    if as_affine(&on_a).is_none() && (as_affine(&b1).is_none() || as_affine(&b2).is_none()) {
-                        // Its equations would be products of four
-                        // interpolated slopes: some 1e5 monomials, seconds
-                        // per Newton iteration.
-                        return Err("a revolute between two plate points needs its axis in the plane of one of \
-                                    them (the plate on side a takes it best); with the axis out of both planes, \
-                                    put a body between"
-                            .into());
+                    // The axis fixed in a perpendicular to two directions
+                    // fixed in b, or (the same constraint) the axis fixed in
+                    // b perpendicular to two fixed in a, whichever keeps the
+                    // degree at 3: a product of two plate normals (4) would
+                    // run to some 1e5 monomials, seconds per Newton iteration.
+                    let quartic = |u: &PolyVec, v: &PolyVec, w: &PolyVec| {
+                        as_affine(u).is_none() && (as_affine(v).is_none() || as_affine(w).is_none())
+                    };
+                    if quartic(&on_a, &b1, &b2) {
+                        let on_b = direction_of(spec.b, &axis)?;
+                        let (a1, a2) = (direction_of(spec.a, &p1)?, direction_of(spec.a, &p2)?);
+                        if quartic(&on_b, &a1, &a2) {
+                            return Err("a revolute between two plate points needs its axis in the plane of, or \
+                                        normal to, one of them; with an axis oblique to both, put a body between"
+                                .into());
+                        }
+                        equations.push(direction_dot(&on_b, &a1));
+                        equations.push(direction_dot(&on_b, &a2));
+                    } else {
+                        equations.push(direction_dot(&on_a, &b1));
+                        equations.push(direction_dot(&on_a, &b2));
                     }
-                    equations.push(direction_dot(&on_a, &b1));
-                    equations.push(direction_dot(&on_a, &b2));
                     let (u, p, n) = (direction_of(spec.a, &p1)?, b1.clone(), direction_of(spec.b, &axis)?);
                     angle_vectors = vec![AngleVectors { u, p, n, weight: 1.0 }];
                     if spec.drive.is_some() {
@@ -1593,10 +1604,11 @@ mod tests {
 
     #[test]
     fn joints_between_plate_points_take_their_normals() {
-        // Between the folded plates' points at the fold's middle: a
-        // revolute whose axis is in a's plane, not in b's, and a fixed joint
-        // (both cubic: a slope . b's normal). An axis out of both planes
-        // would make them quartic: refused.
+        // Between the folded plates' points at the fold's middle: revolutes
+        // whose axis is in a's plane, or along a's normal (the equations
+        // then take the axis in b), and a fixed joint (all cubic: a slope .
+        // b's normal). An axis oblique to both planes would make them
+        // quartic: refused.
         let model = folded(60.0);
         let layout = model.layout();
         let z0 = reference(&layout, &[]);
@@ -1615,10 +1627,16 @@ mod tests {
             drive: None,
         };
         let e = Joint::new(spec(JointKind::Revolute, Some([0.3, 0.0, 1.0])), &layout, &[]).expect_err("quartic");
-        assert!(e.contains("out of both planes"), "{e}");
+        assert!(e.contains("oblique to both"), "{e}");
         // Plate a (the second) lies along (-cos 60, 0, sin 60) and -Y.
-        let in_a = [-0.5 * 0.6, 0.8, 0.75f64.sqrt() * 0.6];
-        for (kind, axis, degree) in [(JointKind::Revolute, Some(in_a), 3), (JointKind::Fixed, None, 3)] {
+        let (s60, c60) = (0.75f64.sqrt(), 0.5);
+        let in_a = [-c60 * 0.6, 0.8, s60 * 0.6];
+        let normal_a = [s60, 0.0, c60];
+        for (kind, axis, degree) in [
+            (JointKind::Revolute, Some(in_a), 3),
+            (JointKind::Revolute, Some(normal_a), 3),
+            (JointKind::Fixed, None, 3),
+        ] {
             let j = Joint::new(spec(kind, axis), &layout, &[]).expect("joint");
             assert_eq!(j.equations.iter().map(Equation::degree).max(), Some(degree), "{kind:?}");
             // They hold at t = 0 and under a rigid turn of both plates, not
