@@ -398,23 +398,13 @@ impl Factor {
 /// with partial pivoting: for matrices without a fixed pattern, such as the
 /// saddle-point systems of statics with joints (zero diagonal block).
 pub fn solve_entries(n: usize, entries: &[(usize, usize, f64)], rhs: &mut [f64]) -> Result<(), LinearError> {
-    lu_of_entries(n, entries)?.solve(rhs)
+    let mut lu = EntryLu::default();
+    lu.factor(n, entries)?;
+    lu.solve(rhs)
 }
 
-/// The sparse LU factorization (partial pivoting) of the square `n x n`
-/// matrix whose entries are `entries` (repeated positions are summed), kept
-/// for repeated solves ([`solve_entries`] solves once).
-pub fn lu_of_entries(n: usize, entries: &[(usize, usize, f64)]) -> Result<Factor, LinearError> {
-    use faer::sparse::{SparseColMat, Triplet};
-    let triplets: Vec<Triplet<usize, usize, f64>> = entries.iter().map(|&(i, j, v)| Triplet::new(i, j, v)).collect();
-    let a = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
-        .map_err(|e| LinearError::Factorization(format!("{e:?}")))?;
-    let lu = a.sp_lu().map_err(|e| LinearError::Factorization(format!("{e:?}")))?;
-    Ok(Factor::Lu(Box::new(lu)))
-}
-
-/// Sparse LU of a sequence of matrices given as entries (as
-/// [`lu_of_entries`]), keeping what a factorization of the same pattern of
+/// Sparse LU (partial pivoting) of a sequence of matrices given as entries,
+/// for repeated solves ([`solve_entries`] solves once), keeping what a factorization of the same pattern of
 /// positions can reuse: the symbolic analysis (fill-reducing ordering and
 /// elimination structure), the numeric factor's storage and the work space.
 /// The Newton corrections of a constrained step factorize matrices of one
@@ -494,6 +484,18 @@ impl EntryLu {
         } else {
             Err(LinearError::NotFinite)
         }
+    }
+
+    /// [`EntryLu::solve`] for each column of `rhs`.
+    pub fn solve_columns(&mut self, mut rhs: MatMut<'_, f64>) -> Result<(), LinearError> {
+        for j in 0..rhs.ncols() {
+            let mut col: Vec<f64> = (0..rhs.nrows()).map(|i| rhs[(i, j)]).collect();
+            self.solve(&mut col)?;
+            for (i, v) in col.into_iter().enumerate() {
+                rhs[(i, j)] = v;
+            }
+        }
+        Ok(())
     }
 }
 

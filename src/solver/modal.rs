@@ -96,7 +96,7 @@
 //!   The README's "Modal analysis" section has the tables.
 
 use super::constraints::{independent_rows, Constraints};
-use super::linear::{lu_of_entries, Factor, LinearError, SparseSolver};
+use super::linear::{EntryLu, Factor, LinearError, SparseSolver};
 use super::statics::{self, StaticError, StaticOptions};
 use crate::model::{Model, SparseTangent};
 use faer::linalg::triangular_solve::{solve_lower_triangular_in_place, solve_upper_triangular_in_place};
@@ -568,11 +568,11 @@ fn project_on_null_space(rows: &[Vec<(usize, f64)>], cols: &mut Mat<f64>) -> Res
     let n = cols.nrows();
     let mut entries: Vec<(usize, usize, f64)> = (0..n).map(|i| (i, i, 1.0)).collect();
     Constraints::border_entries(n, rows, 1.0, &mut entries);
-    let lu = lu_of_entries(n + rows.len(), &entries)
-        .map_err(|e| ModalError::Numerical(format!("the projection onto the joints' motions: {e}")))?;
+    let mut lu = EntryLu::default();
     let mut big = Mat::<f64>::zeros(n + rows.len(), cols.ncols());
     big.as_mut().subrows_mut(0, n).copy_from(&*cols);
-    lu.solve_columns(big.as_mut())
+    lu.factor(n + rows.len(), &entries)
+        .and_then(|()| lu.solve_columns(big.as_mut()))
         .map_err(|e| ModalError::Numerical(format!("the projection onto the joints' motions: {e}")))?;
     cols.copy_from(big.as_ref().subrows(0, n));
     Ok(())
@@ -909,7 +909,7 @@ impl Basis {
     }
 
     /// `w_j = A_sigma^-1 (M v_j)` for the columns `start..start + count`.
-    fn images(&mut self, op: &dyn ShiftedSolve, start: usize, count: usize) -> Result<(), ModalError> {
+    fn images(&mut self, op: &mut dyn ShiftedSolve, start: usize, count: usize) -> Result<(), ModalError> {
         let mut rhs = self.mv.subcols(start, count).to_owned();
         op.solve(&mut rhs)?;
         self.w.subcols_mut(start, count).copy_from(&rhs);
@@ -919,7 +919,13 @@ impl Basis {
     /// Fill column `j` of `v` with a random vector in the operator's range:
     /// random entries, mapped by `A_sigma^-1 M` when the range is the joints'
     /// motions (so that the basis stays in it); the solves spent.
-    fn random(&mut self, j: usize, rng: &mut Rng, m: &Symmetric, op: &dyn ShiftedSolve) -> Result<usize, ModalError> {
+    fn random(
+        &mut self,
+        j: usize,
+        rng: &mut Rng,
+        m: &Symmetric,
+        op: &mut dyn ShiftedSolve,
+    ) -> Result<usize, ModalError> {
         rng.fill(self.v.col_as_slice_mut(j));
         if !op.constrained() {
             return Ok(0);
@@ -941,7 +947,7 @@ trait ShiftedSolve {
     /// Factorize for the shift `sigma` [rad^2/s^2].
     fn factor(&mut self, sigma: f64) -> Result<(), ModalError>;
     /// `rhs <- A_sigma^-1 rhs`, column by column, with the last factorization.
-    fn solve(&self, rhs: &mut Mat<f64>) -> Result<(), ModalError>;
+    fn solve(&mut self, rhs: &mut Mat<f64>) -> Result<(), ModalError>;
     /// `true` if the operator's range is a subspace (the motions the joints
     /// allow), into which start vectors must be mapped.
     fn constrained(&self) -> bool;
@@ -965,7 +971,7 @@ impl ShiftedSolve for Shifted<'_> {
         Ok(())
     }
 
-    fn solve(&self, rhs: &mut Mat<f64>) -> Result<(), ModalError> {
+    fn solve(&mut self, rhs: &mut Mat<f64>) -> Result<(), ModalError> {
         Ok(self.factor.as_ref().expect("factorized before solving").solve_columns(rhs.as_mut())?)
     }
 
@@ -981,7 +987,7 @@ impl ShiftedSolve for Shifted<'_> {
 /// [ G             0   ] [ nu ] = [ 0 ]
 /// ```
 ///
-/// factorized by sparse LU ([`lu_of_entries`]): `x` is the constrained inverse
+/// factorized by sparse LU ([`EntryLu`]): `x` is the constrained inverse
 /// applied to `y`, with `G x = 0`. The matrix is scaled first: the unknowns
 /// `x` by `D = |diag(K - sigma M)|^-1/2` (ANCF slopes and positions differ in
 /// scale by powers of the element size) and each constraint row of `G D` to
@@ -997,7 +1003,7 @@ struct Saddle<'a> {
     /// The scaled matrix's entries, its factorization and the scaling of
     /// the `x` block.
     scaled: Vec<(usize, usize, f64)>,
-    factor: Option<Factor>,
+    lu: EntryLu,
     d: Vec<f64>,
 }
 
@@ -1008,7 +1014,7 @@ impl<'a> Saddle<'a> {
         m: &'a [(usize, usize, f64)],
         rows: &'a [Vec<(usize, f64)>],
     ) -> Self {
-        Self { n, k, m, rows, scaled: Vec::new(), factor: None, d: Vec::new() }
+        Self { n, k, m, rows, scaled: Vec::new(), lu: EntryLu::default(), d: Vec::new() }
     }
 
     /// `out = A_scaled v`.
@@ -1049,19 +1055,18 @@ impl ShiftedSolve for Saddle<'_> {
             })
             .collect();
         Constraints::border_entries(n, &rows, 1.0, &mut entries);
-        self.factor = Some(lu_of_entries(n + rows.len(), &entries).map_err(|e| {
+        self.lu.factor(n + rows.len(), &entries).map_err(|e| {
             ModalError::Numerical(format!(
                 "shift-invert: the saddle-point matrix of K - sigma M and the joints: {e}; \
                  if the shift is an eigenvalue, choose another"
             ))
-        })?);
+        })?;
         self.scaled = entries;
         Ok(())
     }
 
-    fn solve(&self, rhs: &mut Mat<f64>) -> Result<(), ModalError> {
+    fn solve(&mut self, rhs: &mut Mat<f64>) -> Result<(), ModalError> {
         let (n, size) = (self.n, self.n + self.rows.len());
-        let factor = self.factor.as_ref().expect("factorized before solving");
         let mut b = vec![0.0; size];
         let (mut x, mut r, mut ax) = (vec![0.0; size], vec![0.0; size], vec![0.0; size]);
         for j in 0..rhs.ncols() {
@@ -1070,13 +1075,13 @@ impl ShiftedSolve for Saddle<'_> {
                 b[i] = self.d[i] * rhs[(i, j)];
             }
             x.copy_from_slice(&b);
-            factor.solve(&mut x)?;
+            self.lu.solve(&mut x)?;
             for _ in 0..REFINEMENTS {
                 self.product(&x, &mut ax);
                 for ((ri, bi), ai) in r.iter_mut().zip(&b).zip(&ax) {
                     *ri = bi - ai;
                 }
-                factor.solve(&mut r)?;
+                self.lu.solve(&mut r)?;
                 x.iter_mut().zip(&r).for_each(|(xi, ri)| *xi += ri);
             }
             for i in 0..n {
