@@ -110,10 +110,19 @@ pub fn independent_rows(rows: &[Vec<(usize, f64)>]) -> Vec<usize> {
             }
         }
     }
+    independent_in_order(a, DEPENDENT_ROW)
+}
+
+/// The indices (ascending) of the rows of the Gram matrix `a` (symmetric,
+/// unit diagonal) independent of the rows before them: a Cholesky
+/// factorization in order that skips a row whose pivot (its squared distance
+/// from the span of the rows kept before it) is at most `tolerance`.
+fn independent_in_order(mut a: Mat<f64>, tolerance: f64) -> Vec<usize> {
+    let nc = a.nrows();
     let mut kept = Vec::new();
     for k in 0..nc {
         let d = a[(k, k)];
-        if d.is_nan() || d <= DEPENDENT_ROW {
+        if d.is_nan() || d <= tolerance {
             continue;
         }
         kept.push(k);
@@ -362,37 +371,27 @@ impl Constraints {
     /// index. Empty if the constraints are independent. The matrix is
     /// first scaled to a unit diagonal (`A_ij / sqrt(A_ii A_jj)`), so that
     /// the test does not depend on how light a coordinate is (an ANCF twist
-    /// has a mass some 1e-8 of a position's).
+    /// has a mass some 1e-8 of a position's), then factorized in order
+    /// ([`independent_in_order`], tolerance [`RANK_TOLERANCE`]), as
+    /// [`independent_rows`] does with `G G^T`.
     pub fn dependent(&mut self, x: &[f64], solve: &mut MassSolve) -> Result<Vec<usize>, String> {
         self.set_z(x);
         self.update_columns(solve)?;
         let a = self.schur();
         let nc = self.len();
         let scale: Vec<f64> = (0..nc).map(|i| a[(i, i)].abs().sqrt()).collect();
-        let mut kept: Vec<usize> = Vec::new();
-        let mut out = Vec::new();
-        for k in 0..nc {
-            if scale[k] <= 0.0 || scale[k].is_nan() {
-                out.push(k);
-                continue;
-            }
-            let mut trial = kept.clone();
-            trial.push(k);
-            let m = trial.len();
-            let sub = Mat::<f64>::from_fn(m, m, |ii, jj| {
-                let (i, j) = (trial[ii], trial[jj]);
-                a[(i, j)] / (scale[i] * scale[j])
-            });
-            let lu = sub.full_piv_lu();
-            let u = lu.U();
-            let smallest = (0..m).map(|i| u[(i, i)].abs()).fold(f64::INFINITY, f64::min);
-            if smallest <= RANK_TOLERANCE {
-                out.push(k);
+        let usable = |i: usize| scale[i] > 0.0 && scale[i].is_finite();
+        // Scaled to a unit diagonal; a row without a usable scale gets a
+        // zero diagonal, and so counts as dependent.
+        let unit = Mat::<f64>::from_fn(nc, nc, |i, j| {
+            if usable(i) && usable(j) {
+                0.5 * (a[(i, j)] + a[(j, i)]) / (scale[i] * scale[j])
             } else {
-                kept.push(k);
+                0.0
             }
-        }
-        Ok(out)
+        });
+        let kept = independent_in_order(unit, RANK_TOLERANCE);
+        Ok((0..nc).filter(|k| kept.binary_search(k).is_err()).collect())
     }
 
     /// Forget the directions kept for the next position projection (a
