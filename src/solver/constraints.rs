@@ -495,6 +495,31 @@ impl Constraints {
         Ok(())
     }
 
+    /// `true` if some equations are driven (depend on time).
+    pub fn has_drives(&self) -> bool {
+        !self.driven.is_empty()
+    }
+
+    /// `v` at `x` projected onto the joints at time `t`, `G v + g_t(t) = 0`
+    /// (the least kinetic energy compatible with the drives' rates there),
+    /// leaving the constraints set for the time they had and their
+    /// recorded violations as they were; the multipliers and the kept
+    /// directions are those of this projection.
+    pub fn velocities_at(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        v: &mut [f64],
+        solve: &mut MassSolve,
+    ) -> Result<(), ConstraintError> {
+        let (time, violation) = (self.time, self.max_velocity_violation);
+        self.set_time(t);
+        let out = self.project_velocities(x, v, 1.0, solve);
+        self.set_time(time);
+        self.max_velocity_violation = violation;
+        out
+    }
+
     /// The multipliers at `(x, v)` with unconstrained accelerations `a`
     /// (`M^-1 f`): `G M^-1 G^T lambda = G a + gamma`, `gamma = z'^T g''(z) z'`
     /// ([`Equation::curvature`]), so that `G z'' + gamma = 0`.

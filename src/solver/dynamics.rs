@@ -81,6 +81,17 @@ impl Energies {
     pub fn total(&self) -> f64 {
         self.kinetic + self.elastic + self.potential
     }
+
+    /// The energy present, the scale of the balance's errors:
+    /// `K + U + |P| + |D| + |W| + |W_drive|`.
+    pub fn present(&self) -> f64 {
+        self.kinetic
+            + self.elastic
+            + self.potential.abs()
+            + self.dissipated.abs()
+            + self.external_work.abs()
+            + self.driver_work.abs()
+    }
 }
 
 /// Everything an integrator needs to go on from an output step exactly as
@@ -164,6 +175,10 @@ pub trait Observer {
         Ok(())
     }
 }
+
+/// The times at which [`System::energy_ahead`] samples the drives' rates
+/// over the run.
+pub const DRIVE_SAMPLES: usize = 16;
 
 /// The default local error tolerance of implicit `dt = auto` [m]
 /// (`analysis.tolerance`; see `solver::generalized_alpha`).
@@ -785,6 +800,41 @@ impl<'a> System<'a> {
         out
     }
 
+    /// The energy about to be exchanged from `(x, v)` at `t = 0` [J], the
+    /// floor of the explicit step controller's energy scale
+    /// (`solver::verlet`): the larger of the kinetic energy
+    /// `tau^2 / 2 a . r` that the force at `t = tau` (an output interval)
+    /// would give over `tau` (`a = M^-1 r`; a load table that starts at zero
+    /// has its force there) and, with drives, the least kinetic energy
+    /// `1/2 w^T M w` compatible with the drives' rates at the time of
+    /// `tau` and `t_end k / DRIVE_SAMPLES` (`k = 1..DRIVE_SAMPLES`) where
+    /// the sum of their rates is largest (`w`: `v` projected onto the
+    /// joints there). A drive that spins a system up from rest exchanges
+    /// little energy in the first interval, and the balance errors of the
+    /// constraint projections would be measured against it. Call before
+    /// the force at `t = 0`; the constraints are left set for `t = 0`.
+    pub fn energy_ahead(&mut self, tau: f64, t_end: f64, x: &[f64], v: &[f64]) -> Result<f64, String> {
+        let mut r = vec![0.0; x.len()];
+        self.force(tau, x, v, &mut r);
+        let mut a = r.clone();
+        let forced = match self.solve_mass(&mut a) {
+            Ok(()) => 0.5 * tau * tau * dot(&a, &r),
+            Err(_) => 0.0,
+        };
+        let Some(mut c) = self.constraints.take().filter(Constraints::has_drives) else { return Ok(forced) };
+        let joints = &self.model.multibody.joints;
+        let rates =
+            |t: f64| -> f64 { joints.iter().filter_map(|j| j.spec.drive.as_ref()).map(|d| d.at(t).1.abs()).sum() };
+        let samples = (1..=DRIVE_SAMPLES).map(|k| t_end * k as f64 / DRIVE_SAMPLES as f64);
+        let fastest =
+            std::iter::once(tau).chain(samples).fold(tau, |best, t| if rates(t) > rates(best) { t } else { best });
+        let mut w = v.to_vec();
+        let out = c.velocities_at(fastest, x, &mut w, &mut |b, plate| self.solve_mass_part(b, plate));
+        self.constraints = Some(c);
+        out?;
+        Ok(forced.max(self.kinetic(&w)))
+    }
+
     /// At `t = 0`, after the first force: the multipliers from the
     /// unconstrained accelerations `a = M^-1 f`.
     pub fn start_multipliers(&mut self, x: &[f64], v: &[f64], a: &[f64]) -> Result<(), String> {
@@ -898,9 +948,11 @@ pub struct EnergyMonitor {
 }
 
 impl EnergyMonitor {
-    /// Start from the energies at `t = 0`.
-    pub fn new(e: &Energies) -> Self {
-        Self { initial: e.balance(), scale: e.kinetic + e.elastic + e.potential.abs(), max_abs_drift: 0.0 }
+    /// Start from the energies at `t = 0`, with `floor` [J] the least
+    /// energy scale (the energy about to be exchanged, for a system at rest
+    /// that a drive or a load sets moving; see [`System::energy_ahead`]).
+    pub fn new(e: &Energies, floor: f64) -> Self {
+        Self { initial: e.balance(), scale: e.present().max(floor), max_abs_drift: 0.0 }
     }
 
     /// The total energy at the start.
@@ -915,8 +967,7 @@ impl EnergyMonitor {
         if !balance.is_finite() {
             return Err(DynamicError::Diverged { t, why: "the energy is not finite".into() });
         }
-        self.scale =
-            self.scale.max(e.kinetic + e.elastic + e.potential.abs() + e.external_work.abs() + e.dissipated.abs());
+        self.scale = self.scale.max(e.present());
         let drift = (balance - self.initial).abs();
         self.max_abs_drift = self.max_abs_drift.max(drift);
         if drift > self.scale.max(1e-300) {

@@ -998,7 +998,7 @@ pub fn integrate_from(
                 potential: st.sys.potential(x),
                 ..Default::default()
             };
-            let monitor = EnergyMonitor::new(&e);
+            let monitor = EnergyMonitor::new(&e, 0.0);
             obs.multipliers(&st.lambda);
             obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
             (0.0, 1, e, monitor, opts.dt.is_none().then_some(fresh))

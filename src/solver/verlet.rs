@@ -35,16 +35,23 @@
 //!   rejection soon proves premature), by [`GROW_FACTOR`] at most.
 //! - **Detection, every step.** Between refreshes an instability is caught
 //!   by the energy balance `B = K + U + P + D - W` (kinetic, elastic,
-//!   potential of the dead loads, dissipated, follower work;
+//!   potential of the dead loads, dissipated, follower and driver work;
 //!   [`Energies::balance`]). A step above the limit makes a mode grow
 //!   geometrically, and with it `B`, whereas a stable Verlet step keeps `B`
 //!   within a bounded, `O(h^2)` oscillation. The step is rejected when `B`
 //!   has moved by more than [`BALANCE_TOLERANCE`] of the energy scale
 //!   (the largest `K + U + |P| + |D| + |W|` so far) since the last good
 //!   state, or when the force or the acceleration is not finite. (From
-//!   rest the energy present is zero: the scale starts at the kinetic
-//!   energy that the initial forces would give over one output interval,
-//!   `tau^2 / 2 a . r`.) The same test rejects a stable step whose energy
+//!   rest the energy present is zero: the scale starts at the energy about
+//!   to be exchanged over one output interval `tau`, the largest of the
+//!   kinetic energies `tau^2 / 2 a . r` that the forces at `t = 0` and at
+//!   `t = tau` would give, and, with drives, the least kinetic energy
+//!   compatible with the drives' rates at `tau`, `1/2 v^T M v` of the
+//!   velocities projected onto the joints there. A system set moving by a
+//!   drive or a load table from rest needs the last two: its forces and
+//!   accelerations at `t = 0` may all vanish, and the balance error of its
+//!   first steps, relative to the energy present, does not shrink with the
+//!   step.) The same test rejects a stable step whose energy
 //!   error is too large (much energy in modes near the limit, where the
 //!   Verlet error is largest): shortening it keeps the balance too. `U`
 //!   comes with the force; `P` is a dot product. The kinetic energy would
@@ -62,7 +69,11 @@
 //!   [`ROLLBACK_ITERATIONS`] power iterations started from the rejected
 //!   growth `x - x_good` (rich in the unstable mode), and goes on with the
 //!   smaller of half the step and the new limit. Outputs are never undone
-//!   (the kept state is never older than the last output).
+//!   (the kept state is never older than the last output). A rejection
+//!   that would take the step below `2^-MAX_CUTS` of the smallest
+//!   stability limit estimated in the run (the step halved [`MAX_CUTS`]
+//!   times in a row from it) stops the run with an error naming the time
+//!   and the step, never a crawl.
 //!
 //! Between step changes the integration is plain velocity Verlet. The
 //! steps discarded are counted in [`DynamicStats::rejected_steps`]; the
@@ -94,8 +105,10 @@ pub const GROW_FACTOR: f64 = 2.0;
 /// ... and if it has not changed for this many steps (at first; see
 /// [`Control::grow_wait`]).
 pub const GROW_WAIT: usize = REFRESH_STEPS;
-/// Rollbacks to the same kept state before the run is given up.
-const MAX_ROLLBACKS: usize = 30;
+/// A rejected step halves the step at least; one that would take it below
+/// `2^-MAX_CUTS` of the smallest stability limit estimated in the run
+/// stops the run.
+pub const MAX_CUTS: i32 = 20;
 
 /// The stability limit of the central-difference (Verlet) step for the
 /// highest angular frequency `omega` with Kelvin–Voigt damping `beta` [s],
@@ -137,34 +150,27 @@ pub struct Control {
     pub v_dot_r: f64,
     /// `a . r` at the current state [W/s].
     pub a_dot_r: f64,
-    /// Largest `K + U + |P| + |D| + |W|` so far, and at least
-    /// `tau^2 / 2 a . r` at the start (`tau`: the output interval) [J].
+    /// Largest [`Energies::present`] so far, and at least the energy
+    /// about to be exchanged at the start ([`System::energy_ahead`]) [J].
     pub scale: f64,
 }
 
 impl Control {
-    /// The controller at the start, at rest or not: `tau` is the output
-    /// interval. The energy scale starts at the energy present or, if
-    /// larger, at the kinetic energy that the initial forces would give in
-    /// `tau`, `tau^2 / 2 a . r` (`a . M a`): from rest it is the energy about
-    /// to be exchanged, not the zero present, that the balance is measured
-    /// against.
-    fn new(e: &Energies, v: &[f64], a: &[f64], r: &[f64], tau: f64) -> Self {
-        let a_dot_r = dot(a, r);
+    /// The controller at the start, at rest or not. The energy scale
+    /// starts at the energy present or, if larger, at `ahead`, the energy
+    /// about to be exchanged over the first output interval
+    /// ([`System::energy_ahead`]): from rest it is that energy, not the zero
+    /// present, that the balance is measured against.
+    fn new(e: &Energies, v: &[f64], a: &[f64], r: &[f64], ahead: f64) -> Self {
         Self {
             kinetic: e.kinetic,
             v_dot_r: dot(v, r),
-            a_dot_r,
-            scale: present(e).max(0.5 * tau * tau * a_dot_r),
+            a_dot_r: dot(a, r),
+            scale: e.present().max(ahead),
             grow_wait: GROW_WAIT,
             ..Default::default()
         }
     }
-}
-
-/// The energy present: `K + U + |P| + |D| + |W|`.
-fn present(e: &Energies) -> f64 {
-    e.kinetic + e.elastic + e.potential.abs() + e.dissipated.abs() + e.external_work.abs()
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -230,8 +236,6 @@ pub struct Kept {
     balance: f64,
     /// Accepted steps since it was kept.
     age: usize,
-    /// Rollbacks to it so far.
-    rollbacks: usize,
 }
 
 impl Kept {
@@ -248,7 +252,6 @@ impl Kept {
             stats: DynamicStats::default(),
             balance: 0.0,
             age: 0,
-            rollbacks: 0,
         }
     }
 
@@ -275,7 +278,6 @@ impl Kept {
         self.stats.clone_from(s);
         self.balance = e.balance();
         self.age = 0;
-        self.rollbacks = 0;
     }
 }
 
@@ -344,16 +346,20 @@ pub fn integrate_from(
             stats.dt = h;
             let mut a = vec![0.0; n];
             stats.initial_projection = sys.start_velocities(x, v).map_err(DynamicError::Options)?;
+            let tau = opts.every.unwrap_or(REFRESH_STEPS as f64 * h);
+            let ahead =
+                if auto { sys.energy_ahead(tau, opts.t_end, x, v).map_err(DynamicError::Options)? } else { 0.0 };
             let elastic = sys.force(0.0, x, v, &mut r).elastic;
             a.copy_from_slice(&r);
             sys.solve_mass(&mut a).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
             sys.start_multipliers(x, v, &a).map_err(DynamicError::Options)?;
             stats.driver_power = sys.driver_power(x, v);
             let e = Energies { kinetic: sys.kinetic(v), elastic, potential: sys.potential(x), ..Default::default() };
-            let monitor = EnergyMonitor::new(&e);
+            let monitor = EnergyMonitor::new(&e, ahead);
             hand_multipliers(sys, obs);
             obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
-            let ctl = Control::new(&e, v, &a, &r, opts.every.unwrap_or(REFRESH_STEPS as f64 * h));
+            let ahead = ahead.max(0.5 * tau * tau * dot(&a, &r));
+            let ctl = Control::new(&e, v, &a, &r, ahead);
             (0.0, h, a, 1usize, 0usize, ctl, e, monitor, stats)
         }
     };
@@ -434,20 +440,11 @@ pub fn integrate_from(
             e.kinetic = ctl.kinetic;
         }
         if let Some(k) = kept.as_mut() {
-            let scale = ctl.scale.max(present(&e));
+            let scale = ctl.scale.max(e.present());
             let good = solved && (e.balance() - k.balance).abs() <= BALANCE_TOLERANCE * scale;
             if !good {
                 // Roll back, re-estimate from the rejected growth, go on
                 // with a shorter step.
-                if k.rollbacks >= MAX_ROLLBACKS {
-                    return Err(DynamicError::Diverged {
-                        t,
-                        why: format!(
-                            "dt = auto: {MAX_ROLLBACKS} steps rejected in a row from t = {:.6} s (the step fell to {h:.3e} s)",
-                            k.t
-                        ),
-                    });
-                }
                 let growth: Vec<f64> = x.iter().zip(&k.x).map(|(xi, ki)| xi - ki).collect();
                 if growth.iter().all(|g| g.is_finite()) && growth.iter().any(|g| *g != 0.0) {
                     sys.set_power_vector(&growth);
@@ -470,12 +467,20 @@ pub fn integrate_from(
                 steps = stats.steps;
                 stats.rejected_steps = rejected;
                 stats.omega_max = largest;
-                k.rollbacks += 1;
                 k.age = 0;
                 let mut shorter = 0.5 * h;
                 if let Some(w) = sys.omega_max(x, v, ROLLBACK_ITERATIONS) {
                     stats.omega_max = Some(stats.omega_max.unwrap_or(0.0).max(w));
                     shorter = shorter.min(limit_of(w));
+                }
+                let smallest = stats.omega_max.map_or(h, limit_of);
+                if shorter < smallest * 2f64.powi(-MAX_CUTS) {
+                    return Err(DynamicError::Diverged {
+                        t,
+                        why: format!(
+                            "dt = auto: the step was cut to {shorter:.3e} s, below 2^-{MAX_CUTS} of the stability limit {smallest:.3e} s: the explicit step cannot follow the motion here; give dt or take integrator = \"generalized-alpha\""
+                        ),
+                    });
                 }
                 h = fit(shorter, opts.every);
                 ctl.since_refresh = 0;

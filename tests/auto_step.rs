@@ -1,0 +1,75 @@
+//! The explicit automatic step (`solver::verlet`, `dt = "auto"`) on systems
+//! that start at rest and are set moving by a drive: the step stays at its
+//! stability limit, and a drive the explicit step cannot follow stops the
+//! run with an error, never a crawl.
+
+mod common;
+
+use common::{csv_rows, out_dir, run_file};
+
+/// MB5 (examples/mb5.toml) with Verlet, run to `t_end` [s] with the step
+/// `dt` and the joint's drive `drive` in place of its spin-up law.
+fn mb5_verlet(dt: &str, t_end: f64, drive: &str) -> String {
+    let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/mb5.toml")).unwrap();
+    let replaced = [
+        ("integrator = \"generalized-alpha\"", "integrator = \"verlet\"".to_string()),
+        ("t_end = 20.0", format!("t_end = {t_end}")),
+        ("dt = 5.0e-3", format!("dt = {dt}")),
+        ("vtk = true", "vtk = false".to_string()),
+        ("plots = true", "plots = false".to_string()),
+        ("dir = \"out/mb5\"", "dir = \"OUT\"".to_string()),
+        ("drive = { law = \"spin-up\", rate = 6.0, ramp = 15.0 }", drive.to_string()),
+    ];
+    replaced.iter().fold(src, |s, (from, to)| {
+        assert!(s.contains(from), "examples/mb5.toml has no `{from}`");
+        s.replace(from, to)
+    })
+}
+
+#[test]
+fn a_drive_spinning_a_strip_up_from_rest_keeps_the_automatic_step_at_its_limit() {
+    let drive = "drive = { law = \"spin-up\", rate = 6.0, ramp = 1.0 }";
+    let auto_dir = out_dir("auto-step", "spin-up-auto");
+    let auto = run_file(&mb5_verlet("\"auto\"", 0.5, drive), &auto_dir);
+    let fixed_dir = out_dir("auto-step", "spin-up-fixed");
+    let fixed = run_file(&mb5_verlet("1.0e-5", 0.5, drive), &fixed_dir);
+    // The step is chosen once from the highest frequency and kept: no
+    // rejection, no collapse from rest.
+    assert_eq!(auto["rejected_steps"], 0, "{auto}");
+    let (dt, dt_min) = (auto["dt"].as_f64().unwrap(), auto["dt_min"].as_f64().unwrap());
+    assert!(dt > 1.0e-5 && dt_min > 0.99 * dt, "dt {dt}, dt_min {dt_min}");
+    // The tip follows the fixed-step run (both second order, steps of 1.2e-5
+    // and 1e-5 s) within 1e-9 m at every output.
+    let header = "t,tip.x,tip.y,tip.z";
+    let (a, f) = (csv_rows(&auto_dir.join("sensors.csv"), header), csv_rows(&fixed_dir.join("sensors.csv"), header));
+    assert_eq!(a.len(), f.len());
+    let worst = a.iter().zip(&f).flat_map(|(p, q)| (1..4).map(move |i| (p[i] - q[i]).abs())).fold(0.0, f64::max);
+    println!("spin-up from rest: dt {dt:.4e} s, {} steps, tip off the fixed step by {worst:.2e} m", auto["steps"]);
+    assert!(worst < 1e-9, "tip off by {worst:e} m");
+    // The drive's work is the kinetic and elastic energy it put in.
+    let drift = auto["energy"]["max_abs_drift"].as_f64().unwrap();
+    let fin = auto["energy"]["final"].as_f64().unwrap();
+    assert!(fin > 1e-3 && drift < 1e-8 * fin.max(1.0), "drift {drift} J of {fin} J");
+    assert!(fixed["energy"]["max_abs_drift"].as_f64().unwrap() < 1e-8 * fin.max(1.0));
+}
+
+#[test]
+fn a_drive_the_explicit_step_cannot_follow_stops_the_run_naming_the_cut() {
+    // The angle jumps by 1 rad within 1e-10 s at t = 0.1 s.
+    let dir = out_dir("auto-step", "jump");
+    std::fs::create_dir_all(&dir).unwrap();
+    let table = dir.join("jump.csv");
+    std::fs::write(&table, "t,angle\n0,0\n0.1,0\n0.1000000001,1\n1,1\n").unwrap();
+    let drive = format!("drive = {{ law = \"table\", file = \"{}\" }}", table.display());
+    let src = mb5_verlet("\"auto\"", 0.3, &drive).replace("OUT", &dir.display().to_string());
+    let s = lamina::scenario::Scenario::parse(&src, "jump.toml").unwrap_or_else(|e| panic!("{e}"));
+    let err = lamina::run::run(&s, &lamina::run::RunOptions::default(), &mut lamina::run::Silent)
+        .expect_err("the jump cannot be followed")
+        .to_string();
+    println!("{err}");
+    assert!(err.contains("diverged at t = 0.1000"), "{err}");
+    assert!(err.contains("below 2^-20 of the stability limit"), "{err}");
+    // The summary says so (the outputs up to the failure stay readable).
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["status"].as_str().unwrap().starts_with("error: the solution diverged"), "{summary}");
+}
