@@ -512,7 +512,7 @@ fn dynamic(
     let ns = model.n_system();
     let mut x = vec![0.0; ns];
     let mut v = initial_velocities(scenario, model);
-    let lambda = vec![0.0; sys.constraints.as_ref().map_or(0, |c| c.len())];
+    let lambda = vec![0.0; sys.constraints.len()];
     let mut rec = Recorder {
         model,
         sensors: &scenario.sensors,
@@ -580,18 +580,12 @@ fn dynamic(
     } = rec;
     // Springs alone make no constraint: then nothing was violated.
     let multibody = (!model.multibody.is_empty()).then(|| {
-        let held = sys.constraints.as_ref().map_or(
-            ConstraintSummary {
-                max_position_violation: 0.0,
-                max_orientation_violation: 0.0,
-                max_velocity_violation: 0.0,
-            },
-            |c| ConstraintSummary {
-                max_position_violation: c.max_position_violation,
-                max_orientation_violation: c.max_orientation_violation,
-                max_velocity_violation: c.max_velocity_violation,
-            },
-        );
+        let c = &sys.constraints;
+        let held = ConstraintSummary {
+            max_position_violation: c.max_position_violation,
+            max_orientation_violation: c.max_orientation_violation,
+            max_velocity_violation: c.max_velocity_violation,
+        };
         (track, held)
     });
     let (written, post) = writer.finish();

@@ -170,6 +170,13 @@ pub struct Constraints {
 /// Why a projection failed.
 pub type ConstraintError = String;
 
+impl Default for Constraints {
+    /// No equations: a plate alone, whose projections do nothing.
+    fn default() -> Self {
+        Self::new(Vec::new(), Vec::new(), 0)
+    }
+}
+
 impl Constraints {
     /// The constraints `equations` about `reference`; the first `n_plate`
     /// coordinates are the plate's.

@@ -369,8 +369,9 @@ pub struct System<'a> {
     pub force_scale: f64,
     /// The plate's free coordinates (the bodies' follow).
     nf: usize,
-    /// The bodies' orthonormality and the joints, if there are any.
-    pub constraints: Option<Constraints>,
+    /// The bodies' orthonormality and the joints (no equations for plates
+    /// alone: every projection then leaves the state as it is).
+    pub constraints: Constraints,
     /// The range of each joint's equations in `constraints`.
     pub joint_ranges: Vec<std::ops::Range<usize>>,
     /// The system's absolute coordinates at the reference (`z = reference
@@ -462,19 +463,16 @@ impl<'a> System<'a> {
             crate::model::joint::reference(&model.layout(), &model.multibody.bodies)
         };
         let (eqs, ranges) = model.constraint_equations();
-        let (constraints, joint_ranges) = if eqs.is_empty() {
-            (None, Vec::new())
-        } else {
-            let driven = model
-                .multibody
-                .joints
-                .iter()
-                .zip(&ranges)
-                .filter(|(j, _)| j.drive.is_some())
-                .map(|(j, r)| Driven { index: r.end - 1, joint: j.clone() })
-                .collect();
-            (Some(Constraints::new(eqs, reference.clone(), nf).with_drives(driven)), ranges)
-        };
+        let driven = model
+            .multibody
+            .joints
+            .iter()
+            .zip(&ranges)
+            .filter(|(j, _)| j.drive.is_some())
+            .map(|(j, r)| Driven { index: r.end - 1, joint: j.clone() })
+            .collect();
+        let joint_ranges = if eqs.is_empty() { Vec::new() } else { ranges };
+        let constraints = Constraints::new(eqs, reference.clone(), nf).with_drives(driven);
         Ok(Self {
             model,
             damping,
@@ -757,11 +755,11 @@ impl<'a> System<'a> {
     /// half-step velocities `v`, step `h` from time `t0`, onto the
     /// constraints at time `t1` (the step's end). Nothing without constraints.
     pub fn project_positions(&mut self, x: &mut [f64], v: &mut [f64], h: f64, t0: f64, t1: f64) -> Result<(), String> {
-        let Some(mut c) = self.constraints.take() else { return Ok(()) };
+        let mut c = std::mem::take(&mut self.constraints);
         let x0 = std::mem::take(&mut self.x_start);
         let out = c.project_positions(&x0, x, v, h, (t0, t1), &mut |b, plate| self.solve_mass_part(b, plate));
         self.x_start = x0;
-        self.constraints = Some(c);
+        self.constraints = c;
         out
     }
 
@@ -769,22 +767,22 @@ impl<'a> System<'a> {
     /// multipliers there become the constraints' `multipliers`. Nothing
     /// without constraints.
     pub fn project_velocities(&mut self, x: &[f64], v: &mut [f64], h: f64, t1: f64) -> Result<(), String> {
-        let Some(mut c) = self.constraints.take() else { return Ok(()) };
+        let mut c = std::mem::take(&mut self.constraints);
         c.set_time(t1);
         let out = c.project_velocities(x, v, h, &mut |b, plate| self.solve_mass_part(b, plate));
-        self.constraints = Some(c);
+        self.constraints = c;
         out
     }
 
     /// The power the drives put in at `(x, v)` [W] (see
     /// [`Constraints::driver_power`]); 0 without drives.
     pub fn driver_power(&mut self, x: &[f64], v: &[f64]) -> f64 {
-        self.constraints.as_mut().map_or(0.0, |c| c.driver_power(x, v))
+        self.constraints.driver_power(x, v)
     }
 
     /// Keep `x` as the start of a step (for [`System::project_positions`]).
     pub fn keep_start(&mut self, x: &[f64]) {
-        if self.constraints.is_some() {
+        if !self.constraints.is_empty() {
             self.x_start.clear();
             self.x_start.extend_from_slice(x);
         }
@@ -794,9 +792,12 @@ impl<'a> System<'a> {
     /// system regular (an error names the joints that do not) and project
     /// the velocities onto them; returns the largest change [m/s or 1/s].
     pub fn start_velocities(&mut self, x: &[f64], v: &mut [f64]) -> Result<f64, String> {
-        let Some(mut c) = self.constraints.take() else { return Ok(0.0) };
+        if self.constraints.is_empty() {
+            return Ok(0.0);
+        }
+        let mut c = std::mem::take(&mut self.constraints);
         let out = self.start_with(&mut c, x, v);
-        self.constraints = Some(c);
+        self.constraints = c;
         out
     }
 
@@ -821,7 +822,10 @@ impl<'a> System<'a> {
             Ok(()) => 0.5 * tau * tau * dot(&a, &r),
             Err(_) => 0.0,
         };
-        let Some(mut c) = self.constraints.take().filter(Constraints::has_drives) else { return Ok(forced) };
+        if !self.constraints.has_drives() {
+            return Ok(forced);
+        }
+        let mut c = std::mem::take(&mut self.constraints);
         let joints = &self.model.multibody.joints;
         let rates =
             |t: f64| -> f64 { joints.iter().filter_map(|j| j.spec.drive.as_ref()).map(|d| d.at(t).1.abs()).sum() };
@@ -830,7 +834,7 @@ impl<'a> System<'a> {
             std::iter::once(tau).chain(samples).fold(tau, |best, t| if rates(t) > rates(best) { t } else { best });
         let mut w = v.to_vec();
         let out = c.velocities_at(fastest, x, &mut w, &mut |b, plate| self.solve_mass_part(b, plate));
-        self.constraints = Some(c);
+        self.constraints = c;
         out?;
         Ok(forced.max(self.kinetic(&w)))
     }
@@ -838,9 +842,9 @@ impl<'a> System<'a> {
     /// At `t = 0`, after the first force: the multipliers from the
     /// unconstrained accelerations `a = M^-1 f`.
     pub fn start_multipliers(&mut self, x: &[f64], v: &[f64], a: &[f64]) -> Result<(), String> {
-        let Some(mut c) = self.constraints.take() else { return Ok(()) };
+        let mut c = std::mem::take(&mut self.constraints);
         let out = c.acceleration_multipliers(x, v, a, &mut |b, plate| self.solve_mass_part(b, plate));
-        self.constraints = Some(c);
+        self.constraints = c;
         out
     }
 

@@ -441,7 +441,7 @@ impl Stepper<'_, '_> {
         let mut lambda = self.lambda.clone();
         let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
         let t1 = self.time + h;
-        self.sys.constraints.as_mut().expect("constrained").set_time(t1);
+        self.sys.constraints.set_time(t1);
         let gp = h * c.gamma * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
         // Line search: the last correction, its fraction taken, the merit
         // before it and the scale of its constraint rows.
@@ -454,7 +454,7 @@ impl Stepper<'_, '_> {
             let info = self.sys.force(t1, x1, v1, r);
             self.stats.timings.force_s += clock.elapsed().as_secs_f64();
             self.sys.mul_mass(acc1, ma);
-            let cons = self.sys.constraints.as_mut().expect("constrained");
+            let cons = &mut self.sys.constraints;
             let (g, rows) = cons.linearize(x1);
             let mut scale = self.sys.force_scale;
             for i in 0..n {
@@ -527,7 +527,7 @@ impl Stepper<'_, '_> {
             entries.extend(t.entries());
             // (Mass-proportional damping acts on the plates alone.)
             entries.extend(self.body_mass.iter().copied());
-            let cons = self.sys.constraints.as_ref().expect("constrained");
+            let cons = &self.sys.constraints;
             cons.hessian_entries(&lambda, bp, &mut entries);
             let mb = &self.sys.model.multibody;
             if mb.has_forces() {
@@ -566,7 +566,7 @@ impl Stepper<'_, '_> {
 
     /// The Newton iteration of a step of size `h`, in the arrays of `w`.
     fn iterate(&mut self, h: f64, w: &mut Work) -> Result<Step, String> {
-        if self.sys.constraints.is_some() {
+        if !self.sys.constraints.is_empty() {
             return self.iterate_constrained(h, w);
         }
         let c = self.c;
@@ -940,7 +940,7 @@ pub fn integrate_from(
         full_u: vec![0.0; sys.model.n_coords()],
         full_f: vec![0.0; sys.model.n_coords()],
         skip_carry: 0,
-        lambda: vec![0.0; sys.constraints.as_ref().map_or(0, |c| c.len())],
+        lambda: vec![0.0; sys.constraints.len()],
         body_mass,
         saddle_lu: EntryLu::default(),
         time: 0.0,
@@ -976,7 +976,8 @@ pub fn integrate_from(
             let f = acc.clone();
             st.sys.solve_mass(&mut acc).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
             st.sys.start_multipliers(x, v, &acc).map_err(DynamicError::Options)?;
-            if let Some(c) = st.sys.constraints.as_mut() {
+            if !st.sys.constraints.is_empty() {
+                let c = &mut st.sys.constraints;
                 // The constrained acceleration M^-1 (f - G^T lambda).
                 st.lambda.clone_from(&c.multipliers);
                 let (_, rows) = c.linearize(x);

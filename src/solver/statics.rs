@@ -172,8 +172,8 @@ pub fn solve(model: &Model, opts: &StaticOptions) -> Result<StaticSolution, Stat
     }
     let mut ctx = Context::new(model, opts);
     let mut x = vec![0.0; n];
-    if let Some(c) = ctx.constraints.as_mut() {
-        let (_, rows) = c.linearize(&x);
+    {
+        let (_, rows) = ctx.constraints.linearize(&x);
         let kept = independent_rows(&rows);
         if kept.len() < rows.len() {
             let ranges = model.joint_ranges();
@@ -186,7 +186,7 @@ pub fn solve(model: &Model, opts: &StaticOptions) -> Result<StaticSolution, Stat
             return Err(StaticError::Redundant(names.into_iter().collect::<Vec<_>>().join(", ")));
         }
     }
-    let mut mu = vec![0.0; ctx.constraints.as_ref().map_or(0, |c| c.len())];
+    let mut mu = vec![0.0; ctx.constraints.len()];
     let mut lambda = 0.0;
     let full = 1.0 / opts.load_steps as f64;
     let mut dl = full;
@@ -244,7 +244,7 @@ struct Context<'a> {
     tangent: crate::model::SparseTangent,
     log: Vec<IterationRecord>,
     /// The bodies' and joints' equations (none without them).
-    constraints: Option<Constraints>,
+    constraints: Constraints,
     /// The system's absolute coordinates at the reference.
     reference: Vec<f64>,
 }
@@ -252,12 +252,11 @@ struct Context<'a> {
 impl<'a> Context<'a> {
     fn new(model: &'a Model, opts: &'a StaticOptions) -> Self {
         let (reference, constraints) = if model.multibody.is_empty() {
-            (Vec::new(), None)
+            (Vec::new(), Constraints::default())
         } else {
             let reference = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
             let (eqs, _) = model.constraint_equations();
-            let c = (!eqs.is_empty())
-                .then(|| Constraints::new(eqs, reference.clone(), model.n_free()).with_drives(Vec::new()));
+            let c = Constraints::new(eqs, reference.clone(), model.n_free()).with_drives(Vec::new());
             (reference, c)
         };
         Self {
@@ -323,10 +322,7 @@ impl<'a> Context<'a> {
                 }
                 r[i] -= f;
             }
-            let (g, rows) = match self.constraints.as_mut() {
-                Some(c) => c.linearize(x),
-                None => (Vec::new(), Vec::new()),
-            };
+            let (g, rows) = self.constraints.linearize(x);
             for (row, m) in rows.iter().zip(mu.iter()) {
                 for &(i, gi) in row {
                     r[i] += gi * m;
@@ -355,9 +351,7 @@ impl<'a> Context<'a> {
             let mut entries: Vec<(usize, usize, f64)> = Vec::with_capacity(t.values.len() + 8 * n);
             entries.extend(t.entries());
             let mut s = t.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            if let Some(c) = &self.constraints {
-                c.hessian_entries(mu, 1.0, &mut entries);
-            }
+            self.constraints.hessian_entries(mu, 1.0, &mut entries);
             // The springs' and body torques' tangent, by finite differences.
             let z: Vec<f64> = self.reference.iter().zip(x.iter()).map(|(r, xi)| r + xi).collect();
             for (i, j, kij) in model.multibody.tangent_entries(nf, 0.0, factor, &z) {

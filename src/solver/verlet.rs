@@ -283,8 +283,8 @@ impl Kept {
 
 /// Give the observer the constraints' multipliers, if there are any.
 fn hand_multipliers(sys: &System, obs: &mut dyn Observer) {
-    if let Some(c) = &sys.constraints {
-        obs.multipliers(&c.multipliers);
+    if !sys.constraints.is_empty() {
+        obs.multipliers(&sys.constraints.multipliers);
     }
 }
 
@@ -417,7 +417,7 @@ pub fn integrate_from(
                 *vi += 0.5 * hs * ai;
             }
             sys.project_velocities(x, v, hs, t).map_err(|why| DynamicError::Diverged { t, why })?;
-            if auto && sys.constraints.is_some() {
+            if auto && !sys.constraints.is_empty() {
                 // The projection changes the kinetic energy in a way the
                 // controller's increments do not see: take it whole.
                 ctl.kinetic = sys.kinetic(v);
@@ -457,9 +457,7 @@ pub fn integrate_from(
                 x.copy_from_slice(&k.x);
                 v.copy_from_slice(&k.v);
                 a.copy_from_slice(&k.a);
-                if let Some(c) = sys.constraints.as_mut() {
-                    c.forget_start();
-                }
+                sys.constraints.forget_start();
                 k_out = k.k_out;
                 e = k.energies;
                 ctl = k.control;
