@@ -1173,7 +1173,7 @@ fn multibody(
         let at = j.at.as_ref().map(|v| ck.finite(v, &format!("{key}.at"))).transpose()?;
         let axis = j.axis.as_ref().map(|v| ck.finite(v, &format!("{key}.axis"))).transpose()?;
         let js = JointSpec { name, kind, a, b, at, axis, spring, drive };
-        Joint::new(js.clone(), &layout, &rigid).map_err(|m| ck.err(Some(j.name.span()), &key, m))?;
+        Joint::new(js.clone(), &layout, &rigid).map_err(|m| ck.err(Some(j.name.span()), &key, m.to_string()))?;
         joints.push(js);
     }
     let z0 = crate::model::joint::reference(&layout, &rigid);

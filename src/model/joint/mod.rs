@@ -285,7 +285,78 @@ pub struct AngleVectors {
 }
 
 /// Why a joint cannot be built.
-pub type JointError = String;
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum JointError {
+    /// An edge-to-edge joint names the same plate twice.
+    #[error("an edge-to-edge joint joins two different plates")]
+    SamePlate,
+    /// The two edges of an edge-to-edge joint differ in length or node count.
+    #[error(
+        "the edges must have the same length and node count: {length_a} m with {nodes_a} nodes against \
+         {length_b} m with {nodes_b} nodes"
+    )]
+    EdgesDiffer {
+        /// Side a's edge length [m].
+        length_a: f64,
+        /// Side a's edge node count.
+        nodes_a: usize,
+        /// Side b's edge length [m].
+        length_b: f64,
+        /// Side b's edge node count.
+        nodes_b: usize,
+    },
+    /// The edges' nodes do not coincide at t = 0, in either order.
+    #[error("the edges do not meet at t = 0: their nodes are {gap:.3e} m apart, matched by position")]
+    EdgesApart {
+        /// The largest distance between matched nodes [m], the better order.
+        gap: f64,
+    },
+    /// A ground side without `at`.
+    #[error("`at` is needed to place the joint on the ground")]
+    GroundNeedsAt,
+    /// A body side without `at`.
+    #[error("`at` is needed to place the joint on a body")]
+    BodyNeedsAt,
+    /// A plate point outside its plate.
+    #[error("the point [{x}, {y}] is off the plate")]
+    OffPlate {
+        /// `X` [m]
+        x: f64,
+        /// `Y` [m]
+        y: f64,
+    },
+    /// A plate edge as a side of a point kind (spherical, revolute, fixed).
+    #[error("a {} joint takes points or bodies, not an edge", .0.name())]
+    EdgeOfPointKind(JointKind),
+    /// A drive on a kind other than revolute.
+    #[error("a drive prescribes the angle of a revolute joint, not of a {} joint", .0.name())]
+    DriveOnKind(JointKind),
+    /// The two sides' points are apart at t = 0.
+    #[error("the sides of the joint do not meet at t = 0: they are {gap:.3e} m apart")]
+    SidesApart {
+        /// Their distance [m].
+        gap: f64,
+    },
+    /// A revolute without `axis`.
+    #[error("`axis` is needed by a revolute joint")]
+    MissingAxis,
+    /// A zero `axis`.
+    #[error("`axis` must not be zero")]
+    ZeroAxis,
+    /// A revolute between two plate points, its axis oblique to both plates
+    /// (its equations would be quartic).
+    #[error(
+        "a revolute between two plate points needs its axis in the plane of, or normal to, one of them; with an \
+         axis oblique to both, put a body between"
+    )]
+    ObliqueAxis,
+    /// Side a of a hinge or clamp is not a plate edge.
+    #[error("side a of a {} joint must be a plate edge, {{ plate, edge }}", .0.name())]
+    SideANotEdge(JointKind),
+    /// Side b of a hinge or clamp is a plate point.
+    #[error("side b of a {} joint must be a body, the ground or another plate's edge", .0.name())]
+    SideBPoint(JointKind),
+}
 
 /// Two unit vectors perpendicular to `n` and to each other.
 fn perpendiculars(n: &Vec3) -> (Vec3, Vec3) {
@@ -329,18 +400,14 @@ fn edge_partners(
     (pb, eb): (usize, Edge),
 ) -> Result<(Vec<usize>, f64), JointError> {
     if pa == pb {
-        return Err("an edge-to-edge joint joins two different plates".into());
+        return Err(JointError::SamePlate);
     }
     let (ma, mb) = (&layout.plates[pa].mesh, &layout.plates[pb].mesh);
     let length = |m: &crate::mesh::Mesh, e: Edge| if e.runs_along_y() { m.ly } else { m.lx };
     let (la, lb) = (length(ma, ea), length(mb, eb));
     let (na, nb) = (ma.edge_nodes(ea), mb.edge_nodes(eb));
     if na.len() != nb.len() || (la - lb).abs() > 1e-9 * la.max(lb) {
-        return Err(format!(
-            "the edges must have the same length and node count: {la} m with {} nodes against {lb} m with {} nodes",
-            na.len(),
-            nb.len()
-        ));
+        return Err(JointError::EdgesDiffer { length_a: la, nodes_a: na.len(), length_b: lb, nodes_b: nb.len() });
     }
     let at = |p: usize, n: usize| value(&layout.node_vector(p, n, 0), z0);
     let gap = |order: &mut dyn Iterator<Item = &usize>| {
@@ -353,10 +420,7 @@ fn edge_partners(
     } else if reversed <= tol {
         Ok((nb.into_iter().rev().collect(), -1.0))
     } else {
-        Err(format!(
-            "the edges do not meet at t = 0: their nodes are {:.3e} m apart, matched by position",
-            same.min(reversed)
-        ))
+        Err(JointError::EdgesApart { gap: same.min(reversed) })
     }
 }
 
@@ -431,18 +495,14 @@ impl Joint {
         // A side's point for the at-kinds.
         let point_of = |side: Side, at: Option<Vec3>| -> Result<AffineVec, JointError> {
             match side {
-                Side::Ground => at
-                    .map(|p| fixed_vector(&p))
-                    .ok_or_else(|| "`at` is needed to place the joint on the ground".to_string()),
+                Side::Ground => at.map(|p| fixed_vector(&p)).ok_or(JointError::GroundNeedsAt),
                 Side::Body(b) => {
-                    let p = at.ok_or("`at` is needed to place the joint on a body")?;
+                    let p = at.ok_or(JointError::BodyNeedsAt)?;
                     let x = in_body(&bodies[b], &sub(&p, &RigidBody::center(&bodies[b].q0)));
                     Ok(layout.body_point(b, &x))
                 }
-                Side::PlatePoint(p, x, y) => {
-                    layout.plate_point(p, x, y).ok_or_else(|| format!("the point [{x}, {y}] is off the plate"))
-                }
-                Side::PlateEdge(..) => Err(format!("a {} joint takes points or bodies, not an edge", spec.kind.name())),
+                Side::PlatePoint(p, x, y) => layout.plate_point(p, x, y).ok_or(JointError::OffPlate { x, y }),
+                Side::PlateEdge(..) => Err(JointError::EdgeOfPointKind(spec.kind)),
             }
         };
         // A direction fixed in a side (global `v` at t = 0). At a plate
@@ -460,9 +520,9 @@ impl Joint {
                     let placement = placement_of(side);
                     let (alpha, beta, gamma) =
                         (dot(v, &placement.e1), dot(v, &placement.e2), dot(v, &placement.normal()));
-                    let off = || format!("the point [{x}, {y}] is off the plate");
-                    let rx = layout.plate_field(p, x, y, crate::element::D_X).ok_or_else(off)?;
-                    let ry = layout.plate_field(p, x, y, crate::element::D_Y).ok_or_else(off)?;
+                    let off = JointError::OffPlate { x, y };
+                    let rx = layout.plate_field(p, x, y, crate::element::D_X).ok_or(off.clone())?;
+                    let ry = layout.plate_field(p, x, y, crate::element::D_Y).ok_or(off.clone())?;
                     let in_plane = lift(&std::array::from_fn(|c| {
                         let mut a = Affine::default();
                         a.add_scaled(alpha, &rx[c]);
@@ -475,17 +535,14 @@ impl Joint {
                     }
                     Ok(poly_sum(&[(1.0, &in_plane), (gamma, &poly_cross(&lift(&rx), &lift(&ry)))]))
                 }
-                Side::PlateEdge(..) => Err(format!("a {} joint takes points or bodies, not an edge", spec.kind.name())),
+                Side::PlateEdge(..) => Err(JointError::EdgeOfPointKind(spec.kind)),
             }
         };
         let mut equations = Vec::new();
         let mut angle_vectors = Vec::new();
         let mut drive = None;
         if spec.drive.is_some() && spec.kind != JointKind::Revolute {
-            return Err(format!(
-                "a drive prescribes the angle of a revolute joint, not of a {} joint",
-                spec.kind.name()
-            ));
+            return Err(JointError::DriveOnKind(spec.kind));
         }
         let reaction_point;
         match spec.kind {
@@ -500,14 +557,14 @@ impl Joint {
                     })
                     .fold(0.0, f64::max);
                 if gap > 1e-9 * size.max(1.0) {
-                    return Err(format!("the sides of the joint do not meet at t = 0: they are {gap:.3e} m apart"));
+                    return Err(JointError::SidesApart { gap });
                 }
                 for c in 0..3 {
                     equations.push(Equation { length: true, ..Equation::difference(&pa[c], &pb[c]) });
                 }
                 if spec.kind == JointKind::Revolute {
-                    let axis = spec.axis.ok_or("`axis` is needed by a revolute joint")?;
-                    let axis = crate::math::normalized(&axis).ok_or("`axis` must not be zero")?;
+                    let axis = spec.axis.ok_or(JointError::MissingAxis)?;
+                    let axis = crate::math::normalized(&axis).ok_or(JointError::ZeroAxis)?;
                     // On a plate point side a, the first perpendicular is
                     // taken in the plate's plane (its direction is affine
                     // there, which keeps the equations' degree low).
@@ -534,9 +591,7 @@ impl Joint {
                         let on_b = direction_of(spec.b, &axis)?;
                         let (a1, a2) = (direction_of(spec.a, &p1)?, direction_of(spec.a, &p2)?);
                         if quartic(&on_b, &a1, &a2) {
-                            return Err("a revolute between two plate points needs its axis in the plane of, or \
-                                        normal to, one of them; with an axis oblique to both, put a body between"
-                                .into());
+                            return Err(JointError::ObliqueAxis);
                         }
                         equations.push(direction_dot(&on_b, &a1));
                         equations.push(direction_dot(&on_b, &a2));
@@ -584,10 +639,7 @@ impl Joint {
             }
             JointKind::Hinge | JointKind::Clamp => {
                 let Side::PlateEdge(pa, edge) = spec.a else {
-                    return Err(format!(
-                        "side a of a {} joint must be a plate edge, {{ plate, edge }}",
-                        spec.kind.name()
-                    ));
+                    return Err(JointError::SideANotEdge(spec.kind));
                 };
                 let (along, across) = edge_slots(edge);
                 let mesh = &layout.plates[pa].mesh;
@@ -598,12 +650,7 @@ impl Joint {
                 // of b's slope along its edge against a's.
                 let partner = match spec.b {
                     Side::PlateEdge(pb, eb) => Some((pb, eb, edge_partners(layout, &z0, (pa, edge), (pb, eb))?)),
-                    Side::PlatePoint(..) => {
-                        return Err(format!(
-                            "side b of a {} joint must be a body, the ground or another plate's edge",
-                            spec.kind.name()
-                        ))
-                    }
+                    Side::PlatePoint(..) => return Err(JointError::SideBPoint(spec.kind)),
                     _ => None,
                 };
                 for (k, &node) in nodes.iter().enumerate() {
@@ -1013,7 +1060,7 @@ mod tests {
             spring: None,
             drive: None,
         };
-        assert!(Joint::new(apart, &layout, &bodies).unwrap_err().contains("do not meet"));
+        assert!(Joint::new(apart, &layout, &bodies).unwrap_err().to_string().contains("do not meet"));
     }
 
     #[test]
@@ -1218,7 +1265,7 @@ mod tests {
             drive: None,
         };
         let e = Joint::new(spec(JointKind::Revolute, Some([0.3, 0.0, 1.0])), &layout, &[]).expect_err("quartic");
-        assert!(e.contains("oblique to both"), "{e}");
+        assert!(e.to_string().contains("oblique to both"), "{e}");
         // Plate a (the second) lies along (-cos 60, 0, sin 60) and -Y.
         let (s60, c60) = (0.75f64.sqrt(), 0.5);
         let in_a = [-c60 * 0.6, 0.8, s60 * 0.6];
@@ -1241,6 +1288,46 @@ mod tests {
             for e in &j.equations {
                 second_derivatives_check(e, &z);
             }
+        }
+    }
+
+    #[test]
+    fn joint_errors_read_in_the_scenario_s_words() {
+        use JointError as E;
+        let cases = [
+            (E::SamePlate, "an edge-to-edge joint joins two different plates"),
+            (
+                E::EdgesDiffer { length_a: 0.4, nodes_a: 3, length_b: 0.3, nodes_b: 4 },
+                "the edges must have the same length and node count: 0.4 m with 3 nodes against 0.3 m with 4 nodes",
+            ),
+            (
+                E::EdgesApart { gap: 0.0123 },
+                "the edges do not meet at t = 0: their nodes are 1.230e-2 m apart, matched by position",
+            ),
+            (E::GroundNeedsAt, "`at` is needed to place the joint on the ground"),
+            (E::BodyNeedsAt, "`at` is needed to place the joint on a body"),
+            (E::OffPlate { x: 0.5, y: -1.0 }, "the point [0.5, -1] is off the plate"),
+            (E::EdgeOfPointKind(JointKind::Fixed), "a fixed joint takes points or bodies, not an edge"),
+            (
+                E::DriveOnKind(JointKind::Hinge),
+                "a drive prescribes the angle of a revolute joint, not of a hinge joint",
+            ),
+            (E::SidesApart { gap: 2.5 }, "the sides of the joint do not meet at t = 0: they are 2.500e0 m apart"),
+            (E::MissingAxis, "`axis` is needed by a revolute joint"),
+            (E::ZeroAxis, "`axis` must not be zero"),
+            (
+                E::ObliqueAxis,
+                "a revolute between two plate points needs its axis in the plane of, or normal to, one of them; \
+                 with an axis oblique to both, put a body between",
+            ),
+            (E::SideANotEdge(JointKind::Clamp), "side a of a clamp joint must be a plate edge, { plate, edge }"),
+            (
+                E::SideBPoint(JointKind::Hinge),
+                "side b of a hinge joint must be a body, the ground or another plate's edge",
+            ),
+        ];
+        for (error, text) in cases {
+            assert_eq!(error.to_string(), text);
         }
     }
 
