@@ -36,6 +36,24 @@ pub struct SpringSpec {
     pub length: Option<f64>,
 }
 
+/// Why a spring cannot be built.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SpringError {
+    /// An end's plate point is outside its plate.
+    #[error("end {end}: ({x}, {y}) is off the plate")]
+    OffPlate {
+        /// `"a"` or `"b"`.
+        end: &'static str,
+        /// `X` [m]
+        x: f64,
+        /// `Y` [m]
+        y: f64,
+    },
+    /// The ends coincide at t = 0.
+    #[error("its ends meet at t = 0: a spring needs two points apart (its direction is undefined)")]
+    EndsMeet,
+}
+
 /// A spring-damper ready to be evaluated.
 #[derive(Clone, Debug)]
 pub struct LinearSpring {
@@ -62,12 +80,12 @@ impl LinearSpring {
     /// The spring `spec` on the system `layout`, with the reference
     /// coordinates `z0`; an error if an end is off the plate or the ends
     /// meet at t = 0.
-    pub fn new(spec: SpringSpec, layout: &Layout, z0: &[f64]) -> Result<Self, String> {
-        let end = |e: &Anchor, which: &str| -> Result<AffineVec, String> {
+    pub fn new(spec: SpringSpec, layout: &Layout, z0: &[f64]) -> Result<Self, SpringError> {
+        let end = |e: &Anchor, which: &'static str| -> Result<AffineVec, SpringError> {
             match e {
                 Anchor::Body(b, x) => Ok(layout.body_point(*b, x)),
                 Anchor::PlatePoint(p, x, y) => {
-                    layout.plate_point(*p, *x, *y).ok_or_else(|| format!("end {which}: ({x}, {y}) is off the plate"))
+                    layout.plate_point(*p, *x, *y).ok_or(SpringError::OffPlate { end: which, x: *x, y: *y })
                 }
                 Anchor::Ground(p) => Ok(super::joint::fixed_vector(p)),
             }
@@ -75,7 +93,7 @@ impl LinearSpring {
         let (a, b) = (end(&spec.a, "a")?, end(&spec.b, "b")?);
         let l = norm(&sub(&value(&a, z0), &value(&b, z0)));
         if l <= 1e-12 {
-            return Err("its ends meet at t = 0: a spring needs two points apart (its direction is undefined)".into());
+            return Err(SpringError::EndsMeet);
         }
         let length = spec.length.unwrap_or(l);
         Ok(Self { spec, length, a, b })
@@ -211,6 +229,14 @@ mod tests {
             damping: 0.0,
             length: None,
         };
-        assert!(LinearSpring::new(spec, &layout, &z0).unwrap_err().contains("meet"));
+        assert_eq!(LinearSpring::new(spec, &layout, &z0).unwrap_err(), SpringError::EndsMeet);
+        assert_eq!(
+            SpringError::EndsMeet.to_string(),
+            "its ends meet at t = 0: a spring needs two points apart (its direction is undefined)"
+        );
+        assert_eq!(
+            SpringError::OffPlate { end: "b", x: 0.5, y: -1.0 }.to_string(),
+            "end b: (0.5, -1) is off the plate"
+        );
     }
 }

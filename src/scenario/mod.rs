@@ -1205,7 +1205,7 @@ fn multibody(
         let stiffness = ck.non_negative(&Some(t.stiffness.clone()), &format!("{key}.stiffness"), "N/m")?;
         let damping = ck.non_negative(&t.damping, &format!("{key}.damping"), "N s/m")?;
         let ss = SpringSpec { name, a, b, stiffness, damping, length };
-        LinearSpring::new(ss.clone(), &layout, &z0).map_err(|m| ck.err(Some(t.name.span()), &key, m))?;
+        LinearSpring::new(ss.clone(), &layout, &z0).map_err(|m| ck.err(Some(t.name.span()), &key, m.to_string()))?;
         springs.push(ss);
     }
     let mut loads = Vec::new();
