@@ -6,21 +6,33 @@ use crate::math::{normalized, rotation};
 use crate::mesh::{Mesh, Placement};
 use crate::model::body::inertia_tensor;
 
-fn finite_difference_check(e: &Equation, z: &[f64]) {
-    let mut g = Vec::new();
-    e.gradient(z, &mut g);
+/// A joint `name` of `kind` between sides `a` and `b`, without `at`,
+/// `axis`, spring or drive.
+fn spec(name: &str, kind: JointKind, a: Side, b: Side) -> JointSpec {
+    JointSpec { name: name.into(), kind, a, b, at: None, axis: None, spring: None, drive: None }
+}
+
+/// The gradient `g` of `f` at `z` (`(i, value)` pairs, to be summed)
+/// against central differences of step `h`, to within `tol`.
+fn gradient_check(f: impl Fn(&[f64]) -> f64, g: Vec<(usize, f64)>, z: &[f64], (h, tol): (f64, f64), what: &str) {
     let mut dense = vec![0.0; z.len()];
     for (i, v) in g {
         dense[i] += v;
     }
     for i in 0..z.len() {
-        let h = 1e-6;
         let (mut zp, mut zm) = (z.to_vec(), z.to_vec());
         zp[i] += h;
         zm[i] -= h;
-        let fd = (e.value(&zp) - e.value(&zm)) / (2.0 * h);
-        assert!((fd - dense[i]).abs() < 1e-8, "coordinate {i}: {fd} vs {}", dense[i]);
+        let fd = (f(&zp) - f(&zm)) / (2.0 * h);
+        assert!((fd - dense[i]).abs() < tol, "{what}: coordinate {i}: {fd} vs {}", dense[i]);
     }
+}
+
+/// An equation's gradient at `z` against central differences.
+fn finite_difference_check(e: &Equation, z: &[f64]) {
+    let mut g = Vec::new();
+    e.gradient(z, &mut g);
+    gradient_check(|zz| e.value(zz), g, z, (1e-6, 1e-8), "an equation");
 }
 
 /// The gradient, Hessian and curvature of `e` at `z` against central
@@ -67,45 +79,16 @@ fn joint_equations_hold_at_the_start_and_their_gradients_are_exact() {
     let z0 = reference(&layout, &bodies);
     let specs = [
         JointSpec {
-            name: "s".into(),
-            kind: JointKind::Spherical,
-            a: Side::PlatePoint(0, 0.3, 0.2),
-            b: Side::Ground,
             at: Some([0.3, 0.2, 0.0]),
-            axis: None,
-            spring: None,
-            drive: None,
+            ..spec("s", JointKind::Spherical, Side::PlatePoint(0, 0.3, 0.2), Side::Ground)
         },
         JointSpec {
-            name: "r".into(),
-            kind: JointKind::Revolute,
-            a: Side::Body(0),
-            b: Side::Ground,
             at: Some([0.0, 0.1, 0.0]),
             axis: Some([0.0, 1.0, 0.0]),
-            spring: None,
-            drive: None,
+            ..spec("r", JointKind::Revolute, Side::Body(0), Side::Ground)
         },
-        JointSpec {
-            name: "f".into(),
-            kind: JointKind::Fixed,
-            a: Side::Body(0),
-            b: Side::Ground,
-            at: Some([0.0, 0.0, 0.0]),
-            axis: None,
-            spring: None,
-            drive: None,
-        },
-        JointSpec {
-            name: "c".into(),
-            kind: JointKind::Clamp,
-            a: Side::PlateEdge(0, Edge::X0),
-            b: Side::Body(0),
-            at: None,
-            axis: None,
-            spring: None,
-            drive: None,
-        },
+        JointSpec { at: Some([0.0, 0.0, 0.0]), ..spec("f", JointKind::Fixed, Side::Body(0), Side::Ground) },
+        spec("c", JointKind::Clamp, Side::PlateEdge(0, Edge::X0), Side::Body(0)),
     ];
     // Perturbed coordinates, for the gradients.
     let z: Vec<f64> = z0.iter().enumerate().map(|(i, v)| v + 0.01 * ((i * 31 % 17) as f64 - 8.0)).collect();
@@ -124,47 +107,17 @@ fn joint_equations_hold_at_the_start_and_their_gradients_are_exact() {
         }
     }
     // The angle's gradient, by central differences, for a revolute and a hinge.
-    for spec in [
-        specs[1].clone(),
-        JointSpec {
-            name: "h".into(),
-            kind: JointKind::Hinge,
-            a: Side::PlateEdge(0, Edge::X0),
-            b: Side::Body(0),
-            at: None,
-            axis: None,
-            spring: None,
-            drive: None,
-        },
-    ] {
+    for spec in [specs[1].clone(), spec("h", JointKind::Hinge, Side::PlateEdge(0, Edge::X0), Side::Body(0))] {
         let j = Joint::new(spec, &layout, &bodies).expect("joint");
         let mut g = Vec::new();
         j.angle_gradient(&z, &mut g).expect("an angle");
-        let mut dense = vec![0.0; z.len()];
-        for (i, v) in g {
-            dense[i] += v;
-        }
         let zero = vec![0.0; z.len()];
-        let theta = |zz: &[f64]| j.angle(zz, &zero).expect("an angle").0;
-        for i in 0..z.len() {
-            let h = 1e-6;
-            let (mut zp, mut zm) = (z.clone(), z.clone());
-            zp[i] += h;
-            zm[i] -= h;
-            let fd = (theta(&zp) - theta(&zm)) / (2.0 * h);
-            assert!((fd - dense[i]).abs() < 1e-7, "{}: coordinate {i}: {fd} vs {}", j.spec.name, dense[i]);
-        }
+        gradient_check(|zz| j.angle(zz, &zero).expect("an angle").0, g, &z, (1e-6, 1e-7), &j.spec.name);
     }
     // Sides that do not meet are refused.
     let apart = JointSpec {
-        name: "x".into(),
-        kind: JointKind::Spherical,
-        a: Side::PlatePoint(0, 0.3, 0.2),
-        b: Side::Ground,
         at: Some([0.3, 0.2, 0.1]),
-        axis: None,
-        spring: None,
-        drive: None,
+        ..spec("x", JointKind::Spherical, Side::PlatePoint(0, 0.3, 0.2), Side::Ground)
     };
     assert!(Joint::new(apart, &layout, &bodies).unwrap_err().to_string().contains("do not meet"));
 }
@@ -180,16 +133,7 @@ fn the_reaction_of_a_spherical_joint_on_a_body() {
     let bodies =
         vec![RigidBody::new("b", 1.0, inertia_tensor(&[1.0, 1.0, 1.0]).expect("three"), [1.0, 0.0, 0.0], &id, None)
             .expect("body")];
-    let spec = JointSpec {
-        name: "s".into(),
-        kind: JointKind::Spherical,
-        a: Side::Body(0),
-        b: Side::Ground,
-        at: Some([1.1, 0.0, 0.0]),
-        axis: None,
-        spring: None,
-        drive: None,
-    };
+    let spec = JointSpec { at: Some([1.1, 0.0, 0.0]), ..spec("s", JointKind::Spherical, Side::Body(0), Side::Ground) };
     let j = Joint::new(spec, &layout, &bodies).expect("joint");
     let z0 = reference(&layout, &bodies);
     let (f, m) = j.reaction(&z0, &[1.0, -2.0, 3.0]);
@@ -225,14 +169,8 @@ fn an_edge_to_edge_hinge_holds_its_edges_together_and_reads_its_angle() {
         let model = folded(fold);
         let layout = model.layout();
         let spec = JointSpec {
-            name: "fold".into(),
-            kind: JointKind::Hinge,
-            a: Side::PlateEdge(1, Edge::X0),
-            b: Side::PlateEdge(0, Edge::X1),
-            at: None,
-            axis: None,
             spring: Some(TorsionSpring { stiffness: 2.0, damping: 0.0, angle0: None }),
-            drive: None,
+            ..spec("fold", JointKind::Hinge, Side::PlateEdge(1, Edge::X0), Side::PlateEdge(0, Edge::X1))
         };
         let j = Joint::new(spec, &layout, &[]).expect("joint");
         let z0 = reference(&layout, &[]);
@@ -252,20 +190,10 @@ fn an_edge_to_edge_hinge_holds_its_edges_together_and_reads_its_angle() {
         let z: Vec<f64> = z0.iter().enumerate().map(|(i, v)| v + 1e-3 * ((i as f64) * 0.37).sin()).collect();
         let mut g = Vec::new();
         let at = j.angle_gradient(&z, &mut g).expect("angle");
-        assert!((at - j.angle(&z, &vec![0.0; z.len()]).expect("angle").0).abs() < 1e-15);
-        let mut dense = vec![0.0; z.len()];
-        for (i, v) in g {
-            dense[i] += v;
-        }
-        for i in 0..z.len() {
-            let h = 1e-7;
-            let (mut zp, mut zm) = (z.clone(), z.clone());
-            zp[i] += h;
-            zm[i] -= h;
-            let zero = vec![0.0; z.len()];
-            let fd = (j.angle(&zp, &zero).expect("a").0 - j.angle(&zm, &zero).expect("a").0) / (2.0 * h);
-            assert!((fd - dense[i]).abs() < 1e-7, "{fold}, coordinate {i}: {fd} vs {}", dense[i]);
-        }
+        let zero = vec![0.0; z.len()];
+        let theta = |zz: &[f64]| j.angle(zz, &zero).expect("angle").0;
+        assert!((at - theta(&z)).abs() < 1e-15);
+        gradient_check(theta, g, &z, (1e-7, 1e-7), &format!("fold {fold}"));
         // The equations' gradients are exact too.
         for e in &j.equations {
             finite_difference_check(e, &z);
@@ -300,16 +228,7 @@ fn an_edge_to_edge_clamp_freezes_the_fold_and_its_cubic_equations_are_exact() {
     use crate::mesh::Edge;
     let model = folded(60.0);
     let layout = model.layout();
-    let spec = JointSpec {
-        name: "fold".into(),
-        kind: JointKind::Clamp,
-        a: Side::PlateEdge(1, Edge::X0),
-        b: Side::PlateEdge(0, Edge::X1),
-        at: None,
-        axis: None,
-        spring: None,
-        drive: None,
-    };
+    let spec = spec("fold", JointKind::Clamp, Side::PlateEdge(1, Edge::X0), Side::PlateEdge(0, Edge::X1));
     let j = Joint::new(spec, &layout, &[]).expect("joint");
     let z0 = reference(&layout, &[]);
     // 8 per node of the edge, all holding at t = 0; two per node cubic.
@@ -350,17 +269,12 @@ fn joints_between_plate_points_take_their_normals() {
     let both = turned(&layout, &turned(&layout, &z0, 0, &q, &[0.1, 0.2, 0.3]), 1, &q, &[0.1, 0.2, 0.3]);
     let one = turned(&layout, &z0, 1, &rotation(&[1.0, 0.0, 0.0], 0.05), &[0.4, 0.15, 0.0]);
     let z: Vec<f64> = z0.iter().enumerate().map(|(i, v)| v + 1e-2 * ((i as f64) * 0.37).sin()).collect();
-    let spec = |kind, axis| JointSpec {
-        name: "j".into(),
-        kind,
-        a: Side::PlatePoint(1, 0.0, 0.15),
-        b: Side::PlatePoint(0, 0.4, 0.15),
+    let between = |kind, axis| JointSpec {
         at: Some([0.4, 0.15, 0.0]),
         axis,
-        spring: None,
-        drive: None,
+        ..spec("j", kind, Side::PlatePoint(1, 0.0, 0.15), Side::PlatePoint(0, 0.4, 0.15))
     };
-    let e = Joint::new(spec(JointKind::Revolute, Some([0.3, 0.0, 1.0])), &layout, &[]).expect_err("quartic");
+    let e = Joint::new(between(JointKind::Revolute, Some([0.3, 0.0, 1.0])), &layout, &[]).expect_err("quartic");
     assert!(e.to_string().contains("oblique to both"), "{e}");
     // Plate a (the second) lies along (-cos 60, 0, sin 60) and -Y.
     let (s60, c60) = (0.75f64.sqrt(), 0.5);
@@ -369,7 +283,7 @@ fn joints_between_plate_points_take_their_normals() {
     for (kind, axis, degree) in
         [(JointKind::Revolute, Some(in_a), 3), (JointKind::Revolute, Some(normal_a), 3), (JointKind::Fixed, None, 3)]
     {
-        let j = Joint::new(spec(kind, axis), &layout, &[]).expect("joint");
+        let j = Joint::new(between(kind, axis), &layout, &[]).expect("joint");
         assert_eq!(j.equations.iter().map(Equation::degree).max(), Some(degree), "{kind:?}");
         // They hold at t = 0 and under a rigid turn of both plates, not
         // when one plate turns about an axis off the revolute's.
