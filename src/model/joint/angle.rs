@@ -1,8 +1,8 @@
 //! A revolute's or hinge's angle about its axis, its rate and gradient,
 //! and the torsion spring and damper that act on it ([`TorsionSpring`]).
 //!
-//! With `u` fixed in side a, `p` fixed in side b (equal to `u`'s direction
-//! at t = 0 across the axis) and the axis `n`,
+//! With `u` fixed in side a and `p` fixed in side b, both across the axis
+//! `n`,
 //!
 //! ```text
 //! s = n . (p x u),   c = p . u,   theta = atan2(s, c)
@@ -12,7 +12,9 @@
 //! ```
 //!
 //! A hinge takes the weighted mean of that over its edge nodes
-//! ([`AngleVectors`]), each within pi of the first node's.
+//! ([`AngleVectors`]), each within pi of the first node's. A torsion
+//! spring's moment on side a is `tau = -k d - c theta'`, its turn from rest
+//! `d = theta - theta_0` taken within `(-pi, pi]`, its potential `k d^2 / 2`.
 
 use super::{poly_rate, poly_value, Joint, PolyVec};
 use crate::math::{cross, dot, Vec3};

@@ -5,8 +5,9 @@
 //! Its angle ([`Joint::angle`](super::Joint::angle)) is the trapezoid-weighted
 //! mean over the edge nodes of the angle about the edge tangent: between
 //! plates, from the direction out of b across its edge to the direction
-//! into a (`-+ u_b` to `+- u_a`, the slopes across the edges turned
-//! inward, [`inward`]) about a's slope along its edge; to a body or the
+//! into a, `-s_b u_b` to `s_a u_a` with `u` the slopes across the edges and
+//! `s = +1` on `x0`, `y0`, `-1` on `x1`, `y1` ([`inward`]), about a's slope
+//! along its edge; to a body or the
 //! ground, a's slope across the edge against b's copy of it at t = 0,
 //! about b's copy of the slope along it. The weights are
 //! `w_k = (1/2 at the ends, 1 inside) / (nodes - 1)`.
