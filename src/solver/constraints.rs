@@ -29,6 +29,7 @@
 //! falling by half (a quasi-Newton iteration, as SHAKE's).
 
 use crate::model::joint::{Equation, Joint};
+use crate::solver::linear::LinearError;
 use faer::linalg::solvers::{FullPivLu, Solve};
 use faer::Mat;
 
@@ -45,7 +46,7 @@ pub const RANK_TOLERANCE: f64 = 1e-10;
 
 /// The mass solve the projections use: `b <- M^-1 b`; the flag says whether
 /// `b` has plate entries (else only the bodies' blocks are solved).
-pub type MassSolve<'a> = dyn FnMut(&mut [f64], bool) -> Result<(), String> + 'a;
+pub type MassSolve<'a> = dyn FnMut(&mut [f64], bool) -> Result<(), LinearError> + 'a;
 
 /// One column `M^-1 g_k^T` of `W`, dense, with where it is not zero.
 #[derive(Clone, Debug, Default)]
@@ -167,8 +168,29 @@ pub struct Constraints {
     grad: Vec<(usize, f64)>,
 }
 
-/// Why a projection failed.
-pub type ConstraintError = String;
+/// Why a projection onto the constraints failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ConstraintError {
+    /// The position projection's Newton iteration did not bring the
+    /// residual below [`POSITION_TOLERANCE`].
+    #[error("the joints could not be satisfied: the constraint residual is {residual:.3e} after {MAX_ITERATIONS} Newton iterations (time step too large?)")]
+    NotSatisfied {
+        /// The largest residual left [m or 1].
+        residual: f64,
+    },
+    /// The velocity projection gave non-finite velocities.
+    #[error("the velocity projection onto the joints is not finite (redundant joints?)")]
+    NotFinite,
+    /// The joints named add equations dependent on those before them.
+    #[error("the joints leave the system singular: {joints} adds constraints that are redundant with, or conflict with, those before it (joints are taken in file order)")]
+    Redundant {
+        /// The joints' names, comma-separated.
+        joints: String,
+    },
+    /// A solve with the mass matrix failed.
+    #[error(transparent)]
+    Mass(#[from] LinearError),
+}
 
 impl Default for Constraints {
     /// No equations: a plate alone, whose projections do nothing.
@@ -292,7 +314,7 @@ impl Constraints {
 
     /// Make the columns of `W = M^-1 G(z)^T` at the current `z` that need it
     /// (all at first; then those of nonlinear equations).
-    fn update_columns(&mut self, solve: &mut MassSolve) -> Result<(), String> {
+    fn update_columns(&mut self, solve: &mut MassSolve) -> Result<(), ConstraintError> {
         let n = self.z.len();
         for k in 0..self.len() {
             if self.w[k].ready && self.equations[k].is_linear() {
@@ -381,7 +403,7 @@ impl Constraints {
     /// has a mass some 1e-8 of a position's), then factorized in order
     /// ([`independent_in_order`], tolerance [`RANK_TOLERANCE`]), as
     /// [`independent_rows`] does with `G G^T`.
-    pub fn dependent(&mut self, x: &[f64], solve: &mut MassSolve) -> Result<Vec<usize>, String> {
+    pub fn dependent(&mut self, x: &[f64], solve: &mut MassSolve) -> Result<Vec<usize>, ConstraintError> {
         self.set_z(x);
         self.update_columns(solve)?;
         let a = self.schur();
@@ -461,9 +483,7 @@ impl Constraints {
             let nu = self.solve_schur(&g);
             self.subtract(&nu, x, Some((v, 1.0 / h)));
         }
-        Err(format!(
-            "the joints could not be satisfied: the constraint residual is {worst:.3e} after {MAX_ITERATIONS} Newton iterations (time step too large?)"
-        ))
+        Err(ConstraintError::NotSatisfied { residual: worst })
     }
 
     /// Project the velocities `v` at `x` onto `G v = 0`; the multipliers
@@ -494,7 +514,7 @@ impl Constraints {
             *m = 2.0 * u / h;
         }
         if v.iter().any(|x| !x.is_finite()) {
-            return Err("the velocity projection onto the joints is not finite (redundant joints?)".into());
+            return Err(ConstraintError::NotFinite);
         }
         let left = self.velocity_residual(v);
         self.max_velocity_violation = self.max_velocity_violation.max(left);

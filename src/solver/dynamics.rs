@@ -24,7 +24,7 @@
 use super::linear::{cholesky, Factor, LinearError};
 use crate::model::mass::KroneckerMass;
 use crate::model::{ForceWork, Model, SparseTangent};
-use crate::solver::constraints::{Constraints, Driven};
+use crate::solver::constraints::{ConstraintError, Constraints, Driven};
 use serde::{Deserialize, Serialize};
 
 /// How `M` and `M^-1` are applied.
@@ -343,6 +343,9 @@ pub enum DynamicError {
     /// A bad option.
     #[error("{0}")]
     Options(String),
+    /// The joints at the start: redundant, or not to be satisfied.
+    #[error(transparent)]
+    Constraints(#[from] ConstraintError),
 }
 
 /// The reduced system with its work arrays.
@@ -678,9 +681,9 @@ impl<'a> System<'a> {
 
     /// `M^-1 b` in place, the plate's part only if `plate` (else it must be
     /// zero and stays so).
-    fn solve_mass_part(&mut self, b: &mut [f64], plate: bool) -> Result<(), String> {
+    fn solve_mass_part(&mut self, b: &mut [f64], plate: bool) -> Result<(), LinearError> {
         if plate {
-            return self.solve_mass(b).map_err(|e| e.to_string());
+            return self.solve_mass(b);
         }
         let nf = self.nf;
         for (k, body) in self.model.multibody.bodies.iter().enumerate() {
@@ -754,7 +757,14 @@ impl<'a> System<'a> {
     /// `x` drifted from the start kept by [`System::keep_start`] with the
     /// half-step velocities `v`, step `h` from time `t0`, onto the
     /// constraints at time `t1` (the step's end). Nothing without constraints.
-    pub fn project_positions(&mut self, x: &mut [f64], v: &mut [f64], h: f64, t0: f64, t1: f64) -> Result<(), String> {
+    pub fn project_positions(
+        &mut self,
+        x: &mut [f64],
+        v: &mut [f64],
+        h: f64,
+        t0: f64,
+        t1: f64,
+    ) -> Result<(), ConstraintError> {
         let mut c = std::mem::take(&mut self.constraints);
         let x0 = std::mem::take(&mut self.x_start);
         let out = c.project_positions(&x0, x, v, h, (t0, t1), &mut |b, plate| self.solve_mass_part(b, plate));
@@ -766,7 +776,7 @@ impl<'a> System<'a> {
     /// RATTLE's velocity projection at the step's end, time `t1`; the
     /// multipliers there become the constraints' `multipliers`. Nothing
     /// without constraints.
-    pub fn project_velocities(&mut self, x: &[f64], v: &mut [f64], h: f64, t1: f64) -> Result<(), String> {
+    pub fn project_velocities(&mut self, x: &[f64], v: &mut [f64], h: f64, t1: f64) -> Result<(), ConstraintError> {
         let mut c = std::mem::take(&mut self.constraints);
         c.set_time(t1);
         let out = c.project_velocities(x, v, h, &mut |b, plate| self.solve_mass_part(b, plate));
@@ -791,7 +801,7 @@ impl<'a> System<'a> {
     /// At `t = 0`, before the first force: check that the joints leave the
     /// system regular (an error names the joints that do not) and project
     /// the velocities onto them; returns the largest change [m/s or 1/s].
-    pub fn start_velocities(&mut self, x: &[f64], v: &mut [f64]) -> Result<f64, String> {
+    pub fn start_velocities(&mut self, x: &[f64], v: &mut [f64]) -> Result<f64, ConstraintError> {
         if self.constraints.is_empty() {
             return Ok(0.0);
         }
@@ -814,7 +824,7 @@ impl<'a> System<'a> {
     /// little energy in the first interval, and the balance errors of the
     /// constraint projections would be measured against it. Call before
     /// the force at `t = 0`; the constraints are left set for `t = 0`.
-    pub fn energy_ahead(&mut self, tau: f64, t_end: f64, x: &[f64], v: &[f64]) -> Result<f64, String> {
+    pub fn energy_ahead(&mut self, tau: f64, t_end: f64, x: &[f64], v: &[f64]) -> Result<f64, ConstraintError> {
         let mut r = vec![0.0; x.len()];
         self.force(tau, x, v, &mut r);
         let mut a = r.clone();
@@ -841,14 +851,14 @@ impl<'a> System<'a> {
 
     /// At `t = 0`, after the first force: the multipliers from the
     /// unconstrained accelerations `a = M^-1 f`.
-    pub fn start_multipliers(&mut self, x: &[f64], v: &[f64], a: &[f64]) -> Result<(), String> {
+    pub fn start_multipliers(&mut self, x: &[f64], v: &[f64], a: &[f64]) -> Result<(), ConstraintError> {
         let mut c = std::mem::take(&mut self.constraints);
         let out = c.acceleration_multipliers(x, v, a, &mut |b, plate| self.solve_mass_part(b, plate));
         self.constraints = c;
         out
     }
 
-    fn start_with(&mut self, c: &mut Constraints, x: &[f64], v: &mut [f64]) -> Result<f64, String> {
+    fn start_with(&mut self, c: &mut Constraints, x: &[f64], v: &mut [f64]) -> Result<f64, ConstraintError> {
         c.set_time(0.0);
         let dependent = c.dependent(x, &mut |b, plate| self.solve_mass_part(b, plate))?;
         if !dependent.is_empty() {
@@ -858,11 +868,8 @@ impl<'a> System<'a> {
                 .filter_map(|&k| self.joint_ranges.iter().position(|r| r.contains(&k)))
                 .map(|j| joints[j].spec.name.as_str())
                 .collect();
-            let names: Vec<&str> = names.into_iter().collect();
-            return Err(format!(
-                "the joints leave the system singular: {} adds constraints that are redundant with, or conflict with, those before it (joints are taken in file order)",
-                names.join(", ")
-            ));
+            let joints = names.into_iter().collect::<Vec<_>>().join(", ");
+            return Err(ConstraintError::Redundant { joints });
         }
         let before = v.to_vec();
         c.project_velocities(x, v, 1.0, &mut |b, plate| self.solve_mass_part(b, plate))?;

@@ -970,12 +970,12 @@ pub fn integrate_from(
         }
         None => {
             let mut acc = vec![0.0; n];
-            st.stats.initial_projection = st.sys.start_velocities(x, v).map_err(DynamicError::Options)?;
+            st.stats.initial_projection = st.sys.start_velocities(x, v)?;
             let info = st.sys.force(0.0, x, v, &mut acc);
             (st.elastic, st.power, st.load_power) = (info.elastic, info.damping_power, info.load_power);
             let f = acc.clone();
             st.sys.solve_mass(&mut acc).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
-            st.sys.start_multipliers(x, v, &acc).map_err(DynamicError::Options)?;
+            st.sys.start_multipliers(x, v, &acc)?;
             if !st.sys.constraints.is_empty() {
                 let c = &mut st.sys.constraints;
                 // The constrained acceleration M^-1 (f - G^T lambda).

@@ -345,14 +345,13 @@ pub fn integrate_from(
             };
             stats.dt = h;
             let mut a = vec![0.0; n];
-            stats.initial_projection = sys.start_velocities(x, v).map_err(DynamicError::Options)?;
+            stats.initial_projection = sys.start_velocities(x, v)?;
             let tau = opts.every.unwrap_or(REFRESH_STEPS as f64 * h);
-            let ahead =
-                if auto { sys.energy_ahead(tau, opts.t_end, x, v).map_err(DynamicError::Options)? } else { 0.0 };
+            let ahead = if auto { sys.energy_ahead(tau, opts.t_end, x, v)? } else { 0.0 };
             let elastic = sys.force(0.0, x, v, &mut r).elastic;
             a.copy_from_slice(&r);
             sys.solve_mass(&mut a).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
-            sys.start_multipliers(x, v, &a).map_err(DynamicError::Options)?;
+            sys.start_multipliers(x, v, &a)?;
             stats.driver_power = sys.driver_power(x, v);
             let e = Energies { kinetic: sys.kinetic(v), elastic, potential: sys.potential(x), ..Default::default() };
             let monitor = EnergyMonitor::new(&e, ahead);
@@ -390,7 +389,7 @@ pub fn integrate_from(
             *xi += hs * vi;
         }
         let t1 = if landed { target } else { t + hs };
-        sys.project_positions(x, v, hs, t, t1).map_err(|why| DynamicError::Diverged { t: t1, why })?;
+        sys.project_positions(x, v, hs, t, t1).map_err(|e| DynamicError::Diverged { t: t1, why: e.to_string() })?;
         let info = sys.force(t1, x, v, &mut r);
         e.dissipated += hs * info.damping_power;
         e.external_work += hs * info.load_power;
@@ -416,7 +415,7 @@ pub fn integrate_from(
             for (vi, ai) in v.iter_mut().zip(&a) {
                 *vi += 0.5 * hs * ai;
             }
-            sys.project_velocities(x, v, hs, t).map_err(|why| DynamicError::Diverged { t, why })?;
+            sys.project_velocities(x, v, hs, t).map_err(|e| DynamicError::Diverged { t, why: e.to_string() })?;
             if auto && !sys.constraints.is_empty() {
                 // The projection changes the kinetic energy in a way the
                 // controller's increments do not see: take it whole.
