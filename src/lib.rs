@@ -9,8 +9,9 @@
 //! Kármán strain), supports and loads. A [`solver`] (static Newton, explicit
 //! Verlet, implicit generalized-alpha, modal analysis) sees the model only through its mass,
 //! forces, tangents and energies, and its results go to [`output`] (summary,
-//! CSV, VTK, PNG). [`run`] strings the stages together for one scenario;
-//! [`study`] holds the studies made of many runs (validation, benchmarks).
+//! CSV, VTK, PNG). [`run`] strings the stages together for one scenario.
+//! The studies made of many runs (validation, benchmarks) are the crate
+//! `lamina-study`, and the `lamina` command the crate `lamina-cli`.
 //!
 //! ```
 //! use lamina::element::PlateElement;
@@ -48,4 +49,3 @@ pub mod output;
 pub mod run;
 pub mod scenario;
 pub mod solver;
-pub mod study;

@@ -336,38 +336,38 @@ fn main() -> ExitCode {
     interrupt::install();
     let result = match cli.command {
         Command::Bench { scaling: Some(n), threads, .. } => {
-            lamina::study::bench::scaling_case(n, threads).map(|case| {
+            lamina_study::bench::scaling_case(n, threads).map(|case| {
                 println!("{}", serde_json::to_string(&case).expect("plain data"));
             })
         }
         Command::Bench { only: Some(part), .. } if part == "elements" => {
-            lamina::study::bench::element_costs().map(|c| print!("{}", lamina::study::bench::element_markdown(&c)))
+            lamina_study::bench::element_costs().map(|c| print!("{}", lamina_study::bench::element_markdown(&c)))
         }
         Command::Bench { only: Some(part), .. } if part == "joints" => {
             let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
-            let cost = lamina::study::bench::joint_cost(&scratch);
+            let cost = lamina_study::bench::joint_cost(&scratch);
             let _ = std::fs::remove_dir_all(&scratch);
-            cost.map(|c| print!("{}", lamina::study::bench::joint_markdown(&c)))
+            cost.map(|c| print!("{}", lamina_study::bench::joint_markdown(&c)))
         }
         Command::Bench { only: Some(_), .. } => {
             let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
             let cost = std::env::current_exe()
                 .map_err(|e| format!("cannot find the lamina binary: {e}"))
-                .and_then(|exe| lamina::study::bench::output_cost(&exe, &scratch));
+                .and_then(|exe| lamina_study::bench::output_cost(&exe, &scratch));
             let _ = std::fs::remove_dir_all(&scratch);
-            cost.map(|c| print!("{}", lamina::study::bench::output_markdown(&c)))
+            cost.map(|c| print!("{}", lamina_study::bench::output_markdown(&c)))
         }
         Command::Bench { t_end, budget, out, json, .. } => {
             let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
             let exe = std::env::current_exe().map_err(|e| format!("cannot find the lamina binary: {e}"));
             let report = exe.and_then(|exe| {
-                lamina::study::bench::measure(t_end, budget, &exe, &scratch, &mut |line| {
+                lamina_study::bench::measure(t_end, budget, &exe, &scratch, &mut |line| {
                     eprintln!("bench: {line} done")
                 })
             });
             let _ = std::fs::remove_dir_all(&scratch);
             report.and_then(|report| {
-                let text = lamina::study::bench::markdown(&report);
+                let text = lamina_study::bench::markdown(&report);
                 print!("{text}");
                 let write = |path: &PathBuf, bytes: &[u8]| {
                     lamina::output::write_atomic(path, bytes)
@@ -382,8 +382,8 @@ fn main() -> ExitCode {
                 Ok(())
             })
         }
-        Command::Convergence { out } => lamina::study::convergence::study().and_then(|rows| {
-            let table = lamina::study::convergence::markdown(&rows);
+        Command::Convergence { out } => lamina_study::convergence::study().and_then(|rows| {
+            let table = lamina_study::convergence::markdown(&rows);
             print!("{table}");
             match out {
                 Some(path) => lamina::output::write_atomic(&path, table.as_bytes())
@@ -393,7 +393,7 @@ fn main() -> ExitCode {
         }),
         Command::Validate { quick, out, plots } => {
             let start = Instant::now();
-            let report = lamina::study::validate::run(quick, &mut |o| {
+            let report = lamina_study::validate::run(quick, &mut |o| {
                 let c = &o.case;
                 eprintln!(
                     "validate: {} {} {}: error {} ({})",
@@ -409,11 +409,11 @@ fn main() -> ExitCode {
                 Some(path) => {
                     let base = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
                     let plots = plots.unwrap_or_else(|| base.join("validation"));
-                    lamina::study::validate::write(&report, path, &plots)
+                    lamina_study::validate::write(&report, path, &plots)
                         .map(|()| format!("; report in {}, plots in {}", path.display(), plots.display()))
                 }
                 None => {
-                    print!("{}", lamina::study::validate::markdown(&report, None));
+                    print!("{}", lamina_study::validate::markdown(&report, None));
                     Ok(String::new())
                 }
             };
@@ -523,7 +523,7 @@ fn main() -> ExitCode {
                         kh
                     );
                 }
-                if let Some(reference) = name.and_then(|n| lamina::study::benchmarks::linear_reference(n, &s)) {
+                if let Some(reference) = name.and_then(|n| lamina_study::benchmarks::linear_reference(n, &s)) {
                     if let Some(v) = summary.sensors.values().next() {
                         let w = v.displacement[2];
                         println!(

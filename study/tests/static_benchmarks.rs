@@ -5,7 +5,7 @@ use lamina::formulation::FormulationKind;
 use lamina::run::read_sensors;
 use lamina::scenario::{builtin, Overrides, Scenario};
 use lamina::solver::statics::{solve, StaticOptions};
-use lamina::study::benchmarks::{self, S4_MINUS_U, S4_W};
+use lamina_study::benchmarks::{self, S4_MINUS_U, S4_W};
 
 /// Run built-in scenario `name` (optionally on another mesh) and return, per
 /// load step, the displacement of its first sensor.

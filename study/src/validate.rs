@@ -1,7 +1,7 @@
 //! `lamina validate`: every reference problem of BENCHMARKS.md with every
 //! formulation — the static and modal ones on a mesh-convergence sequence,
 //! the dynamic ones (B1, B2) through their energy and convergence checks —
-//! against the reference values of [`crate::study::benchmarks`], with the
+//! against the reference values of [`crate::benchmarks`], with the
 //! tolerances that the tests assert. `docs/VALIDATION.md` and its
 //! convergence plots are the output of the full run; `--quick` is the
 //! subset that CI runs (each case on its checked mesh only, no mesh study
@@ -13,16 +13,16 @@
 //! checked mesh and on every finer mesh of its sequence. A case whose solver
 //! fails is reported as failing, with the solver's message.
 
-use crate::formulation::FormulationKind;
-use crate::model::Load;
-use crate::output::plots;
-use crate::run::read_sensors;
-use crate::scenario::{builtin, Analysis, Overrides, Scenario};
-use crate::solver::dynamics::{Damping, DynamicOptions, Energies, Observer, System};
-use crate::solver::modal::{self, ModalOptions};
-use crate::solver::{generalized_alpha, verlet};
-use crate::study::benchmarks::{self, plate_frequency_hz, S4_MINUS_U, S4_W};
-use crate::study::convergence::{s4_error, s5_errors, s5_half_moment_tip, solve_static};
+use crate::benchmarks::{self, plate_frequency_hz, S4_MINUS_U, S4_W};
+use crate::convergence::{s4_error, s5_errors, s5_half_moment_tip, solve_static};
+use lamina::formulation::FormulationKind;
+use lamina::model::Load;
+use lamina::output::plots;
+use lamina::run::read_sensors;
+use lamina::scenario::{builtin, Analysis, Overrides, Scenario};
+use lamina::solver::dynamics::{Damping, DynamicOptions, Energies, Observer, System};
+use lamina::solver::modal::{self, ModalOptions};
+use lamina::solver::{generalized_alpha, verlet};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -267,9 +267,9 @@ pub fn cases(quick: bool) -> Vec<Case> {
         add(Check::Linear("s3"), &[1, 2, 4, 8, 16], 8, Tolerance::Below(5e-3), Source::Test(statics));
         // The meshes on which the tests check S4 and S5 (docs/CONVERGENCE.md).
         let s4_mesh = if f == F::LocalCauchy { 16 } else { 8 };
-        add(Check::S4, &crate::study::convergence::S4_MESHES, s4_mesh, Tolerance::Below(0.01), Source::Test(statics));
+        add(Check::S4, &crate::convergence::S4_MESHES, s4_mesh, Tolerance::Below(0.01), Source::Test(statics));
         let s5_mesh = if f == F::Continuum { 16 } else { 64 };
-        add(Check::S5, &crate::study::convergence::S5_MESHES, s5_mesh, Tolerance::Below(0.01), Source::Test(statics));
+        add(Check::S5, &crate::convergence::S5_MESHES, s5_mesh, Tolerance::Below(0.01), Source::Test(statics));
         for m in ["m1", "m2"] {
             add(Check::Modal(m), &[4, 6, 8, 10, 12], 10, Tolerance::Below(5e-3), Source::Test("tests/modal.rs"));
         }
@@ -890,7 +890,7 @@ fn mesh_convergence(name: &'static str, f: FormulationKind, runs: &mut DynamicRu
 fn run_scratch<T>(
     src: &str,
     name: &str,
-    read: impl FnOnce(&crate::output::Summary, &Path) -> Result<T, String>,
+    read: impl FnOnce(&lamina::output::Summary, &Path) -> Result<T, String>,
 ) -> Result<T, String> {
     let dir = std::env::temp_dir().join(format!("lamina-validate-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -898,8 +898,8 @@ fn run_scratch<T>(
     let mut s = Scenario::parse_with(src, name, &o).map_err(|e| e.to_string())?;
     s.output.vtk = false;
     s.output.plots = false;
-    let summary =
-        crate::run::run(&s, &crate::run::RunOptions::default(), &mut crate::run::Silent).map_err(|e| e.to_string())?;
+    let summary = lamina::run::run(&s, &lamina::run::RunOptions::default(), &mut lamina::run::Silent)
+        .map_err(|e| e.to_string())?;
     let out = read(&summary, &dir);
     let _ = std::fs::remove_dir_all(&dir);
     out
@@ -908,7 +908,7 @@ fn run_scratch<T>(
 /// Run `src` into a scratch directory and read back the CSV file `file` of
 /// its outputs.
 fn run_and_read(src: &str, name: &str, file: &str) -> Result<(Vec<String>, Vec<Vec<f64>>), String> {
-    run_scratch(src, name, |_, dir| crate::output::csv::read(&dir.join(file)).map_err(|e| format!("{file}: {e}")))
+    run_scratch(src, name, |_, dir| lamina::output::csv::read(&dir.join(file)).map_err(|e| format!("{file}: {e}")))
 }
 
 /// MB1 to MB7 (see [`Check::Multibody`]).
@@ -938,8 +938,8 @@ fn multibody(name: &'static str) -> Result<Measured, String> {
         "mb5" => {
             let (h, rows) = run_and_read(builtin("mb5").expect("built in"), name, "sensors.csv")?;
             let (cx, cy) = (column(&h, "tip.x")?, column(&h, "tip.y")?);
-            let law = crate::model::joint::DriveLaw::SpinUp { rate: 6.0, ramp: 15.0 };
-            let beam = crate::study::benchmarks::spin_up_beam_tip(&law, 10.0, 1.4e4, 1.2, 20, 1.0e-3, 0.05, 20.0);
+            let law = lamina::model::joint::DriveLaw::SpinUp { rate: 6.0, ramp: 15.0 };
+            let beam = crate::benchmarks::spin_up_beam_tip(&law, 10.0, 1.4e4, 1.2, 20, 1.0e-3, 0.05, 20.0);
             if beam.len() != rows.len() {
                 return Err(format!("{} outputs against the beam's {}", rows.len(), beam.len()));
             }
@@ -983,15 +983,15 @@ fn multibody(name: &'static str) -> Result<Measured, String> {
         }
         _ => {
             let (src, file, key, exact) = if name == "mb1" {
-                (builtin("mb1").expect("built in"), "bodies.csv", "bob.x", crate::study::benchmarks::mb1_period())
+                (builtin("mb1").expect("built in"), "bodies.csv", "bob.x", crate::benchmarks::mb1_period())
             } else {
-                (builtin("mb3").expect("built in"), "joints.csv", "axle.angle", crate::study::benchmarks::mb3_period())
+                (builtin("mb3").expect("built in"), "joints.csv", "axle.angle", crate::benchmarks::mb3_period())
             };
             let src = src.replace("every = 0.01", "every = 0.002");
             let (h, rows) = run_and_read(&src, name, file)?;
             let c = column(&h, key)?;
             let series: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[c])).collect();
-            let period = crate::study::benchmarks::mean_period(&series).ok_or("fewer than two periods")?;
+            let period = crate::benchmarks::mean_period(&series).ok_or("fewer than two periods")?;
             let err = period / exact - 1.0;
             Ok(measured(format!("{period:.6} s (reference {exact:.6} s)"), err, signed_percent(err)))
         }
@@ -1224,7 +1224,7 @@ pub fn write(report: &Report, out: &Path, plots: &Path) -> Result<(), String> {
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
     }
-    crate::output::write_atomic(out, text.as_bytes()).map_err(|e| format!("cannot write {}: {e}", out.display()))
+    lamina::output::write_atomic(out, text.as_bytes()).map_err(|e| format!("cannot write {}: {e}", out.display()))
 }
 
 /// `path` relative to `base` if it lies below it, else `path` as given

@@ -21,11 +21,11 @@
 //! wall times (whole runs). Runs use the shipped scenarios with VTK and
 //! plots off, so the time is the solver's.
 
-use crate::formulation::FormulationKind;
-use crate::model::{ForceWork, Model};
-use crate::run::{run, Progress, RunOptions};
-use crate::scenario::{builtin, Overrides, Scenario};
-use crate::solver::dynamics::{Damping, DynamicOptions, Energies, Observer, System, Timings};
+use lamina::formulation::FormulationKind;
+use lamina::model::{ForceWork, Model};
+use lamina::run::{run, Progress, RunOptions};
+use lamina::scenario::{builtin, Overrides, Scenario};
+use lamina::solver::dynamics::{Damping, DynamicOptions, Energies, Observer, System, Timings};
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
@@ -217,7 +217,7 @@ pub fn joint_cost(scratch: &Path) -> Result<JointCost, String> {
                 ..Default::default()
             };
             let s = Scenario::parse_with(text, "b1", &o).map_err(|e| e.to_string())?;
-            let summary = run(&s, &RunOptions { threads: Some(2), ..Default::default() }, &mut crate::run::Silent)
+            let summary = run(&s, &RunOptions { threads: Some(2), ..Default::default() }, &mut lamina::run::Silent)
                 .map_err(|e| e.to_string())?;
             times[k].push(summary.wall_time_s / summary.steps.unwrap_or(1).max(1) as f64 * 1e6);
         }
@@ -430,7 +430,7 @@ pub fn mass_solves() -> Result<(f64, f64), String> {
         x.copy_from_slice(&b);
         sys.solve_mass(&mut x).expect("positive definite");
     });
-    let sparse = crate::solver::linear::cholesky(&model.mass_matrix()).map_err(|e| e.to_string())?;
+    let sparse = lamina::solver::linear::cholesky(&model.mass_matrix()).map_err(|e| e.to_string())?;
     let chol = median_time(15, 10, || {
         x.copy_from_slice(&b);
         sparse.solve(&mut x).expect("positive definite");
@@ -545,8 +545,8 @@ pub fn scaling_case(n: usize, threads: usize) -> Result<ScalingCase, String> {
         let t_end = steps as f64 * dt;
         let opts = DynamicOptions { t_end, dt: Some(dt), every: Some(t_end), ..Default::default() };
         let clock = Instant::now();
-        let stats =
-            crate::solver::verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut Quiet).map_err(|e| e.to_string())?;
+        let stats = lamina::solver::verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut Quiet)
+            .map_err(|e| e.to_string())?;
         let wall = clock.elapsed().as_secs_f64();
         Ok(ScalingCase {
             n,

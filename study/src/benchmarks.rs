@@ -2,7 +2,7 @@
 //! theory and the literature — never from this code. Tests, the CLI and the
 //! docs compare against these.
 
-use crate::formulation::Material;
+use lamina::formulation::Material;
 
 /// S1: simply supported square, uniform `q`: centre deflection
 /// `0.00406235 q a^4 / D` (Navier series; Timoshenko & Woinowsky-Krieger).
@@ -44,8 +44,8 @@ pub fn s5_tip(moment: f64, l: f64, ei: f64) -> (f64, f64) {
 /// For the built-in linear benchmarks (S1, S1p, S2, S3 as shipped in
 /// `examples/`), the reference deflection [m] of their single sensor, from
 /// the scenario's own size, material and load.
-pub fn linear_reference(name: &str, s: &crate::scenario::Scenario) -> Option<f64> {
-    use crate::model::Load;
+pub fn linear_reference(name: &str, s: &lamina::scenario::Scenario) -> Option<f64> {
+    use lamina::model::Load;
     let (lx, ly) = s.first_plate().size;
     let m = &s.first_plate().material;
     let load = s.first_plate().loads.first()?;
@@ -141,7 +141,7 @@ pub fn mean_period(series: &[(f64, f64)]) -> Option<f64> {
 /// chain of the plate clamped to a driven body.
 #[allow(clippy::too_many_arguments)]
 pub fn spin_up_beam_tip(
-    law: &crate::model::joint::DriveLaw,
+    law: &lamina::model::joint::DriveLaw,
     length: f64,
     ei: f64,
     rho_a: f64,

@@ -7,7 +7,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use lamina::formulation::{FormulationKind, Material, NE};
 use lamina::mesh::{Edge, Mesh, Placement};
 use lamina::model::{Model, Support};
-use lamina::study::bench::deformed_state;
+use lamina_study::bench::deformed_state;
 use std::hint::black_box;
 
 /// The B1 plate (BENCHMARKS.md) on an `n x n` mesh.

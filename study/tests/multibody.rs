@@ -2,11 +2,12 @@
 //! (RATTLE): the reference problems that need only it, against their
 //! closed-form values, and the bad input the joints bring.
 
+#[path = "../../tests/common/mod.rs"]
 mod common;
 
 use lamina::run::{run, RunOptions, Silent};
 use lamina::scenario::Scenario;
-use lamina::study::benchmarks::{mean_period, pendulum_period};
+use lamina_study::benchmarks::{mean_period, pendulum_period};
 use std::path::Path;
 
 fn out_dir(name: &str) -> std::path::PathBuf {
@@ -624,7 +625,7 @@ fn bodies_are_drawn_as_their_boxes_in_vtk() {
     // MB1's pendulum for 0.1 s with VTK: bodies.pvd lists one box per
     // output step, and an independent reader (meshio) finds the box around
     // the centre of mass that bodies.csv gives.
-    let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/mb1.toml")).expect("mb1");
+    let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/mb1.toml")).expect("mb1");
     let dir = out_dir("vtk");
     let src =
         src.replace("t_end = 3.5", "t_end = 0.1").replace("dir = \"out/mb1\"", &format!("dir = \"{}\"", dir.display()));
@@ -690,7 +691,7 @@ fn mb5_spin_up_stretch_and_energy_with_the_drive() {
     // independent beam solution (20 Hermite beam elements, Newmark, dt = 1
     // ms), within 1 % of its peak over 0-20 s.
     let law = lamina::model::joint::DriveLaw::SpinUp { rate: 6.0, ramp: 15.0 };
-    let beam = lamina::study::benchmarks::spin_up_beam_tip(&law, 10.0, 1.4e4, 1.2, 20, 1.0e-3, 0.05, 20.0);
+    let beam = lamina_study::benchmarks::spin_up_beam_tip(&law, 10.0, 1.4e4, 1.2, 20, 1.0e-3, 0.05, 20.0);
     assert_eq!(beam.len(), rows.len());
     let peak = beam.iter().fold(0.0f64, |m, p| m.max(p.1.abs()));
     let t_peak = beam.iter().max_by(|a, b| a.1.abs().total_cmp(&b.1.abs())).expect("rows").0;
@@ -1587,7 +1588,7 @@ fn dt_auto_takes_joints_with_either_integrator() {
     let rows = common::csv_rows(&dir.join("joints.csv"), &header);
     let series: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[13])).collect();
     let period = mean_period(&series).expect("two periods");
-    let exact = lamina::study::benchmarks::mb3_period();
+    let exact = lamina_study::benchmarks::mb3_period();
     let steps = summary["steps"].as_u64().expect("steps");
     println!("MB3, dt = auto: period {period:.6} s against {exact:.6} s, {steps} steps");
     assert!((period / exact - 1.0).abs() < 5e-3, "{period} against {exact}");

@@ -9,6 +9,7 @@
 // Index loops mirror the index notation of the products they check.
 #![allow(clippy::needless_range_loop)]
 
+#[path = "../../tests/common/mod.rs"]
 mod common;
 
 use lamina::formulation::FormulationKind;
@@ -17,7 +18,7 @@ use lamina::run::{run, RunOptions, Silent};
 use lamina::scenario::{builtin, Overrides, Scenario};
 use lamina::solver::modal::{self, Method, ModalOptions, ModalSolution};
 use lamina::solver::statics::StaticOptions;
-use lamina::study::benchmarks::{plate_frequency_hz, M1_LAMBDA, M2_LAMBDA};
+use lamina_study::benchmarks::{plate_frequency_hz, M1_LAMBDA, M2_LAMBDA};
 
 const FORMULATIONS: [FormulationKind; 3] =
     [FormulationKind::LocalCauchy, FormulationKind::LocalVonKarman, FormulationKind::Continuum];
@@ -394,7 +395,7 @@ fn a_modal_run_writes_frequencies_and_mode_shapes() {
 fn lamina_run_on_the_m1_example_prints_the_frequencies() {
     let dir = std::env::temp_dir().join(format!("lamina-modal-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/m1.toml");
+    let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/m1.toml");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_lamina"))
         .arg("run")
         .arg(&example)

@@ -3,12 +3,12 @@
 //! `lamina convergence` prints the table; `docs/CONVERGENCE.md` is its
 //! output.
 
-use crate::formulation::FormulationKind;
-use crate::model::Load;
-use crate::run::read_sensors;
-use crate::scenario::{builtin, Analysis, Overrides, Scenario};
-use crate::solver::statics::{solve, StaticOptions};
-use crate::study::benchmarks::{s5_tip, S4_MINUS_U, S4_W};
+use crate::benchmarks::{s5_tip, S4_MINUS_U, S4_W};
+use lamina::formulation::FormulationKind;
+use lamina::model::Load;
+use lamina::run::read_sensors;
+use lamina::scenario::{builtin, Analysis, Overrides, Scenario};
+use lamina::solver::statics::{solve, StaticOptions};
 
 /// One mesh of one case with one formulation.
 #[derive(Clone, Debug, PartialEq)]

@@ -3,6 +3,7 @@
 //! specified headers, a summary written last; and dynamic-analysis values
 //! that are rejected.
 
+#[path = "../../tests/common/mod.rs"]
 mod common;
 
 use common::{csv_rows, read_vtu, Vtu};
@@ -198,7 +199,7 @@ fn raw_and_compressed_vtk_files_read_back_the_same() {
     let dir = std::env::temp_dir().join(format!("lamina-vtk-compression-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let model = Scenario::parse(&scenario(&dir, ""), "vtk.toml").unwrap().build_model();
-    let u = lamina::study::bench::deformed_state(&model);
+    let u = lamina_study::bench::deformed_state(&model);
     let q = model.positions(&u);
     let read = |compression: Compression, name: &str| {
         let mut w = VtkWriter::new(&model.plates[0].mesh, &dir).named(name, name).compression(compression);

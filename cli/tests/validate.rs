@@ -3,7 +3,7 @@
 //! full study; the report links the convergence plots it writes.
 
 use lamina::formulation::FormulationKind;
-use lamina::study::validate::{self, Check, MeshResult, Outcome, Report};
+use lamina_study::validate::{self, Check, MeshResult, Outcome, Report};
 
 /// The rows of the cases table of a report: the lines `| N | ...`.
 fn case_rows(md: &str) -> Vec<&str> {

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+#[path = "../../tests/common/mod.rs"]
 mod common;
 use common::check_dynamic_outputs;
 
@@ -142,7 +143,7 @@ fn ctrl_c_stops_a_static_run_at_once_with_a_summary() {
     // S1 on 30 x 30 elements in 200 load steps: a minute or so of work,
     // without a step hook to stop at; the run ends at once.
     let dir = temp_dir("static");
-    let s1 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/s1.toml");
+    let s1 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/s1.toml");
     let src = std::fs::read_to_string(s1).unwrap().replace("load_steps = 1", "load_steps = 200");
     assert!(src.contains("load_steps = 200"));
     std::fs::write(dir.join("s1.toml"), src).unwrap();

@@ -52,7 +52,7 @@ fn the_default_run_is_b1_and_writes_every_output() {
 
 #[test]
 fn every_example_passes_check() {
-    let examples = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples");
+    let examples = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples");
     let mut n = 0;
     for entry in std::fs::read_dir(examples).unwrap() {
         let path = entry.unwrap().path();
@@ -69,7 +69,7 @@ fn every_example_passes_check() {
 #[test]
 fn overrides_change_the_run() {
     let dir = temp_dir("overrides");
-    let s1 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/s1.toml");
+    let s1 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/s1.toml");
     let out =
         lamina().arg("run").arg(&s1).args(["--elements", "4,4", "--out", "mine"]).current_dir(&dir).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -125,7 +125,7 @@ dir = "res"
 #[test]
 fn a_run_resumes_from_its_directory() {
     let dir = temp_dir("resume");
-    let b1 = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/b1.toml")).unwrap();
+    let b1 = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/b1.toml")).unwrap();
     let src = b1.replace("[output]\n", "[output]\ncheckpoint_every = 0.02\n").replace("plots = true", "plots = false");
     std::fs::write(dir.join("case.toml"), src).unwrap();
     let args = ["--elements", "4,4", "--t-end", "0.05", "--out", "res"];
@@ -177,7 +177,7 @@ fn a_small_strain_formulation_past_its_range_is_warned_about() {
     assert_eq!(summary["warnings"], serde_json::json!([]), "the continuum model is made for large strain");
     assert!(!err.contains("warning"), "{err}");
     // S1 (a small load): strain far below the range, no warning.
-    let s1 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/s1.toml");
+    let s1 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/s1.toml");
     let out = lamina().args(["run", s1.to_str().unwrap(), "--out", "s1"]).current_dir(&dir).output().unwrap();
     assert!(out.status.success());
     let summary: serde_json::Value =
