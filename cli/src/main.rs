@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand};
 use lamina::run::{run, Progress, RunError, RunOptions};
 use lamina::scenario::{builtin, Overrides, Scenario};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -335,106 +335,6 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     interrupt::install();
     let result = match cli.command {
-        Command::Bench { scaling: Some(n), threads, .. } => {
-            lamina_study::bench::scaling_case(n, threads).map(|case| {
-                println!("{}", serde_json::to_string(&case).expect("plain data"));
-            })
-        }
-        Command::Bench { only: Some(part), .. } if part == "elements" => {
-            lamina_study::bench::element_costs().map(|c| print!("{}", lamina_study::bench::element_markdown(&c)))
-        }
-        Command::Bench { only: Some(part), .. } if part == "joints" => {
-            let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
-            let cost = lamina_study::bench::joint_cost(&scratch);
-            let _ = std::fs::remove_dir_all(&scratch);
-            cost.map(|c| print!("{}", lamina_study::bench::joint_markdown(&c)))
-        }
-        Command::Bench { only: Some(_), .. } => {
-            let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
-            let cost = std::env::current_exe()
-                .map_err(|e| format!("cannot find the lamina binary: {e}"))
-                .and_then(|exe| lamina_study::bench::output_cost(&exe, &scratch));
-            let _ = std::fs::remove_dir_all(&scratch);
-            cost.map(|c| print!("{}", lamina_study::bench::output_markdown(&c)))
-        }
-        Command::Bench { t_end, budget, out, json, .. } => {
-            let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
-            let exe = std::env::current_exe().map_err(|e| format!("cannot find the lamina binary: {e}"));
-            let report = exe.and_then(|exe| {
-                lamina_study::bench::measure(t_end, budget, &exe, &scratch, &mut |line| {
-                    eprintln!("bench: {line} done")
-                })
-            });
-            let _ = std::fs::remove_dir_all(&scratch);
-            report.and_then(|report| {
-                let text = lamina_study::bench::markdown(&report);
-                print!("{text}");
-                let write = |path: &PathBuf, bytes: &[u8]| {
-                    lamina::output::write_atomic(path, bytes)
-                        .map_err(|e| format!("cannot write {}: {e}", path.display()))
-                };
-                if let Some(path) = &out {
-                    write(path, text.as_bytes())?;
-                }
-                if let Some(path) = &json {
-                    write(path, serde_json::to_string_pretty(&report).expect("plain data").as_bytes())?;
-                }
-                Ok(())
-            })
-        }
-        Command::Convergence { out } => lamina_study::convergence::study().and_then(|rows| {
-            let table = lamina_study::convergence::markdown(&rows);
-            print!("{table}");
-            match out {
-                Some(path) => lamina::output::write_atomic(&path, table.as_bytes())
-                    .map_err(|e| format!("cannot write {}: {e}", path.display())),
-                None => Ok(()),
-            }
-        }),
-        Command::Validate { quick, out, plots } => {
-            let start = Instant::now();
-            let report = lamina_study::validate::run(quick, &mut |o| {
-                let c = &o.case;
-                eprintln!(
-                    "validate: {} {} {}: error {} ({})",
-                    c.check.problem(),
-                    c.formulation.name(),
-                    c.check.quantity(),
-                    o.error,
-                    if o.pass { "pass" } else { "FAIL" }
-                );
-            });
-            let out = out.or_else(|| (!quick).then(|| PathBuf::from("docs/VALIDATION.md")));
-            let written = match &out {
-                Some(path) => {
-                    let base = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
-                    let plots = plots.unwrap_or_else(|| base.join("validation"));
-                    lamina_study::validate::write(&report, path, &plots)
-                        .map(|()| format!("; report in {}, plots in {}", path.display(), plots.display()))
-                }
-                None => {
-                    print!("{}", lamina_study::validate::markdown(&report, None));
-                    Ok(String::new())
-                }
-            };
-            written.and_then(|where_| {
-                let (pass, fail) = report.counts();
-                println!(
-                    "validate: {pass} of {} cases pass, {fail} fail, in {:.1} s{where_}",
-                    report.outcomes.len(),
-                    start.elapsed().as_secs_f64()
-                );
-                if fail == 0 {
-                    Ok(())
-                } else {
-                    Err(format!("{fail} validation cases fail (the report lists them)"))
-                }
-            })
-        }
-        Command::Check { scenario } => load(Some(&scenario), &Overrides::default()).map(|(s, _)| {
-            println!("{}: ok", scenario.display());
-            println!("{}", describe(&s));
-        }),
         Command::Run {
             scenario,
             formulation,
@@ -449,96 +349,14 @@ fn main() -> ExitCode {
             resume,
         } => {
             let overrides = Overrides { formulation, elements, dt, t_end, out, integrator, sets };
-            let loaded = match &resume {
-                Some(dir) => {
-                    lamina::run::load_checkpoint(dir).map(|(s, ck)| ((s, None), Some(ck))).map_err(|e| e.to_string())
-                }
-                None => load(scenario.as_ref(), &overrides).map(|l| (l, None)),
-            };
-            loaded.and_then(|((s, name), checkpoint)| {
-                println!("{}", describe(&s));
-                let mut bar = Bar::new();
-                // A stale summary must not stand for this run if it is ended at once.
-                let _ = std::fs::remove_file(s.output.dir.join("summary.json"));
-                interrupt::running(s.output.dir.clone(), interrupted_summary(&s));
-                let opts = RunOptions { verbose, threads, ..Default::default() };
-                let result = match checkpoint {
-                    Some(ck) => {
-                        println!("resuming from t = {:.6} s", ck.integrator.t());
-                        lamina::run::resume_from(&s, ck, &opts, &mut bar)
-                    }
-                    None => run(&s, &opts, &mut bar),
-                };
-                let summary = result.map_err(|e| match e {
-                    RunError::Interrupted { .. } => format!("interrupted: {e}"),
-                    e => e.to_string(),
-                })?;
-                println!("finished in {:.3} s; results in {}", summary.wall_time_s, s.output.dir.display());
-                if let (Some(steps), Some(dt)) = (summary.steps, summary.dt) {
-                    let its = summary.newton_iterations.unwrap_or(0);
-                    let facts = summary.factorizations.unwrap_or(0);
-                    println!(
-                        "{} steps of {dt:.4e} s ({}), {its} Newton iterations, {facts} factorizations",
-                        steps,
-                        summary.integrator.as_deref().unwrap_or("")
-                    );
-                }
-                if let (Some(lo), Some(hi), Some(rejected)) = (summary.dt_min, summary.dt_max, summary.rejected_steps) {
-                    println!("steps kept from {lo:.4e} s to {hi:.4e} s, {rejected} steps rejected");
-                }
-                if let Some(e) = &summary.energy {
-                    let scale = e.initial.abs().max(e.max_abs_drift).max(1e-300);
-                    println!(
-                        "energy: initial {:.6e} J, final {:.6e} J, dissipated {:.3e} J, largest drift {:.3e} J",
-                        e.initial, e.r#final, e.dissipated, e.max_abs_drift
-                    );
-                    let _ = scale;
-                }
-                if let (Some(f), Some(m)) = (&summary.frequencies_hz, &summary.modal) {
-                    let list: Vec<String> = f.iter().map(|v| format!("{v:.6}")).collect();
-                    println!(
-                        "{} modes about the {} state ({}, largest residual {:.1e}): {} Hz",
-                        f.len(),
-                        m.about,
-                        m.method,
-                        m.max_residual,
-                        list.join(", ")
-                    );
-                }
-                if let Some(steps) = &summary.load_steps {
-                    let its: usize = steps.iter().map(|st| st.iterations).sum();
-                    println!("{} load steps, {} Newton iterations", steps.len(), its);
-                }
-                for (n, v) in &summary.sensors {
-                    let [x, y, z] = v.position;
-                    let [ux, uy, uz] = v.displacement;
-                    println!("sensor {n}: position ({x:.6e}, {y:.6e}, {z:.6e}) m, displacement ({ux:.6e}, {uy:.6e}, {uz:.6e}) m");
-                }
-                if let (Some(e), Some(kh), Some(l), true) =
-                    (summary.max_membrane_strain, summary.max_curvature_thickness, summary.min_membrane_stretch, s.plate)
-                {
-                    println!(
-                        "largest membrane strain {:.3} %, largest curvature x thickness {:.3e}, smallest stretch {l:.4}",
-                        100.0 * e,
-                        kh
-                    );
-                }
-                if let Some(reference) = name.and_then(|n| lamina_study::benchmarks::linear_reference(n, &s)) {
-                    if let Some(v) = summary.sensors.values().next() {
-                        let w = v.displacement[2];
-                        println!(
-                            "benchmark {}: deflection {w:.6e} m, reference {reference:.6e} m (plate theory), error {:+.4} %",
-                            name.unwrap_or_default().to_uppercase(),
-                            100.0 * (w / reference - 1.0)
-                        );
-                    }
-                }
-                for w in &summary.warnings {
-                    eprintln!("warning: {w}");
-                }
-                Ok(())
-            })
+            run_command(scenario.as_ref(), &overrides, resume.as_ref(), verbose, threads)
         }
+        Command::Bench { t_end, budget, out, json, scaling, threads, only } => {
+            bench(t_end, budget, out.as_ref(), json.as_ref(), scaling, threads, only.as_deref())
+        }
+        Command::Convergence { out } => convergence(out.as_ref()),
+        Command::Validate { quick, out, plots } => validate(quick, out, plots),
+        Command::Check { scenario } => check(&scenario),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -556,4 +374,214 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// `lamina run`: one scenario (or the run in `resume` from its last
+/// checkpoint), with a progress bar, and what it found.
+fn run_command(
+    scenario: Option<&PathBuf>,
+    overrides: &Overrides,
+    resume: Option<&PathBuf>,
+    verbose: bool,
+    threads: Option<usize>,
+) -> Result<(), String> {
+    let ((s, name), checkpoint) = match resume {
+        Some(dir) => {
+            lamina::run::load_checkpoint(dir).map(|(s, ck)| ((s, None), Some(ck))).map_err(|e| e.to_string())?
+        }
+        None => (load(scenario, overrides)?, None),
+    };
+    println!("{}", describe(&s));
+    let mut bar = Bar::new();
+    // A stale summary must not stand for this run if it is ended at once.
+    let _ = std::fs::remove_file(s.output.dir.join("summary.json"));
+    interrupt::running(s.output.dir.clone(), interrupted_summary(&s));
+    let opts = RunOptions { verbose, threads, ..Default::default() };
+    let result = match checkpoint {
+        Some(ck) => {
+            println!("resuming from t = {:.6} s", ck.integrator.t());
+            lamina::run::resume_from(&s, ck, &opts, &mut bar)
+        }
+        None => run(&s, &opts, &mut bar),
+    };
+    let summary = result.map_err(|e| match e {
+        RunError::Interrupted { .. } => format!("interrupted: {e}"),
+        e => e.to_string(),
+    })?;
+    println!("finished in {:.3} s; results in {}", summary.wall_time_s, s.output.dir.display());
+    if let (Some(steps), Some(dt)) = (summary.steps, summary.dt) {
+        let its = summary.newton_iterations.unwrap_or(0);
+        let facts = summary.factorizations.unwrap_or(0);
+        println!(
+            "{} steps of {dt:.4e} s ({}), {its} Newton iterations, {facts} factorizations",
+            steps,
+            summary.integrator.as_deref().unwrap_or("")
+        );
+    }
+    if let (Some(lo), Some(hi), Some(rejected)) = (summary.dt_min, summary.dt_max, summary.rejected_steps) {
+        println!("steps kept from {lo:.4e} s to {hi:.4e} s, {rejected} steps rejected");
+    }
+    if let Some(e) = &summary.energy {
+        println!(
+            "energy: initial {:.6e} J, final {:.6e} J, dissipated {:.3e} J, largest drift {:.3e} J",
+            e.initial, e.r#final, e.dissipated, e.max_abs_drift
+        );
+    }
+    if let (Some(f), Some(m)) = (&summary.frequencies_hz, &summary.modal) {
+        let list: Vec<String> = f.iter().map(|v| format!("{v:.6}")).collect();
+        println!(
+            "{} modes about the {} state ({}, largest residual {:.1e}): {} Hz",
+            f.len(),
+            m.about,
+            m.method,
+            m.max_residual,
+            list.join(", ")
+        );
+    }
+    if let Some(steps) = &summary.load_steps {
+        let its: usize = steps.iter().map(|st| st.iterations).sum();
+        println!("{} load steps, {} Newton iterations", steps.len(), its);
+    }
+    for (n, v) in &summary.sensors {
+        let [x, y, z] = v.position;
+        let [ux, uy, uz] = v.displacement;
+        println!("sensor {n}: position ({x:.6e}, {y:.6e}, {z:.6e}) m, displacement ({ux:.6e}, {uy:.6e}, {uz:.6e}) m");
+    }
+    if let (Some(e), Some(kh), Some(l), true) =
+        (summary.max_membrane_strain, summary.max_curvature_thickness, summary.min_membrane_stretch, s.plate)
+    {
+        println!(
+            "largest membrane strain {:.3} %, largest curvature x thickness {:.3e}, smallest stretch {l:.4}",
+            100.0 * e,
+            kh
+        );
+    }
+    if let Some(reference) = name.and_then(|n| lamina_study::benchmarks::linear_reference(n, &s)) {
+        if let Some(v) = summary.sensors.values().next() {
+            let w = v.displacement[2];
+            println!(
+                "benchmark {}: deflection {w:.6e} m, reference {reference:.6e} m (plate theory), error {:+.4} %",
+                name.unwrap_or_default().to_uppercase(),
+                100.0 * (w / reference - 1.0)
+            );
+        }
+    }
+    for w in &summary.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(())
+}
+
+/// `lamina bench`: one mesh of the scaling study (`scaling`, for the parent
+/// process), one part of the report (`only`), or the whole report.
+fn bench(
+    t_end: f64,
+    budget: f64,
+    out: Option<&PathBuf>,
+    json: Option<&PathBuf>,
+    scaling: Option<usize>,
+    threads: usize,
+    only: Option<&str>,
+) -> Result<(), String> {
+    use lamina_study::bench;
+    if let Some(n) = scaling {
+        return bench::scaling_case(n, threads).map(|case| {
+            println!("{}", serde_json::to_string(&case).expect("plain data"));
+        });
+    }
+    if only == Some("elements") {
+        return bench::element_costs().map(|c| print!("{}", bench::element_markdown(&c)));
+    }
+    let scratch = std::env::temp_dir().join(format!("lamina-bench-{}", std::process::id()));
+    if only == Some("joints") {
+        let cost = bench::joint_cost(&scratch);
+        let _ = std::fs::remove_dir_all(&scratch);
+        return cost.map(|c| print!("{}", bench::joint_markdown(&c)));
+    }
+    let exe = std::env::current_exe().map_err(|e| format!("cannot find the lamina binary: {e}"));
+    if only.is_some() {
+        let cost = exe.and_then(|exe| bench::output_cost(&exe, &scratch));
+        let _ = std::fs::remove_dir_all(&scratch);
+        return cost.map(|c| print!("{}", bench::output_markdown(&c)));
+    }
+    let report =
+        exe.and_then(|exe| bench::measure(t_end, budget, &exe, &scratch, &mut |line| eprintln!("bench: {line} done")));
+    let _ = std::fs::remove_dir_all(&scratch);
+    let report = report?;
+    let text = bench::markdown(&report);
+    print!("{text}");
+    if let Some(path) = out {
+        write(path, text.as_bytes())?;
+    }
+    if let Some(path) = json {
+        write(path, serde_json::to_string_pretty(&report).expect("plain data").as_bytes())?;
+    }
+    Ok(())
+}
+
+/// `lamina convergence`: the S4/S5 mesh-convergence table, printed and
+/// written to `out`.
+fn convergence(out: Option<&PathBuf>) -> Result<(), String> {
+    let rows = lamina_study::convergence::study()?;
+    let table = lamina_study::convergence::markdown(&rows);
+    print!("{table}");
+    match out {
+        Some(path) => write(path, table.as_bytes()),
+        None => Ok(()),
+    }
+}
+
+/// `lamina validate`: every case against its reference, a line each, and the
+/// report (with its plots) written or printed; fails if a case fails.
+fn validate(quick: bool, out: Option<PathBuf>, plots: Option<PathBuf>) -> Result<(), String> {
+    let start = Instant::now();
+    let report = lamina_study::validate::run(quick, &mut |o| {
+        let c = &o.case;
+        eprintln!(
+            "validate: {} {} {}: error {} ({})",
+            c.check.problem(),
+            c.formulation.name(),
+            c.check.quantity(),
+            o.error,
+            if o.pass { "pass" } else { "FAIL" }
+        );
+    });
+    let out = out.or_else(|| (!quick).then(|| PathBuf::from("docs/VALIDATION.md")));
+    let where_ = match &out {
+        Some(path) => {
+            let base = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            let plots = plots.unwrap_or_else(|| base.join("validation"));
+            lamina_study::validate::write(&report, path, &plots)?;
+            format!("; report in {}, plots in {}", path.display(), plots.display())
+        }
+        None => {
+            print!("{}", lamina_study::validate::markdown(&report, None));
+            String::new()
+        }
+    };
+    let (pass, fail) = report.counts();
+    println!(
+        "validate: {pass} of {} cases pass, {fail} fail, in {:.1} s{where_}",
+        report.outcomes.len(),
+        start.elapsed().as_secs_f64()
+    );
+    if fail == 0 {
+        Ok(())
+    } else {
+        Err(format!("{fail} validation cases fail (the report lists them)"))
+    }
+}
+
+/// `lamina check`: the scenario file read and checked, and the size of its
+/// model.
+fn check(scenario: &PathBuf) -> Result<(), String> {
+    let (s, _) = load(Some(scenario), &Overrides::default())?;
+    println!("{}: ok", scenario.display());
+    println!("{}", describe(&s));
+    Ok(())
+}
+
+/// Write `bytes` to `path` atomically.
+fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    lamina::output::write_atomic(path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
