@@ -79,21 +79,21 @@ pub fn modal(settings: &str) -> String {
     format!("[analysis]\nkind = \"modal\"\n{settings}\n\n[output]\ndir = \"OUT\"\n")
 }
 
-/// A wheel (I = 0.02 kg m^2 about Z) at the origin on a revolute about Z
+/// A wheel (I = 0.02 kg m^2 about Z) at `(x, 0, 0)` on a revolute about Z
 /// with a torsion spring of 2 N m/rad; `spin` is more of the body's table.
-pub fn wheel(spin: &str) -> String {
+pub fn wheel(x: &str, spin: &str) -> String {
     format!(
         r#"[[body]]
 name = "wheel"
 mass = 1.0
 inertia = [0.011, 0.012, 0.02]
-position = [0.0, 0.0, 0.0]
+position = [{x}, 0.0, 0.0]
 {spin}
 [[joint]]
 name = "axle"
 kind = "revolute"
 a = {{ body = "wheel" }}
-at = [0.0, 0.0, 0.0]
+at = [{x}, 0.0, 0.0]
 axis = [0.0, 0.0, 1.0]
 stiffness = 2.0
 "#

@@ -57,7 +57,7 @@ position = [0.0, 0.0, -{d}]
     }
     // A wheel on a revolute with a torsion spring: sqrt(k / I) / 2 pi about
     // the reference.
-    let src = format!("{}\n{}", wheel(""), modal("modes = 1"));
+    let src = format!("{}\n{}", wheel("0.0", ""), modal("modes = 1"));
     let s = run_file(&src, &out_dir("modal-wheel"));
     let f = s["frequencies_hz"][0].as_f64().expect("f");
     let exact = 10.0 / std::f64::consts::TAU;
@@ -92,7 +92,7 @@ fn a_modal_analysis_takes_redundant_joints() {
         let two_axles = format!(
             "{}\n[[joint]]\nname = \"axle2\"\nkind = \"revolute\"\na = {{ body = \"wheel\" }}\nat = [0.0, 0.0, 0.1]\n\
              axis = [0.0, 0.0, 1.0]\n\n{}",
-            wheel(""),
+            wheel("0.0", ""),
             modal(&format!("modes = 1\nmethod = \"{method}\""))
         );
         let s = run_file(&two_axles, &out_dir(&format!("two-axles-{method}")));

@@ -76,7 +76,7 @@ fn a_torsion_spring_on_a_revolute_is_a_torsional_oscillator() {
     for integrator in ["verlet", "generalized-alpha"] {
         let src = format!(
             "{}DAMPING\n\n{}",
-            wheel("angular_velocity = [0.0, 0.0, 1.0]\n"),
+            wheel("0.0", "angular_velocity = [0.0, 0.0, 1.0]\n"),
             dynamic(integrator, "1.3", "1.0e-3", "1.0e-3")
         );
         let dir = out_dir(&format!("spring-{integrator}"));

@@ -102,20 +102,7 @@ a = {{ body = "bob" }}
 at = [0.5, 0.0, 0.3]
 stiffness = 200.0
 
-[[body]]
-name = "wheel"
-mass = 1.0
-inertia = [0.011, 0.012, 0.02]
-position = [1.0, 0.0, 0.0]
-
-[[joint]]
-name = "axle"
-kind = "revolute"
-a = {{ body = "wheel" }}
-at = [1.0, 0.0, 0.0]
-axis = [0.0, 0.0, 1.0]
-stiffness = 2.0
-
+{wheel}
 [[load]]
 kind = "body-force"
 body = "wheel"
@@ -127,7 +114,8 @@ load_steps = 4
 
 [output]
 dir = "OUT"
-"#
+"#,
+        wheel = wheel("1.0", "")
     );
     let dir = out_dir("static-springs");
     let summary = run_file(&src, &dir);
