@@ -1,5 +1,6 @@
 //! Checks shared by the tests of failing and interrupted runs: the outputs
 //! written so far are valid, complete and in step with each other.
+//! The tests of study/ and cli/ include this file by its path (`#[path]`).
 
 #![allow(dead_code)]
 
