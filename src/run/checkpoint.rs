@@ -1,7 +1,13 @@
 //! Checkpoints: what a dynamic run saves at its output steps, and going on
 //! from one (`lamina run --resume DIR`).
 
-use super::*;
+use super::{run_model, Piece, Progress, RunError, RunOptions};
+use crate::model::range::StrainExtremes;
+use crate::output::multibody::{Momentum, Snapshot};
+use crate::output::{SensorReadings, Summary};
+use crate::scenario::{Overrides, Scenario};
+use crate::solver::dynamics::{Energies, IntegratorState};
+use std::path::Path;
 
 /// The checkpoint file of a dynamic run, in its output directory.
 pub const CHECKPOINT: &str = "checkpoint.json";

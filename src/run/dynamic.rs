@@ -2,7 +2,22 @@
 //! checks every output step and hands it to the output thread), and the
 //! files it writes.
 
-use super::*;
+use super::{
+    initial_velocities, read_sensors, report_range, Checkpoint, MultibodyTrack, Piece, Progress, Record, RecorderState,
+    Series, Standing, CHECKPOINT,
+};
+use crate::model::range::StrainExtremes;
+use crate::model::Model;
+use crate::output::csv::CsvWriter;
+use crate::output::multibody::{BodiesVtk, MultibodyProbe};
+use crate::output::writer::{OutputFiles, OutputStep, OutputThread, PlateFiles, Written};
+use crate::output::{self, ConstraintSummary, EnergySummary, MomentumSummary, SensorReadings, Summary};
+use crate::scenario::{Analysis, Scenario, Sensor};
+use crate::solver::dynamics::{
+    Damping, DynamicError, DynamicOptions, DynamicStats, Energies, IntegratorState, Observer, System,
+};
+use crate::solver::{generalized_alpha, verlet};
+use std::path::{Path, PathBuf};
 
 /// How a dynamic run ended, for [`run_on_pool`](super::run_on_pool).
 pub(super) struct DynamicRun {

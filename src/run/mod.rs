@@ -10,22 +10,13 @@
 use crate::model::body::RigidBody;
 use crate::model::range::{StrainExtremes, StrainProbe};
 use crate::model::{Anchor, Model};
-use crate::output::csv::CsvWriter;
-use crate::output::multibody::{BodiesVtk, Momentum, MultibodyProbe, Snapshot};
-use crate::output::vtk::VtkWriter;
-use crate::output::writer::{OutputFiles, OutputStep, OutputThread, PlateFiles, Written};
-use crate::output::{
-    self, ConstraintSummary, EnergySummary, LoadStepSummary, ModalSummary, MomentumSummary, SensorReadings,
-    SensorValue, Summary,
-};
-use crate::scenario::{Analysis, Overrides, Scenario, Sensor};
-use crate::solver::dynamics::{
-    Damping, DynamicError, DynamicOptions, DynamicStats, Energies, IntegratorState, Observer, System,
-};
-use crate::solver::modal::{About, ModalOptions};
+use crate::output::multibody::MultibodyProbe;
+use crate::output::{self, LoadStepSummary, SensorReadings, SensorValue, Summary};
+use crate::scenario::{Analysis, Scenario, Sensor};
+use crate::solver::dynamics::Energies;
+use crate::solver::modal::ModalOptions;
 use crate::solver::statics::StaticOptions;
-use crate::solver::{generalized_alpha, verlet};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 mod checkpoint;

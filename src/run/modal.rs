@@ -1,6 +1,13 @@
 //! A modal run: the eigenpairs, `frequencies.csv` and the mode shapes.
 
-use super::*;
+use super::{all_finite, read_sensors};
+use crate::model::Model;
+use crate::output::vtk::VtkWriter;
+use crate::output::{self, ModalSummary, Summary};
+use crate::scenario::Scenario;
+use crate::solver::modal::{About, ModalOptions};
+use crate::solver::statics::StaticOptions;
+use std::path::Path;
 
 /// A modal run: the eigenpairs about the reference or the static state, then
 /// `frequencies.csv` and (with `vtk`) `modes.pvd` with one `mode_NNNNNN.vtu`

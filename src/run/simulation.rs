@@ -9,7 +9,12 @@
 //! across it), so pieces that end at output times give the bits of one
 //! run, as a resumed run does.
 
-use super::*;
+use super::{initial_velocities, new_summary, run_model, Piece, Progress, Record, RunError, RunOptions, Standing};
+use crate::model::Model;
+use crate::output::Summary;
+use crate::scenario::{Analysis, Scenario};
+use crate::solver::dynamics::Energies;
+
 use crate::model::loads::LoadSet;
 use crate::model::Load;
 
