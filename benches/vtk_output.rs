@@ -32,7 +32,7 @@ struct Measure<'a> {
     steps: usize,
 }
 
-impl Observer for Measure<'_> {
+impl<S> Observer<S> for Measure<'_> {
     fn output(&mut self, _t: f64, x: &[f64], v: &[f64], _e: &Energies) -> Result<(), String> {
         let q = self.model.positions(&self.model.expand(x));
         let vf = self.model.expand_velocity(v);

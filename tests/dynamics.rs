@@ -23,7 +23,7 @@ struct Recorder<'a> {
     trace: Trace,
 }
 
-impl Observer for Recorder<'_> {
+impl<S> Observer<S> for Recorder<'_> {
     fn output(&mut self, t: f64, x: &[f64], _v: &[f64], e: &Energies) -> Result<(), String> {
         let r = read_sensors(self.model, self.sensors, &self.model.expand(x), &[]);
         self.trace.t.push(t);

@@ -6,7 +6,8 @@ use crate::model::range::StrainExtremes;
 use crate::output::multibody::{Momentum, Snapshot};
 use crate::output::{SensorReadings, Summary};
 use crate::scenario::{Overrides, Scenario};
-use crate::solver::dynamics::{Energies, IntegratorState};
+use crate::solver::dynamics::Energies;
+use crate::solver::{generalized_alpha, verlet};
 use std::path::Path;
 
 /// The checkpoint file of a dynamic run, in its output directory.
@@ -32,6 +33,68 @@ pub struct Checkpoint {
     pub recorder: RecorderState,
     /// The integrator at the checkpoint.
     pub integrator: IntegratorState,
+}
+
+/// Everything an integrator needs to go on from an output step exactly as
+/// if it had not stopped there (a checkpoint; `lamina run --resume`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum IntegratorState {
+    /// Velocity Verlet.
+    Verlet(verlet::State),
+    /// Generalized-alpha.
+    GeneralizedAlpha(generalized_alpha::State),
+}
+
+impl IntegratorState {
+    /// The time of the state [s].
+    pub fn t(&self) -> f64 {
+        match self {
+            Self::Verlet(s) => s.t,
+            Self::GeneralizedAlpha(s) => s.t,
+        }
+    }
+
+    /// The steps taken up to the state.
+    pub fn steps(&self) -> usize {
+        match self {
+            Self::Verlet(s) => s.steps,
+            Self::GeneralizedAlpha(s) => s.stats.steps,
+        }
+    }
+
+    /// Count `dw` [J] as work of the loads done at the state: what a load
+    /// changed between two pieces of a run adds to the potential energy at
+    /// once, so that the energy balance and the step controller's account
+    /// of it stay continuous.
+    pub fn add_external_work(&mut self, dw: f64) {
+        match self {
+            Self::Verlet(s) => s.add_external_work(dw),
+            Self::GeneralizedAlpha(s) => {
+                s.energies.external_work += dw;
+                s.stats.external_work += dw;
+            }
+        }
+    }
+
+    /// The free displacements and velocities of the state.
+    pub fn coordinates(&self) -> (Vec<f64>, Vec<f64>) {
+        match self {
+            Self::Verlet(s) => (s.x.clone(), s.v.clone()),
+            Self::GeneralizedAlpha(s) => (s.x.clone(), s.v.clone()),
+        }
+    }
+}
+
+impl From<verlet::State> for IntegratorState {
+    fn from(s: verlet::State) -> Self {
+        Self::Verlet(s)
+    }
+}
+
+impl From<generalized_alpha::State> for IntegratorState {
+    fn from(s: generalized_alpha::State) -> Self {
+        Self::GeneralizedAlpha(s)
+    }
 }
 
 /// The part of a run's output bookkeeping that a resumed run takes up.

@@ -3,8 +3,8 @@
 //! files it writes.
 
 use super::{
-    initial_velocities, read_sensors, report_range, Checkpoint, MultibodyTrack, Piece, Progress, Record, RecorderState,
-    Series, Standing, CHECKPOINT,
+    initial_velocities, read_sensors, report_range, Checkpoint, IntegratorState, MultibodyTrack, Piece, Progress,
+    Record, RecorderState, Series, Standing, CHECKPOINT,
 };
 use crate::model::range::StrainExtremes;
 use crate::model::Model;
@@ -13,9 +13,7 @@ use crate::output::multibody::{BodiesVtk, MultibodyProbe};
 use crate::output::writer::{OutputFiles, OutputStep, OutputThread, PlateFiles, Written};
 use crate::output::{self, ConstraintSummary, EnergySummary, MomentumSummary, SensorReadings, Summary};
 use crate::scenario::{Analysis, Scenario, Sensor};
-use crate::solver::dynamics::{
-    Damping, DynamicError, DynamicOptions, DynamicStats, Energies, IntegratorState, Observer, System,
-};
+use crate::solver::dynamics::{Damping, DynamicError, DynamicOptions, DynamicStats, Energies, Observer, System};
 use crate::solver::{generalized_alpha, verlet};
 use std::path::{Path, PathBuf};
 
@@ -208,7 +206,7 @@ fn fill_written(ck: &mut Checkpoint, w: &Written) {
     ck.recorder.extremes.clone_from(&w.extremes);
 }
 
-impl Observer for Recorder<'_> {
+impl<S: Into<IntegratorState>> Observer<S> for Recorder<'_> {
     fn output(&mut self, t: f64, x: &[f64], v: &[f64], e: &Energies) -> Result<(), String> {
         // Everything is checked before anything is handed over, so a
         // diverged step leaves no trace: the CSV rows and the VTK series stay
@@ -311,22 +309,22 @@ impl Observer for Recorder<'_> {
         self.lambda.extend_from_slice(lambda);
     }
 
-    fn checkpoint(&mut self, t: f64, state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
+    fn checkpoint(&mut self, t: f64, state: &dyn Fn() -> S) -> Result<(), String> {
         let Some(every) = self.scenario.output.checkpoint_every else { return Ok(()) };
         if t < self.next_checkpoint - 1e-9 * every {
             return Ok(());
         }
         self.next_checkpoint = t + every;
-        self.write_checkpoint(state())
+        self.write_checkpoint(state().into())
     }
 
-    fn stopped(&mut self, _t: f64, state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
-        let s = state();
+    fn stopped(&mut self, _t: f64, state: &dyn Fn() -> S) -> Result<(), String> {
+        let s: IntegratorState = state().into();
         self.held = Some(s.clone());
         self.write_checkpoint(s)
     }
 
-    fn paused(&mut self, t: f64, state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
+    fn paused(&mut self, t: f64, state: &dyn Fn() -> S) -> Result<(), String> {
         self.stopped(t, state)
     }
 

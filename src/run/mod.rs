@@ -26,7 +26,9 @@ mod simulation;
 
 pub use simulation::Simulation;
 
-pub use checkpoint::{load_checkpoint, resume, resume_from, Checkpoint, MultibodyTrack, RecorderState, CHECKPOINT};
+pub use checkpoint::{
+    load_checkpoint, resume, resume_from, Checkpoint, IntegratorState, MultibodyTrack, RecorderState, CHECKPOINT,
+};
 use dynamic::dynamic_run;
 use modal::modal_run;
 pub use modal::{mode_displacement, MODE_AMPLITUDE};

@@ -94,58 +94,9 @@ impl Energies {
     }
 }
 
-/// Everything an integrator needs to go on from an output step exactly as
-/// if it had not stopped there (a checkpoint; `lamina run --resume`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub enum IntegratorState {
-    /// Velocity Verlet.
-    Verlet(super::verlet::State),
-    /// Generalized-alpha.
-    GeneralizedAlpha(super::generalized_alpha::State),
-}
-
-impl IntegratorState {
-    /// The time of the state [s].
-    pub fn t(&self) -> f64 {
-        match self {
-            Self::Verlet(s) => s.t,
-            Self::GeneralizedAlpha(s) => s.t,
-        }
-    }
-
-    /// The steps taken up to the state.
-    pub fn steps(&self) -> usize {
-        match self {
-            Self::Verlet(s) => s.steps,
-            Self::GeneralizedAlpha(s) => s.stats.steps,
-        }
-    }
-
-    /// Count `dw` [J] as work of the loads done at the state: what a load
-    /// changed between two pieces of a run adds to the potential energy at
-    /// once, so that the energy balance and the step controller's account
-    /// of it stay continuous.
-    pub fn add_external_work(&mut self, dw: f64) {
-        match self {
-            Self::Verlet(s) => s.add_external_work(dw),
-            Self::GeneralizedAlpha(s) => {
-                s.energies.external_work += dw;
-                s.stats.external_work += dw;
-            }
-        }
-    }
-
-    /// The free displacements and velocities of the state.
-    pub fn coordinates(&self) -> (Vec<f64>, Vec<f64>) {
-        match self {
-            Self::Verlet(s) => (s.x.clone(), s.v.clone()),
-            Self::GeneralizedAlpha(s) => (s.x.clone(), s.v.clone()),
-        }
-    }
-}
-
-/// Receives the results of a time integration.
-pub trait Observer {
+/// Receives the results of a time integration whose state (a checkpoint's
+/// content) is of type `S`: `verlet::State`, `generalized_alpha::State`.
+pub trait Observer<S> {
     /// Called at `t = 0` and at every output time with the free
     /// displacements `x`, velocities `v` and the energies.
     fn output(&mut self, t: f64, x: &[f64], v: &[f64], energies: &Energies) -> Result<(), String>;
@@ -154,7 +105,7 @@ pub trait Observer {
     fn multipliers(&mut self, _lambda: &[f64]) {}
     /// Called after every output but the first: `state()` gives the
     /// integrator's state there, for a checkpoint (the default keeps none).
-    fn checkpoint(&mut self, _t: f64, _state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
+    fn checkpoint(&mut self, _t: f64, _state: &dyn Fn() -> S) -> Result<(), String> {
         Ok(())
     }
     /// Called after every step (progress reporting); return `false` to stop.
@@ -166,12 +117,12 @@ pub trait Observer {
     /// integrator's state at that step, so that a checkpoint of it lets the
     /// run go on exactly as if it had not been stopped (the default keeps
     /// none).
-    fn stopped(&mut self, _t: f64, _state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
+    fn stopped(&mut self, _t: f64, _state: &dyn Fn() -> S) -> Result<(), String> {
         Ok(())
     }
     /// Called when the integration reaches [`DynamicOptions::stop`] (after
     /// the output there): `state()` gives the state to go on from.
-    fn paused(&mut self, _t: f64, _state: &dyn Fn() -> IntegratorState) -> Result<(), String> {
+    fn paused(&mut self, _t: f64, _state: &dyn Fn() -> S) -> Result<(), String> {
         Ok(())
     }
 }

@@ -99,7 +99,7 @@
 
 use super::constraints::Constraints;
 use super::dynamics::{
-    schedule, DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, IntegratorState, Observer, System,
+    schedule, DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, Observer, System,
 };
 use super::krylov::{self, Preconditioner};
 use super::linear::{EntryLu, Factor, SparseSolver};
@@ -864,7 +864,7 @@ pub fn integrate(
     x: &mut [f64],
     v: &mut [f64],
     opts: &DynamicOptions,
-    obs: &mut dyn Observer,
+    obs: &mut dyn Observer<State>,
 ) -> Result<DynamicStats, DynamicError> {
     integrate_from(sys, x, v, opts, obs, None)
 }
@@ -878,7 +878,7 @@ pub fn integrate_from(
     x: &mut [f64],
     v: &mut [f64],
     opts: &DynamicOptions,
-    obs: &mut dyn Observer,
+    obs: &mut dyn Observer<State>,
     resume: Option<State>,
 ) -> Result<DynamicStats, DynamicError> {
     if !(0.0..=1.0).contains(&opts.rho_inf) {
@@ -1061,26 +1061,24 @@ pub fn integrate_from(
             }
             obs.output(t, &st.x, &st.v, &e).map_err(DynamicError::Output)?;
         }
-        let state = || {
-            IntegratorState::GeneralizedAlpha(State {
-                t,
-                step,
-                x: st.x.clone(),
-                v: st.v.clone(),
-                acc: st.acc.clone(),
-                a: st.a.clone(),
-                power: st.power,
-                load_power: st.load_power,
-                elastic: st.elastic,
-                factor_at: st.factor.as_ref().map(|(_, hf)| (st.factor_x.clone(), *hf)),
-                skip_carry: st.skip_carry,
-                controller: ctl.clone(),
-                lambda: st.lambda.clone(),
-                cut_end,
-                stats: st.stats.clone(),
-                energies: e,
-                monitor: monitor.clone(),
-            })
+        let state = || State {
+            t,
+            step,
+            x: st.x.clone(),
+            v: st.v.clone(),
+            acc: st.acc.clone(),
+            a: st.a.clone(),
+            power: st.power,
+            load_power: st.load_power,
+            elastic: st.elastic,
+            factor_at: st.factor.as_ref().map(|(_, hf)| (st.factor_x.clone(), *hf)),
+            skip_carry: st.skip_carry,
+            controller: ctl.clone(),
+            lambda: st.lambda.clone(),
+            cut_end,
+            stats: st.stats.clone(),
+            energies: e,
+            monitor: monitor.clone(),
         };
         if at_output && !last {
             obs.checkpoint(t, &state).map_err(DynamicError::Output)?;

@@ -79,9 +79,7 @@
 //! steps discarded are counted in [`DynamicStats::rejected_steps`]; the
 //! smallest and largest steps kept in `dt_min`, `dt_max`.
 
-use super::dynamics::{
-    DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, IntegratorState, Observer, System,
-};
+use super::dynamics::{DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, Observer, System};
 use serde::{Deserialize, Serialize};
 
 /// Power iterations of the first estimate of the highest frequency.
@@ -212,7 +210,9 @@ pub struct State {
 }
 
 impl State {
-    /// See [`IntegratorState::add_external_work`].
+    /// Count `dw` [J] as work of the loads done at the state: what a load
+    /// changed between two pieces of a run adds to the potential energy at
+    /// once, so that the balance and the step controller stay continuous.
     pub fn add_external_work(&mut self, dw: f64) {
         self.energies.external_work += dw;
         if let Some(k) = self.kept.as_mut() {
@@ -282,7 +282,7 @@ impl Kept {
 }
 
 /// Give the observer the constraints' multipliers, if there are any.
-fn hand_multipliers(sys: &System, obs: &mut dyn Observer) {
+fn hand_multipliers(sys: &System, obs: &mut dyn Observer<State>) {
     if !sys.constraints.is_empty() {
         obs.multipliers(&sys.constraints.multipliers);
     }
@@ -294,7 +294,7 @@ pub fn integrate(
     x: &mut [f64],
     v: &mut [f64],
     opts: &DynamicOptions,
-    obs: &mut dyn Observer,
+    obs: &mut dyn Observer<State>,
 ) -> Result<DynamicStats, DynamicError> {
     integrate_from(sys, x, v, opts, obs, None)
 }
@@ -308,7 +308,7 @@ pub fn integrate_from(
     x: &mut [f64],
     v: &mut [f64],
     opts: &DynamicOptions,
-    obs: &mut dyn Observer,
+    obs: &mut dyn Observer<State>,
     resume: Option<State>,
 ) -> Result<DynamicStats, DynamicError> {
     let n = sys.n();
@@ -520,22 +520,20 @@ pub fn integrate_from(
                 k.keep(t, x, v, &a, k_out, &e, &ctl, &stats);
             }
         }
-        let state = || {
-            IntegratorState::Verlet(State {
-                t,
-                x: x.to_vec(),
-                v: v.to_vec(),
-                a: a.clone(),
-                h,
-                k_out,
-                steps,
-                control: ctl,
-                energies: e,
-                monitor: monitor.clone(),
-                stats: stats.clone(),
-                power: sys.power_vector().to_vec(),
-                kept: kept.clone().map(Box::new),
-            })
+        let state = || State {
+            t,
+            x: x.to_vec(),
+            v: v.to_vec(),
+            a: a.clone(),
+            h,
+            k_out,
+            steps,
+            control: ctl,
+            energies: e,
+            monitor: monitor.clone(),
+            stats: stats.clone(),
+            power: sys.power_vector().to_vec(),
+            kept: kept.clone().map(Box::new),
         };
         if output && t < opts.t_end {
             obs.checkpoint(t, &state).map_err(DynamicError::Output)?;

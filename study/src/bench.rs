@@ -522,7 +522,7 @@ pub fn whole_run(
 /// Ignores the integrator's outputs.
 struct Quiet;
 
-impl Observer for Quiet {
+impl<S> Observer<S> for Quiet {
     fn output(&mut self, _t: f64, _x: &[f64], _v: &[f64], _e: &Energies) -> Result<(), String> {
         Ok(())
     }

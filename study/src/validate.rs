@@ -620,7 +620,7 @@ struct Track {
     last_x: Vec<f64>,
 }
 
-impl Observer for Track {
+impl<S> Observer<S> for Track {
     fn output(&mut self, _t: f64, x: &[f64], _v: &[f64], e: &Energies) -> Result<(), String> {
         let first = *self.first.get_or_insert(e.balance());
         self.drift = self.drift.max((e.balance() - first).abs());
