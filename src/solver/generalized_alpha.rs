@@ -41,20 +41,18 @@
 //!   factorizes the matrix after all; with follower loads (an unsymmetric
 //!   matrix) it is always factorized.
 //!
-//! Measured on B3, local Cauchy, 2 threads, one run each on an idle
-//! machine: a stiff membrane turns its stiff directions with every step,
-//! so that a factorization one step old, as the Newton matrix, does not
-//! reduce the residual at all (turned by the Kabsch rotation or not), and
-//! yet as a preconditioner leaves two to four conjugate-gradient iterations
-//! per correction. Each of those costs a triangular solve and a product
-//! with `S` (2 ms), and a numeric factorization costs about 14 triangular
-//! solves (20 ms against 1.4 ms on 25 x 25; 171 ms against 12 ms on
-//! 50 x 50). So conjugate gradients in every step lost on 25 x 25 (0.3 s:
-//! 18.4 s with 50 factorizations against 13.4 s with 306), and won on
-//! 50 x 50 (0.04 s: 15.9 s against 22.2 s), where Newton needs a second
-//! tangent in most steps. The rule above, conjugate gradients only for
-//! the second and later tangents of a step, gave 12.9 s and 16.6 s: never
-//! worse than factorizing every tangent.
+//! Why this rule (B3, local Cauchy): a stiff membrane turns its stiff
+//! directions with every step, so that a factorization one step old, as
+//! the Newton matrix, does not reduce the residual at all (turned by the
+//! Kabsch rotation or not), and yet as a preconditioner leaves two to four
+//! conjugate-gradient iterations per correction. Each of those costs a
+//! triangular solve and a product with `S`, and a numeric factorization
+//! costs about 14 triangular solves on 25 x 25 and on 50 x 50 elements.
+//! Conjugate gradients in every step therefore lose on the smaller mesh,
+//! where one tangent a step mostly suffices, and win on the larger one,
+//! where Newton needs a second tangent in most steps; taken only for the
+//! second and later tangents of a step they are never worse than
+//! factorizing every tangent (`lamina bench` times the B3 rows).
 //!
 //! Convergence is always judged on the true residual, so reuse changes the
 //! cost, never the answer. The numbers of factorizations and of

@@ -11,8 +11,8 @@
 //! [`LBLT_RESIDUAL`]); sparse LU with partial pivoting is used when that
 //! check fails (a pivot the in-node pivoting could not handle) and for
 //! unsymmetric tangents (follower loads). On B1 with the continuum formulation, where elements are
-//! crushed from t = 0.9 s on, LU took about 150 ms per factorization
-//! against about 20 ms for `L B L^T`.
+//! crushed from t = 0.9 s on, LU is about seven times the cost of
+//! `L B L^T` per factorization.
 //!
 //! **The Cholesky path.** The elimination order is the tangent's own
 //! [`SparseTangent::fill_order`], a nested dissection of the node grid, and
@@ -24,26 +24,16 @@
 //! supernodal factorization for the tangent of any real mesh (dense
 //! `12 x 12` node blocks); simplicial Cholesky is eight times slower.
 //!
-//! Measured on the B3 iteration matrix `M + h^2 beta (1 - alpha_f) /
-//! (1 - alpha_m) K` (25 x 25 elements, 7956 coordinates, h = 1 ms,
-//! rho = 0.9, at the reference and at a rotated and bent state: the same
-//! times), CPU time per numeric factorization, median, one run:
-//!
-//! | variant | factorization | flops |
-//! |---|---:|---:|
-//! | `SymbolicLlt` / `Llt`: AMD, faer permutes per factorization (former) | 24.7 ms | 454 M |
-//! | AMD, permuted once | 22.1 ms | 454 M |
-//! | AMD of the node graph, permuted once | 21.5 ms | 440 M |
-//! | nested dissection of the node grid, permuted once (this) | 21.0 ms | 415 M |
-//! | simplicial (AMD) | 195 ms | |
-//!
-//! A solve takes 1.2 to 1.3 ms with any of them. Stronger supernode
-//! amalgamation than faer's default changed nothing beyond the noise
-//! (about 2 %). faer runs sequentially here (its `rayon` feature is off):
-//! with it, `Par::rayon(2)` took 29 to 30 ms of wall time per factorization
-//! against 20 to 21 ms sequentially on the same (shared, two-core)
-//! machine, and results would no longer have the same bits for any number
-//! of threads.
+//! On the B3 iteration matrix `M + h^2 beta (1 - alpha_f) / (1 - alpha_m)
+//! K` (25 x 25 elements) the nested dissection of the node grid needs the
+//! fewest flops of the orders tried (faer's AMD of the matrix, AMD of the
+//! node graph: about 9 % more), and permuting once saves about a tenth of
+//! each factorization against letting faer permute; a solve costs the same
+//! with any of them. Stronger supernode amalgamation than faer's default
+//! changes nothing beyond the noise. faer runs sequentially here (its
+//! `rayon` feature is off): on two cores its parallel factorization took
+//! more wall time, and results would no longer have the same bits for any
+//! number of threads.
 
 use crate::model::SparseTangent;
 use faer::dyn_stack::StackReq;

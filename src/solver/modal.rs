@@ -39,8 +39,7 @@
 //!   The scaling `S = diag(M)^-1/2` is applied first (`S K S`, `S M S`): the slope
 //!   and twist coordinates leave `M` badly scaled, and without it the round-off
 //!   of `C` swamps the low eigenvalues. Every eigenvalue, robustly; `O(n^3)` time
-//!   (1.0 s at n = 1200 on this project's machine) and about `4 n^2` doubles of
-//!   memory. `auto` uses it up to [`DENSE_AUTO_LIMIT`] free coordinates (see
+//!   and about `4 n^2` doubles of memory. `auto` uses it up to [`DENSE_AUTO_LIMIT`] free coordinates (see
 //!   [`Method::resolve`]); it refuses more than [`DENSE_MAX`].
 //! - **shift-invert** ([`Method::ShiftInvert`]): the `modes` eigenvalues nearest a
 //!   shift `sigma` are the largest `|theta|` of the operator
@@ -78,10 +77,9 @@
 //!
 //! - dense: at most [`DENSE_MAX`] = 5000 free coordinates (about 0.8 GB and
 //!   minutes there); `auto` only below [`DENSE_AUTO_LIMIT`] = 500.
-//! - shift-invert: any size the sparse factorization handles; M1 (ten modes,
-//!   four cycles, about 220 solves) took 0.09 s on 10 x 10 (1200 free
-//!   coordinates), 0.86 s on 25 x 25 (7500) and 3.5 s on 50 x 50 (30 000, 0.43 GB)
-//!   on this project's machine. It finds the modes nearest the shift; a mode far
+//! - shift-invert: any size the sparse factorization handles; M1 (ten modes)
+//!   takes four cycles, about 220 solves, on 10 x 10, 25 x 25 and 50 x 50
+//!   elements alike, so its cost grows as the factorization's. It finds the modes nearest the shift; a mode far
 //!   from it, or a shift on an eigenvalue (singular `K - sigma M`), is the user's
 //!   choice to avoid.
 //! - `tests/modal.rs`: M1 and M2 (BENCHMARKS.md) on 10 x 10 within 0.044 % and
