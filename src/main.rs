@@ -480,7 +480,7 @@ fn main() -> ExitCode {
                     println!(
                         "{} steps of {dt:.4e} s ({}), {its} Newton iterations, {facts} factorizations",
                         steps,
-                        summary.integrator.as_deref().unwrap_or("")
+                        summary.integrator.map_or("", |i| i.as_str())
                     );
                 }
                 if let (Some(lo), Some(hi), Some(rejected)) = (summary.dt_min, summary.dt_max, summary.rejected_steps) {

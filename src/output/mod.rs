@@ -96,7 +96,7 @@ pub struct Summary {
     pub t: Option<f64>,
     /// Dynamic: the integrator.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub integrator: Option<String>,
+    pub integrator: Option<crate::solver::dynamics::Integrator>,
     /// Dynamic (implicit): Newton iterations.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub newton_iterations: Option<usize>,

@@ -3,6 +3,7 @@
 //! files it writes.
 
 use super::*;
+use crate::solver::dynamics::Integrator;
 
 /// How a dynamic run ended, for [`run_on_pool`](super::run_on_pool).
 pub(super) struct DynamicRun {
@@ -36,9 +37,9 @@ pub(super) fn dynamic_run(
         stop: piece.stop,
         ..defaults
     };
-    summary.integrator = Some(integrator.clone());
+    summary.integrator = Some(*integrator);
     progress.start(*t_end);
-    let r = dynamic(scenario, model, dir, integrator, &dopts, progress, piece);
+    let r = dynamic(scenario, model, dir, *integrator, &dopts, progress, piece);
     progress.finish();
     if let Some(stats) = &r.stats {
         fill_dynamic(summary, stats);
@@ -388,7 +389,7 @@ fn dynamic(
     scenario: &Scenario,
     model: &Model,
     dir: Option<&Path>,
-    integrator: &str,
+    integrator: Integrator,
     opts: &DynamicOptions,
     progress: &mut dyn Progress,
     piece: Piece,
@@ -540,12 +541,12 @@ fn dynamic(
         last_v: Vec::new(),
     };
     let result = match (integrator, state) {
-        ("generalized-alpha", None) => generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
-        ("generalized-alpha", Some(IntegratorState::GeneralizedAlpha(s))) => {
+        (Integrator::GeneralizedAlpha, None) => generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
+        (Integrator::GeneralizedAlpha, Some(IntegratorState::GeneralizedAlpha(s))) => {
             generalized_alpha::integrate_from(&mut sys, &mut x, &mut v, opts, &mut rec, Some(s))
         }
-        (_, None) => verlet::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
-        (_, Some(IntegratorState::Verlet(s))) => {
+        (Integrator::Verlet, None) => verlet::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
+        (Integrator::Verlet, Some(IntegratorState::Verlet(s))) => {
             verlet::integrate_from(&mut sys, &mut x, &mut v, opts, &mut rec, Some(s))
         }
         _ => Err(DynamicError::Options("the checkpoint was written by another integrator".into())),

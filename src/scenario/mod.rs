@@ -17,6 +17,7 @@ use crate::model::spring::{LinearSpring, SpringSpec};
 use crate::model::table::TimeTable;
 use crate::model::{Anchor, Load, Model, Slot, Support};
 use crate::output::vtk::Precision;
+pub use crate::solver::dynamics::Integrator;
 use crate::solver::modal::{About, Method, DENSE_MAX};
 use schema::{AnalysisSpec, FileSpec, LoadSpec, PointSpec, SideSpec, SupportSpec};
 use std::cell::RefCell;
@@ -67,8 +68,8 @@ pub enum Analysis {
     },
     /// Time integration (run by the dynamics module, when present).
     Dynamic {
-        /// `"verlet"` or `"generalized-alpha"`.
-        integrator: String,
+        /// The integrator (default verlet).
+        integrator: Integrator,
         /// End time [s].
         t_end: f64,
         /// Time step [s], `None` for `"auto"`.
@@ -720,7 +721,7 @@ impl Scenario {
         // whose integrator was switched on the command line keeps its value.
         let from_file = spec.analysis.integrator.as_ref().is_none_or(|i| !overridden(i.span().start));
         if let (Analysis::Dynamic { integrator, .. }, Some(r), true) = (&analysis, &spec.analysis.rho_inf, from_file) {
-            if integrator == "verlet" {
+            if *integrator == Integrator::Verlet {
                 return Err(ck.err(
                     Some(r.span()),
                     "analysis.rho_inf",
@@ -779,7 +780,7 @@ impl Scenario {
         // analysis.tolerance sets the error of the implicit automatic step
         // and nothing else: anywhere else it would be silently ignored.
         if let (Analysis::Dynamic { integrator, dt, .. }, Some(r)) = (&analysis, &spec.analysis.tolerance) {
-            if integrator == "verlet" {
+            if *integrator == Integrator::Verlet {
                 return Err(ck.err(
                     Some(r.span()),
                     "analysis.tolerance",
@@ -1795,15 +1796,14 @@ fn analysis(ck: &Checker, a: &AnalysisSpec) -> Result<Analysis, ScenarioError> {
         },
         "dynamic" => {
             let integrator = match &a.integrator {
-                None => "verlet".to_string(),
-                Some(i) if matches!(i.get_ref().as_str(), "verlet" | "generalized-alpha") => i.get_ref().clone(),
-                Some(i) => {
-                    return Err(ck.err(
+                None => Integrator::Verlet,
+                Some(i) => Integrator::parse(i.get_ref()).ok_or_else(|| {
+                    ck.err(
                         Some(i.span()),
                         "analysis.integrator",
                         format!("unknown integrator '{}'; expected verlet or generalized-alpha", i.get_ref()),
-                    ))
-                }
+                    )
+                })?,
             };
             let t_end =
                 ck.positive(ck.require(&a.t_end, Some(a.kind.span()), "analysis.t_end", kind)?, "analysis.t_end", "s")?;

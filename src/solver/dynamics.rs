@@ -83,6 +83,42 @@ impl Energies {
     }
 }
 
+/// A time integrator, as a scenario names it (`analysis.integrator`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integrator {
+    /// Explicit velocity Verlet (`"verlet"`).
+    Verlet,
+    /// Implicit generalized-alpha (`"generalized-alpha"`).
+    GeneralizedAlpha,
+}
+
+impl Integrator {
+    /// Its name in a scenario file, a summary and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Verlet => "verlet",
+            Self::GeneralizedAlpha => "generalized-alpha",
+        }
+    }
+
+    /// The integrator named `name` (`"verlet"` or `"generalized-alpha"`).
+    pub fn parse(name: &str) -> Option<Self> {
+        [Self::Verlet, Self::GeneralizedAlpha].into_iter().find(|i| i.as_str() == name)
+    }
+}
+
+impl std::fmt::Display for Integrator {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl Serialize for Integrator {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.as_str())
+    }
+}
+
 /// Everything an integrator needs to go on from an output step exactly as
 /// if it had not stopped there (a checkpoint; `lamina run --resume`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -25,7 +25,7 @@ use crate::formulation::FormulationKind;
 use crate::model::{ForceWork, Model};
 use crate::run::{run, Progress, RunOptions};
 use crate::scenario::{builtin, Overrides, Scenario};
-use crate::solver::dynamics::{Damping, DynamicOptions, Energies, Observer, System, Timings};
+use crate::solver::dynamics::{Damping, DynamicOptions, Energies, Integrator, Observer, System, Timings};
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
@@ -110,8 +110,8 @@ pub struct RunCase {
     pub benchmark: String,
     /// Formulation.
     pub formulation: String,
-    /// `"verlet"` or `"generalized-alpha"`.
-    pub integrator: String,
+    /// The integrator.
+    pub integrator: Integrator,
     /// Worker threads.
     pub threads: usize,
     /// `"ok"`, or why the run stopped.
@@ -444,7 +444,7 @@ pub fn mass_solves() -> Result<(f64, f64), String> {
 pub fn whole_run(
     bench: &str,
     kind: FormulationKind,
-    integrator: &str,
+    integrator: Integrator,
     threads: usize,
     dt: Option<f64>,
     t_end: f64,
@@ -456,7 +456,7 @@ pub fn whole_run(
     let dir = scratch.join(format!("{name}-{}-{integrator}-{threads}-{step}", kind.name()));
     let overrides = Overrides {
         formulation: Some(kind.name().into()),
-        integrator: Some(integrator.into()),
+        integrator: Some(integrator.to_string()),
         t_end: Some(t_end),
         dt,
         out: Some(dir),
@@ -465,7 +465,7 @@ pub fn whole_run(
     let mut case = RunCase {
         benchmark: bench.into(),
         formulation: kind.name().into(),
-        integrator: integrator.into(),
+        integrator,
         threads,
         status: "ok".into(),
         wall_s: 0.0,
@@ -611,12 +611,12 @@ pub fn measure(
     let mut explicit = Vec::new();
     for kind in FormulationKind::ALL {
         for threads in THREADS {
-            explicit.push(whole_run("B1", kind, "verlet", threads, None, t_end, budget, scratch));
+            explicit.push(whole_run("B1", kind, Integrator::Verlet, threads, None, t_end, budget, scratch));
             log(&format!("B1 verlet {} {threads} thread(s)", kind.name()));
         }
     }
     let mut implicit = Vec::new();
-    let ga = "generalized-alpha";
+    let ga = Integrator::GeneralizedAlpha;
     for bench in ["B1", "B3"] {
         for kind in FormulationKind::ALL {
             implicit.push(whole_run(bench, kind, ga, 2, Some(IMPLICIT_DT), t_end, budget, scratch));
@@ -751,7 +751,7 @@ fn run_rows(cases: &[RunCase]) -> String {
             c.t_reached,
             c.steps,
             c.rejected_steps,
-            if c.auto && c.integrator != "verlet" { "auto".to_string() } else { format!("{:.3e}", c.dt) },
+            if c.auto && c.integrator != Integrator::Verlet { "auto".to_string() } else { format!("{:.3e}", c.dt) },
             c.newton_iterations,
             c.factorizations,
             c.krylov_iterations,
