@@ -118,16 +118,13 @@ fn load_steps(ck: &Checker, a: &AnalysisSpec) -> Result<usize, ScenarioError> {
 
 /// A dynamic analysis' settings (`kind` for the messages).
 fn dynamic(ck: &Checker, a: &AnalysisSpec, kind: &str) -> Result<Analysis, ScenarioError> {
-    let integrator = match &a.integrator {
-        None => Integrator::Verlet,
-        Some(i) => Integrator::parse(i.get_ref()).ok_or_else(|| {
-            ck.err(
-                Some(i.span()),
-                "analysis.integrator",
-                format!("unknown integrator '{}'; expected verlet or generalized-alpha", i.get_ref()),
-            )
-        })?,
-    };
+    let integrator = ck.choice(
+        a.integrator.as_ref(),
+        "analysis.integrator",
+        ("integrator", "verlet or generalized-alpha"),
+        Integrator::Verlet,
+        Integrator::parse,
+    )?;
     let t_end =
         ck.positive(ck.require(&a.t_end, Some(a.kind.span()), "analysis.t_end", kind)?, "analysis.t_end", "s")?;
     let dt = match &a.dt {
@@ -182,26 +179,15 @@ fn dynamic(ck: &Checker, a: &AnalysisSpec, kind: &str) -> Result<Analysis, Scena
 
 /// A modal analysis' settings.
 fn modal(ck: &Checker, a: &AnalysisSpec) -> Result<Analysis, ScenarioError> {
-    let about = match &a.about {
-        None => About::Reference,
-        Some(s) => About::parse(s.get_ref()).ok_or_else(|| {
-            ck.err(
-                Some(s.span()),
-                "analysis.about",
-                format!("unknown state '{}'; expected reference or static", s.get_ref()),
-            )
-        })?,
-    };
-    let method = match &a.method {
-        None => Method::Auto,
-        Some(s) => Method::parse(s.get_ref()).ok_or_else(|| {
-            ck.err(
-                Some(s.span()),
-                "analysis.method",
-                format!("unknown method '{}'; expected one of {}", s.get_ref(), Method::NAMES.join(", ")),
-            )
-        })?,
-    };
+    let about = ck.choice(
+        a.about.as_ref(),
+        "analysis.about",
+        ("state", "reference or static"),
+        About::Reference,
+        About::parse,
+    )?;
+    let expected = format!("one of {}", Method::NAMES.join(", "));
+    let method = ck.choice(a.method.as_ref(), "analysis.method", ("method", &expected), Method::Auto, Method::parse)?;
     let shift_hz = match &a.shift {
         None => None,
         Some(s) if s.get_ref().is_finite() => Some(*s.get_ref()),

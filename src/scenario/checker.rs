@@ -165,6 +165,25 @@ impl Checker<'_> {
         })
     }
 
+    /// What the name `v` stands for through `parse` (`default` where it is
+    /// not given); an unknown name is the error `unknown WHAT 'NAME';
+    /// expected EXPECTED`.
+    pub(super) fn choice<T>(
+        &self,
+        v: Option<&Spanned<String>>,
+        key: &str,
+        (what, expected): (&str, &str),
+        default: T,
+        parse: impl Fn(&str) -> Option<T>,
+    ) -> Result<T, ScenarioError> {
+        match v {
+            None => Ok(default),
+            Some(v) => parse(v.get_ref()).ok_or_else(|| {
+                self.err(Some(v.span()), key, format!("unknown {what} '{}'; expected {expected}", v.get_ref()))
+            }),
+        }
+    }
+
     /// A name that heads CSV columns (`NAME.x`): letters, digits, `_` or
     /// `-`, and not `taken` already by another `what`.
     pub(super) fn column_name(

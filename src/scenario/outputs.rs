@@ -91,16 +91,13 @@ pub(super) fn output(ck: &Checker, spec: &FileSpec, analysis: &Analysis) -> Resu
             dir: o.dir.as_ref().map(|d| PathBuf::from(d.get_ref())).unwrap_or_else(|| PathBuf::from("out")),
             every: o.every.as_ref().map(|e| ck.positive(e, "output.every", "s")).transpose()?,
             vtk: o.vtk.unwrap_or(false),
-            vtk_precision: match &o.vtk_precision {
-                None => Precision::default(),
-                Some(p) => Precision::parse(p.get_ref()).ok_or_else(|| {
-                    ck.err(
-                        Some(p.span()),
-                        "output.vtk_precision",
-                        format!("unknown precision '{}'; expected one of {}", p.get_ref(), Precision::NAMES.join(", ")),
-                    )
-                })?,
-            },
+            vtk_precision: ck.choice(
+                o.vtk_precision.as_ref(),
+                "output.vtk_precision",
+                ("precision", &format!("one of {}", Precision::NAMES.join(", "))),
+                Precision::default(),
+                Precision::parse,
+            )?,
             plots: o.plots.unwrap_or(false),
             checkpoint_every: match &o.checkpoint_every {
                 Some(c) if !matches!(analysis, Analysis::Dynamic { .. }) => {

@@ -205,16 +205,9 @@ fn plate_def(
         (Some(f), _) => (Some(f), k("formulation")),
         (None, f) => (f, "model.formulation".to_string()),
     };
-    let formulation = match formulation {
-        None => FormulationKind::Continuum,
-        Some(f) => FormulationKind::parse(f.get_ref()).ok_or_else(|| {
-            ck.err(
-                Some(f.span()),
-                &fkey,
-                format!("unknown formulation '{}'; expected one of {}", f.get_ref(), FormulationKind::NAMES.join(", ")),
-            )
-        })?,
-    };
+    let expected = format!("one of {}", FormulationKind::NAMES.join(", "));
+    let formulation =
+        ck.choice(formulation, &fkey, ("formulation", &expected), FormulationKind::Continuum, FormulationKind::parse)?;
     Ok(PlateDef {
         name,
         size: (lx, ly),
