@@ -24,71 +24,6 @@ pub struct BodyStart {
     pub angular_velocity: crate::math::Vec3,
 }
 
-/// A joint's `drive = { law = ..., ... }` (MULTIBODY.md): the law and its
-/// parameters, each checked; a table file is read relative to the scenario
-/// file's directory.
-fn drive_law(ck: &Checker, d: &Spanned<toml::Value>, key: &str) -> Result<DriveLaw, ScenarioError> {
-    let span = Some(d.span());
-    let err = |m: String| ck.err(span.clone(), key, m);
-    let table = d.get_ref().as_table().ok_or_else(|| err("must be a table { law = ..., ... }".into()))?;
-    let law = table
-        .get("law")
-        .and_then(|v| v.as_str())
-        .ok_or_else(|| err("needs law = \"constant-rate\" | \"spin-up\" | \"harmonic\" | \"table\"".into()))?;
-    let allowed: &[&str] = match law {
-        "constant-rate" => &["law", "rate"],
-        "spin-up" => &["law", "rate", "ramp"],
-        "harmonic" => &["law", "amplitude", "frequency"],
-        "table" => &["law", "file"],
-        other => {
-            return Err(err(format!("unknown drive law '{other}'; expected constant-rate, spin-up, harmonic or table")))
-        }
-    };
-    if let Some(k) = table.keys().find(|k| !allowed.contains(&k.as_str())) {
-        return Err(err(format!("'{k}' does not apply to the {law} law (it takes {})", allowed[1..].join(", "))));
-    }
-    let number = |name: &str| -> Result<f64, ScenarioError> {
-        let v = table.get(name).ok_or_else(|| err(format!("the {law} law needs {name}")))?;
-        let x = v
-            .as_float()
-            .or_else(|| v.as_integer().map(|i| i as f64))
-            .ok_or_else(|| err(format!("{name} must be a number")))?;
-        if x.is_finite() {
-            Ok(x)
-        } else {
-            Err(err(format!("{name} must be finite")))
-        }
-    };
-    Ok(match law {
-        "constant-rate" => DriveLaw::ConstantRate { rate: number("rate")? },
-        "spin-up" => {
-            let ramp = number("ramp")?;
-            if ramp <= 0.0 {
-                return Err(err(format!("ramp must be a positive time [s], got {ramp}")));
-            }
-            DriveLaw::SpinUp { rate: number("rate")?, ramp }
-        }
-        "harmonic" => DriveLaw::Harmonic { amplitude: number("amplitude")?, frequency: number("frequency")? },
-        _ => {
-            let name = table
-                .get("file")
-                .and_then(|v| v.as_str())
-                .ok_or_else(|| err("the table law needs file = \"...csv\"".into()))?;
-            DriveLaw::Table(ck.time_table(name, &["t", "angle"]).map_err(err)?)
-        }
-    })
-    .and_then(|l| {
-        let (a0, _, _) = l.at(0.0);
-        if a0.abs() > 1e-12 {
-            Err(err(format!(
-                "the drive's angle at t = 0 is {a0}, but the joint's angle is 0 there (the angle counts from t = 0)"
-            )))
-        } else {
-            Ok(l)
-        }
-    })
-}
-
 /// The bodies, joints and springs of a file, checked.
 #[derive(Default)]
 pub(super) struct Parts {
@@ -264,6 +199,71 @@ fn joint(e: &Ends, i: usize, j: &JointTable, earlier: &[JointSpec]) -> Result<Jo
     Ok(JointSpec { name, kind, a, b, at, axis, spring, drive })
 }
 
+/// A joint's `drive = { law = ..., ... }` (MULTIBODY.md): the law and its
+/// parameters, each checked; a table file is read relative to the scenario
+/// file's directory.
+fn drive_law(ck: &Checker, d: &Spanned<toml::Value>, key: &str) -> Result<DriveLaw, ScenarioError> {
+    let span = Some(d.span());
+    let err = |m: String| ck.err(span.clone(), key, m);
+    let table = d.get_ref().as_table().ok_or_else(|| err("must be a table { law = ..., ... }".into()))?;
+    let law = table
+        .get("law")
+        .and_then(|v| v.as_str())
+        .ok_or_else(|| err("needs law = \"constant-rate\" | \"spin-up\" | \"harmonic\" | \"table\"".into()))?;
+    let allowed: &[&str] = match law {
+        "constant-rate" => &["law", "rate"],
+        "spin-up" => &["law", "rate", "ramp"],
+        "harmonic" => &["law", "amplitude", "frequency"],
+        "table" => &["law", "file"],
+        other => {
+            return Err(err(format!("unknown drive law '{other}'; expected constant-rate, spin-up, harmonic or table")))
+        }
+    };
+    if let Some(k) = table.keys().find(|k| !allowed.contains(&k.as_str())) {
+        return Err(err(format!("'{k}' does not apply to the {law} law (it takes {})", allowed[1..].join(", "))));
+    }
+    let number = |name: &str| -> Result<f64, ScenarioError> {
+        let v = table.get(name).ok_or_else(|| err(format!("the {law} law needs {name}")))?;
+        let x = v
+            .as_float()
+            .or_else(|| v.as_integer().map(|i| i as f64))
+            .ok_or_else(|| err(format!("{name} must be a number")))?;
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(err(format!("{name} must be finite")))
+        }
+    };
+    Ok(match law {
+        "constant-rate" => DriveLaw::ConstantRate { rate: number("rate")? },
+        "spin-up" => {
+            let ramp = number("ramp")?;
+            if ramp <= 0.0 {
+                return Err(err(format!("ramp must be a positive time [s], got {ramp}")));
+            }
+            DriveLaw::SpinUp { rate: number("rate")?, ramp }
+        }
+        "harmonic" => DriveLaw::Harmonic { amplitude: number("amplitude")?, frequency: number("frequency")? },
+        _ => {
+            let name = table
+                .get("file")
+                .and_then(|v| v.as_str())
+                .ok_or_else(|| err("the table law needs file = \"...csv\"".into()))?;
+            DriveLaw::Table(ck.time_table(name, &["t", "angle"]).map_err(err)?)
+        }
+    })
+    .and_then(|l| {
+        let (a0, _, _) = l.at(0.0);
+        if a0.abs() > 1e-12 {
+            Err(err(format!(
+                "the drive's angle at t = 0 is {a0}, but the joint's angle is 0 there (the angle counts from t = 0)"
+            )))
+        } else {
+            Ok(l)
+        }
+    })
+}
+
 /// The torsion spring and damper of joint `j` (key `key`) of kind `kind`,
 /// if it has one.
 fn torsion_spring(
@@ -371,14 +371,6 @@ fn spring(
     Ok(SpringSpec { name, a, b, stiffness, damping, length })
 }
 
-/// The index among `bodies` of the body `b` names (`key`: its key).
-fn body_index(ck: &Checker, bodies: &[BodyStart], b: &Spanned<String>, key: &str) -> Result<usize, ScenarioError> {
-    bodies
-        .iter()
-        .position(|o| o.body.name == *b.get_ref())
-        .ok_or_else(|| ck.err(Some(b.span()), key, format!("unknown body '{}'", b.get_ref())))
-}
-
 /// A `[[load]] kind = "body-force"` (MULTIBODY.md).
 fn body_load(ck: &Checker, i: usize, l: &LoadSpec, bodies: &[BodyStart]) -> Result<BodyLoad, ScenarioError> {
     let key = format!("load[{i}]");
@@ -458,4 +450,12 @@ pub(super) fn point_end(
             "must be { body = NAME, point = [x, y, z] } or { plate = NAME, point = [X, Y] }",
         )),
     }
+}
+
+/// The index among `bodies` of the body `b` names (`key`: its key).
+fn body_index(ck: &Checker, bodies: &[BodyStart], b: &Spanned<String>, key: &str) -> Result<usize, ScenarioError> {
+    bodies
+        .iter()
+        .position(|o| o.body.name == *b.get_ref())
+        .ok_or_else(|| ck.err(Some(b.span()), key, format!("unknown body '{}'", b.get_ref())))
 }

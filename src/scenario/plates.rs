@@ -58,173 +58,6 @@ pub const MAX_ELEMENTS_PER_SIDE: i64 = 2000;
 /// about 9 kB per element).
 pub const MAX_ELEMENTS: i64 = 40_000;
 
-/// The plate a table names with `plate = NAME` (`name`; `key` the table,
-/// `span` where to point if it is left out): by index among `names`. With
-/// one plate the key may be left out.
-pub(super) fn which_plate(
-    ck: &Checker,
-    name: &Option<Spanned<String>>,
-    key: &str,
-    names: &[&str],
-    span: Range<usize>,
-) -> Result<usize, ScenarioError> {
-    match name {
-        Some(n) => names.iter().position(|p| *p == n.get_ref()).ok_or_else(|| {
-            let list = names.iter().map(|p| format!("\"{p}\"")).collect::<Vec<_>>().join(", ");
-            let has = if names.len() == 1 { format!("one plate, named {list}") } else { format!("the plates {list}") };
-            ck.err(
-                Some(n.span()),
-                &format!("{key}.plate"),
-                format!("unknown plate '{}'; this file has {has}", n.get_ref()),
-            )
-        }),
-        None if names.len() == 1 => Ok(0),
-        None => Err(ck.err(
-            Some(span),
-            key,
-            format!("this file has {} plates ({}): name this one's with plate = NAME", names.len(), names.join(", ")),
-        )),
-    }
-}
-
-/// `[material]` or a plate's `material = { ... }` (key `key`): the elastic
-/// constants and density, checked (the thickness, 0 here, is the plate's).
-pub(super) fn material(ck: &Checker, m: &schema::MaterialSpec, key: &str) -> Result<Material, ScenarioError> {
-    let youngs_modulus = ck.positive(&m.youngs_modulus, &format!("{key}.youngs_modulus"), "Pa")?;
-    let nu = *m.poisson_ratio.get_ref();
-    if !(nu > -1.0 && nu < 0.5) {
-        return Err(ck.err(
-            Some(m.poisson_ratio.span()),
-            &format!("{key}.poisson_ratio"),
-            format!("must lie in (-1, 0.5) for an isotropic solid, got {nu}"),
-        ));
-    }
-    let density = ck.positive(&m.density, &format!("{key}.density"), "kg/m^3")?;
-    Ok(Material { youngs_modulus, poisson_ratio: nu, density, thickness: 0.0 })
-}
-
-/// One `[plate]` or `[[plate]]` table `p` (key `key`), checked, with the
-/// file's `[material]` (`shared`) and `[model]` formulation as defaults;
-/// `count` plates in all, `earlier` those before it. No supports or loads
-/// yet.
-fn plate_def(
-    ck: &Checker,
-    key: &str,
-    p: &schema::PlateSpec,
-    shared: Option<Material>,
-    model_formulation: Option<&Spanned<String>>,
-    count: usize,
-    earlier: &[PlateDef],
-) -> Result<PlateDef, ScenarioError> {
-    let k = |n: &str| format!("{key}.{n}");
-    let name = match &p.name {
-        Some(n) => {
-            let name = ck.column_name(n, key, "plate", |x| earlier.iter().any(|o| o.name == x))?;
-            if name == "bodies" {
-                return Err(ck.err(
-                    Some(n.span()),
-                    &k("name"),
-                    "\"bodies\" names the bodies' VTK files (bodies.pvd): choose another plate name",
-                ));
-            }
-            name
-        }
-        None if count == 1 => "plate".to_string(),
-        None => {
-            return Err(ck.err(
-                Some(p.size.span()),
-                key,
-                format!(
-                    "this file has {count} plates: give each a name = \"...\" (supports, loads and joints name them)"
-                ),
-            ))
-        }
-    };
-    let [lx, ly] = ck.finite(&p.size, &k("size"))?;
-    if lx <= 0.0 || ly <= 0.0 {
-        return Err(ck.err(
-            Some(p.size.span()),
-            &k("size"),
-            format!("both sides must be positive [m], got [{lx}, {ly}]"),
-        ));
-    }
-    let thickness = ck.positive(&p.thickness, &k("thickness"), "m")?;
-    let [nx, ny] = *p.elements.get_ref();
-    for n in [nx, ny] {
-        if !(1..=MAX_ELEMENTS_PER_SIDE).contains(&n) {
-            return Err(ck.err(
-                Some(p.elements.span()),
-                &k("elements"),
-                format!("element counts must be whole numbers from 1 to {MAX_ELEMENTS_PER_SIDE}, got [{nx}, {ny}]"),
-            ));
-        }
-    }
-    let total = nx * ny + earlier.iter().map(|o| (o.elements.0 * o.elements.1) as i64).sum::<i64>();
-    if total > MAX_ELEMENTS {
-        return Err(ck.err(
-            Some(p.elements.span()),
-            &k("elements"),
-            format!(
-                "{nx} x {ny} = {} elements{} is more than this version handles ({MAX_ELEMENTS}, e.g. 200 x 200)",
-                nx * ny,
-                if earlier.is_empty() { String::new() } else { format!(" ({total} with the plates before)") }
-            ),
-        ));
-    }
-    let origin = p.origin.as_ref().map(|v| ck.finite(v, &k("origin"))).transpose()?.unwrap_or([0.0; 3]);
-    let x_axis = p.x_axis.as_ref().map(|v| ck.finite(v, &k("x_axis"))).transpose()?.unwrap_or([1.0, 0.0, 0.0]);
-    let y_axis = p.y_axis.as_ref().map(|v| ck.finite(v, &k("y_axis"))).transpose()?.unwrap_or([0.0, 1.0, 0.0]);
-    let placement = Placement::new(origin, x_axis, y_axis).ok_or_else(|| {
-        let span = p.y_axis.as_ref().or(p.x_axis.as_ref()).map(|s| s.span());
-        ck.err(span, &k("y_axis"), "x_axis and y_axis must be non-zero and not parallel")
-    })?;
-    let material = match (&p.material, shared) {
-        (Some(m), _) => {
-            let damping = m.damping_mass.as_ref().or(m.damping_stiffness.as_ref());
-            if let Some(d) = damping {
-                return Err(ck.err(
-                    Some(d.span()),
-                    &k("material"),
-                    "damping is set once for all plates, in [material]",
-                ));
-            }
-            material(ck, m, &k("material"))?
-        }
-        (None, Some(m)) => m,
-        (None, None) if count == 1 => return Err(ck.err(Some(0..0), "material", "missing field `material`")),
-        (None, None) => {
-            return Err(ck.err(
-                Some(p.size.span()),
-                &k("material"),
-                "needs material = { youngs_modulus, poisson_ratio, density } or a [material] table",
-            ))
-        }
-    };
-    let material = Material { thickness, ..material };
-    let (formulation, fkey) = match (&p.formulation, model_formulation) {
-        (Some(f), _) => (Some(f), k("formulation")),
-        (None, f) => (f, "model.formulation".to_string()),
-    };
-    let expected = format!("one of {}", FormulationKind::NAMES.join(", "));
-    let formulation =
-        ck.choice(formulation, &fkey, ("formulation", &expected), FormulationKind::Continuum, FormulationKind::parse)?;
-    Ok(PlateDef {
-        name,
-        size: (lx, ly),
-        elements: (nx as usize, ny as usize),
-        placement,
-        material,
-        formulation,
-        supports: Vec::new(),
-        loads: Vec::new(),
-    })
-}
-
-/// The message for a material point `(x, y)` off an `lx` x `ly` plate.
-pub(super) fn off_plate(x: f64, y: f64, lx: f64, ly: f64) -> String {
-    format!("material point ({x}, {y}) is off the plate [0, {lx}] x [0, {ly}]")
-}
-
 /// The stand-in plate of a file of bodies alone (MULTIBODY.md): no plate
 /// takes part, but the model still holds one, 1 x 1 and clamped on two
 /// edges, which has no free coordinate and writes no plate output. Tables
@@ -353,6 +186,139 @@ pub(super) fn plate_defs(
     Ok(plates)
 }
 
+/// One `[plate]` or `[[plate]]` table `p` (key `key`), checked, with the
+/// file's `[material]` (`shared`) and `[model]` formulation as defaults;
+/// `count` plates in all, `earlier` those before it. No supports or loads
+/// yet.
+fn plate_def(
+    ck: &Checker,
+    key: &str,
+    p: &schema::PlateSpec,
+    shared: Option<Material>,
+    model_formulation: Option<&Spanned<String>>,
+    count: usize,
+    earlier: &[PlateDef],
+) -> Result<PlateDef, ScenarioError> {
+    let k = |n: &str| format!("{key}.{n}");
+    let name = match &p.name {
+        Some(n) => {
+            let name = ck.column_name(n, key, "plate", |x| earlier.iter().any(|o| o.name == x))?;
+            if name == "bodies" {
+                return Err(ck.err(
+                    Some(n.span()),
+                    &k("name"),
+                    "\"bodies\" names the bodies' VTK files (bodies.pvd): choose another plate name",
+                ));
+            }
+            name
+        }
+        None if count == 1 => "plate".to_string(),
+        None => {
+            return Err(ck.err(
+                Some(p.size.span()),
+                key,
+                format!(
+                    "this file has {count} plates: give each a name = \"...\" (supports, loads and joints name them)"
+                ),
+            ))
+        }
+    };
+    let [lx, ly] = ck.finite(&p.size, &k("size"))?;
+    if lx <= 0.0 || ly <= 0.0 {
+        return Err(ck.err(
+            Some(p.size.span()),
+            &k("size"),
+            format!("both sides must be positive [m], got [{lx}, {ly}]"),
+        ));
+    }
+    let thickness = ck.positive(&p.thickness, &k("thickness"), "m")?;
+    let [nx, ny] = *p.elements.get_ref();
+    for n in [nx, ny] {
+        if !(1..=MAX_ELEMENTS_PER_SIDE).contains(&n) {
+            return Err(ck.err(
+                Some(p.elements.span()),
+                &k("elements"),
+                format!("element counts must be whole numbers from 1 to {MAX_ELEMENTS_PER_SIDE}, got [{nx}, {ny}]"),
+            ));
+        }
+    }
+    let total = nx * ny + earlier.iter().map(|o| (o.elements.0 * o.elements.1) as i64).sum::<i64>();
+    if total > MAX_ELEMENTS {
+        return Err(ck.err(
+            Some(p.elements.span()),
+            &k("elements"),
+            format!(
+                "{nx} x {ny} = {} elements{} is more than this version handles ({MAX_ELEMENTS}, e.g. 200 x 200)",
+                nx * ny,
+                if earlier.is_empty() { String::new() } else { format!(" ({total} with the plates before)") }
+            ),
+        ));
+    }
+    let origin = p.origin.as_ref().map(|v| ck.finite(v, &k("origin"))).transpose()?.unwrap_or([0.0; 3]);
+    let x_axis = p.x_axis.as_ref().map(|v| ck.finite(v, &k("x_axis"))).transpose()?.unwrap_or([1.0, 0.0, 0.0]);
+    let y_axis = p.y_axis.as_ref().map(|v| ck.finite(v, &k("y_axis"))).transpose()?.unwrap_or([0.0, 1.0, 0.0]);
+    let placement = Placement::new(origin, x_axis, y_axis).ok_or_else(|| {
+        let span = p.y_axis.as_ref().or(p.x_axis.as_ref()).map(|s| s.span());
+        ck.err(span, &k("y_axis"), "x_axis and y_axis must be non-zero and not parallel")
+    })?;
+    let material = match (&p.material, shared) {
+        (Some(m), _) => {
+            let damping = m.damping_mass.as_ref().or(m.damping_stiffness.as_ref());
+            if let Some(d) = damping {
+                return Err(ck.err(
+                    Some(d.span()),
+                    &k("material"),
+                    "damping is set once for all plates, in [material]",
+                ));
+            }
+            material(ck, m, &k("material"))?
+        }
+        (None, Some(m)) => m,
+        (None, None) if count == 1 => return Err(ck.err(Some(0..0), "material", "missing field `material`")),
+        (None, None) => {
+            return Err(ck.err(
+                Some(p.size.span()),
+                &k("material"),
+                "needs material = { youngs_modulus, poisson_ratio, density } or a [material] table",
+            ))
+        }
+    };
+    let material = Material { thickness, ..material };
+    let (formulation, fkey) = match (&p.formulation, model_formulation) {
+        (Some(f), _) => (Some(f), k("formulation")),
+        (None, f) => (f, "model.formulation".to_string()),
+    };
+    let expected = format!("one of {}", FormulationKind::NAMES.join(", "));
+    let formulation =
+        ck.choice(formulation, &fkey, ("formulation", &expected), FormulationKind::Continuum, FormulationKind::parse)?;
+    Ok(PlateDef {
+        name,
+        size: (lx, ly),
+        elements: (nx as usize, ny as usize),
+        placement,
+        material,
+        formulation,
+        supports: Vec::new(),
+        loads: Vec::new(),
+    })
+}
+
+/// `[material]` or a plate's `material = { ... }` (key `key`): the elastic
+/// constants and density, checked (the thickness, 0 here, is the plate's).
+pub(super) fn material(ck: &Checker, m: &schema::MaterialSpec, key: &str) -> Result<Material, ScenarioError> {
+    let youngs_modulus = ck.positive(&m.youngs_modulus, &format!("{key}.youngs_modulus"), "Pa")?;
+    let nu = *m.poisson_ratio.get_ref();
+    if !(nu > -1.0 && nu < 0.5) {
+        return Err(ck.err(
+            Some(m.poisson_ratio.span()),
+            &format!("{key}.poisson_ratio"),
+            format!("must lie in (-1, 0.5) for an isotropic solid, got {nu}"),
+        ));
+    }
+    let density = ck.positive(&m.density, &format!("{key}.density"), "kg/m^3")?;
+    Ok(Material { youngs_modulus, poisson_ratio: nu, density, thickness: 0.0 })
+}
+
 /// The plates' checks across tables: each plate thin, and `quadrature` not
 /// where the file itself names local-cauchy.
 pub(super) fn consistency(
@@ -386,4 +352,38 @@ pub(super) fn consistency(
         }
     }
     Ok(())
+}
+
+/// The plate a table names with `plate = NAME` (`name`; `key` the table,
+/// `span` where to point if it is left out): by index among `names`. With
+/// one plate the key may be left out.
+pub(super) fn which_plate(
+    ck: &Checker,
+    name: &Option<Spanned<String>>,
+    key: &str,
+    names: &[&str],
+    span: Range<usize>,
+) -> Result<usize, ScenarioError> {
+    match name {
+        Some(n) => names.iter().position(|p| *p == n.get_ref()).ok_or_else(|| {
+            let list = names.iter().map(|p| format!("\"{p}\"")).collect::<Vec<_>>().join(", ");
+            let has = if names.len() == 1 { format!("one plate, named {list}") } else { format!("the plates {list}") };
+            ck.err(
+                Some(n.span()),
+                &format!("{key}.plate"),
+                format!("unknown plate '{}'; this file has {has}", n.get_ref()),
+            )
+        }),
+        None if names.len() == 1 => Ok(0),
+        None => Err(ck.err(
+            Some(span),
+            key,
+            format!("this file has {} plates ({}): name this one's with plate = NAME", names.len(), names.join(", ")),
+        )),
+    }
+}
+
+/// The message for a material point `(x, y)` off an `lx` x `ly` plate.
+pub(super) fn off_plate(x: f64, y: f64, lx: f64, ly: f64) -> String {
+    format!("material point ({x}, {y}) is off the plate [0, {lx}] x [0, {ly}]")
 }

@@ -9,16 +9,41 @@ use crate::model::{Load, Slot, Support};
 use std::ops::Range;
 use toml::Spanned;
 
-/// A node at a material point, or an error saying where the nodes are.
-fn node_at(ck: &Checker, mesh: &Mesh, p: &Spanned<[f64; 2]>, key: &str) -> Result<usize, ScenarioError> {
-    let [x, y] = ck.finite(p, key)?;
-    if !mesh.contains(x, y) {
-        return Err(ck.err(Some(p.span()), key, off_plate(x, y, mesh.lx, mesh.ly)));
+/// Every `[[support]]` and plate load of the file onto the plate it names
+/// (gravity onto every plate), checked on that plate's mesh: the index of
+/// each support's plate, and the sum of the gravity loads [m/s^2].
+pub(super) fn place(
+    ck: &Checker,
+    spec: &FileSpec,
+    plates: &mut [PlateDef],
+    meshes: &[Mesh],
+) -> Result<(Vec<usize>, crate::math::Vec3), ScenarioError> {
+    let owned: Vec<String> = plates.iter().map(|p| p.name.clone()).collect();
+    let names: Vec<&str> = owned.iter().map(String::as_str).collect();
+    let mut owners = Vec::new();
+    for (i, sp) in spec.support.iter().enumerate() {
+        let p = which_plate(ck, &sp.plate, &format!("support[{i}]"), &names, sp.kind.span())?;
+        plates[p].supports.push(support(ck, &meshes[p], i, sp)?);
+        owners.push(p);
     }
-    let (a, b) = mesh.element().size();
-    mesh.node_at(x, y).ok_or_else(|| {
-        ck.err(Some(p.span()), key, format!("no node at ({x}, {y}): nodes lie every {a} m in X and every {b} m in Y"))
-    })
+    let mut gravity = [0.0; 3];
+    for (i, l) in spec.load.iter().enumerate().filter(|(_, l)| l.kind.get_ref() != "body-force") {
+        let key = format!("load[{i}]");
+        if l.kind.get_ref() == "gravity" {
+            let load = load(ck, &meshes[0], i, l)?;
+            if let Load::Gravity(g) = load {
+                gravity = crate::math::add(&gravity, &g);
+            }
+            for p in plates.iter_mut() {
+                p.loads.push(load.clone());
+            }
+            continue;
+        }
+        let p = which_plate(ck, &l.plate, &key, &names, l.kind.span())?;
+        let load = load(ck, &meshes[p], i, l)?;
+        plates[p].loads.push(load);
+    }
+    Ok((owners, gravity))
 }
 
 /// A `[[support]]` (the `i`-th) on the plate of `mesh`.
@@ -110,22 +135,16 @@ fn support(ck: &Checker, mesh: &Mesh, i: usize, s: &SupportSpec) -> Result<Suppo
     }
 }
 
-/// Every optional key of a `[[load]]` with its span where given.
-pub(super) fn load_keys(l: &LoadSpec) -> [(&'static str, Option<Range<usize>>); 12] {
-    [
-        ("plate", l.plate.as_ref().map(|v| v.span())),
-        ("acceleration", l.acceleration.as_ref().map(|v| v.span())),
-        ("value", l.value.as_ref().map(|v| v.span())),
-        ("follower", l.follower.as_ref().map(|v| v.span())),
-        ("point", l.point.as_ref().map(|v| v.span())),
-        ("force", l.force.as_ref().map(|v| v.span())),
-        ("edge", l.edge.as_ref().map(|v| v.span())),
-        ("force_per_length", l.force_per_length.as_ref().map(|v| v.span())),
-        ("moment_per_length", l.moment_per_length.as_ref().map(|v| v.span())),
-        ("body", l.body.as_ref().map(|v| v.span())),
-        ("torque", l.torque.as_ref().map(|v| v.span())),
-        ("table", l.table.as_ref().map(|v| v.span())),
-    ]
+/// A node at a material point, or an error saying where the nodes are.
+fn node_at(ck: &Checker, mesh: &Mesh, p: &Spanned<[f64; 2]>, key: &str) -> Result<usize, ScenarioError> {
+    let [x, y] = ck.finite(p, key)?;
+    if !mesh.contains(x, y) {
+        return Err(ck.err(Some(p.span()), key, off_plate(x, y, mesh.lx, mesh.ly)));
+    }
+    let (a, b) = mesh.element().size();
+    mesh.node_at(x, y).ok_or_else(|| {
+        ck.err(Some(p.span()), key, format!("no node at ({x}, {y}): nodes lie every {a} m in X and every {b} m in Y"))
+    })
 }
 
 /// A plate load (the `i`-th `[[load]]`) on the plate of `mesh`.
@@ -194,41 +213,22 @@ fn load(ck: &Checker, mesh: &Mesh, i: usize, l: &LoadSpec) -> Result<Load, Scena
     })
 }
 
-/// Every `[[support]]` and plate load of the file onto the plate it names
-/// (gravity onto every plate), checked on that plate's mesh: the index of
-/// each support's plate, and the sum of the gravity loads [m/s^2].
-pub(super) fn place(
-    ck: &Checker,
-    spec: &FileSpec,
-    plates: &mut [PlateDef],
-    meshes: &[Mesh],
-) -> Result<(Vec<usize>, crate::math::Vec3), ScenarioError> {
-    let owned: Vec<String> = plates.iter().map(|p| p.name.clone()).collect();
-    let names: Vec<&str> = owned.iter().map(String::as_str).collect();
-    let mut owners = Vec::new();
-    for (i, sp) in spec.support.iter().enumerate() {
-        let p = which_plate(ck, &sp.plate, &format!("support[{i}]"), &names, sp.kind.span())?;
-        plates[p].supports.push(support(ck, &meshes[p], i, sp)?);
-        owners.push(p);
-    }
-    let mut gravity = [0.0; 3];
-    for (i, l) in spec.load.iter().enumerate().filter(|(_, l)| l.kind.get_ref() != "body-force") {
-        let key = format!("load[{i}]");
-        if l.kind.get_ref() == "gravity" {
-            let load = load(ck, &meshes[0], i, l)?;
-            if let Load::Gravity(g) = load {
-                gravity = crate::math::add(&gravity, &g);
-            }
-            for p in plates.iter_mut() {
-                p.loads.push(load.clone());
-            }
-            continue;
-        }
-        let p = which_plate(ck, &l.plate, &key, &names, l.kind.span())?;
-        let load = load(ck, &meshes[p], i, l)?;
-        plates[p].loads.push(load);
-    }
-    Ok((owners, gravity))
+/// Every optional key of a `[[load]]` with its span where given.
+pub(super) fn load_keys(l: &LoadSpec) -> [(&'static str, Option<Range<usize>>); 12] {
+    [
+        ("plate", l.plate.as_ref().map(|v| v.span())),
+        ("acceleration", l.acceleration.as_ref().map(|v| v.span())),
+        ("value", l.value.as_ref().map(|v| v.span())),
+        ("follower", l.follower.as_ref().map(|v| v.span())),
+        ("point", l.point.as_ref().map(|v| v.span())),
+        ("force", l.force.as_ref().map(|v| v.span())),
+        ("edge", l.edge.as_ref().map(|v| v.span())),
+        ("force_per_length", l.force_per_length.as_ref().map(|v| v.span())),
+        ("moment_per_length", l.moment_per_length.as_ref().map(|v| v.span())),
+        ("body", l.body.as_ref().map(|v| v.span())),
+        ("torque", l.torque.as_ref().map(|v| v.span())),
+        ("table", l.table.as_ref().map(|v| v.span())),
+    ]
 }
 
 /// The supports' checks across tables: they must leave something to move,
