@@ -127,12 +127,13 @@ impl Scenario {
     ) -> Result<Self, ScenarioError> {
         let ck = Checker { file, src, sets: &overrides.sets, attachments: RefCell::new(attachments.clone()) };
         let mut spec = file_spec(&ck, overrides)?;
+        // A file of bodies alone (MULTIBODY.md) takes a stand-in plate.
         let plate = spec.plate.is_some();
         if !plate {
             plates::stand_in(&ck, &mut spec)?;
         }
         overrides.apply(&mut spec);
-        let tables = spec.plate.as_ref().expect("set above").tables();
+        let tables = spec.plate.as_ref().expect("the file's plates or the stand-in").tables();
         // The defaults of every plate: [material] (with the damping, which
         // is the same for all plates) and [model].
         let shared = spec.material.as_ref().map(|m| plates::material(&ck, m, "material")).transpose()?;
@@ -145,6 +146,8 @@ impl Scenario {
         let analysis = analysis::analysis(&ck, &spec)?;
         let initial = initial::initial(&ck, &spec, &analysis, center, &plates, &meshes, plate)?;
         analysis::fits(&ck, &spec, &analysis, &plates, &meshes, plate)?;
+        // Values each fine on their own that do not go together, or that
+        // leave the model without sense.
         plates::consistency(&ck, &spec, &tables, &plates)?;
         outputs::consistency(&ck, &spec, &analysis)?;
         supports::consistency(&ck, &spec, &plates, &owners)?;
