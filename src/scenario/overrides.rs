@@ -19,10 +19,11 @@ pub struct Overrides {
     pub t_end: Option<f64>,
     /// `output.dir`
     pub out: Option<PathBuf>,
-    /// `analysis.integrator`
+    /// `analysis.integrator`, as given: it is read with the file's values,
+    /// so that an unknown name is a message about the command line.
     pub integrator: Option<String>,
     /// Dotted-key settings `(key, value)` in order (`--set KEY=VALUE`;
-    /// see [`set`]).
+    /// see [`set`](super::set)).
     #[serde(default)]
     pub sets: Vec<(String, String)>,
 }
