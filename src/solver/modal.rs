@@ -82,7 +82,7 @@
 //!   elements alike, so its cost grows as the factorization's. It finds the modes nearest the shift; a mode far
 //!   from it, or a shift on an eigenvalue (singular `K - sigma M`), is the user's
 //!   choice to avoid.
-//! - `tests/modal.rs`: M1 and M2 (BENCHMARKS.md) on 10 x 10 within 0.044 % and
+//! - `cli/tests/modal.rs`: M1 and M2 (BENCHMARKS.md) on 10 x 10 within 0.044 % and
 //!   0.093 % for the first six frequencies with every formulation (identical
 //!   numbers: about the unstressed flat plate they share the linear stiffness);
 //!   dense and shift-invert agree to 4e-11 (eigenvalues, rigid-body modes
