@@ -422,6 +422,12 @@ impl Model {
         joint::Layout { plates: &self.plates, dofs: &self.dofs, q_ref: &self.q_ref }
     }
 
+    /// The system's absolute coordinates at the reference, `z0`, with the
+    /// map `z = z0 + x` ([`joint::Reference`]).
+    pub fn reference(&self) -> joint::Reference {
+        joint::Reference(joint::reference(&self.layout(), &self.multibody.bodies))
+    }
+
     /// Number of the system's coordinates: the plates' free ones and 12 per body.
     pub fn n_system(&self) -> usize {
         self.n_free() + body::BODY_COORDS * self.multibody.bodies.len()

@@ -12,7 +12,7 @@
 //! exchanges momentum with the ground anyway).
 
 use crate::model::body::RigidBody;
-use crate::model::joint::reference;
+use crate::model::joint::Reference;
 use crate::model::{Model, SparseTangent};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -63,7 +63,7 @@ pub struct Snapshot {
 /// Evaluates the multibody outputs of a model.
 pub struct MultibodyProbe {
     mass: SparseTangent,
-    reference: Vec<f64>,
+    reference: Reference,
     /// Each joint's equations in the multiplier vector.
     ranges: Vec<Range<usize>>,
 }
@@ -75,7 +75,7 @@ impl MultibodyProbe {
             return None;
         }
         let ranges = model.joint_ranges();
-        Some(Self { mass: model.mass_matrix(), reference: reference(&model.layout(), &model.multibody.bodies), ranges })
+        Some(Self { mass: model.mass_matrix(), reference: model.reference(), ranges })
     }
 
     /// Columns of `bodies.csv`.
@@ -125,7 +125,7 @@ impl MultibodyProbe {
         lambda: &[f64],
         angles: &mut Vec<Option<f64>>,
     ) -> (Vec<f64>, Vec<f64>, Snapshot) {
-        let z: Vec<f64> = self.reference.iter().zip(x).map(|(r, xi)| r + xi).collect();
+        let z = self.reference.absolute(x);
         let nf = model.n_free();
         let mut snap = Snapshot::default();
         let mut brow = vec![t];
@@ -177,7 +177,7 @@ impl MultibodyProbe {
     /// The largest constraint residuals at the system displacements `x`
     /// (a static solution: no velocity, so no velocity violation).
     pub fn violations(&self, model: &Model, x: &[f64]) -> super::ConstraintSummary {
-        let z: Vec<f64> = self.reference.iter().zip(x).map(|(r, xi)| r + xi).collect();
+        let z = self.reference.absolute(x);
         let (mut length, mut direction) = (0.0f64, 0.0f64);
         for e in model.constraint_equations().0 {
             let slot = if e.length { &mut length } else { &mut direction };

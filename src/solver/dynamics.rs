@@ -22,6 +22,7 @@
 //! alongside, so that `total + dissipated - follower work` is conserved.
 
 use super::linear::{cholesky, Factor, LinearError};
+use crate::model::joint::Reference;
 use crate::model::mass::KroneckerMass;
 use crate::model::{ForceWork, Model, SparseTangent};
 use crate::solver::constraints::{ConstraintError, Constraints, Driven};
@@ -366,7 +367,7 @@ pub struct System<'a> {
     pub joint_ranges: Vec<std::ops::Range<usize>>,
     /// The system's absolute coordinates at the reference (`z = reference
     /// + x`; empty without bodies, joints and springs).
-    reference: Vec<f64>,
+    reference: Reference,
     /// The time of the last force evaluation [s].
     time: f64,
     /// The step's starting state, for the position projection.
@@ -447,11 +448,7 @@ impl<'a> System<'a> {
         });
         let ns = model.n_system();
         let zf = || vec![0.0; ns];
-        let reference = if model.multibody.is_empty() {
-            Vec::new()
-        } else {
-            crate::model::joint::reference(&model.layout(), &model.multibody.bodies)
-        };
+        let reference = if model.multibody.is_empty() { Reference::default() } else { model.reference() };
         let (eqs, ranges) = model.constraint_equations();
         let driven = model
             .multibody
@@ -462,7 +459,7 @@ impl<'a> System<'a> {
             .map(|(j, r)| Driven { index: r.end - 1, joint: j.clone() })
             .collect();
         let joint_ranges = if eqs.is_empty() { Vec::new() } else { ranges };
-        let constraints = Constraints::new(eqs, reference.clone(), nf).with_drives(driven);
+        let constraints = Constraints::new(eqs, reference.0.clone(), nf).with_drives(driven);
         Ok(Self {
             model,
             damping,
@@ -506,8 +503,7 @@ impl<'a> System<'a> {
         let mut info = self.plate_and_body_force(x, v, out);
         let mb = &self.model.multibody;
         if mb.has_forces() {
-            self.z.clear();
-            self.z.extend(self.reference.iter().zip(x).map(|(r, xi)| r + xi));
+            self.reference.absolute_into(x, &mut self.z);
             let (dissipated, load_power) = mb.add_forces(self.nf, t, 1.0, &self.z, v, out, &mut self.grad);
             info.damping_power += dissipated;
             info.load_power += load_power;
@@ -566,7 +562,7 @@ impl<'a> System<'a> {
         if self.reference.is_empty() {
             return x.to_vec();
         }
-        self.reference.iter().zip(x).map(|(r, xi)| r + xi).collect()
+        self.reference.absolute(x)
     }
 
     /// The springs' potential at `x` [J] (torsion and linear).
@@ -574,8 +570,7 @@ impl<'a> System<'a> {
         if self.reference.is_empty() {
             return 0.0;
         }
-        self.z.clear();
-        self.z.extend(self.reference.iter().zip(x).map(|(r, xi)| r + xi));
+        self.reference.absolute_into(x, &mut self.z);
         self.model.multibody.spring_potential(&self.z)
     }
 

@@ -392,8 +392,7 @@ pub fn solve_system(
     let nf = model.n_free();
     let n = model.n_system();
     let u = model.expand_at(&x[..nf], factor);
-    let reference = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
-    let z: Vec<f64> = reference.iter().zip(x).map(|(r, xi)| r + xi).collect();
+    let z = model.reference().absolute(x);
     // K and M over the system's coordinates, as entries.
     let plate_tangent = stiffness_about(model, &u, factor);
     let stiffness_asymmetry = plate_tangent.asymmetry();
@@ -1389,7 +1388,7 @@ modes = 8
         // Rayleigh quotient phi^T K phi / phi^T M phi (K: the plate's and the
         // spring's stiffness; no prestress about the reference) is the eigenvalue.
         let (equations, _) = model.constraint_equations();
-        let z = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
+        let z = model.reference().0;
         let nf = model.n_free();
         let mut m = model.mass_matrix().entries().collect::<Vec<_>>();
         m.extend(model.multibody.mass_entries(nf));

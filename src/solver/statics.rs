@@ -46,6 +46,7 @@
 
 use super::constraints::{independent_rows, Constraints, POSITION_TOLERANCE};
 use super::linear::{solve_entries, SparseSolver};
+use crate::model::joint::Reference;
 use crate::model::Model;
 
 /// Options of the static solver.
@@ -246,17 +247,17 @@ struct Context<'a> {
     /// The bodies' and joints' equations (none without them).
     constraints: Constraints,
     /// The system's absolute coordinates at the reference.
-    reference: Vec<f64>,
+    reference: Reference,
 }
 
 impl<'a> Context<'a> {
     fn new(model: &'a Model, opts: &'a StaticOptions) -> Self {
         let (reference, constraints) = if model.multibody.is_empty() {
-            (Vec::new(), Constraints::default())
+            (Reference::default(), Constraints::default())
         } else {
-            let reference = crate::model::joint::reference(&model.layout(), &model.multibody.bodies);
+            let reference = model.reference();
             let (eqs, _) = model.constraint_equations();
-            let c = Constraints::new(eqs, reference.clone(), model.n_free()).with_drives(Vec::new());
+            let c = Constraints::new(eqs, reference.0.clone(), model.n_free()).with_drives(Vec::new());
             (reference, c)
         };
         Self {
@@ -279,7 +280,7 @@ impl<'a> Context<'a> {
         out.fill(0.0);
         mb.set_weights(nf, factor, out);
         if mb.has_forces() {
-            let z: Vec<f64> = self.reference.iter().zip(x).map(|(r, xi)| r + xi).collect();
+            let z = self.reference.absolute(x);
             let still = vec![0.0; x.len()];
             mb.add_forces(nf, 0.0, factor, &z, &still, out, grad);
         }
@@ -353,7 +354,7 @@ impl<'a> Context<'a> {
             let mut s = t.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             self.constraints.hessian_entries(mu, 1.0, &mut entries);
             // The springs' and body torques' tangent, by finite differences.
-            let z: Vec<f64> = self.reference.iter().zip(x.iter()).map(|(r, xi)| r + xi).collect();
+            let z = self.reference.absolute(x);
             for (i, j, kij) in model.multibody.tangent_entries(nf, 0.0, factor, &z) {
                 entries.push((i, j, kij));
                 s = s.max(kij.abs());

@@ -14,6 +14,31 @@ use crate::model::body::{RigidBody, BODY_COORDS};
 use crate::model::supports::DofMap;
 use crate::model::Plate;
 
+/// The system's absolute coordinates at the reference, `z0`
+/// ([`reference`]), and the one map from the solvers' unknowns (the
+/// plates' free displacements, then the bodies' coordinates from their
+/// start) to absolute coordinates: `z = z0 + x`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Reference(pub Vec<f64>);
+
+impl Reference {
+    /// `z0 + x`.
+    pub fn absolute(&self, x: &[f64]) -> Vec<f64> {
+        self.0.iter().zip(x).map(|(r, xi)| r + xi).collect()
+    }
+
+    /// `z0 + x` into `z` (resized to fit).
+    pub fn absolute_into(&self, x: &[f64], z: &mut Vec<f64>) {
+        z.clear();
+        z.extend(self.0.iter().zip(x).map(|(r, xi)| r + xi));
+    }
+
+    /// `true` for a system of plates alone (no absolute coordinates kept).
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
 /// Where the system's coordinates are: the plates' free coordinates first
 /// (side by side, [`crate::model::Model::from_plates`]), then 12 per body.
 #[derive(Clone, Copy, Debug)]

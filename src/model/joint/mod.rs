@@ -46,7 +46,7 @@ use affine::scaled;
 pub use affine::{fixed_vector, rate, value, Affine, AffineVec};
 pub use angle::{AngleVectors, TorsionSpring};
 pub use drive::DriveLaw;
-pub use layout::{orthonormality, reference, Layout};
+pub use layout::{orthonormality, reference, Layout, Reference};
 use polynomial::{as_affine, direction_dot, poly_cross, poly_dot, poly_sum};
 pub use polynomial::{lift, poly_rate, poly_value, Equation, PolyVec};
 
