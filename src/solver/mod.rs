@@ -2,8 +2,10 @@
 //! tangent and energy interface.
 //!
 //! - [`statics`]: Newton–Raphson with load stepping and cut-back.
-//! - [`dynamics`]: what the time integrators share (system, energies,
-//!   observer); [`verlet`] (explicit) and [`generalized_alpha`] (implicit).
+//! - [`dynamics`]: the system the time integrators see (mass, forces,
+//!   constraints, the highest frequency); [`integration`]: what they share
+//!   besides (energies, options, statistics, errors, the observer);
+//!   [`verlet`] (explicit) and [`generalized_alpha`] (implicit).
 //! - [`linear`]: sparse factorizations with reused symbolic analysis.
 //! - [`krylov`]: Newton corrections by conjugate gradients preconditioned
 //!   by an older factorization.
@@ -15,6 +17,7 @@
 pub mod constraints;
 pub mod dynamics;
 pub mod generalized_alpha;
+pub mod integration;
 pub mod krylov;
 pub mod linear;
 pub mod modal;
