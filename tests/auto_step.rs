@@ -73,3 +73,40 @@ fn a_drive_the_explicit_step_cannot_follow_stops_the_run_naming_the_cut() {
     let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
     assert!(summary["status"].as_str().unwrap().starts_with("error: the solution diverged"), "{summary}");
 }
+
+#[test]
+fn the_energy_ahead_of_a_driven_body_at_rest_is_its_kinetic_energy_at_the_drives_largest_rate() {
+    use lamina::solver::dynamics::{Damping, System};
+    // A body of axial moment J = 0.1 kg m^2 (about its centre, on the
+    // axis) turned about Z from rest; the least kinetic energy that turns
+    // it at the rate w is J w^2 / 2, with w the law's largest rate in the run.
+    let file = |drive: &str, t_end: f64| {
+        format!(
+            "[[body]]\nname = \"hub\"\nmass = 1.0\ninertia = [0.06, 0.06, 0.1]\nposition = [0.0, 0.0, 0.0]\n\n\
+             [[joint]]\nname = \"motor\"\nkind = \"revolute\"\na = {{ body = \"hub\" }}\nat = [0.0, 0.0, 0.0]\n\
+             axis = [0.0, 0.0, 1.0]\ndrive = {drive}\n\n\
+             [analysis]\nkind = \"dynamic\"\nintegrator = \"verlet\"\nt_end = {t_end}\ndt = 1.0e-3\n"
+        )
+    };
+    let spin_up_rate = |w: f64, ramp: f64, t: f64| {
+        w / ramp * (t - ramp / std::f64::consts::TAU * (std::f64::consts::TAU * t / ramp).sin())
+    };
+    let cases = [
+        ("{ law = \"constant-rate\", rate = 3.0 }", 2.0, 3.0),
+        ("{ law = \"spin-up\", rate = 6.0, ramp = 15.0 }", 5.0, spin_up_rate(6.0, 15.0, 5.0)),
+        ("{ law = \"spin-up\", rate = 6.0, ramp = 15.0 }", 20.0, 6.0),
+        ("{ law = \"harmonic\", amplitude = 0.2, frequency = 0.5 }", 1.0, 0.2 * std::f64::consts::TAU * 0.5),
+    ];
+    for (drive, t_end, w) in cases {
+        let s = lamina::scenario::Scenario::parse(&file(drive, t_end), "hub.toml").unwrap_or_else(|e| panic!("{e}"));
+        let model = s.build_model();
+        let mut sys = System::new(&model, Damping::default()).unwrap();
+        let n = model.n_system();
+        let (x, mut v) = (vec![0.0; n], vec![0.0; n]);
+        sys.start_velocities(&x, &mut v).unwrap();
+        let ahead = sys.energy_ahead(0.01, t_end, &x, &v).unwrap();
+        let exact = 0.5 * 0.1 * w * w;
+        println!("{drive}, t_end {t_end} s: {ahead:.6e} J against J w^2 / 2 = {exact:.6e} J");
+        assert!((ahead / exact - 1.0).abs() < 1e-9, "{drive}: {ahead} J against {exact} J");
+    }
+}

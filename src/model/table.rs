@@ -56,6 +56,15 @@ impl TimeTable {
         let slope = (self.rows[i + 1][c] - self.rows[i][c]) / (self.t[i + 1] - self.t[i]);
         (self.rows[i][c] + slope * (t - self.t[i]), slope)
     }
+
+    /// The largest `|slope|` of column `c` over `[0, until]` (the segments
+    /// that start before `until`).
+    pub fn max_slope(&self, c: usize, until: f64) -> f64 {
+        (1..self.t.len())
+            .filter(|&i| self.t[i - 1] < until)
+            .map(|i| ((self.rows[i][c] - self.rows[i - 1][c]) / (self.t[i] - self.t[i - 1])).abs())
+            .fold(0.0, f64::max)
+    }
 }
 
 #[cfg(test)]

@@ -527,24 +527,37 @@ impl Constraints {
         !self.driven.is_empty()
     }
 
-    /// `v` at `x` projected onto the joints at time `t`, `G v + g_t(t) = 0`
-    /// (the least kinetic energy compatible with the drives' rates there),
-    /// leaving the constraints set for the time they had and their
-    /// recorded violations as they were; the multipliers and the kept
-    /// directions are those of this projection.
-    pub fn velocities_at(
+    /// `v` at `x` projected onto `G v + g_t = 0` with the equations at
+    /// the current time and each driven equation's `g_t` taken at the rate
+    /// `rate(joint)` [rad/s] ([`Joint::drive_rate_term`]): the velocities of
+    /// least kinetic energy that turn the drives at those rates. The
+    /// multipliers, the recorded violations and the time stay as they were.
+    pub fn velocities_at_rates(
         &mut self,
-        t: f64,
         x: &[f64],
         v: &mut [f64],
+        rate: &dyn Fn(&Joint) -> f64,
         solve: &mut MassSolve,
     ) -> Result<(), ConstraintError> {
-        let (time, violation) = (self.time, self.max_velocity_violation);
-        self.set_time(t);
-        let out = self.project_velocities(x, v, 1.0, solve);
-        self.set_time(time);
-        self.max_velocity_violation = violation;
-        out
+        if self.is_empty() {
+            return Ok(());
+        }
+        self.set_z(x);
+        self.update_columns(solve)?;
+        self.ensure_lu();
+        let mut gv = self.mul_g(v);
+        for d in &self.driven {
+            if let Some(gt) = d.joint.drive_rate_term(&self.z, self.time, rate(&d.joint)) {
+                gv[d.index] += gt;
+            }
+        }
+        let mu = self.solve_schur(&gv);
+        self.subtract(&mu, v, None);
+        if v.iter().all(|x| x.is_finite()) {
+            Ok(())
+        } else {
+            Err(ConstraintError::NotFinite)
+        }
     }
 
     /// The multipliers at `(x, v)` with unconstrained accelerations `a`

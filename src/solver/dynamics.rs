@@ -45,10 +45,6 @@ enum MassOperator {
     Empty,
 }
 
-/// The times at which [`System::energy_ahead`] samples the drives' rates
-/// over the run.
-pub const DRIVE_SAMPLES: usize = 16;
-
 /// The reduced system with its work arrays.
 pub struct System<'a> {
     /// The model.
@@ -512,13 +508,12 @@ impl<'a> System<'a> {
     /// `tau^2 / 2 a . r` that the force at `t = tau` (an output interval)
     /// would give over `tau` (`a = M^-1 r`; a load table that starts at zero
     /// has its force there) and, with drives, the least kinetic energy
-    /// `1/2 w^T M w` compatible with the drives' rates at the time of
-    /// `tau` and `t_end k / DRIVE_SAMPLES` (`k = 1..DRIVE_SAMPLES`) where
-    /// the sum of their rates is largest (`w`: `v` projected onto the
-    /// joints there). A drive that spins a system up from rest exchanges
-    /// little energy in the first interval, and the balance errors of the
-    /// constraint projections would be measured against it. Call before
-    /// the force at `t = 0`; the constraints are left set for `t = 0`.
+    /// `1/2 w^T M w` that turns each drive at its largest rate over
+    /// `[0, t_end]` ([`crate::model::joint::DriveLaw::max_rate`]; `w`: `v`
+    /// projected onto the joints at `t = 0` with those rates). A drive that
+    /// spins a system up from rest exchanges little energy in the first
+    /// interval, and the balance errors of the constraint projections would
+    /// be measured against it. Call before the force at `t = 0`.
     pub fn energy_ahead(&mut self, tau: f64, t_end: f64, x: &[f64], v: &[f64]) -> Result<f64, ConstraintError> {
         let mut r = vec![0.0; x.len()];
         self.force(tau, x, v, &mut r);
@@ -531,14 +526,9 @@ impl<'a> System<'a> {
             return Ok(forced);
         }
         let mut c = std::mem::take(&mut self.constraints);
-        let joints = &self.model.multibody.joints;
-        let rates =
-            |t: f64| -> f64 { joints.iter().filter_map(|j| j.spec.drive.as_ref()).map(|d| d.at(t).1.abs()).sum() };
-        let samples = (1..=DRIVE_SAMPLES).map(|k| t_end * k as f64 / DRIVE_SAMPLES as f64);
-        let fastest =
-            std::iter::once(tau).chain(samples).fold(tau, |best, t| if rates(t) > rates(best) { t } else { best });
         let mut w = v.to_vec();
-        let out = c.velocities_at(fastest, x, &mut w, &mut |b, plate| self.solve_mass_part(b, plate));
+        let rate = |j: &crate::model::joint::Joint| j.spec.drive.as_ref().map_or(0.0, |d| d.max_rate(t_end));
+        let out = c.velocities_at_rates(x, &mut w, &rate, &mut |b, plate| self.solve_mass_part(b, plate));
         self.constraints = c;
         out?;
         Ok(forced.max(self.kinetic(&w)))

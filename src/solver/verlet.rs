@@ -34,23 +34,24 @@
 //!   for [`GROW_WAIT`] steps (a wait doubled after each growth that a
 //!   rejection soon proves premature), by [`GROW_FACTOR`] at most.
 //! - **Detection, every step.** Between refreshes an instability is caught
-//!   by the energy balance `B = K + U + P + D - W` (kinetic, elastic,
-//!   potential of the dead loads, dissipated, follower and driver work;
+//!   by the energy balance `B = K + U + P + D - W - W_d` (kinetic, elastic,
+//!   potential of the dead loads, dissipated, follower work, driver work;
 //!   [`Energies::balance`]). A step above the limit makes a mode grow
 //!   geometrically, and with it `B`, whereas a stable Verlet step keeps `B`
 //!   within a bounded, `O(h^2)` oscillation. The step is rejected when `B`
 //!   has moved by more than [`BALANCE_TOLERANCE`] of the energy scale
-//!   (the largest `K + U + |P| + |D| + |W|` so far) since the last good
-//!   state, or when the force or the acceleration is not finite. (From
-//!   rest the energy present is zero: the scale starts at the energy about
-//!   to be exchanged over one output interval `tau`, the largest of the
-//!   kinetic energies `tau^2 / 2 a . r` that the forces at `t = 0` and at
-//!   `t = tau` would give, and, with drives, the least kinetic energy
-//!   compatible with the drives' rates at `tau`, `1/2 v^T M v` of the
-//!   velocities projected onto the joints there. A system set moving by a
-//!   drive or a load table from rest needs the last two: its forces and
-//!   accelerations at `t = 0` may all vanish, and the balance error of its
-//!   first steps, relative to the energy present, does not shrink with the
+//!   (the largest `K + U + |P| + |D| + |W| + |W_d|` so far) since the last
+//!   good state, or when the force or the acceleration is not finite.
+//!   (From rest the energy present is zero: the scale starts at the energy
+//!   about to be exchanged, the largest of the kinetic energies
+//!   `tau^2 / 2 a . r` that the forces at `t = 0` and at `t = tau` (an output
+//!   interval) would give over `tau`, and, with drives, the least kinetic
+//!   energy that turns each drive at its largest rate in the run,
+//!   `1/2 w^T M w` of the velocities `w` projected onto the joints with
+//!   those rates ([`System::energy_ahead`]). A system set moving by a drive
+//!   or a load table from rest needs the last two: its forces and
+//!   accelerations at `t = 0` may all vanish, and the balance errors of its
+//!   first steps, relative to the energy present, do not shrink with the
 //!   step.) The same test rejects a stable step whose energy
 //!   error is too large (much energy in modes near the limit, where the
 //!   Verlet error is largest): shortening it keeps the balance too. `U`
@@ -470,7 +471,7 @@ pub fn integrate_from(
                     stats.omega_max = Some(stats.omega_max.unwrap_or(0.0).max(w));
                     shorter = shorter.min(limit_of(w));
                 }
-                let smallest = stats.omega_max.map_or(h, limit_of);
+                let smallest = stats.omega_max.map_or(stats.dt, limit_of);
                 if shorter < smallest * 2f64.powi(-MAX_CUTS) {
                     return Err(DynamicError::Diverged {
                         t,

@@ -39,6 +39,19 @@ pub enum DriveLaw {
 }
 
 impl DriveLaw {
+    /// The largest `|theta'|` over `[0, t_end]` [rad/s]: `w` for a
+    /// constant rate, the rate at `min(t_end, T)` for a spin-up (it grows
+    /// monotonically over the ramp), `A 2 pi f` for a harmonic law (its rate
+    /// at t = 0), the steepest segment of a table.
+    pub fn max_rate(&self, t_end: f64) -> f64 {
+        match self {
+            Self::ConstantRate { rate } => rate.abs(),
+            Self::SpinUp { ramp, .. } => self.at(t_end.min(*ramp)).1.abs(),
+            Self::Harmonic { amplitude, frequency } => (amplitude * std::f64::consts::TAU * frequency).abs(),
+            Self::Table(table) => table.max_slope(0, t_end),
+        }
+    }
+
     /// `(theta, theta', theta'')` at `t`.
     pub fn at(&self, t: f64) -> (f64, f64, f64) {
         use std::f64::consts::TAU;
@@ -95,6 +108,15 @@ impl Joint {
         let g_t = -rate * (s * eq + c * ep);
         let extra = 2.0 * rate * (-s * slope(uq) - c * slope(up)) + accel * (-s * eq - c * ep) - rate * rate * g;
         Some((g_t, extra))
+    }
+
+    /// `g_t` of the drive equation at `(z, t)` were the drive's rate `rate`
+    /// [rad/s] in place of its law's: `-rate (s (u.q) + c (u.p))`, with
+    /// `theta_d(t)`'s sine and cosine.
+    pub fn drive_rate_term(&self, z: &[f64], t: f64, rate: f64) -> Option<f64> {
+        let (uq, up) = self.drive.as_ref()?;
+        let (s, c) = self.spec.drive.as_ref()?.at(t).0.sin_cos();
+        Some(-rate * (s * uq.value(z) + c * up.value(z)))
     }
 
     /// The torque about the axis that the drive exerts on side a [N m], for

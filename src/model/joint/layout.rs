@@ -33,7 +33,8 @@ impl Reference {
         z.extend(self.0.iter().zip(x).map(|(r, xi)| r + xi));
     }
 
-    /// `true` for a system of plates alone (no absolute coordinates kept).
+    /// `true` if it holds no coordinates (`Reference::default()`, which the
+    /// solvers keep for plates alone, where no equation needs `z`).
     pub fn is_empty(&self) -> bool {
         self.0.is_empty()
     }
