@@ -157,9 +157,9 @@ pub struct Control {
 impl Control {
     /// The controller at the start, at rest or not. The energy scale
     /// starts at the energy present or, if larger, at `ahead`, the energy
-    /// about to be exchanged over the first output interval
-    /// ([`System::energy_ahead`]): from rest it is that energy, not the zero
-    /// present, that the balance is measured against.
+    /// about to be exchanged ([`System::energy_ahead`]): from rest it is
+    /// that energy, not the zero present, that the balance is measured
+    /// against.
     fn new(e: &Energies, v: &[f64], a: &[f64], r: &[f64], ahead: f64) -> Self {
         Self {
             kinetic: e.kinetic,
