@@ -595,18 +595,6 @@ impl Constraints {
         }
     }
 
-    /// Append the border of a saddle-point matrix of `n` unknowns to
-    /// `out`: the constraint rows `rows` ([`Constraints::linearize`]),
-    /// scaled by `s`, as rows `n + k` and as columns `n + k`.
-    pub fn border_entries(n: usize, rows: &[Vec<(usize, f64)>], s: f64, out: &mut Vec<(usize, usize, f64)>) {
-        for (k, row) in rows.iter().enumerate() {
-            for &(i, gi) in row {
-                out.push((n + k, i, s * gi));
-                out.push((i, n + k, s * gi));
-            }
-        }
-    }
-
     /// The residuals `g` and the rows of `G` (sparse, indices may repeat)
     /// at `reference + x`.
     pub fn linearize(&mut self, x: &[f64]) -> (Vec<f64>, Vec<Vec<(usize, f64)>>) {

@@ -95,13 +95,13 @@
 //! [`CALM_STEPS`]). The steps up to the next output are made equal, so that
 //! outputs land on their times.
 
-use super::constraints::Constraints;
 use super::dynamics::{
     schedule, DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, Observer, System,
 };
 use super::krylov::{self, Preconditioner};
-use super::linear::{EntryLu, Factor, SparseSolver};
+use super::linear::{Factor, SparseSolver};
 use super::rotation::{best_fit_rotation, NodalBlocks};
+use super::saddle::{Entry, Rows, Saddle, Scaling};
 use crate::model::SparseTangent;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -228,11 +228,11 @@ struct Stepper<'s, 'm> {
     lambda: Vec<f64>,
     /// The bodies' mass matrices as `(row, column, value)` entries of the
     /// system's (constant; part of the saddle-point matrix of
-    /// [`Stepper::iterate_constrained`]).
-    body_mass: Vec<(usize, usize, f64)>,
-    /// The sparse LU of those saddle-point matrices, its symbolic analysis
-    /// kept while their pattern stays.
-    saddle_lu: EntryLu,
+    /// [`Stepper::saddle_correction`]).
+    body_mass: Vec<Entry>,
+    /// The saddle point of the corrections with constraints, its symbolic
+    /// analysis kept while its pattern stays.
+    saddle: Saddle,
     /// The time of the state a step starts from [s] (the drives' clock),
     /// set by the callers of [`Stepper::attempt`].
     time: f64,
@@ -251,6 +251,9 @@ enum Matrix {
     Krylov,
     /// The factorization of the exact iteration matrix of this step.
     Direct,
+    /// The saddle point of the exact iteration matrix and the constraints,
+    /// assembled and factorized at every iterate.
+    Saddle,
 }
 
 /// A converged step.
@@ -407,8 +410,10 @@ impl Stepper<'_, '_> {
         }
     }
 
-    /// The Newton iteration of a step with constraints (bodies, joints):
-    /// index 3 with the scaling of Bottasso, Bauchau & Cardona (2007),
+    /// The Newton iteration of a step of size `h`, in the arrays of `w`.
+    /// The unknowns are `x''_{n+1}` and, with bodies and joints, the
+    /// constraints' multipliers, at index 3 with the scaling of Bottasso,
+    /// Bauchau & Cardona (2007):
     ///
     /// ```text
     /// M acc1 + G(x1)^T lambda - f(x1, v1) = 0,      g(x1) / c = 0,
@@ -416,168 +421,45 @@ impl Stepper<'_, '_> {
     /// [ G        0   ] [ d lambda ] = [ -g/c ]     c = h^2 beta (1 - alpha_f) / (1 - alpha_m)
     /// ```
     ///
-    /// with `S` the plate's iteration matrix and the bodies' masses, and
-    /// `H` the constraints' Hessian `lambda . g''` and the springs' and body
-    /// torques' stiffness ([`crate::model::Multibody::tangent_entries`]).
-    /// The whole saddle-point matrix is assembled at every iterate and
-    /// solved by sparse LU ([`EntryLu`]), its constraint rows scaled
-    /// to the largest entry, with a line search (a correction that makes
-    /// `|res| + s |g| / c` grow is halved, up to [`LINE_SEARCH_HALVINGS`]
-    /// times). With the Hessians, Newton converges quadratically where the
+    /// with `S` the iteration matrix (the plates' and the bodies' masses)
+    /// and `H` the constraints' Hessian `lambda . g''` and the springs' and
+    /// body torques' stiffness ([`crate::model::Multibody::tangent_entries`]).
+    /// Without constraints the system is `S d acc = -r`. Convergence, the
+    /// round-off floor and stalls follow the module documentation, on the
+    /// relative force residual `|r| / F`; the line search halves a
+    /// correction that makes the merit `|r| + s |g| / c` grow (`s` the
+    /// saddle point's [`Saddle::scale`]; `|r|` alone without constraints). The corrections are solved as the system asks:
+    /// the plates' `S` with the reuse of the module documentation, or the
+    /// saddle point assembled at every iterate ([`Stepper::saddle_correction`]).
+    /// With the Hessians, Newton converges quadratically where the
     /// multipliers or the springs are large: a clamp joint holding MB7's
-    /// stiff 2 mm panel converges in 4 corrections a step, where the
-    /// Hessian-free Schur form of earlier versions did not converge at all,
-    /// and the dampers' share keeps the slope coordinates that a hinge's
-    /// damper acts on (tiny mass, large damping) in reach.
-    fn iterate_constrained(&mut self, h: f64, w: &mut Work) -> Result<Step, String> {
+    /// stiff 2 mm panel converges in about 4 corrections a step, and the
+    /// dampers' share keeps the slope coordinates that a hinge's damper acts
+    /// on (tiny mass, large damping) in reach.
+    fn iterate(&mut self, h: f64, w: &mut Work) -> Result<Step, String> {
         use crate::solver::constraints::POSITION_TOLERANCE;
         let c = self.c;
-        let n = self.x.len();
-        let nf = self.sys.model.n_free();
         let Work { x1, v1, a1, acc1, r, res, ma, da } = w;
         acc1.copy_from_slice(&self.acc);
         let mut lambda = self.lambda.clone();
+        let mut dl = vec![0.0; lambda.len()];
         let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
         let t1 = self.time + h;
         self.sys.constraints.set_time(t1);
-        let gp = h * c.gamma * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
-        // Line search: the last correction, its fraction taken, the merit
-        // before it and the scale of its constraint rows.
-        let (mut dl, mut alpha, mut last, mut s) = (Vec::new(), 1.0f64, f64::INFINITY, 0.0f64);
-        let (mut stalls, mut last_force, mut tiny) = (0, f64::INFINITY, false);
-        let length = self.sys.model.length_scale();
-        for it in 0..=self.opts.max_iterations {
-            self.predict(h, acc1, a1, x1, v1);
-            let clock = Instant::now();
-            let info = self.sys.force(t1, x1, v1, r);
-            self.stats.timings.force_s += clock.elapsed().as_secs_f64();
-            self.sys.mul_mass(acc1, ma);
-            let cons = &mut self.sys.constraints;
-            let (g, rows) = cons.linearize(x1);
-            let mut scale = self.sys.force_scale;
-            for i in 0..n {
-                res[i] = ma[i] - r[i];
-            }
-            for (row, l) in rows.iter().zip(&lambda) {
-                for &(i, gi) in row {
-                    res[i] += gi * l;
-                }
-            }
-            let mut rn = 0.0f64;
-            for i in 0..n {
-                scale = scale.max(ma[i].abs()).max(r[i].abs());
-                rn = rn.max(res[i].abs());
-            }
-            let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            // Force residual and constraint rows in one measure, as the
-            // system below weighs them.
-            let (rn_abs, merit) = (rn, rn + s * gmax / bp);
-            let rn = rn / scale.max(1e-300);
-            if !rn.is_finite() || !gmax.is_finite() {
-                return Err("the residual is not finite".into());
-            }
-            // At the residual's round-off floor, accepted as in `iterate`:
-            // below ROUND_OFF_RESIDUAL, with the joints held, after a
-            // correction at the round-off of the positions or two full ones
-            // in a row that did not cut the force residual by
-            // REFRESH_RATIO. A settling run's forces fall towards the
-            // round-off of a stiff plate's.
-            if alpha == 1.0 && it > 0 && rn_abs > REFRESH_RATIO * last_force {
-                stalls += 1;
-            } else if alpha == 1.0 {
-                stalls = 0;
-            }
-            let floor = (tiny || stalls >= 2) && rn <= ROUND_OFF_RESIDUAL;
-            if (rn <= self.opts.tolerance || floor) && gmax <= POSITION_TOLERANCE {
-                self.stats.newton_iterations += it;
-                cons.record(x1, v1);
-                cons.multipliers.clone_from(&lambda);
-                let driver_power = cons.driver_power(x1, v1);
-                self.lambda = lambda;
-                return Ok(Step {
-                    elastic: info.elastic,
-                    power: info.damping_power,
-                    load_power: info.load_power,
-                    driver_power,
-                });
-            }
-            if it == self.opts.max_iterations {
-                break;
-            }
-            if merit > last && alpha > 0.5f64.powi(LINE_SEARCH_HALVINGS) {
-                // The correction overshot (stiff plates from a poor
-                // predictor): take half of it instead.
-                alpha *= 0.5;
-                for (ai, di) in acc1.iter_mut().zip(da.iter()) {
-                    *ai -= alpha * di;
-                }
-                for (l, d) in lambda.iter_mut().zip(&dl) {
-                    *l -= alpha * d;
-                }
-                continue;
-            }
-            // The saddle-point matrix at x1, entry by entry.
-            self.assemble(x1, h);
-            let clock = Instant::now();
-            let t = &self.iteration;
-            let mut entries: Vec<(usize, usize, f64)> =
-                Vec::with_capacity(t.values.len() + self.body_mass.len() + 16 * n);
-            entries.extend(t.entries());
-            // (Mass-proportional damping acts on the plates alone.)
-            entries.extend(self.body_mass.iter().copied());
-            let cons = &self.sys.constraints;
-            cons.hessian_entries(&lambda, bp, &mut entries);
-            let mb = &self.sys.model.multibody;
-            if mb.has_forces() {
-                let z = self.sys.absolute(x1);
-                entries.extend(mb.tangent_entries(nf, t1, 1.0, &z).into_iter().map(|(i, j, k)| (i, j, bp * k)));
-                entries.extend(mb.damping_entries(&z).into_iter().map(|(i, j, k)| (i, j, gp * k)));
-            }
-            s = entries.iter().fold(1e-300f64, |m, e| m.max(e.2.abs()));
-            let nc = rows.len();
-            Constraints::border_entries(n, &rows, s, &mut entries);
-            let mut rhs: Vec<f64> = res.iter().map(|v| -v).chain(g.iter().map(|v| -s * v / bp)).collect();
-            self.saddle_lu
-                .factor(n + nc, &entries)
-                .and_then(|()| self.saddle_lu.solve(&mut rhs))
-                .map_err(|e| format!("the step's saddle-point system: {e}"))?;
-            self.stats.factorizations += 1;
-            da.copy_from_slice(&rhs[..n]);
-            dl = rhs[n..].iter().map(|d| s * d).collect();
-            for (ai, di) in acc1.iter_mut().zip(da.iter()) {
-                *ai += di;
-            }
-            for (l, d) in lambda.iter_mut().zip(&dl) {
-                *l += d;
-            }
-            last = rn_abs + s * gmax / bp;
-            last_force = rn_abs;
-            alpha = 1.0;
-            let dx = bp * da.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let xs = x1.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(length);
-            tiny = dx <= ROUND_OFF_CORRECTION * xs;
-            self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
-        }
-        self.stats.newton_iterations += self.opts.max_iterations;
-        Err(format!("no convergence in {} Newton iterations (with the joints)", self.opts.max_iterations))
-    }
-
-    /// The Newton iteration of a step of size `h`, in the arrays of `w`.
-    fn iterate(&mut self, h: f64, w: &mut Work) -> Result<Step, String> {
-        if !self.sys.constraints.is_empty() {
-            return self.iterate_constrained(h, w);
-        }
-        let c = self.c;
-        let n = self.x.len();
-        let Work { x1, v1, a1, acc1, r, res, ma, da } = w;
-        acc1.copy_from_slice(&self.acc);
-        let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
+        let constrained = !self.sys.constraints.is_empty();
         let length = self.sys.model.length_scale();
         let usable = self.factor.as_ref().is_some_and(|(_, hf)| (hf - h).abs() <= 1e-12 * h);
         // Try the factorization of an earlier step unless that failed lately.
-        let mut mode = if usable && self.skip_carry == 0 { Matrix::Carried } else { Matrix::Unset };
+        let mut mode = match constrained {
+            true => Matrix::Saddle,
+            false if usable && self.skip_carry == 0 => Matrix::Carried,
+            false => Matrix::Unset,
+        };
         self.skip_carry = self.skip_carry.saturating_sub(1);
-        let mut last = f64::INFINITY;
+        // The relative force residual and the merit before the last
+        // correction (the merit after it, with the saddle point's scale
+        // of that correction).
+        let (mut last, mut last_merit) = (f64::INFINITY, f64::INFINITY);
         let mut tiny = false;
         // Whether the last correction was made with the exact iteration
         // matrix of this step (factorized, or by conjugate gradients).
@@ -596,20 +478,18 @@ impl Stepper<'_, '_> {
                 mode = Matrix::Direct;
             }
             let clock = Instant::now();
-            let info = self.sys.force(self.time + h, x1, v1, r);
+            let info = self.sys.force(t1, x1, v1, r);
             self.stats.timings.force_s += clock.elapsed().as_secs_f64();
             self.sys.mul_mass(acc1, ma);
-            // The force scale: the largest elastic or external force, not
-            // only net quantities that vanish as a damped run settles.
-            let mut scale = self.sys.force_scale;
-            let mut rn = 0.0f64;
-            for i in 0..n {
-                res[i] = ma[i] - r[i];
-                scale = scale.max(ma[i].abs()).max(r[i].abs());
-                rn = rn.max(res[i].abs());
-            }
+            let (g, rows) = self.sys.constraints.linearize(x1);
+            let (rn, scale) = residual(self.sys.force_scale, (ma, r), (&rows, &lambda), res);
+            let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            // The line search's merit: force residual and constraint rows
+            // in one measure, as the saddle point weighs them.
+            let merit_of = |s: f64| rn + s * gmax / bp;
+            let merit = merit_of(self.saddle.scale());
             let rn = rn / scale.max(1e-300);
-            if !rn.is_finite() {
+            if !rn.is_finite() || !gmax.is_finite() {
                 return Err("the residual is not finite".into());
             }
             // Stalled: two Newton corrections in a row with the matrix of
@@ -622,76 +502,145 @@ impl Stepper<'_, '_> {
                 stalls = 0;
             }
             let small = rn <= ROUND_OFF_RESIDUAL;
-            if rn <= self.opts.tolerance || ((tiny || stalls >= 2) && small) {
+            if (rn <= self.opts.tolerance || ((tiny || stalls >= 2) && small)) && gmax <= POSITION_TOLERANCE {
                 self.stats.newton_iterations += it;
+                let cons = &mut self.sys.constraints;
+                cons.record(x1, v1);
+                cons.multipliers.clone_from(&lambda);
+                let driver_power = cons.driver_power(x1, v1);
+                self.lambda = lambda;
                 return Ok(Step {
                     elastic: info.elastic,
                     power: info.damping_power,
                     load_power: info.load_power,
-                    driver_power: 0.0,
+                    driver_power,
                 });
             }
             if it == self.opts.max_iterations {
                 break;
             }
-            if exact && rn > last && alpha > 0.5f64.powi(LINE_SEARCH_HALVINGS) {
+            if exact && merit > last_merit && alpha > 0.5f64.powi(LINE_SEARCH_HALVINGS) {
                 // Newton with the matrix of this step overshot (the
                 // residual grew): take half of the correction instead.
                 alpha *= 0.5;
                 for (ai, di) in acc1.iter_mut().zip(da.iter()) {
                     *ai -= alpha * di;
                 }
+                for (l, d) in lambda.iter_mut().zip(&dl) {
+                    *l -= alpha * d;
+                }
                 it += 1;
                 continue;
             }
             // After a first stall at a small residual, one more correction
             // with the same matrix tells a floor from a pause.
-            if it > 0 && rn > REFRESH_RATIO * last && !(stalls == 1 && small) {
-                if mode == Matrix::Carried && it == 1 {
-                    // The carried factorization did not help: undo its
-                    // correction and start again from the predictor with
-                    // the exact matrix there; carry none for the next
-                    // SKIP_CARRY steps.
-                    self.stats.newton_iterations += 1;
-                    self.skip_carry = SKIP_CARRY;
-                    mode = Matrix::Unset;
-                    acc1.copy_from_slice(&self.acc);
-                    last = f64::INFINITY;
-                    tiny = false;
-                    it = 0;
-                    continue;
-                }
-                // The matrix at this iterate: by conjugate gradients, unless
-                // a correction by conjugate gradients fell short already
-                // (a hard iteration gets exact corrections).
-                mode = if mode == Matrix::Krylov {
-                    self.refresh(x1, h)?;
-                    Matrix::Direct
-                } else {
-                    self.fresh_matrix(x1, h)?
-                };
+            let renew = mode != Matrix::Saddle && it > 0 && rn > REFRESH_RATIO * last && !(stalls == 1 && small);
+            if renew && !self.renew_matrix(&mut mode, it, x1, h)? {
+                // Start again from the predictor.
+                acc1.copy_from_slice(&self.acc);
+                (last, last_merit) = (f64::INFINITY, f64::INFINITY);
+                tiny = false;
+                it = 0;
+                continue;
             }
             last = rn;
             for v in res.iter_mut() {
                 *v = -*v;
             }
-            self.correction(&mut mode, x1, h, res)?;
+            if mode == Matrix::Saddle {
+                self.saddle_correction(x1, h, &lambda, (&g, &rows), res, &mut dl)?;
+            } else {
+                self.correction(&mut mode, x1, h, res)?;
+            }
             for ((ai, di), d) in acc1.iter_mut().zip(res.iter()).zip(da.iter_mut()) {
                 *ai += di;
                 *d = *di;
             }
+            for (l, d) in lambda.iter_mut().zip(&dl) {
+                *l += d;
+            }
+            last_merit = merit_of(self.saddle.scale());
             alpha = 1.0;
             // A correction at the round-off level of the positions: the
             // residual cannot fall further (stiff membranes, whose element
             // forces cancel between elements to many digits).
-            let dx = bp * res.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let dx = bp * da.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let xs = x1.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(length);
             tiny = dx <= ROUND_OFF_CORRECTION * xs;
             exact = mode != Matrix::Carried;
             it += 1;
         }
         self.stats.newton_iterations += self.opts.max_iterations;
-        Err(format!("no convergence in {} Newton iterations", self.opts.max_iterations))
+        let what = if constrained { " (with the joints)" } else { "" };
+        Err(format!("no convergence in {} Newton iterations{what}", self.opts.max_iterations))
+    }
+
+    /// The Newton correction at the iterate `x1` of a step with constraints
+    /// ([`Stepper::iterate`]): the saddle point of the iteration matrix, the
+    /// bodies' masses, `c H` and the springs' and dampers' tangents,
+    /// assembled at `x1` with the multipliers `lambda` and solved by
+    /// [`Saddle`] ([`Scaling::Rows`]). `b` holds the negated residual and
+    /// receives `d acc`; `dl` receives the multipliers' correction.
+    fn saddle_correction(
+        &mut self,
+        x1: &[f64],
+        h: f64,
+        lambda: &[f64],
+        (g, rows): (&[f64], &Rows),
+        b: &mut [f64],
+        dl: &mut [f64],
+    ) -> Result<(), String> {
+        let c = self.c;
+        let bp = h * h * c.beta * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
+        let gp = h * c.gamma * (1.0 - c.alpha_f) / (1.0 - c.alpha_m);
+        let n = x1.len();
+        self.assemble(x1, h);
+        let clock = Instant::now();
+        let t = &self.iteration;
+        let mut entries: Vec<Entry> = Vec::with_capacity(t.values.len() + self.body_mass.len() + 16 * n);
+        entries.extend(t.entries());
+        // (Mass-proportional damping acts on the plates alone.)
+        entries.extend(self.body_mass.iter().copied());
+        self.sys.constraints.hessian_entries(lambda, bp, &mut entries);
+        let mb = &self.sys.model.multibody;
+        if mb.has_forces() {
+            let z = self.sys.absolute(x1);
+            let nf = self.sys.model.n_free();
+            entries.extend(mb.tangent_entries(nf, self.time + h, 1.0, &z).into_iter().map(|(i, j, k)| (i, j, bp * k)));
+            entries.extend(mb.damping_entries(&z).into_iter().map(|(i, j, k)| (i, j, gp * k)));
+        }
+        let saddle = &mut self.saddle;
+        saddle
+            .factor(n, entries, rows)
+            .and_then(|()| saddle.solve(b, Some(g), bp, dl))
+            .map_err(|e| format!("the step's saddle-point system: {e}"))?;
+        self.stats.factorizations += 1;
+        self.stats.timings.solve_s += clock.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The plates' iteration matrix for the next correction, after one at
+    /// iterate `it` that did not cut the residual by [`REFRESH_RATIO`]:
+    /// `false` if the step must start again from the predictor (the carried
+    /// factorization did not help: the exact matrix there is factorized,
+    /// and none is carried for the next [`SKIP_CARRY`] steps); else the
+    /// matrix at this iterate `x1`, by conjugate gradients unless a
+    /// correction by conjugate gradients fell short already (a hard
+    /// iteration gets exact corrections).
+    fn renew_matrix(&mut self, mode: &mut Matrix, it: usize, x1: &[f64], h: f64) -> Result<bool, String> {
+        if *mode == Matrix::Carried && it == 1 {
+            self.stats.newton_iterations += 1;
+            self.skip_carry = SKIP_CARRY;
+            *mode = Matrix::Unset;
+            return Ok(false);
+        }
+        *mode = if *mode == Matrix::Krylov {
+            self.refresh(x1, h)?;
+            Matrix::Direct
+        } else {
+            self.fresh_matrix(x1, h)?
+        };
+        Ok(true)
     }
 
     /// Assemble the exact iteration matrix at the iterate `x1` of a step
@@ -794,6 +743,34 @@ impl Stepper<'_, '_> {
         }
         Ok(t)
     }
+}
+
+/// The Newton residual `res = M acc1 - r + G^T lambda` from `(ma, r)` and
+/// the constraint rows and multipliers, with its largest entry and the force
+/// scale `F`: the largest of `force_scale` (the elastic and external forces,
+/// not only net quantities that vanish as a damped run settles), `|M acc1|`
+/// and `|r|`.
+fn residual(
+    force_scale: f64,
+    (ma, r): (&[f64], &[f64]),
+    (rows, lambda): (&Rows, &[f64]),
+    res: &mut [f64],
+) -> (f64, f64) {
+    for ((o, m), f) in res.iter_mut().zip(ma).zip(r) {
+        *o = m - f;
+    }
+    for (row, l) in rows.iter().zip(lambda) {
+        for &(i, gi) in row {
+            res[i] += gi * l;
+        }
+    }
+    let mut scale = force_scale;
+    let mut rn = 0.0f64;
+    for ((m, f), o) in ma.iter().zip(r).zip(res.iter()) {
+        scale = scale.max(m.abs()).max(f.abs());
+        rn = rn.max(o.abs());
+    }
+    (rn, scale)
 }
 
 /// The step controller of `dt = auto` (saved in checkpoints).
@@ -940,7 +917,7 @@ pub fn integrate_from(
         skip_carry: 0,
         lambda: vec![0.0; sys.constraints.len()],
         body_mass,
-        saddle_lu: EntryLu::default(),
+        saddle: Saddle::new(Scaling::Rows),
         time: 0.0,
         stats: DynamicStats { dt: h, ..Default::default() },
         sys,

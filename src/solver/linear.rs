@@ -383,20 +383,11 @@ impl Factor {
     }
 }
 
-/// Solve the square `n x n` system whose entries are `entries` (row,
-/// column, value; repeated positions are summed) in place, by sparse LU
-/// with partial pivoting: for matrices without a fixed pattern, such as the
-/// saddle-point systems of statics with joints (zero diagonal block).
-pub fn solve_entries(n: usize, entries: &[(usize, usize, f64)], rhs: &mut [f64]) -> Result<(), LinearError> {
-    let mut lu = EntryLu::default();
-    lu.factor(n, entries)?;
-    lu.solve(rhs)
-}
-
-/// Sparse LU (partial pivoting) of a sequence of matrices given as entries,
-/// for repeated solves ([`solve_entries`] solves once), keeping what a factorization of the same pattern of
-/// positions can reuse: the symbolic analysis (fill-reducing ordering and
-/// elimination structure), the numeric factor's storage and the work space.
+/// Sparse LU (partial pivoting) of a sequence of matrices given as entries
+/// (the saddle-point systems of [`super::saddle`]), keeping what a
+/// factorization of the same pattern of positions can reuse: the symbolic
+/// analysis (fill-reducing ordering and elimination structure), the numeric
+/// factor's storage and the work space.
 /// The Newton corrections of a constrained step factorize matrices of one
 /// pattern over and over; allocating those afresh each time cost more than
 /// the arithmetic on MB7 (page faults were a quarter of the run). The

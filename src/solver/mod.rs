@@ -7,6 +7,8 @@
 //!   besides (energies, options, statistics, errors, the observer);
 //!   [`verlet`] (explicit) and [`generalized_alpha`] (implicit).
 //! - [`linear`]: sparse factorizations with reused symbolic analysis.
+//! - [`saddle`]: the saddle-point systems `[K, G^T; G, 0]` of constrained
+//!   problems (statics, the implicit step, modal), scaled and factorized.
 //! - [`krylov`]: Newton corrections by conjugate gradients preconditioned
 //!   by an older factorization.
 //! - [`rotation`]: an old factorization reused through the best-fit rotation
@@ -22,5 +24,6 @@ pub mod krylov;
 pub mod linear;
 pub mod modal;
 pub mod rotation;
+pub mod saddle;
 pub mod statics;
 pub mod verlet;

@@ -61,7 +61,7 @@
 //!
 //! With bodies and joints ([`solve_system`]) both methods solve the constrained
 //! eigenproblem: dense on a basis of the joints' null space, shift-invert on
-//! the sparse saddle-point matrix `[K - sigma M, G^T; G, 0]` ([`Saddle`]).
+//! the sparse saddle-point matrix `[K - sigma M, G^T; G, 0]` ([`Constrained`]).
 //!
 //! The default shift starts at `sigma = -1e-9 max_i(|K_ii| / M_ii)`: slightly
 //! below zero relative to the largest eigenvalue scale, so that rigid-body modes
@@ -93,8 +93,9 @@
 //!   rotations and is within 0.75 %, its frequency shift 2.5 to 6.5 % short, O(h^2)).
 //!   The README's "Modal analysis" section has the tables.
 
-use super::constraints::{independent_rows, Constraints};
-use super::linear::{EntryLu, Factor, LinearError, SparseSolver};
+use super::constraints::independent_rows;
+use super::linear::{Factor, LinearError, SparseSolver};
+use super::saddle::{Saddle, Scaling};
 use super::statics::{self, StaticError, StaticOptions};
 use crate::model::{Model, SparseTangent};
 use faer::linalg::triangular_solve::{solve_lower_triangular_in_place, solve_upper_triangular_in_place};
@@ -373,7 +374,7 @@ pub fn solve(model: &Model, u: &[f64], factor: f64, opts: &ModalOptions) -> Resu
 ///   1e-10 of the largest), `N^T K N y = lambda N^T M N y`, `phi = N y`; for
 ///   at most [`DENSE_MAX`] system coordinates;
 /// - shift-invert: the block Krylov iteration of [`eigen`] on the constrained
-///   inverse ([`Saddle`]), the sparse saddle-point matrix
+///   inverse ([`Constrained`]), the sparse saddle-point matrix
 ///   `[K - sigma M, G^T; G, 0]` factorized by sparse LU; it never forms a dense
 ///   matrix of the system's size, and its start vectors are mapped into the
 ///   joints' motions, so that every basis vector keeps `G v = 0`.
@@ -438,7 +439,7 @@ pub fn solve_system(
         }
         (dense_on_null_space(&to_dense_entries(n, &k), &to_dense_entries(n, &m), &rows, sigma, opts.modes)?, 0, 0)
     } else {
-        let mut op = Saddle::new(n, &k, &m, &rows);
+        let mut op = Constrained::new(n, &k, &m, &rows);
         let r = shift_invert(&mut op, &ms, motions, sigma, opts)?;
         sigma = r.sigma;
         (r.pairs, r.cycles, r.solves)
@@ -563,15 +564,20 @@ fn finish(
 /// system `[I, G^T; G, 0] [p; nu] = [r; 0]`.
 fn project_on_null_space(rows: &[Vec<(usize, f64)>], cols: &mut Mat<f64>) -> Result<(), ModalError> {
     let n = cols.nrows();
-    let mut entries: Vec<(usize, usize, f64)> = (0..n).map(|i| (i, i, 1.0)).collect();
-    Constraints::border_entries(n, rows, 1.0, &mut entries);
-    let mut lu = EntryLu::default();
-    let mut big = Mat::<f64>::zeros(n + rows.len(), cols.ncols());
-    big.as_mut().subrows_mut(0, n).copy_from(&*cols);
-    lu.factor(n + rows.len(), &entries)
-        .and_then(|()| lu.solve_columns(big.as_mut()))
-        .map_err(|e| ModalError::Numerical(format!("the projection onto the joints' motions: {e}")))?;
-    cols.copy_from(big.as_ref().subrows(0, n));
+    let err = |e: LinearError| ModalError::Numerical(format!("the projection onto the joints' motions: {e}"));
+    let mut saddle = Saddle::new(Scaling::Rows);
+    saddle.factor(n, (0..n).map(|i| (i, i, 1.0)).collect(), rows).map_err(err)?;
+    let mut col = vec![0.0; n];
+    let mut nu = vec![0.0; rows.len()];
+    for j in 0..cols.ncols() {
+        for (i, c) in col.iter_mut().enumerate() {
+            *c = cols[(i, j)];
+        }
+        saddle.solve(&mut col, None, 1.0, &mut nu).map_err(err)?;
+        for (i, c) in col.iter().enumerate() {
+            cols[(i, j)] = *c;
+        }
+    }
     Ok(())
 }
 
@@ -939,7 +945,7 @@ impl Basis {
 /// The linear solve of the shift-invert iteration, `y <- A_sigma^-1 y`: with
 /// `A_sigma = K - sigma M` on a plate without joints ([`Shifted`]), and the
 /// constrained inverse (the `x` block of the inverse of the saddle-point
-/// matrix) with them ([`Saddle`]).
+/// matrix) with them ([`Constrained`]).
 trait ShiftedSolve {
     /// Factorize for the shift `sigma` [rad^2/s^2].
     fn factor(&mut self, sigma: f64) -> Result<(), ModalError>;
@@ -977,112 +983,57 @@ impl ShiftedSolve for Shifted<'_> {
     }
 }
 
-/// The saddle-point matrix of the constrained eigenproblem,
+/// The constrained eigenproblem's shifted solve,
 ///
 /// ```text
 /// [ K - sigma M   G^T ] [ x  ]   [ y ]
 /// [ G             0   ] [ nu ] = [ 0 ]
 /// ```
 ///
-/// factorized by sparse LU ([`EntryLu`]): `x` is the constrained inverse
-/// applied to `y`, with `G x = 0`. The matrix is scaled first: the unknowns
-/// `x` by `D = |diag(K - sigma M)|^-1/2` (ANCF slopes and positions differ in
-/// scale by powers of the element size) and each constraint row of `G D` to
-/// unit length, so that the pivoting sees comparable entries; two steps of
-/// iterative refinement then bring the solve to round-off (measured on B1's
-/// plate, 20 x 20, hinged by a joint: without them the Krylov residuals stall
-/// near 2e-9).
-struct Saddle<'a> {
+/// by [`Saddle`] with [`Scaling::Jacobi`]: `x` is the constrained inverse
+/// applied to `y`, with `G x = 0`.
+struct Constrained<'a> {
     n: usize,
     k: &'a [(usize, usize, f64)],
     m: &'a [(usize, usize, f64)],
     rows: &'a [Vec<(usize, f64)>],
-    /// The scaled matrix's entries, its factorization and the scaling of
-    /// the `x` block.
-    scaled: Vec<(usize, usize, f64)>,
-    lu: EntryLu,
-    d: Vec<f64>,
+    saddle: Saddle,
 }
 
-impl<'a> Saddle<'a> {
+impl<'a> Constrained<'a> {
     fn new(
         n: usize,
         k: &'a [(usize, usize, f64)],
         m: &'a [(usize, usize, f64)],
         rows: &'a [Vec<(usize, f64)>],
     ) -> Self {
-        Self { n, k, m, rows, scaled: Vec::new(), lu: EntryLu::default(), d: Vec::new() }
-    }
-
-    /// `out = A_scaled v`.
-    fn product(&self, v: &[f64], out: &mut [f64]) {
-        out.fill(0.0);
-        for &(i, j, a) in &self.scaled {
-            out[i] += a * v[j];
-        }
+        Self { n, k, m, rows, saddle: Saddle::new(Scaling::Jacobi) }
     }
 }
 
-/// Steps of iterative refinement of a [`Saddle`] solve.
-const REFINEMENTS: usize = 2;
-
-impl ShiftedSolve for Saddle<'_> {
+impl ShiftedSolve for Constrained<'_> {
     fn factor(&mut self, sigma: f64) -> Result<(), ModalError> {
-        let n = self.n;
         let mut entries: Vec<(usize, usize, f64)> = Vec::with_capacity(self.k.len() + self.m.len());
         entries.extend(self.k.iter().copied());
         entries.extend(self.m.iter().map(|&(i, j, v)| (i, j, -sigma * v)));
-        let mut diag = vec![0.0; n];
-        for &(i, j, v) in &entries {
-            if i == j {
-                diag[i] += v;
-            }
-        }
-        self.d = diag.iter().map(|a| if a.abs() > 0.0 { 1.0 / a.abs().sqrt() } else { 1.0 }).collect();
-        for e in &mut entries {
-            e.2 *= self.d[e.0] * self.d[e.1];
-        }
-        let rows: Vec<Vec<(usize, f64)>> = self
-            .rows
-            .iter()
-            .map(|row| {
-                let norm = row.iter().map(|&(i, g)| (g * self.d[i]).powi(2)).sum::<f64>().sqrt();
-                let s = if norm > 0.0 { 1.0 / norm } else { 1.0 };
-                row.iter().map(|&(i, g)| (i, s * g * self.d[i])).collect()
-            })
-            .collect();
-        Constraints::border_entries(n, &rows, 1.0, &mut entries);
-        self.lu.factor(n + rows.len(), &entries).map_err(|e| {
+        self.saddle.factor(self.n, entries, self.rows).map_err(|e| {
             ModalError::Numerical(format!(
                 "shift-invert: the saddle-point matrix of K - sigma M and the joints: {e}; \
                  if the shift is an eigenvalue, choose another"
             ))
-        })?;
-        self.scaled = entries;
-        Ok(())
+        })
     }
 
     fn solve(&mut self, rhs: &mut Mat<f64>) -> Result<(), ModalError> {
-        let (n, size) = (self.n, self.n + self.rows.len());
-        let mut b = vec![0.0; size];
-        let (mut x, mut r, mut ax) = (vec![0.0; size], vec![0.0; size], vec![0.0; size]);
+        let mut col = vec![0.0; self.n];
+        let mut nu = vec![0.0; self.rows.len()];
         for j in 0..rhs.ncols() {
-            b.fill(0.0);
-            for i in 0..n {
-                b[i] = self.d[i] * rhs[(i, j)];
+            for (i, c) in col.iter_mut().enumerate() {
+                *c = rhs[(i, j)];
             }
-            x.copy_from_slice(&b);
-            self.lu.solve(&mut x)?;
-            for _ in 0..REFINEMENTS {
-                self.product(&x, &mut ax);
-                for ((ri, bi), ai) in r.iter_mut().zip(&b).zip(&ax) {
-                    *ri = bi - ai;
-                }
-                self.lu.solve(&mut r)?;
-                x.iter_mut().zip(&r).for_each(|(xi, ri)| *xi += ri);
-            }
-            for i in 0..n {
-                rhs[(i, j)] = self.d[i] * x[i];
+            self.saddle.solve(&mut col, None, 1.0, &mut nu)?;
+            for (i, c) in col.iter().enumerate() {
+                rhs[(i, j)] = *c;
             }
         }
         Ok(())

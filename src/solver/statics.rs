@@ -26,9 +26,9 @@
 //! two scaled by the load factor), `K` the plate's tangent and the springs'
 //! and body torques' (by finite differences over the few coordinates they
 //! touch), the constraints' Hessian exact (the equations are polynomials,
-//! [`crate::model::joint`]), and `s` the largest tangent entry,
-//! which scales the constraint rows to the tangent's. The sparse system is
-//! factorized by LU with partial pivoting ([`super::linear::solve_entries`]).
+//! [`crate::model::joint`]), and `s` the largest entry of the block,
+//! which scales the constraint rows to it ([`super::saddle`],
+//! [`super::saddle::Scaling::Rows`]; sparse LU with partial pivoting).
 //! Where the matrix is singular because a mechanism moves freely at
 //! equilibrium, the solve is retried with a diagonal of [`REGULARIZATION`]
 //! `s` (it changes the steps, not the solution). Convergence needs, besides the two tolerances above, every
@@ -45,7 +45,8 @@
 //!   * |u|_inf` (met trivially when no correction was needed).
 
 use super::constraints::{independent_rows, Constraints, POSITION_TOLERANCE};
-use super::linear::{solve_entries, SparseSolver};
+use super::linear::SparseSolver;
+use super::saddle::{Entry, Rows, Saddle, Scaling};
 use crate::model::joint::Reference;
 use crate::model::Model;
 
@@ -155,7 +156,7 @@ pub enum StaticError {
 }
 
 /// The diagonal added to the saddle-point tangent, relative to its largest
-/// entry (see [`Context::newton_system`]).
+/// entry (see [`Context::correction`]).
 const REGULARIZATION: f64 = 1e-10;
 
 /// Outcome of one Newton solve.
@@ -199,12 +200,7 @@ pub fn solve(model: &Model, opts: &StaticOptions) -> Result<StaticSolution, Stat
         while lambda < target - 1e-14 {
             let trial = (lambda + dl).min(target);
             let (mut xt, mut mt) = (x.clone(), mu.clone());
-            let outcome = if model.multibody.is_empty() {
-                ctx.newton(&mut xt, trial)
-            } else {
-                ctx.newton_system(&mut xt, &mut mt, trial)
-            };
-            match outcome {
+            match ctx.newton(&mut xt, &mut mt, trial) {
                 Newton::Converged(it) => {
                     iterations += it;
                     x = xt;
@@ -248,6 +244,9 @@ struct Context<'a> {
     constraints: Constraints,
     /// The system's absolute coordinates at the reference.
     reference: Reference,
+    /// The saddle point of the Newton corrections with bodies, joints or
+    /// springs.
+    saddle: Saddle,
 }
 
 impl<'a> Context<'a> {
@@ -268,6 +267,7 @@ impl<'a> Context<'a> {
             log: Vec::new(),
             constraints,
             reference,
+            saddle: Saddle::new(Scaling::Rows),
         }
     }
 
@@ -286,19 +286,20 @@ impl<'a> Context<'a> {
         }
     }
 
-    /// The saddle-point Newton iteration of one load level with bodies,
-    /// joints or springs (see the module docs): `x` the system's
-    /// displacements, `mu` the multipliers, both updated in place.
-    fn newton_system(&mut self, x: &mut [f64], mu: &mut [f64], factor: f64) -> Newton {
+    /// The Newton iteration of one load level (see the module docs): `x`
+    /// the system's displacements and `mu` the multipliers (none for a
+    /// plate alone), both updated in place.
+    fn newton(&mut self, x: &mut [f64], mu: &mut [f64], factor: f64) -> Newton {
         let model = self.model;
         let nf = model.n_free();
         let n = x.len();
-        let nc = mu.len();
         let ncoords = model.n_coords();
         let (mut fint, mut fext) = (vec![0.0; ncoords], vec![0.0; ncoords]);
         let mut fmb = vec![0.0; n];
         let mut grad = Vec::new();
-        let mut r = vec![0.0; n + nc];
+        let mut r = vec![0.0; n];
+        let mut dmu = vec![0.0; mu.len()];
+        let what = if model.multibody.is_empty() { "" } else { " (with the joints)" };
         let mut first = f64::NAN;
         let mut last_increment = 0.0;
         for it in 0..=self.opts.max_iterations {
@@ -329,7 +330,7 @@ impl<'a> Context<'a> {
                     r[i] += gi * m;
                 }
             }
-            let rn = r[..n].iter().fold(0.0f64, |m, v| m.max(v.abs())) / scale;
+            let rn = r.iter().fold(0.0f64, |m, v| m.max(v.abs())) / scale;
             let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             if !rn.is_finite() || !gmax.is_finite() {
                 return Newton::Failed(rn, "the residual is not finite".to_string());
@@ -341,105 +342,18 @@ impl<'a> Context<'a> {
             let done = rn <= self.opts.residual_tolerance
                 && gmax <= POSITION_TOLERANCE
                 && last_increment <= self.opts.increment_tolerance * xmax;
-            if let Some(v) = self.verdict(factor, it, (rn, first), done, " (with the joints)") {
+            if let Some(v) = self.verdict(factor, it, (rn, first), done, what) {
                 return v;
             }
             if model.has_followers() {
                 model.subtract_load_tangent(&q, factor, &mut self.tangent);
             }
-            // The saddle-point matrix, entry by entry.
-            let t = &self.tangent;
-            let mut entries: Vec<(usize, usize, f64)> = Vec::with_capacity(t.values.len() + 8 * n);
-            entries.extend(t.entries());
-            let mut s = t.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            self.constraints.hessian_entries(mu, 1.0, &mut entries);
-            // The springs' and body torques' tangent, by finite differences.
-            let z = self.reference.absolute(x);
-            for (i, j, kij) in model.multibody.tangent_entries(nf, 0.0, factor, &z) {
-                entries.push((i, j, kij));
-                s = s.max(kij.abs());
-            }
-            let s = s.max(1.0);
-            Constraints::border_entries(n, &rows, s, &mut entries);
-            for v in &mut r[..n] {
-                *v = -*v;
-            }
-            for (k, gk) in g.iter().enumerate() {
-                r[n + k] = -s * gk;
-            }
-            let rhs = r.clone();
-            let mut solved = solve_entries(n + nc, &entries, &mut r);
-            if solved.is_err() {
-                // A mechanism may turn freely at equilibrium (a pendulum's
-                // spin about its arm): then a tiny diagonal keeps the matrix
-                // regular. It changes the Newton steps, not the equilibrium
-                // (the residual is exact).
-                r.copy_from_slice(&rhs);
-                entries.extend((0..n).map(|i| (i, i, REGULARIZATION * s)));
-                solved = solve_entries(n + nc, &entries, &mut r);
-            }
-            if let Err(e) = solved {
-                self.record(factor, it, rn, f64::NAN);
-                return Newton::Failed(
-                    rn,
-                    format!("{e} (are the bodies held? a body needs joints or springs to have an equilibrium)"),
-                );
-            }
-            let inc = r[..n].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            last_increment = inc;
-            self.record(factor, it, rn, inc);
-            for (xi, di) in x.iter_mut().zip(&r[..n]) {
-                *xi += di;
-            }
-            for (m, d) in mu.iter_mut().zip(&r[n..]) {
-                *m += s * d;
-            }
-        }
-        unreachable!("the loop returns at its last iteration")
-    }
-
-    fn newton(&mut self, x: &mut [f64], factor: f64) -> Newton {
-        let model = self.model;
-        let nc = model.n_coords();
-        let mut fint = vec![0.0; nc];
-        let mut fext = vec![0.0; nc];
-        let mut r = vec![0.0; x.len()];
-        let symmetric = !model.has_followers();
-        let mut first = f64::NAN;
-        let mut last_increment = 0.0;
-        for it in 0..=self.opts.max_iterations {
-            let q = model.expand_at(x, factor);
-            model.elastic_tangent(&q, &mut fint, &mut self.tangent);
-            model.external_force(&q, &mut fext);
-            let mut scale = 0.0f64;
-            for (a, b) in fint.iter().zip(&fext) {
-                scale = scale.max((factor * b).abs()).max(a.abs());
-            }
-            let scale = scale.max(1e-300);
-            for (ri, &d) in r.iter_mut().zip(&model.dofs.free) {
-                *ri = fint[d] - factor * fext[d];
-            }
-            let rn = r.iter().fold(0.0f64, |m, v| m.max(v.abs())) / scale;
-            if !rn.is_finite() {
-                return Newton::Failed(rn, "the residual is not finite".to_string());
-            }
-            if it == 0 {
-                first = rn;
-            }
-            let xmax = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let done = rn <= self.opts.residual_tolerance && last_increment <= self.opts.increment_tolerance * xmax;
-            if let Some(v) = self.verdict(factor, it, (rn, first), done, "") {
-                return v;
-            }
-            if !symmetric {
-                model.subtract_load_tangent(&q, factor, &mut self.tangent);
-            }
             for v in &mut r {
                 *v = -*v;
             }
-            if let Err(e) = self.solver.solve(&self.tangent, symmetric, &mut r) {
+            if let Err(e) = self.correction(x, mu, factor, (&g, &rows), &mut r, &mut dmu) {
                 self.record(factor, it, rn, f64::NAN);
-                return Newton::Failed(rn, e.to_string());
+                return Newton::Failed(rn, e);
             }
             let inc = r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             last_increment = inc;
@@ -447,8 +361,46 @@ impl<'a> Context<'a> {
             for (xi, di) in x.iter_mut().zip(&r) {
                 *xi += di;
             }
+            for (m, d) in mu.iter_mut().zip(&dmu) {
+                *m += d;
+            }
         }
         unreachable!("the loop returns at its last iteration")
+    }
+
+    /// The Newton correction at `x`: `r` holds the negated residual and
+    /// receives `dx`, `dmu` the multipliers' correction. A plate alone
+    /// solves its tangent by the sparse symmetric (or, with follower loads,
+    /// unsymmetric) solver; with bodies, joints or springs the saddle point
+    /// of the tangent, the constraints' Hessian and the springs' and body
+    /// torques' tangent is solved ([`Saddle`], regularized where a
+    /// mechanism leaves it singular).
+    fn correction(
+        &mut self,
+        x: &[f64],
+        mu: &[f64],
+        factor: f64,
+        (g, rows): (&[f64], &Rows),
+        r: &mut [f64],
+        dmu: &mut [f64],
+    ) -> Result<(), String> {
+        let model = self.model;
+        if model.multibody.is_empty() {
+            return self.solver.solve(&self.tangent, !model.has_followers(), r).map_err(|e| e.to_string());
+        }
+        let n = x.len();
+        let t = &self.tangent;
+        let mut entries: Vec<Entry> = Vec::with_capacity(t.values.len() + 8 * n);
+        entries.extend(t.entries());
+        self.constraints.hessian_entries(mu, 1.0, &mut entries);
+        // The springs' and body torques' tangent, by finite differences.
+        let z = self.reference.absolute(x);
+        entries.extend(model.multibody.tangent_entries(model.n_free(), 0.0, factor, &z));
+        let saddle = &mut self.saddle;
+        let solved = saddle.factor(n, entries, rows).and_then(|()| saddle.solve(r, Some(g), 1.0, dmu));
+        solved
+            .or_else(|_| saddle.regularize(REGULARIZATION).and_then(|()| saddle.solve(r, Some(g), 1.0, dmu)))
+            .map_err(|e| format!("{e} (are the bodies held? a body needs joints or springs to have an equilibrium)"))
     }
 
     /// The end of an increment's iteration `it`, if it ends there:
