@@ -249,6 +249,14 @@ pub struct DynamicStats {
     pub timings: Timings,
 }
 
+impl DynamicStats {
+    /// Count a kept step of size `h` [s] in `dt_min` and `dt_max`.
+    pub fn keep_step(&mut self, h: f64) {
+        self.dt_min = if self.dt_min > 0.0 { self.dt_min.min(h) } else { h };
+        self.dt_max = self.dt_max.max(h);
+    }
+}
+
 /// Wall time [s] spent in the parts of an implicit step (measured with
 /// `std::time::Instant` around each call): the profile that the benchmark
 /// table reports.
@@ -300,6 +308,13 @@ pub enum DynamicError {
     /// The joints at the start: redundant, or not to be satisfied.
     #[error(transparent)]
     Constraints(#[from] ConstraintError),
+}
+
+impl DynamicError {
+    /// [`DynamicError::Diverged`] at `t` [s] for the reason `why`.
+    pub fn diverged(t: f64, why: impl std::fmt::Display) -> Self {
+        Self::Diverged { t, why: why.to_string() }
+    }
 }
 
 /// The step size and step count for `t_end`, a target step `dt` and an

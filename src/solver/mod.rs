@@ -5,6 +5,9 @@
 //! - [`dynamics`]: the system the time integrators see (mass, forces,
 //!   constraints, the highest frequency); [`integration`]: what they share
 //!   besides (energies, options, statistics, errors, the observer);
+//!   [`driver`]: the one driver that runs them (start, resume, outputs on
+//!   their times, energy monitor, checkpoint, stop, pause, final
+//!   statistics) through their [`driver::TimeStepper`];
 //!   [`verlet`] (explicit) and [`generalized_alpha`] (implicit).
 //! - [`linear`]: sparse factorizations with reused symbolic analysis.
 //! - [`krylov`]: Newton corrections by conjugate gradients preconditioned
@@ -15,6 +18,7 @@
 //!   shift-invert block Krylov), about the reference or a static equilibrium.
 
 pub mod constraints;
+pub mod driver;
 pub mod dynamics;
 pub mod generalized_alpha;
 pub mod integration;
