@@ -80,6 +80,7 @@
 //! steps discarded are counted in [`DynamicStats::rejected_steps`]; the
 //! smallest and largest steps kept in `dt_min`, `dt_max`.
 
+use super::driver::{drive, output_time, step_toward, TimeStepper, Toward};
 use super::dynamics::{DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, Observer, System};
 use serde::{Deserialize, Serialize};
 
@@ -282,13 +283,6 @@ impl Kept {
     }
 }
 
-/// Give the observer the constraints' multipliers, if there are any.
-fn hand_multipliers(sys: &System, obs: &mut dyn Observer<State>) {
-    if !sys.constraints.is_empty() {
-        obs.multipliers(&sys.constraints.multipliers);
-    }
-}
-
 /// Integrate from `(x, v)` at `t = 0` to `opts.t_end`.
 pub fn integrate(
     sys: &mut System,
@@ -303,7 +297,7 @@ pub fn integrate(
 /// Integrate to `opts.t_end` from `(x, v)` at `t = 0`, or from a state
 /// saved at an output step (`resume`; `x` and `v` then receive it). The
 /// resumed run takes the same steps and gives the same bits as the run that
-/// saved the state.
+/// saved the state ([`drive`]).
 pub fn integrate_from(
     sys: &mut System,
     x: &mut [f64],
@@ -312,111 +306,131 @@ pub fn integrate_from(
     obs: &mut dyn Observer<State>,
     resume: Option<State>,
 ) -> Result<DynamicStats, DynamicError> {
-    let n = sys.n();
-    let auto = opts.dt.is_none();
-    let beta = sys.damping.stiffness;
-    let limit_of = |w: f64| opts.safety * stable_step(w, beta);
-    let mut r = vec![0.0; n];
-    let mut resumed_kept = None;
-    let (mut t, mut h, mut a, mut k_out, mut steps, mut ctl, mut e, mut monitor, mut stats) = match resume {
-        Some(st) => {
-            if st.x.len() != n || st.v.len() != n || st.a.len() != n || st.power.len() != n {
-                return Err(DynamicError::Options("the saved state does not fit this model".into()));
-            }
-            x.copy_from_slice(&st.x);
-            v.copy_from_slice(&st.v);
-            sys.set_power_vector(&st.power);
-            resumed_kept = st.kept.map(|k| *k);
-            (st.t, st.h, st.a, st.k_out, st.steps, st.control, st.energies, st.monitor, st.stats)
+    drive(Verlet::new(sys, x, v, opts), opts, obs, resume)
+}
+
+/// A velocity Verlet run as [`drive`] runs it: the state, in the caller's
+/// `x` and `v`, and the system it integrates.
+struct Verlet<'a, 'm> {
+    sys: &'a mut System<'m>,
+    opts: &'a DynamicOptions,
+    x: &'a mut [f64],
+    v: &'a mut [f64],
+    /// Accelerations `M^-1 r(x, v)`.
+    a: Vec<f64>,
+    /// The force of the last evaluation.
+    r: Vec<f64>,
+    t: f64,
+    /// The current step [s].
+    h: f64,
+    /// Index of the next output time.
+    k_out: usize,
+    steps: usize,
+    ctl: Control,
+    /// The energies: the elastic energy, the energy dissipated and the
+    /// work done at the current state; the kinetic and potential energies
+    /// at the last output, or with `dt = auto` at the current state too
+    /// (the kinetic energy carried from step to step).
+    e: Energies,
+    stats: DynamicStats,
+    /// The state a rejected step rolls back to (`dt = auto`).
+    kept: Option<Kept>,
+}
+
+/// A step just taken.
+struct Taken {
+    /// Its size [s].
+    h: f64,
+    /// Whether it ends on an output time.
+    output: bool,
+    /// Whether its accelerations could be solved for (a step that could not
+    /// is rolled back).
+    solved: bool,
+}
+
+impl<'a, 'm> Verlet<'a, 'm> {
+    /// A run of `sys` with `opts` from `(x, v)`, not yet started.
+    fn new(sys: &'a mut System<'m>, x: &'a mut [f64], v: &'a mut [f64], opts: &'a DynamicOptions) -> Self {
+        let n = sys.n();
+        Self {
+            sys,
+            opts,
+            x,
+            v,
+            a: vec![0.0; n],
+            r: vec![0.0; n],
+            t: 0.0,
+            h: 0.0,
+            k_out: 1,
+            steps: 0,
+            ctl: Control::default(),
+            e: Energies::default(),
+            stats: DynamicStats::default(),
+            kept: None,
         }
-        None => {
-            let mut stats = DynamicStats::default();
-            let h = match opts.dt {
-                Some(dt) => fit(dt, opts.every),
-                None => {
-                    let w = sys.omega_max(x, v, INITIAL_ITERATIONS).unwrap_or(0.0);
-                    if !(w.is_finite() && w > 0.0) {
-                        return Err(DynamicError::Options(
-                            "dt = auto: the highest frequency could not be estimated; give dt".into(),
-                        ));
-                    }
-                    stats.omega_max = Some(w);
-                    fit(limit_of(w), opts.every)
-                }
-            };
-            stats.dt = h;
-            let mut a = vec![0.0; n];
-            stats.initial_projection = sys.start_velocities(x, v)?;
-            let tau = opts.every.unwrap_or(REFRESH_STEPS as f64 * h);
-            let ahead = if auto { sys.energy_ahead(tau, opts.t_end, x, v)? } else { 0.0 };
-            let elastic = sys.force(0.0, x, v, &mut r).elastic;
-            a.copy_from_slice(&r);
-            sys.solve_mass(&mut a).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
-            sys.start_multipliers(x, v, &a)?;
-            stats.driver_power = sys.driver_power(x, v);
-            let e = Energies { kinetic: sys.kinetic(v), elastic, potential: sys.potential(x), ..Default::default() };
-            let monitor = EnergyMonitor::new(&e, ahead);
-            hand_multipliers(sys, obs);
-            obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
-            let ahead = ahead.max(0.5 * tau * tau * dot(&a, &r));
-            let ctl = Control::new(&e, v, &a, &r, ahead);
-            (0.0, h, a, 1usize, 0usize, ctl, e, monitor, stats)
-        }
-    };
-    let mut kept = resumed_kept.filter(|k: &Kept| k.x.len() == n).or_else(|| {
-        auto.then(|| {
-            let mut k = Kept::new(n);
-            k.keep(t, x, v, &a, k_out, &e, &ctl, &stats);
+    }
+
+    /// `dt = auto`.
+    fn auto(&self) -> bool {
+        self.opts.dt.is_none()
+    }
+
+    /// The step `dt = auto` takes for the highest frequency `w`.
+    fn limit(&self, w: f64) -> f64 {
+        self.opts.safety * stable_step(w, self.sys.damping.stiffness)
+    }
+
+    /// The current state kept as the one to roll back to (`dt = auto`).
+    fn kept_here(&self) -> Option<Kept> {
+        self.auto().then(|| {
+            let mut k = Kept::new(self.x.len());
+            k.keep(self.t, self.x, self.v, &self.a, self.k_out, &self.e, &self.ctl, &self.stats);
             k
         })
-    });
-    let until = opts.until();
-    while t < until {
-        let grid = match opts.every {
-            Some(every) => (k_out as f64 * every).min(opts.t_end),
-            None => opts.t_end,
-        };
-        let target = grid.min(until);
-        // The rest of the output interval in equal steps not above h.
-        let parts = ((target - t) / h - 1e-9).ceil().max(1.0);
-        let landed = parts == 1.0;
-        let hs = if landed { target - t } else { (target - t) / parts };
-        ctl.kinetic += 0.5 * hs * ctl.v_dot_r + 0.125 * hs * hs * ctl.a_dot_r;
+    }
+
+    /// One step toward `target` (ending on it if it is the last one before
+    /// it): half kick, drift, the joints' positions, the force, half kick,
+    /// the joints' velocities, with the energies carried along (see the
+    /// module documentation). A given step whose accelerations cannot be
+    /// solved for ends the run.
+    fn step(&mut self, target: f64) -> Result<Taken, DynamicError> {
+        let auto = self.auto();
+        let Toward { h, end: t1, lands } = step_toward(self.t, target, self.h);
+        let (sys, x, v, a, r) = (&mut *self.sys, &mut *self.x, &mut *self.v, &mut self.a, &mut self.r);
+        let (ctl, e) = (&mut self.ctl, &mut self.e);
+        ctl.kinetic += 0.5 * h * ctl.v_dot_r + 0.125 * h * h * ctl.a_dot_r;
         sys.keep_start(x);
-        for (vi, ai) in v.iter_mut().zip(&a) {
-            *vi += 0.5 * hs * ai;
+        for (vi, ai) in v.iter_mut().zip(a.iter()) {
+            *vi += 0.5 * h * ai;
         }
         for (xi, vi) in x.iter_mut().zip(v.iter()) {
-            *xi += hs * vi;
+            *xi += h * vi;
         }
-        let t1 = if landed { target } else { t + hs };
-        sys.project_positions(x, v, hs, t, t1).map_err(|e| DynamicError::Diverged { t: t1, why: e.to_string() })?;
-        let info = sys.force(t1, x, v, &mut r);
-        e.dissipated += hs * info.damping_power;
-        e.external_work += hs * info.load_power;
-        t = if landed { target } else { t + hs };
-        steps += 1;
+        sys.project_positions(x, v, h, self.t, t1).map_err(|e| DynamicError::diverged(t1, e))?;
+        let info = sys.force(t1, x, v, r);
+        e.dissipated += h * info.damping_power;
+        e.external_work += h * info.load_power;
+        self.t = t1;
+        self.steps += 1;
         let solved = if r.iter().all(|z| z.is_finite()) {
-            a.copy_from_slice(&r);
-            sys.solve_mass(&mut a).map_err(|err| err.to_string())
+            a.copy_from_slice(r);
+            sys.solve_mass(a).map_err(|err| err.to_string())
         } else {
             Err("the forces are not finite (time step too large for the explicit method?)".to_string())
         };
         // A given step is kept as given: a failure ends the run.
         let solved = match solved {
-            Err(why) if !auto => return Err(DynamicError::Diverged { t, why }),
+            Err(why) if !auto => return Err(DynamicError::Diverged { t: t1, why }),
             s => s.is_ok(),
         };
-        let output = match opts.every {
-            Some(_) => landed,
-            None => true,
-        };
+        let output = self.opts.every.is_none() || lands;
         if solved {
-            ctl.kinetic += 0.5 * hs * dot(v, &r) + 0.125 * hs * hs * dot(&a, &r);
-            for (vi, ai) in v.iter_mut().zip(&a) {
-                *vi += 0.5 * hs * ai;
+            ctl.kinetic += 0.5 * h * dot(v, r) + 0.125 * h * h * dot(a, r);
+            for (vi, ai) in v.iter_mut().zip(a.iter()) {
+                *vi += 0.5 * h * ai;
             }
-            sys.project_velocities(x, v, hs, t).map_err(|e| DynamicError::Diverged { t, why: e.to_string() })?;
+            sys.project_velocities(x, v, h, t1).map_err(|e| DynamicError::diverged(t1, e))?;
             if auto && !sys.constraints.is_empty() {
                 // The projection changes the kinetic energy in a way the
                 // controller's increments do not see: take it whole.
@@ -424,10 +438,10 @@ pub fn integrate_from(
             }
             // The drives' work by the trapezoidal rule.
             let power = sys.driver_power(x, v);
-            e.driver_work += 0.5 * hs * (stats.driver_power + power);
-            stats.driver_power = power;
-            ctl.v_dot_r = dot(v, &r);
-            ctl.a_dot_r = dot(&a, &r);
+            e.driver_work += 0.5 * h * (self.stats.driver_power + power);
+            self.stats.driver_power = power;
+            ctl.v_dot_r = dot(v, r);
+            ctl.a_dot_r = dot(a, r);
         }
         e.elastic = info.elastic;
         if output || auto {
@@ -439,120 +453,223 @@ pub fn integrate_from(
         } else if auto {
             e.kinetic = ctl.kinetic;
         }
-        if let Some(k) = kept.as_mut() {
-            let scale = ctl.scale.max(e.present());
-            let good = solved && (e.balance() - k.balance).abs() <= BALANCE_TOLERANCE * scale;
-            if !good {
-                // Roll back, re-estimate from the rejected growth, go on
-                // with a shorter step.
-                let growth: Vec<f64> = x.iter().zip(&k.x).map(|(xi, ki)| xi - ki).collect();
-                if growth.iter().all(|g| g.is_finite()) && growth.iter().any(|g| *g != 0.0) {
-                    sys.set_power_vector(&growth);
-                }
-                let rejected = stats.rejected_steps + (steps - k.stats.steps);
-                let largest = stats.omega_max;
-                let premature = ctl.grew && ctl.since_change < ctl.grow_wait;
-                let grow_wait = if premature { 2 * ctl.grow_wait } else { ctl.grow_wait };
-                t = k.t;
-                x.copy_from_slice(&k.x);
-                v.copy_from_slice(&k.v);
-                a.copy_from_slice(&k.a);
-                sys.constraints.forget_start();
-                k_out = k.k_out;
-                e = k.energies;
-                ctl = k.control;
-                stats.clone_from(&k.stats);
-                steps = stats.steps;
-                stats.rejected_steps = rejected;
-                stats.omega_max = largest;
-                k.age = 0;
-                let mut shorter = 0.5 * h;
-                if let Some(w) = sys.omega_max(x, v, ROLLBACK_ITERATIONS) {
-                    stats.omega_max = Some(stats.omega_max.unwrap_or(0.0).max(w));
-                    shorter = shorter.min(limit_of(w));
-                }
-                let smallest = stats.omega_max.map_or(stats.dt, limit_of);
-                if shorter < smallest * 2f64.powi(-MAX_CUTS) {
-                    return Err(DynamicError::Diverged {
-                        t,
-                        why: format!(
-                            "dt = auto: the step was cut to {shorter:.3e} s, below 2^-{MAX_CUTS} of the stability limit {smallest:.3e} s: the explicit step cannot follow the motion here; give dt or take integrator = \"generalized-alpha\""
-                        ),
-                    });
-                }
-                h = fit(shorter, opts.every);
-                ctl.since_refresh = 0;
-                ctl.since_change = 0;
-                ctl.grow_wait = grow_wait;
-                ctl.grew = false;
-                continue;
+        Ok(Taken { h, output, solved })
+    }
+
+    /// Whether the step just taken keeps the energy balance of the kept
+    /// state (and was `solved`); if so it counts towards the next kept
+    /// state and raises the energy scale. Without a kept state every step
+    /// is kept.
+    fn balanced(&mut self, solved: bool) -> bool {
+        let Some(k) = self.kept.as_mut() else { return true };
+        let scale = self.ctl.scale.max(self.e.present());
+        if !(solved && (self.e.balance() - k.balance).abs() <= BALANCE_TOLERANCE * scale) {
+            return false;
+        }
+        self.ctl.scale = scale;
+        k.age += 1;
+        true
+    }
+
+    /// A rejected step: back to the kept state, the highest frequency
+    /// estimated there from the rejected growth, and on with the smaller of
+    /// half the step and the new limit; an error if that takes the step
+    /// below `2^-MAX_CUTS` of the smallest stability limit of the run.
+    fn roll_back(&mut self) -> Result<(), DynamicError> {
+        let mut k = self.kept.take().expect("dt = auto keeps a state to roll back to");
+        let growth: Vec<f64> = self.x.iter().zip(&k.x).map(|(xi, ki)| xi - ki).collect();
+        if growth.iter().all(|g| g.is_finite()) && growth.iter().any(|g| *g != 0.0) {
+            self.sys.set_power_vector(&growth);
+        }
+        let rejected = self.stats.rejected_steps + (self.steps - k.stats.steps);
+        let largest = self.stats.omega_max;
+        let premature = self.ctl.grew && self.ctl.since_change < self.ctl.grow_wait;
+        let grow_wait = if premature { 2 * self.ctl.grow_wait } else { self.ctl.grow_wait };
+        self.t = k.t;
+        self.x.copy_from_slice(&k.x);
+        self.v.copy_from_slice(&k.v);
+        self.a.copy_from_slice(&k.a);
+        self.sys.constraints.forget_start();
+        (self.k_out, self.e, self.ctl) = (k.k_out, k.energies, k.control);
+        self.stats.clone_from(&k.stats);
+        self.steps = self.stats.steps;
+        self.stats.rejected_steps = rejected;
+        self.stats.omega_max = largest;
+        k.age = 0;
+        self.kept = Some(k);
+        let mut shorter = 0.5 * self.h;
+        if let Some(w) = self.sys.omega_max(self.x, self.v, ROLLBACK_ITERATIONS) {
+            self.stats.omega_max = Some(self.stats.omega_max.unwrap_or(0.0).max(w));
+            shorter = shorter.min(self.limit(w));
+        }
+        let smallest = self.stats.omega_max.map_or(self.stats.dt, |w| self.limit(w));
+        if shorter < smallest * 2f64.powi(-MAX_CUTS) {
+            return Err(DynamicError::Diverged {
+                t: self.t,
+                why: format!(
+                    "dt = auto: the step was cut to {shorter:.3e} s, below 2^-{MAX_CUTS} of the stability limit {smallest:.3e} s: the explicit step cannot follow the motion here; give dt or take integrator = \"generalized-alpha\""
+                ),
+            });
+        }
+        self.h = fit(shorter, self.opts.every);
+        self.ctl.since_refresh = 0;
+        self.ctl.since_change = 0;
+        self.ctl.grow_wait = grow_wait;
+        self.ctl.grew = false;
+        Ok(())
+    }
+
+    /// Re-estimate the highest frequency (warm-started): shrink the step at
+    /// once if the limit came closer, grow it with hysteresis.
+    fn refresh(&mut self) {
+        self.ctl.since_refresh = 0;
+        if let Some(w) = self.sys.omega_max(self.x, self.v, REFRESH_ITERATIONS) {
+            self.stats.omega_max = Some(self.stats.omega_max.unwrap_or(0.0).max(w));
+            let limit = self.limit(w);
+            let grow = limit > GROW_MARGIN * self.h && self.ctl.since_change >= self.ctl.grow_wait;
+            if limit < self.h || grow {
+                self.ctl.grew = grow;
+                self.h = fit(limit.min(GROW_FACTOR * self.h), self.opts.every);
+                self.ctl.since_change = 0;
             }
-            ctl.scale = scale;
-            k.age += 1;
-        }
-        stats.steps = steps;
-        stats.dt_min = if stats.dt_min > 0.0 { stats.dt_min.min(hs) } else { hs };
-        stats.dt_max = stats.dt_max.max(hs);
-        if output {
-            if opts.every.is_some() && t == grid {
-                k_out += 1;
-            }
-            monitor.record(t, &e)?;
-            hand_multipliers(sys, obs);
-            obs.output(t, x, v, &e).map_err(DynamicError::Output)?;
-        }
-        ctl.since_refresh += 1;
-        ctl.since_change += 1;
-        if auto && ctl.since_refresh >= REFRESH_STEPS && t < opts.t_end {
-            ctl.since_refresh = 0;
-            if let Some(w) = sys.omega_max(x, v, REFRESH_ITERATIONS) {
-                stats.omega_max = Some(stats.omega_max.unwrap_or(0.0).max(w));
-                let limit = limit_of(w);
-                let grow = limit > GROW_MARGIN * h && ctl.since_change >= ctl.grow_wait;
-                if limit < h || grow {
-                    ctl.grew = grow;
-                    h = fit(limit.min(GROW_FACTOR * h), opts.every);
-                    ctl.since_change = 0;
-                }
-            }
-        }
-        if let Some(k) = kept.as_mut() {
-            if output || k.age >= SNAPSHOT_STEPS {
-                k.keep(t, x, v, &a, k_out, &e, &ctl, &stats);
-            }
-        }
-        let state = || State {
-            t,
-            x: x.to_vec(),
-            v: v.to_vec(),
-            a: a.clone(),
-            h,
-            k_out,
-            steps,
-            control: ctl,
-            energies: e,
-            monitor: monitor.clone(),
-            stats: stats.clone(),
-            power: sys.power_vector().to_vec(),
-            kept: kept.clone().map(Box::new),
-        };
-        if output && t < opts.t_end {
-            obs.checkpoint(t, &state).map_err(DynamicError::Output)?;
-        }
-        if !obs.step(t, steps) {
-            obs.stopped(t, &state).map_err(DynamicError::Output)?;
-            return Err(DynamicError::Stopped(t));
-        }
-        if t >= until && t < opts.t_end {
-            obs.paused(t, &state).map_err(DynamicError::Output)?;
         }
     }
-    stats.energy_initial = monitor.initial();
-    stats.energy_final = e.total();
-    stats.max_abs_drift = monitor.max_abs_drift;
-    stats.dissipated = e.dissipated;
-    stats.external_work = e.external_work;
-    stats.driver_work = e.driver_work;
-    stats.t_reached = t;
-    Ok(stats)
+}
+
+impl TimeStepper for Verlet<'_, '_> {
+    type State = State;
+
+    /// The step (given, or from the highest frequency at the initial
+    /// state), the initial projection, the force and accelerations at
+    /// `t = 0` and the step controller; the energy floor is the energy
+    /// about to be exchanged with `dt = auto` ([`System::energy_ahead`]),
+    /// else zero.
+    fn start(&mut self) -> Result<f64, DynamicError> {
+        let opts = self.opts;
+        self.h = match opts.dt {
+            Some(dt) => fit(dt, opts.every),
+            None => {
+                let w = self.sys.omega_max(self.x, self.v, INITIAL_ITERATIONS).unwrap_or(0.0);
+                if !(w.is_finite() && w > 0.0) {
+                    return Err(DynamicError::Options(
+                        "dt = auto: the highest frequency could not be estimated; give dt".into(),
+                    ));
+                }
+                self.stats.omega_max = Some(w);
+                fit(self.limit(w), opts.every)
+            }
+        };
+        self.stats.dt = self.h;
+        self.stats.initial_projection = self.sys.start_velocities(self.x, self.v)?;
+        let tau = opts.every.unwrap_or(REFRESH_STEPS as f64 * self.h);
+        let ahead = if self.auto() { self.sys.energy_ahead(tau, opts.t_end, self.x, self.v)? } else { 0.0 };
+        let elastic = self.sys.force(0.0, self.x, self.v, &mut self.r).elastic;
+        self.a.copy_from_slice(&self.r);
+        self.sys.solve_mass(&mut self.a).map_err(|e| DynamicError::diverged(0.0, e))?;
+        self.sys.start_multipliers(self.x, self.v, &self.a)?;
+        self.stats.driver_power = self.sys.driver_power(self.x, self.v);
+        let (kinetic, potential) = (self.sys.kinetic(self.v), self.sys.potential(self.x));
+        self.e = Energies { kinetic, elastic, potential, ..Default::default() };
+        let scale = ahead.max(0.5 * tau * tau * dot(&self.a, &self.r));
+        self.ctl = Control::new(&self.e, self.v, &self.a, &self.r, scale);
+        self.kept = self.kept_here();
+        Ok(ahead)
+    }
+
+    /// The saved state, its warm start of the frequency estimate and its
+    /// kept state (or, with `dt = auto`, the state itself kept).
+    fn resume(&mut self, st: State) -> Result<EnergyMonitor, DynamicError> {
+        let n = self.sys.n();
+        if st.x.len() != n || st.v.len() != n || st.a.len() != n || st.power.len() != n {
+            return Err(DynamicError::Options("the saved state does not fit this model".into()));
+        }
+        self.x.copy_from_slice(&st.x);
+        self.v.copy_from_slice(&st.v);
+        self.sys.set_power_vector(&st.power);
+        (self.t, self.h, self.a, self.k_out, self.steps) = (st.t, st.h, st.a, st.k_out, st.steps);
+        (self.ctl, self.e, self.stats) = (st.control, st.energies, st.stats);
+        let kept = st.kept.map(|k| *k).filter(|k| k.x.len() == n);
+        self.kept = kept.or_else(|| self.kept_here());
+        Ok(st.monitor)
+    }
+
+    fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// Steps toward the next output time (or the pause) in equal steps not
+    /// above the current one; with `dt = auto` a step that breaks the
+    /// energy balance is rolled back and retried shorter, and the step
+    /// kept may refresh the frequency estimate and become the state kept.
+    fn advance(&mut self, until: f64) -> Result<bool, DynamicError> {
+        loop {
+            let grid = output_time(self.opts, self.k_out);
+            let taken = self.step(grid.min(until))?;
+            if !self.balanced(taken.solved) {
+                self.roll_back()?;
+                continue;
+            }
+            self.stats.steps = self.steps;
+            self.stats.keep_step(taken.h);
+            if taken.output && self.opts.every.is_some() && self.t == grid {
+                self.k_out += 1;
+            }
+            self.ctl.since_refresh += 1;
+            self.ctl.since_change += 1;
+            if self.auto() && self.ctl.since_refresh >= REFRESH_STEPS && self.t < self.opts.t_end {
+                self.refresh();
+            }
+            if let Some(k) = self.kept.as_mut() {
+                if taken.output || k.age >= SNAPSHOT_STEPS {
+                    k.keep(self.t, self.x, self.v, &self.a, self.k_out, &self.e, &self.ctl, &self.stats);
+                }
+            }
+            return Ok(taken.output);
+        }
+    }
+
+    fn steps(&self) -> usize {
+        self.steps
+    }
+
+    fn coordinates(&self) -> (&[f64], &[f64]) {
+        (self.x, self.v)
+    }
+
+    fn multipliers(&self) -> &[f64] {
+        &self.sys.constraints.multipliers
+    }
+
+    fn energies(&self) -> Energies {
+        self.e
+    }
+
+    fn snapshot(&self, monitor: &EnergyMonitor) -> State {
+        State {
+            t: self.t,
+            x: self.x.to_vec(),
+            v: self.v.to_vec(),
+            a: self.a.clone(),
+            h: self.h,
+            k_out: self.k_out,
+            steps: self.steps,
+            control: self.ctl,
+            energies: self.e,
+            monitor: monitor.clone(),
+            stats: self.stats.clone(),
+            power: self.sys.power_vector().to_vec(),
+            kept: self.kept.clone().map(Box::new),
+        }
+    }
+
+    /// The statistics, with the energy integrals carried in the energies.
+    fn finish(self) -> DynamicStats {
+        let e = self.e;
+        DynamicStats {
+            dissipated: e.dissipated,
+            external_work: e.external_work,
+            driver_work: e.driver_work,
+            ..self.stats
+        }
+    }
 }
