@@ -96,15 +96,17 @@
 //! outputs land on their times.
 
 use super::constraints::Constraints;
-use super::dynamics::{
-    schedule, DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, Observer, System,
-};
+use super::driver::drive;
+use super::dynamics::{DynamicError, DynamicOptions, DynamicStats, Observer, System};
 use super::krylov::{self, Preconditioner};
 use super::linear::{EntryLu, Factor, SparseSolver};
 use super::rotation::{best_fit_rotation, NodalBlocks};
 use crate::model::SparseTangent;
-use serde::{Deserialize, Serialize};
 use std::time::Instant;
+use stepping::GeneralizedAlpha;
+pub use stepping::{Controller, State};
+
+mod stepping;
 
 /// A Newton iteration that reduces the residual by less than this factor
 /// triggers a fresh factorization.
@@ -707,153 +709,6 @@ impl Stepper<'_, '_> {
             Ok(Matrix::Direct)
         }
     }
-
-    /// Advance by `h`, halving on failure.
-    fn advance(&mut self, h: f64, t: f64, depth: usize) -> Result<(), DynamicError> {
-        self.time = t;
-        match self.attempt(h) {
-            Ok(s) => {
-                self.commit(h, &s);
-                Ok(())
-            }
-            Err(why) => {
-                // Retry with a fresh factorization before cutting the step.
-                if depth >= MAX_HALVINGS {
-                    return Err(DynamicError::NoConvergence { t, cutbacks: self.stats.cutbacks, why });
-                }
-                self.factor = None;
-                self.stats.cutbacks += 1;
-                self.advance(0.5 * h, t, depth + 1)?;
-                self.advance(0.5 * h, t + 0.5 * h, depth + 1)?;
-                self.factor = None;
-                Ok(())
-            }
-        }
-    }
-
-    /// One step of `dt = auto` from `t` towards `target` (the next output
-    /// time or the end): tries the controller's step (clipped to land on
-    /// `target`), keeps it if Newton converged and its local error is
-    /// within the tolerance, and updates the controller. Returns the time
-    /// reached (`t` itself after a rejection).
-    fn adaptive_step(&mut self, ctl: &mut Controller, t: f64, target: f64) -> Result<f64, DynamicError> {
-        let remaining = target - t;
-        // The steps left to the target, made equal (no sliver before it).
-        let left = (remaining / ctl.h - 1e-9).ceil().max(1.0);
-        let h = if left <= 1.0 { remaining } else { remaining / left };
-        let tol = self.opts.error_tolerance;
-        let iterations = self.stats.newton_iterations;
-        self.time = t;
-        match self.attempt(h) {
-            Ok(s) => {
-                let error = self.local_error(h);
-                // The step the error asks for: order 3 (the error is h^3 jerk).
-                let ideal = h * (ERROR_SAFETY * (tol / error.max(1e-300)).cbrt()).min(MAX_GROWTH);
-                if error > tol {
-                    self.stats.rejected_steps += 1;
-                    ctl.h = ideal.max(MIN_SHRINK * h);
-                } else {
-                    self.commit(h, &s);
-                    self.stats.dt_min = if self.stats.dt_min > 0.0 { self.stats.dt_min.min(h) } else { h };
-                    self.stats.dt_max = self.stats.dt_max.max(h);
-                    // The ceiling left by a Newton failure rises again
-                    // after CALM_STEPS steps without one.
-                    ctl.calm += 1;
-                    if ctl.calm >= CALM_STEPS {
-                        ctl.calm = 0;
-                        ctl.ceiling = (CEILING_RISE * ctl.ceiling).min(ctl.h_max);
-                    }
-                    // Grow only by a worthwhile factor (a new step size
-                    // ends the reuse of the factorization as the Newton
-                    // matrix) and when Newton converged easily; shrink at
-                    // once when the error came close.
-                    let easy = self.stats.newton_iterations - iterations <= EASY_ITERATIONS;
-                    if (easy && ideal >= GROW_MARGIN * ctl.h) || ideal < ctl.h {
-                        ctl.h = ideal.min(ctl.ceiling);
-                    }
-                    return Ok(if left <= 1.0 { target } else { t + h });
-                }
-            }
-            Err(_) => {
-                // Newton did not converge: halve, and try nothing above
-                // CEILING_AFTER_FAILURE of this step for a while.
-                self.stats.rejected_steps += 1;
-                self.stats.cutbacks += 1;
-                self.factor = None;
-                ctl.h = 0.5 * h;
-                ctl.ceiling = CEILING_AFTER_FAILURE * h;
-                ctl.calm = 0;
-            }
-        }
-        if ctl.h < MIN_STEP * self.opts.t_end {
-            return Err(DynamicError::NoConvergence {
-                t,
-                cutbacks: self.stats.cutbacks,
-                why: format!("dt = auto needed a step below {:.1e} s", MIN_STEP * self.opts.t_end),
-            });
-        }
-        Ok(t)
-    }
-}
-
-/// The step controller of `dt = auto` (saved in checkpoints).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Controller {
-    /// The next step to try [s].
-    pub h: f64,
-    /// The largest step allowed: the output interval, or a tenth of the
-    /// run [s].
-    pub h_max: f64,
-    /// Outputs written after `t = 0`.
-    pub outputs: usize,
-    /// No step above this is tried [s]: lowered by a Newton failure.
-    pub ceiling: f64,
-    /// Steps kept since the ceiling last moved.
-    pub calm: usize,
-}
-
-/// The integrator's state after a step: with it,
-/// [`integrate_from`] goes on exactly as the run would have (the
-/// factorization in use is redone from the state it was made at).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct State {
-    /// Time [s].
-    pub t: f64,
-    /// Steps of the schedule done.
-    pub step: usize,
-    /// Free displacements.
-    pub x: Vec<f64>,
-    /// Free velocities.
-    pub v: Vec<f64>,
-    /// Accelerations `x''`.
-    pub acc: Vec<f64>,
-    /// The method's acceleration-like variable.
-    pub a: Vec<f64>,
-    /// Damping power at the last step [W].
-    pub power: f64,
-    /// Follower-load power at the last step [W].
-    pub load_power: f64,
-    /// Elastic energy at the last step [J].
-    pub elastic: f64,
-    /// Where and for which step the factorization in use was made.
-    pub factor_at: Option<(Vec<f64>, f64)>,
-    /// Steps left that start with a fresh factorization.
-    pub skip_carry: usize,
-    /// The step controller (`dt = auto`).
-    #[serde(default)]
-    pub controller: Option<Controller>,
-    /// The constraints' multipliers (bodies and joints).
-    #[serde(default)]
-    pub lambda: Vec<f64>,
-    /// The scheduled end of a step cut short by a pause [s] (0 otherwise).
-    #[serde(default)]
-    pub cut_end: f64,
-    /// Statistics so far.
-    pub stats: DynamicStats,
-    /// Energies at the last output.
-    pub energies: Energies,
-    /// The energy balance so far.
-    pub monitor: EnergyMonitor,
 }
 
 /// Integrate from `(x, v)` at `t = 0` to `opts.t_end` with step `opts.dt`.
@@ -870,7 +725,7 @@ pub fn integrate(
 /// Integrate to `opts.t_end` from `(x, v)` at `t = 0`, or from a state
 /// saved at an output step (`resume`; `x` and `v` then receive it). The
 /// resumed run takes the same steps and gives the same bits as the run that
-/// saved the state.
+/// saved the state ([`drive`]).
 pub fn integrate_from(
     sys: &mut System,
     x: &mut [f64],
@@ -879,225 +734,54 @@ pub fn integrate_from(
     obs: &mut dyn Observer<State>,
     resume: Option<State>,
 ) -> Result<DynamicStats, DynamicError> {
-    if !(0.0..=1.0).contains(&opts.rho_inf) {
-        return Err(DynamicError::Options(format!("rho_inf must lie in [0, 1], got {}", opts.rho_inf)));
-    }
-    let n = sys.n();
-    if let Some(s) = &resume {
-        let factor_len = s.factor_at.as_ref().map_or(n, |(xf, _)| xf.len());
-        if [s.x.len(), s.v.len(), s.acc.len(), s.a.len(), factor_len].iter().any(|&l| l != n) {
-            return Err(DynamicError::Options("the saved state does not fit this model".into()));
-        }
-        x.copy_from_slice(&s.x);
-        v.copy_from_slice(&s.v);
-    }
-    if opts.dt.is_none() && !(opts.error_tolerance > 0.0 && opts.error_tolerance.is_finite()) {
-        return Err(DynamicError::Options(format!(
-            "the error tolerance of dt = auto must be a positive length [m], got {}",
-            opts.error_tolerance
-        )));
-    }
-    // Fixed step: the schedule. Automatic: the controller's first step, a
-    // tenth of the output interval (or of a tenth of the run).
-    let h_max = opts.every.unwrap_or(0.1 * opts.t_end).min(opts.t_end);
-    let (h, steps, per_output) = match opts.dt {
-        Some(dt) => schedule(opts.t_end, dt, opts.every),
-        None => (0.1 * h_max, 0, 0),
-    };
-    let tangent = sys.model.new_tangent();
-    let iteration = tangent.clone();
-    let mass = sys.model.mass_matrix();
-    let nf = sys.model.n_free();
-    let body_mass = sys.model.multibody.mass_entries(nf);
-    let mut st = Stepper {
-        c: Coefficients::new(opts.rho_inf),
-        opts,
-        x: x.to_vec(),
-        v: v.to_vec(),
-        a: Vec::new(),
-        acc: Vec::new(),
-        power: 0.0,
-        load_power: 0.0,
-        elastic: 0.0,
-        mass,
-        tangent,
-        iteration,
-        solver: SparseSolver::new(),
-        factor: None,
-        factor_x: Vec::new(),
-        factor_full: vec![0.0; sys.model.n_coords()],
-        iteration_x: Vec::new(),
-        blocks: NodalBlocks::new(&sys.model.dofs),
-        positions: (sys.model.dofs.free.iter().enumerate())
-            .filter(|(_, &i)| i % crate::mesh::COORDS_PER_NODE < 3)
-            .map(|(k, _)| k)
-            .collect(),
-        iterate_full: vec![0.0; sys.model.n_coords()],
-        krylov: krylov::Workspace::default(),
-        work: Work::default(),
-        full_u: vec![0.0; sys.model.n_coords()],
-        full_f: vec![0.0; sys.model.n_coords()],
-        skip_carry: 0,
-        lambda: vec![0.0; sys.constraints.len()],
-        body_mass,
-        saddle_lu: EntryLu::default(),
-        time: 0.0,
-        stats: DynamicStats { dt: h, ..Default::default() },
-        sys,
-    };
-    let fresh = Controller { h, h_max, outputs: 0, ceiling: h_max, calm: 0 };
-    let mut cut_end = resume.as_ref().map_or(0.0, |s| s.cut_end);
-    let until = opts.until();
-    let (mut t, mut step, mut e, mut monitor, mut ctl) = match resume {
-        Some(s) => {
-            (st.acc, st.a, st.power, st.load_power, st.elastic) = (s.acc, s.a, s.power, s.load_power, s.elastic);
-            if let Some((xf, hf)) = s.factor_at {
-                st.refresh(&xf, hf).map_err(|why| DynamicError::Diverged { t: s.t, why })?;
-            }
-            (st.skip_carry, st.stats) = (s.skip_carry, s.stats);
-            if st.lambda.len() != s.lambda.len() && !st.lambda.is_empty() {
-                return Err(DynamicError::Options("the saved state does not fit this model".into()));
-            }
-            st.lambda.clone_from(&s.lambda);
-            st.time = s.t;
-            if opts.dt.is_none() != s.controller.is_some() {
-                return Err(DynamicError::Options("the saved state is of the other kind of time step".into()));
-            }
-            // A step cut short by a pause is finished before the next.
-            (s.t, if s.cut_end > 0.0 { s.step } else { s.step + 1 }, s.energies, s.monitor, s.controller)
-        }
-        None => {
-            let mut acc = vec![0.0; n];
-            st.stats.initial_projection = st.sys.start_velocities(x, v)?;
-            let info = st.sys.force(0.0, x, v, &mut acc);
-            (st.elastic, st.power, st.load_power) = (info.elastic, info.damping_power, info.load_power);
-            let f = acc.clone();
-            st.sys.solve_mass(&mut acc).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
-            st.sys.start_multipliers(x, v, &acc)?;
-            if !st.sys.constraints.is_empty() {
-                let c = &mut st.sys.constraints;
-                // The constrained acceleration M^-1 (f - G^T lambda).
-                st.lambda.clone_from(&c.multipliers);
-                let (_, rows) = c.linearize(x);
-                acc.copy_from_slice(&f);
-                for (row, l) in rows.iter().zip(&st.lambda) {
-                    for &(i, gi) in row {
-                        acc[i] -= gi * l;
-                    }
-                }
-                st.sys.solve_mass(&mut acc).map_err(|e| DynamicError::Diverged { t: 0.0, why: e.to_string() })?;
-                st.x.copy_from_slice(x);
-                st.v.copy_from_slice(v);
-                st.stats.driver_power = st.sys.driver_power(x, v);
-            }
-            (st.a, st.acc) = (acc.clone(), acc);
-            let e = Energies {
-                kinetic: st.sys.kinetic(v),
-                elastic: st.elastic,
-                potential: st.sys.potential(x),
-                ..Default::default()
-            };
-            let monitor = EnergyMonitor::new(&e, 0.0);
-            obs.multipliers(&st.lambda);
-            obs.output(0.0, x, v, &e).map_err(DynamicError::Output)?;
-            (0.0, 1, e, monitor, opts.dt.is_none().then_some(fresh))
-        }
-    };
-    loop {
-        // Advance by one step: the next of the schedule, or one kept by
-        // the controller (rejected attempts do not count as steps).
-        if t >= until {
-            break;
-        }
-        let (at_output, last, cut) = match ctl.as_mut() {
-            Some(ctl) => {
-                let grid = opts.every.map_or(opts.t_end, |every| ((ctl.outputs + 1) as f64 * every).min(opts.t_end));
-                let target = grid.min(until);
-                let reached = st.adaptive_step(ctl, t, target)?;
-                if reached == t {
-                    continue;
-                }
-                t = reached;
-                if opts.every.is_some() && t == grid {
-                    ctl.outputs += 1;
-                }
-                (opts.every.is_none() || t == target, t >= opts.t_end, false)
-            }
-            None => {
-                if step > steps {
-                    break;
-                }
-                // The scheduled end of this step (an output time exactly,
-                // at an output step); a pause inside it cuts the step there
-                // and leaves the rest for the next.
-                let end = match opts.every {
-                    _ if cut_end > 0.0 => cut_end,
-                    _ if step == steps => opts.t_end,
-                    Some(every) if step % per_output == 0 => (step / per_output) as f64 * every,
-                    _ => t + h,
-                };
-                let cut = end > until && until - t < (1.0 - 1e-9) * (end - t);
-                let t1 = if cut { until } else { end };
-                st.advance(t1 - t, t, 0)?;
-                cut_end = if cut { end } else { 0.0 };
-                t = t1;
-                (cut || step % per_output == 0 || step == steps, step == steps && !cut, cut)
-            }
-        };
-        if at_output {
-            e = Energies {
-                kinetic: st.sys.kinetic(&st.v.clone()),
-                elastic: st.elastic,
-                potential: st.sys.potential(&st.x.clone()),
-                dissipated: st.stats.dissipated,
-                external_work: st.stats.external_work,
-                driver_work: st.stats.driver_work,
-            };
-            monitor.record(t, &e)?;
-            if !st.lambda.is_empty() {
-                obs.multipliers(&st.lambda);
-            }
-            obs.output(t, &st.x, &st.v, &e).map_err(DynamicError::Output)?;
-        }
-        let state = || State {
-            t,
-            step,
-            x: st.x.clone(),
-            v: st.v.clone(),
-            acc: st.acc.clone(),
-            a: st.a.clone(),
-            power: st.power,
-            load_power: st.load_power,
-            elastic: st.elastic,
-            factor_at: st.factor.as_ref().map(|(_, hf)| (st.factor_x.clone(), *hf)),
-            skip_carry: st.skip_carry,
-            controller: ctl.clone(),
-            lambda: st.lambda.clone(),
-            cut_end,
-            stats: st.stats.clone(),
-            energies: e,
-            monitor: monitor.clone(),
-        };
-        if at_output && !last {
-            obs.checkpoint(t, &state).map_err(DynamicError::Output)?;
-        }
-        if !obs.step(t, step) {
-            obs.stopped(t, &state).map_err(DynamicError::Output)?;
-            return Err(DynamicError::Stopped(t));
-        }
-        if t >= until && t < opts.t_end {
-            obs.paused(t, &state).map_err(DynamicError::Output)?;
-        }
-        if !cut {
-            step += 1;
+    drive(GeneralizedAlpha::new(sys, x, v, opts)?, opts, obs, resume)
+}
+
+impl<'s, 'm> Stepper<'s, 'm> {
+    /// The stepper of a run with `opts` from `(x, v)`, whose nominal step
+    /// is `h`: the matrices' patterns and the work arrays, no factorization
+    /// yet.
+    fn new(sys: &'s mut System<'m>, opts: &'s DynamicOptions, x: &[f64], v: &[f64], h: f64) -> Self {
+        let tangent = sys.model.new_tangent();
+        let iteration = tangent.clone();
+        let mass = sys.model.mass_matrix();
+        let nf = sys.model.n_free();
+        let body_mass = sys.model.multibody.mass_entries(nf);
+        Stepper {
+            c: Coefficients::new(opts.rho_inf),
+            opts,
+            x: x.to_vec(),
+            v: v.to_vec(),
+            a: Vec::new(),
+            acc: Vec::new(),
+            power: 0.0,
+            load_power: 0.0,
+            elastic: 0.0,
+            mass,
+            tangent,
+            iteration,
+            solver: SparseSolver::new(),
+            factor: None,
+            factor_x: Vec::new(),
+            factor_full: vec![0.0; sys.model.n_coords()],
+            iteration_x: Vec::new(),
+            blocks: NodalBlocks::new(&sys.model.dofs),
+            positions: (sys.model.dofs.free.iter().enumerate())
+                .filter(|(_, &i)| i % crate::mesh::COORDS_PER_NODE < 3)
+                .map(|(k, _)| k)
+                .collect(),
+            iterate_full: vec![0.0; sys.model.n_coords()],
+            krylov: krylov::Workspace::default(),
+            work: Work::default(),
+            full_u: vec![0.0; sys.model.n_coords()],
+            full_f: vec![0.0; sys.model.n_coords()],
+            skip_carry: 0,
+            lambda: vec![0.0; sys.constraints.len()],
+            body_mass,
+            saddle_lu: EntryLu::default(),
+            time: 0.0,
+            stats: DynamicStats { dt: h, ..Default::default() },
+            sys,
         }
     }
-    x.copy_from_slice(&st.x);
-    v.copy_from_slice(&st.v);
-    let mut stats = st.stats;
-    stats.energy_initial = monitor.initial();
-    stats.energy_final = e.total();
-    stats.max_abs_drift = monitor.max_abs_drift;
-    stats.t_reached = t;
-    Ok(stats)
 }
