@@ -10,13 +10,16 @@
 //!   [`EnergyMonitor`] from the energies there and the first output.
 //! - **Resume** from a state saved by a checkpoint, a stop or a pause
 //!   ([`TimeStepper::resume`], with the monitor saved in it): no output at
-//!   its time (the run that saved it wrote that one), and the steps, outputs
-//!   and bits of the run that saved it from there on.
+//!   its time (the run that saved it made any output there), and from there
+//!   on the steps, outputs and bits of the run that saved it, as if it had
+//!   never stopped.
 //! - **Outputs** land on their times: the integrator ends a step on every
-//!   output time exactly ([`output_time`], [`step_toward`]) and says which
-//!   steps are output steps. At each the monitor records the energies (a
-//!   blow-up ends the run with [`DynamicError::Diverged`]) and the observer
-//!   receives the multipliers, if there are constraints, and the output.
+//!   output time exactly ([`output_time`] and [`step_toward`], or a fixed
+//!   schedule whose steps divide the output interval,
+//!   [`super::integration::schedule`]) and says which steps are output
+//!   steps. At each the monitor records the energies (a blow-up ends the
+//!   run with [`DynamicError::Diverged`]) and the observer receives the
+//!   multipliers, if there are constraints, and the output.
 //! - **Checkpoint** after every output step before `t_end`
 //!   ([`Observer::checkpoint`]).
 //! - **Stop**: after every step [`Observer::step`]; `false` hands the state
@@ -51,9 +54,9 @@ pub trait TimeStepper {
     /// The time of the current state [s].
     fn time(&self) -> f64;
 
-    /// Take the next step toward `until` (at most to it; outside the
-    /// pause, `until` is `t_end`), retrying rejected attempts until one is
-    /// kept. Returns whether it ended on an output time (the pause and
+    /// Take the next step toward `until` (not past it by more than the
+    /// round-off of a step; outside the pause, `until` is `t_end`),
+    /// retrying rejected attempts until one is kept. Returns whether it ended on an output time (the pause and
     /// `t_end` included); at an output step the energies are those of the
     /// new state.
     fn advance(&mut self, until: f64) -> Result<bool, DynamicError>;
@@ -169,5 +172,37 @@ pub fn step_toward(t: f64, target: f64, h: f64) -> Toward {
     } else {
         let h = remaining / parts;
         Toward { h, end: t + h, lands: false }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_toward_a_target_are_equal_and_the_last_lands_on_it() {
+        let (mut t, target, mut steps) = (0.1, 0.7, 0);
+        loop {
+            let s = step_toward(t, target, 0.25);
+            assert!(s.h <= 0.25);
+            steps += 1;
+            t = s.end;
+            if s.lands {
+                break;
+            }
+        }
+        // 0.6 in steps not above 0.25: three of 0.2, the last one on 0.7.
+        assert_eq!((steps, t), (3, target));
+        // A step longer than the rest is the rest.
+        assert_eq!(step_toward(0.5, 0.7, 1.0), Toward { h: 0.7 - 0.5, end: 0.7, lands: true });
+    }
+
+    #[test]
+    fn output_times_are_multiples_of_the_interval_cut_at_the_end() {
+        let opts = DynamicOptions { t_end: 1.0, every: Some(0.3), ..Default::default() };
+        let times: Vec<f64> = (1..=4).map(|k| output_time(&opts, k)).collect();
+        assert_eq!(times, [0.3, 2.0 * 0.3, 3.0 * 0.3, 1.0]);
+        let every_step = DynamicOptions { every: None, ..opts };
+        assert_eq!(output_time(&every_step, 7), 1.0);
     }
 }
