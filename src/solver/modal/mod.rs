@@ -620,4 +620,3 @@ fn scale_of_diagonals(k: &[f64], m: &[f64]) -> f64 {
 
 /// Eigenpairs `(lambda, phi)` as the methods return them (unsorted).
 type Pairs = Vec<(f64, Vec<f64>)>;
-
