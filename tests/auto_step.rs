@@ -227,3 +227,23 @@ fn an_automatic_step_above_the_stability_limit_is_rejected_and_the_run_follows_a
     assert!(worst_tip < tip_tolerance, "tip off by {worst_tip:e} m");
     assert!(auto.max_abs_drift < energy_tolerance, "balance drift {} J", auto.max_abs_drift);
 }
+
+#[test]
+fn a_safety_factor_that_is_not_a_positive_number_is_refused() {
+    let drive = "drive = { law = \"spin-up\", rate = 6.0, ramp = 1.0 }";
+    let s = Scenario::parse(&mb5_verlet("\"auto\"", 0.01, drive), "strip.toml").unwrap_or_else(|e| panic!("{e}"));
+    let model = s.build_model();
+    for safety in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let mut sys = System::new(&model, Damping::default()).unwrap();
+        let n = model.n_system();
+        let (mut x, mut v) = (vec![0.0; n], vec![0.0; n]);
+        let opts = DynamicOptions { t_end: 0.01, dt: None, safety, ..Default::default() };
+        let mut obs = TipAndEnergy { model: &model, sensors: &s.sensors, rows: Vec::new() };
+        let err = verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut obs).expect_err("refused").to_string();
+        assert!(
+            err.contains("safety factor must be a positive fraction") && err.contains(&format!("got {safety}")),
+            "{err}"
+        );
+        assert!(obs.rows.is_empty(), "nothing is output before the refusal");
+    }
+}

@@ -10,11 +10,13 @@ pub mod mass;
 pub mod range;
 pub mod spring;
 pub mod supports;
+pub mod system;
 pub mod table;
 
 pub use assembly::SparseTangent;
 pub use loads::{Load, LoadSet};
 pub use supports::{DofMap, Slot, Support};
+pub use system::System;
 
 use crate::element::plate48::CORNERS;
 use crate::formulation::{Formulation, Material, BLOCK, NE};

@@ -20,9 +20,9 @@
 //! configuration (translations, and rotations about the centre of mass).
 
 use super::linear::{cholesky, Factor, LinearError};
-use crate::model::joint::Reference;
+use crate::mesh::COORDS_PER_NODE;
 use crate::model::mass::KroneckerMass;
-use crate::model::{ForceWork, Model, SparseTangent};
+use crate::model::{self, ForceWork, Model, SparseTangent};
 use crate::solver::constraints::{ConstraintError, Constraints, Driven};
 pub use crate::solver::integration::{
     schedule, Damping, DynamicError, DynamicOptions, DynamicStats, Energies, EnergyMonitor, Integrator, Observer,
@@ -67,16 +67,12 @@ pub struct System<'a> {
     /// Largest `|f_el|`, `|f_ext|` over the free coordinates at the last
     /// force evaluation: the force scale of residual tests.
     pub force_scale: f64,
-    /// The plate's free coordinates (the bodies' follow).
-    nf: usize,
-    /// The bodies' orthonormality and the joints (no equations for plates
-    /// alone: every projection then leaves the state as it is).
+    /// The model's unknowns, reference and constraint equations.
+    pub system: model::System<'a>,
+    /// The bodies' orthonormality and the joints, with their projections
+    /// (no equations for plates alone: every projection then leaves the
+    /// state as it is).
     pub constraints: Constraints,
-    /// The range of each joint's equations in `constraints`.
-    pub joint_ranges: Vec<std::ops::Range<usize>>,
-    /// The system's absolute coordinates at the reference (`z = reference
-    /// + x`; empty without bodies, joints and springs).
-    reference: Reference,
     /// The time of the last force evaluation [s].
     time: f64,
     /// The step's starting state, for the position projection.
@@ -150,25 +146,24 @@ impl<'a> System<'a> {
             let rho_h = plate.material.areal_density();
             let mass = KroneckerMass::new(&plate.mesh, &all, rho_h).expect("a free mesh keeps the Kronecker form");
             let mut ones = z();
-            for k in 0..n / 12 {
-                ones[12 * k] = 1.0;
+            for k in 0..n / COORDS_PER_NODE {
+                ones[COORDS_PER_NODE * k] = 1.0;
             }
             RigidProjection { mass, ones, phi: std::array::from_fn(|_| z()), mphi: std::array::from_fn(|_| z()) }
         });
         let ns = model.n_system();
         let zf = || vec![0.0; ns];
-        let reference = if model.multibody.is_empty() { Reference::default() } else { model.reference() };
-        let (eqs, ranges) = model.constraint_equations();
+        let system = model::System::new(model);
         let driven = model
             .multibody
             .joints
             .iter()
-            .zip(&ranges)
+            .zip(system.joint_ranges())
             .filter(|(j, _)| j.drive.is_some())
             .map(|(j, r)| Driven { index: r.end - 1, joint: j.clone() })
             .collect();
-        let joint_ranges = if eqs.is_empty() { Vec::new() } else { ranges };
-        let constraints = Constraints::new(eqs, reference.0.clone(), nf).with_drives(driven);
+        let constraints =
+            Constraints::new(system.equations().to_vec(), system.reference().0.clone(), nf).with_drives(driven);
         Ok(Self {
             model,
             damping,
@@ -188,10 +183,8 @@ impl<'a> System<'a> {
                 my: zf(),
             },
             force_scale: 0.0,
-            nf,
+            system,
             constraints,
-            joint_ranges,
-            reference,
             time: 0.0,
             x_start: Vec::new(),
             z: Vec::new(),
@@ -199,7 +192,7 @@ impl<'a> System<'a> {
         })
     }
 
-    /// Number of unknowns: the plate's free coordinates, then 12 per body.
+    /// Number of unknowns ([`model::System::n`]).
     pub fn n(&self) -> usize {
         self.model.n_system()
     }
@@ -209,23 +202,19 @@ impl<'a> System<'a> {
     /// loads' among them). Only body loads with a table depend on `t` [s].
     pub fn force(&mut self, t: f64, x: &[f64], v: &[f64], out: &mut [f64]) -> ForceInfo {
         self.time = t;
-        let mut info = self.plate_and_body_force(x, v, out);
-        let mb = &self.model.multibody;
-        if mb.has_forces() {
-            self.reference.absolute_into(x, &mut self.z);
-            let (dissipated, load_power) = mb.add_forces(self.nf, t, 1.0, &self.z, v, out, &mut self.grad);
+        let mut info = self.plate_force(x, v, out);
+        let (z, grad) = (&mut self.z, &mut self.grad);
+        if let Some((dissipated, load_power)) = self.system.multibody_forces(t, 1.0, x, v, out, z, grad) {
             info.damping_power += dissipated;
             info.load_power += load_power;
         }
         info
     }
 
-    /// [`System::force`] without the springs and the body loads.
-    fn plate_and_body_force(&mut self, x: &[f64], v: &[f64], out: &mut [f64]) -> ForceInfo {
+    /// The plates' share of [`System::force`] (their first `nf` entries).
+    fn plate_force(&mut self, x: &[f64], v: &[f64], out: &mut [f64]) -> ForceInfo {
         let m = self.model;
-        let nf = self.nf;
-        // Bodies: gravity on the centres of mass.
-        m.multibody.set_weights(nf, 1.0, out);
+        let nf = self.system.n_plates();
         let (x, v, out) = (&x[..nf], &v[..nf], &mut out[..nf]);
         m.dofs.expand(x, &mut self.u);
         let elastic = m.elastic_force_with(&self.u, &mut self.f_el, &mut self.work);
@@ -268,19 +257,7 @@ impl<'a> System<'a> {
     /// The absolute coordinates `reference + x` of the system's `x` (with
     /// bodies, joints or springs; else `x` itself).
     pub fn absolute(&self, x: &[f64]) -> Vec<f64> {
-        if self.reference.is_empty() {
-            return x.to_vec();
-        }
-        self.reference.absolute(x)
-    }
-
-    /// The springs' potential at `x` [J] (torsion and linear).
-    fn spring_potential(&mut self, x: &[f64]) -> f64 {
-        if self.reference.is_empty() {
-            return 0.0;
-        }
-        self.reference.absolute_into(x, &mut self.z);
-        self.model.multibody.spring_potential(&self.z)
+        self.system.absolute(x)
     }
 
     /// Replace the full velocity `self.v` by its deformation part
@@ -292,15 +269,15 @@ impl<'a> System<'a> {
         let n = self.u.len();
         let q = |i: usize| m.q_ref[i] + self.u[i];
         // Centre of mass (value slots carry the positions).
-        let nodes = n / 12;
+        let nodes = n / COORDS_PER_NODE;
         let mut c = [0.0; 3];
         let mut w = 0.0;
         mass.mul(ones, &mut self.f_rate);
         for k in 0..nodes {
-            let mk = self.f_rate[12 * k];
+            let mk = self.f_rate[COORDS_PER_NODE * k];
             w += mk;
             for i in 0..3 {
-                c[i] += mk * q(12 * k + i);
+                c[i] += mk * q(COORDS_PER_NODE * k + i);
             }
         }
         for ci in &mut c {
@@ -312,7 +289,7 @@ impl<'a> System<'a> {
         }
         for k in 0..nodes {
             for slot in 0..4 {
-                let b = 12 * k + 3 * slot;
+                let b = COORDS_PER_NODE * k + 3 * slot;
                 let r = if slot == 0 {
                     [q(b) - c[0], q(b + 1) - c[1], q(b + 2) - c[2]]
                 } else {
@@ -349,9 +326,9 @@ impl<'a> System<'a> {
 
     /// `M^-1 b` in place.
     pub fn solve_mass(&mut self, b: &mut [f64]) -> Result<(), LinearError> {
-        let nf = self.nf;
+        let nf = self.system.n_plates();
         for (k, body) in self.model.multibody.bodies.iter().enumerate() {
-            body.solve_mass(&mut b[nf + 12 * k..nf + 12 * (k + 1)]);
+            body.solve_mass(&mut b[self.system.body(k)]);
         }
         let b = &mut b[..nf];
         match &mut self.mass {
@@ -376,18 +353,17 @@ impl<'a> System<'a> {
         if plate {
             return self.solve_mass(b);
         }
-        let nf = self.nf;
         for (k, body) in self.model.multibody.bodies.iter().enumerate() {
-            body.solve_mass(&mut b[nf + 12 * k..nf + 12 * (k + 1)]);
+            body.solve_mass(&mut b[self.system.body(k)]);
         }
         Ok(())
     }
 
     /// `y = M x` over the free coordinates.
     pub fn mul_mass(&mut self, x: &[f64], y: &mut [f64]) {
-        let nf = self.nf;
+        let nf = self.system.n_plates();
         for (k, body) in self.model.multibody.bodies.iter().enumerate() {
-            let r = nf + 12 * k..nf + 12 * (k + 1);
+            let r = self.system.body(k);
             body.mul_mass(&x[r.clone()], &mut y[r]);
         }
         let (x, y) = (&x[..nf], &mut y[..nf]);
@@ -429,7 +405,7 @@ impl<'a> System<'a> {
     /// Potential of the dead loads at `x`.
     pub fn potential(&mut self, x: &[f64]) -> f64 {
         let m = self.model;
-        let nf = self.nf;
+        let nf = self.system.n_plates();
         self.model.dofs.expand(&x[..nf], &mut self.u);
         let bodies: f64 = m
             .multibody
@@ -437,11 +413,11 @@ impl<'a> System<'a> {
             .iter()
             .enumerate()
             .map(|(k, b)| {
-                let c: [f64; 3] = std::array::from_fn(|i| b.q0[i] + x[nf + 12 * k + i]);
+                let c: [f64; 3] = std::array::from_fn(|i| b.q0[i] + x[self.system.body(k).start + i]);
                 -b.mass * crate::math::dot(&m.multibody.gravity, &c)
             })
             .sum();
-        self.model.dead_potential(&self.u) + bodies + self.spring_potential(x)
+        self.model.dead_potential(&self.u) + bodies + self.system.spring_potential(x, &mut self.z)
     }
 
     /// RATTLE's position projection (see [`crate::solver::constraints`]):
@@ -547,13 +523,7 @@ impl<'a> System<'a> {
         c.set_time(0.0);
         let dependent = c.dependent(x, &mut |b, plate| self.solve_mass_part(b, plate))?;
         if !dependent.is_empty() {
-            let joints = &self.model.multibody.joints;
-            let names: std::collections::BTreeSet<&str> = dependent
-                .iter()
-                .filter_map(|&k| self.joint_ranges.iter().position(|r| r.contains(&k)))
-                .map(|j| joints[j].spec.name.as_str())
-                .collect();
-            let joints = names.into_iter().collect::<Vec<_>>().join(", ");
+            let joints = self.system.joints_of(dependent.iter().copied());
             return Err(ConstraintError::Redundant { joints });
         }
         let before = v.to_vec();

@@ -604,13 +604,10 @@ impl Stepper<'_, '_> {
         // (Mass-proportional damping acts on the plates alone.)
         entries.extend(self.body_mass.iter().copied());
         self.sys.constraints.hessian_entries(lambda, bp, &mut entries);
-        let mb = &self.sys.model.multibody;
-        if mb.has_forces() {
-            let z = self.sys.absolute(x1);
-            let nf = self.sys.model.n_free();
-            entries.extend(mb.tangent_entries(nf, self.time + h, 1.0, &z).into_iter().map(|(i, j, k)| (i, j, bp * k)));
-            entries.extend(mb.damping_entries(&z).into_iter().map(|(i, j, k)| (i, j, gp * k)));
-        }
+        let system = &self.sys.system;
+        let stiffness = system.multibody_tangent_entries(self.time + h, 1.0, x1);
+        entries.extend(stiffness.into_iter().map(|(i, j, k)| (i, j, bp * k)));
+        entries.extend(system.multibody_damping_entries(x1).into_iter().map(|(i, j, k)| (i, j, gp * k)));
         let saddle = &mut self.saddle;
         saddle
             .factor(n, entries, rows)

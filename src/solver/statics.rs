@@ -47,8 +47,7 @@
 use super::constraints::{independent_rows, Constraints, POSITION_TOLERANCE};
 use super::linear::SparseSolver;
 use super::saddle::{Entry, Rows, Saddle, Scaling};
-use crate::model::joint::Reference;
-use crate::model::Model;
+use crate::model::{Model, System};
 
 /// Options of the static solver.
 #[derive(Clone, Debug)]
@@ -178,14 +177,8 @@ pub fn solve(model: &Model, opts: &StaticOptions) -> Result<StaticSolution, Stat
         let (_, rows) = ctx.constraints.linearize(&x);
         let kept = independent_rows(&rows);
         if kept.len() < rows.len() {
-            let ranges = model.joint_ranges();
-            let joints = &model.multibody.joints;
-            let names: std::collections::BTreeSet<&str> = (0..rows.len())
-                .filter(|k| kept.binary_search(k).is_err())
-                .filter_map(|k| ranges.iter().position(|r| r.contains(&k)))
-                .map(|j| joints[j].spec.name.as_str())
-                .collect();
-            return Err(StaticError::Redundant(names.into_iter().collect::<Vec<_>>().join(", ")));
+            let dropped = (0..rows.len()).filter(|k| kept.binary_search(k).is_err());
+            return Err(StaticError::Redundant(ctx.system.joints_of(dropped)));
         }
     }
     let mut mu = vec![0.0; ctx.constraints.len()];
@@ -240,10 +233,10 @@ struct Context<'a> {
     solver: SparseSolver,
     tangent: crate::model::SparseTangent,
     log: Vec<IterationRecord>,
+    /// The model's unknowns, reference and constraint equations.
+    system: System<'a>,
     /// The bodies' and joints' equations (none without them).
     constraints: Constraints,
-    /// The system's absolute coordinates at the reference.
-    reference: Reference,
     /// The saddle point of the Newton corrections with bodies, joints or
     /// springs.
     saddle: Saddle,
@@ -251,13 +244,12 @@ struct Context<'a> {
 
 impl<'a> Context<'a> {
     fn new(model: &'a Model, opts: &'a StaticOptions) -> Self {
-        let (reference, constraints) = if model.multibody.is_empty() {
-            (Reference::default(), Constraints::default())
+        let system = System::new(model);
+        let constraints = if model.multibody.is_empty() {
+            Constraints::default()
         } else {
-            let reference = model.reference();
-            let (eqs, _) = model.constraint_equations();
-            let c = Constraints::new(eqs, reference.0.clone(), model.n_free()).with_drives(Vec::new());
-            (reference, c)
+            let (eqs, z0) = (system.equations().to_vec(), system.reference().0.clone());
+            Constraints::new(eqs, z0, model.n_free()).with_drives(Vec::new())
         };
         Self {
             model,
@@ -265,8 +257,8 @@ impl<'a> Context<'a> {
             solver: SparseSolver::new(),
             tangent: model.new_tangent(),
             log: Vec::new(),
+            system,
             constraints,
-            reference,
             saddle: Saddle::new(Scaling::Rows),
         }
     }
@@ -274,16 +266,9 @@ impl<'a> Context<'a> {
     /// The springs' forces and `factor` times the bodies' weights and loads
     /// at `x` (system), into `out` (cleared first).
     fn multibody_force(&self, x: &[f64], factor: f64, out: &mut [f64], grad: &mut Vec<(usize, f64)>) {
-        let model = self.model;
-        let mb = &model.multibody;
-        let nf = model.n_free();
         out.fill(0.0);
-        mb.set_weights(nf, factor, out);
-        if mb.has_forces() {
-            let z = self.reference.absolute(x);
-            let still = vec![0.0; x.len()];
-            mb.add_forces(nf, 0.0, factor, &z, &still, out, grad);
-        }
+        let still = vec![0.0; x.len()];
+        self.system.multibody_forces(0.0, factor, x, &still, out, &mut Vec::new(), grad);
     }
 
     /// The Newton iteration of one load level (see the module docs): `x`
@@ -394,8 +379,7 @@ impl<'a> Context<'a> {
         entries.extend(t.entries());
         self.constraints.hessian_entries(mu, 1.0, &mut entries);
         // The springs' and body torques' tangent, by finite differences.
-        let z = self.reference.absolute(x);
-        entries.extend(model.multibody.tangent_entries(model.n_free(), 0.0, factor, &z));
+        entries.extend(self.system.multibody_tangent_entries(0.0, factor, x));
         let saddle = &mut self.saddle;
         let solved = saddle.factor(n, entries, rows).and_then(|()| saddle.solve(r, Some(g), 1.0, dmu));
         solved

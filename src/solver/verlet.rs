@@ -306,6 +306,12 @@ pub fn integrate_from(
     obs: &mut dyn Observer<State>,
     resume: Option<State>,
 ) -> Result<DynamicStats, DynamicError> {
+    if opts.dt.is_none() && !(opts.safety > 0.0 && opts.safety.is_finite()) {
+        return Err(DynamicError::Options(format!(
+            "dt = auto: the safety factor must be a positive fraction of the stability limit 2 / omega_max, got {}",
+            opts.safety
+        )));
+    }
     drive(Verlet::new(sys, x, v, opts), opts, obs, resume)
 }
 

@@ -102,7 +102,7 @@ use super::constraints::independent_rows;
 use super::linear::LinearError;
 use super::saddle::{Saddle, Scaling};
 use super::statics::{self, StaticError, StaticOptions};
-use crate::model::{Model, SparseTangent};
+use crate::model::{Model, SparseTangent, System};
 use block_krylov::{block_size, shift_invert, Constrained, Shifted, Symmetric};
 use dense::{dense, dense_on_null_space, to_dense_entries};
 use faer::Mat;
@@ -399,18 +399,19 @@ pub fn solve_system(
     let nf = model.n_free();
     let n = model.n_system();
     let u = model.expand_at(&x[..nf], factor);
-    let z = model.reference().absolute(x);
+    let system = System::new(model);
+    let z = system.absolute(x);
     // K and M over the system's coordinates, as entries.
     let plate_tangent = stiffness_about(model, &u, factor);
     let stiffness_asymmetry = plate_tangent.asymmetry();
     let mut k: Vec<(usize, usize, f64)> = symmetric_part(&plate_tangent).entries().filter(|e| e.2 != 0.0).collect();
     let mut m: Vec<(usize, usize, f64)> = model.mass_matrix().entries().filter(|e| e.2 != 0.0).collect();
     m.extend(model.multibody.mass_entries(nf));
-    let (equations, _) = model.constraint_equations();
+    let equations = system.equations();
     for (e, l) in equations.iter().zip(mu) {
         e.hessian_entries(&z, *l, &mut k);
     }
-    for (i, j, kij) in model.multibody.tangent_entries(nf, 0.0, factor, &z) {
+    for (i, j, kij) in system.multibody_tangent_entries(0.0, factor, x) {
         k.push((i, j, 0.5 * kij));
         k.push((j, i, 0.5 * kij));
     }
