@@ -397,63 +397,37 @@ fn remove_stale_outputs(dir: &Path, plates: &[&str], keep_files: bool, keep_vtu:
     }
 }
 
-/// A dynamic run: integrate and write `sensors.csv`, `energy.csv`, VTK and
-/// plots into `dir` (on the output thread).
-fn dynamic(
+/// The output files of a dynamic run in `dir` (none without one):
+/// `sensors.csv`, `energy.csv` (with the drives' work if there are drives),
+/// `bodies.csv` and `joints.csv` with bodies or joints, VTK and plots as the
+/// scenario asks; created, or reopened after the outputs of the checkpoint
+/// `recorded` (`resuming`). The in-memory `record` gets their columns.
+/// Returns the files, whether there are drives and the bodies' and joints'
+/// probe.
+fn open_outputs(
     scenario: &Scenario,
     model: &Model,
     dir: Option<&Path>,
-    integrator: Integrator,
-    opts: &DynamicOptions,
-    progress: &mut dyn Progress,
-    piece: Piece,
-) -> DynamicOutcome {
-    let Piece { checkpoint, record, .. } = piece;
-    let keep_record = record.is_some();
-    let mut record = record.unwrap_or_default();
-    let fail = |e: String, record: Record| DynamicOutcome {
-        stats: None,
-        sensors: SensorReadings::new(),
-        extremes: None,
-        error: Some(e),
-        stopped: None,
-        multibody: None,
-        record,
-        standing: Standing::default(),
-    };
-    let (recorded, state) = match checkpoint {
-        Some(ck) => (ck.recorder, Some(ck.integrator)),
-        None => (RecorderState::default(), None),
-    };
-    // Outputs of an earlier run in the same directory would mix with this
-    // one's: remove the files this run writes (and only those) -- unless
-    // this run resumes that one, when only the VTK steps after its
-    // checkpoint go.
-    let damping = Damping { mass: scenario.damping_mass, stiffness: scenario.damping_stiffness };
-    let mut sys = match System::new(model, damping) {
-        Ok(s) => s,
-        Err(e) => return fail(e.to_string(), record),
-    };
-    let kept: Vec<(f64, String)> =
-        recorded.vtk_series.iter().flatten().chain(&recorded.bodies_vtk_series).cloned().collect();
-    if let Some(dir) = dir {
-        let plates: Vec<&str> = model.plates.iter().map(|p| p.name.as_str()).collect();
-        remove_stale_outputs(dir, &plates, state.is_some(), &kept);
-    }
+    t_end: f64,
+    recorded: &mut RecorderState,
+    resuming: bool,
+    record: &mut Record,
+) -> Result<(OutputFiles, bool, Option<MultibodyProbe>), String> {
     let mut columns = vec!["t".to_string()];
     for s in &scenario.sensors {
         for c in ["x", "y", "z"] {
             columns.push(format!("{}.{c}", s.name));
         }
     }
-    let open = |name: &str, columns: &[String]| match (dir, &state) {
-        (None, _) => Ok(None),
-        (Some(dir), Some(_)) => CsvWriter::resume(&dir.join(name), columns, recorded.outputs).map(Some),
-        (Some(dir), None) => CsvWriter::create(&dir.join(name), columns).map(Some),
+    let outputs = recorded.outputs;
+    let open = |name: &str, columns: &[String]| match dir {
+        None => Ok(None),
+        Some(dir) if resuming => CsvWriter::resume(&dir.join(name), columns, outputs).map(Some),
+        Some(dir) => CsvWriter::create(&dir.join(name), columns).map(Some),
     };
     let sensors_csv = match open("sensors.csv", &columns) {
         Ok(w) => w,
-        Err(e) => return fail(format!("cannot write sensors.csv: {e}"), record),
+        Err(e) => return Err(format!("cannot write sensors.csv: {e}")),
     };
     let drives = model.multibody.joints.iter().any(|j| j.drive.is_some());
     let mut energy_cols: Vec<String> =
@@ -463,7 +437,7 @@ fn dynamic(
     }
     let energy_csv = match open("energy.csv", &energy_cols) {
         Ok(w) => w,
-        Err(e) => return fail(format!("cannot write energy.csv: {e}"), record),
+        Err(e) => return Err(format!("cannot write energy.csv: {e}")),
     };
     let probe = MultibodyProbe::new(model);
     let multibody_csv = match &probe {
@@ -478,7 +452,7 @@ fn dynamic(
                 (Ok(Some(b)), Ok(Some(j))) => Some((b, j)),
                 (Ok(_), Ok(_)) => None,
                 (Err(e), _) | (_, Err(e)) => {
-                    return fail(format!("cannot write bodies.csv or joints.csv: {e}"), record);
+                    return Err(format!("cannot write bodies.csv or joints.csv: {e}"));
                 }
             }
         }
@@ -490,7 +464,7 @@ fn dynamic(
     let files_dir = dir.map(Path::to_path_buf).unwrap_or_default();
     let vtk = (scenario.output.vtk && scenario.plate && dir.is_some()).then_some(scenario.output.vtk_precision);
     let mut plates = PlateFiles::of(model, &files_dir, vtk);
-    for (p, series) in plates.iter_mut().zip(recorded.vtk_series) {
+    for (p, series) in plates.iter_mut().zip(std::mem::take(&mut recorded.vtk_series)) {
         if let Some(w) = &mut p.vtk {
             w.restore_series(series);
         }
@@ -508,63 +482,31 @@ fn dynamic(
         plots: scenario.output.plots && dir.is_some(),
         plate: scenario.plate,
         dir: files_dir,
-        t_end: opts.t_end,
+        t_end,
         written: Written {
             outputs: recorded.outputs,
-            shapes: recorded.shapes,
+            shapes: std::mem::take(&mut recorded.shapes),
             vtk_series: Vec::new(),
             bodies_vtk_series: Vec::new(),
-            extremes: recorded.extremes,
+            extremes: std::mem::take(&mut recorded.extremes),
             last_t: recorded.last_t,
             last_sensors: recorded.last.clone(),
             last_energy: energy_row(recorded.last_t, &recorded.last_energies, drives),
         },
     };
-    let writer = match OutputThread::spawn(files) {
-        Ok(w) => w,
-        Err(e) => return fail(e, record),
-    };
-    let ns = model.n_system();
-    let mut x = vec![0.0; ns];
-    let mut v = initial_velocities(scenario, model);
-    let lambda = vec![0.0; sys.constraints.len()];
-    let mut rec = Recorder {
-        model,
-        sensors: &scenario.sensors,
-        writer,
-        progress,
-        last: recorded.last,
-        last_t: recorded.last_t,
-        stats: DynamicStats::default(),
-        first_balance: recorded.first_balance,
-        max_drift: recorded.max_drift,
-        last_energies: recorded.last_energies,
-        energy_scale: recorded.energy_scale,
-        first_net: recorded.first_net,
-        scenario,
-        dir: dir.map(Path::to_path_buf),
-        next_checkpoint: recorded.next_checkpoint,
-        drives,
-        probe,
-        lambda,
-        track: recorded.multibody,
-        record,
-        keep_record,
-        held: None,
-        last_x: Vec::new(),
-        last_v: Vec::new(),
-    };
-    let result = match (integrator, state) {
-        (Integrator::GeneralizedAlpha, None) => generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
-        (Integrator::GeneralizedAlpha, Some(IntegratorState::GeneralizedAlpha(s))) => {
-            generalized_alpha::integrate_from(&mut sys, &mut x, &mut v, opts, &mut rec, Some(s))
-        }
-        (Integrator::Verlet, None) => verlet::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
-        (Integrator::Verlet, Some(IntegratorState::Verlet(s))) => {
-            verlet::integrate_from(&mut sys, &mut x, &mut v, opts, &mut rec, Some(s))
-        }
-        _ => Err(DynamicError::Options("the checkpoint was written by another integrator".into())),
-    };
+    Ok((files, drives, probe))
+}
+
+/// The outcome of a dynamic run from its recorder `rec` and the
+/// integrator's `result`: the statistics, or on a failure or a stop those
+/// the outputs written show; the state to go on from after a pause or a
+/// stop; the constraints' violations held by `sys`.
+fn conclude(
+    mut rec: Recorder,
+    result: Result<DynamicStats, DynamicError>,
+    sys: &System,
+    model: &Model,
+) -> DynamicOutcome {
     // Whatever happened, what was handed over is written and the series closed.
     // Where the run stands: the state to go on from (a pause or an
     // interruption), else the last output.
@@ -663,4 +605,100 @@ fn dynamic(
         record,
         standing,
     }
+}
+
+/// A dynamic run: integrate and write `sensors.csv`, `energy.csv`, VTK and
+/// plots into `dir` (on the output thread).
+fn dynamic(
+    scenario: &Scenario,
+    model: &Model,
+    dir: Option<&Path>,
+    integrator: Integrator,
+    opts: &DynamicOptions,
+    progress: &mut dyn Progress,
+    piece: Piece,
+) -> DynamicOutcome {
+    let Piece { checkpoint, record, .. } = piece;
+    let keep_record = record.is_some();
+    let mut record = record.unwrap_or_default();
+    let fail = |e: String, record: Record| DynamicOutcome {
+        stats: None,
+        sensors: SensorReadings::new(),
+        extremes: None,
+        error: Some(e),
+        stopped: None,
+        multibody: None,
+        record,
+        standing: Standing::default(),
+    };
+    let (mut recorded, state) = match checkpoint {
+        Some(ck) => (ck.recorder, Some(ck.integrator)),
+        None => (RecorderState::default(), None),
+    };
+    // Outputs of an earlier run in the same directory would mix with this
+    // one's: remove the files this run writes (and only those) -- unless
+    // this run resumes that one, when only the VTK steps after its
+    // checkpoint go.
+    let damping = Damping { mass: scenario.damping_mass, stiffness: scenario.damping_stiffness };
+    let mut sys = match System::new(model, damping) {
+        Ok(s) => s,
+        Err(e) => return fail(e.to_string(), record),
+    };
+    let kept: Vec<(f64, String)> =
+        recorded.vtk_series.iter().flatten().chain(&recorded.bodies_vtk_series).cloned().collect();
+    if let Some(dir) = dir {
+        let plates: Vec<&str> = model.plates.iter().map(|p| p.name.as_str()).collect();
+        remove_stale_outputs(dir, &plates, state.is_some(), &kept);
+    }
+    let (files, drives, probe) =
+        match open_outputs(scenario, model, dir, opts.t_end, &mut recorded, state.is_some(), &mut record) {
+            Ok(f) => f,
+            Err(e) => return fail(e, record),
+        };
+    let writer = match OutputThread::spawn(files) {
+        Ok(w) => w,
+        Err(e) => return fail(e, record),
+    };
+    let ns = model.n_system();
+    let mut x = vec![0.0; ns];
+    let mut v = initial_velocities(scenario, model);
+    let lambda = vec![0.0; sys.constraints.len()];
+    let mut rec = Recorder {
+        model,
+        sensors: &scenario.sensors,
+        writer,
+        progress,
+        last: recorded.last,
+        last_t: recorded.last_t,
+        stats: DynamicStats::default(),
+        first_balance: recorded.first_balance,
+        max_drift: recorded.max_drift,
+        last_energies: recorded.last_energies,
+        energy_scale: recorded.energy_scale,
+        first_net: recorded.first_net,
+        scenario,
+        dir: dir.map(Path::to_path_buf),
+        next_checkpoint: recorded.next_checkpoint,
+        drives,
+        probe,
+        lambda,
+        track: recorded.multibody,
+        record,
+        keep_record,
+        held: None,
+        last_x: Vec::new(),
+        last_v: Vec::new(),
+    };
+    let result = match (integrator, state) {
+        (Integrator::GeneralizedAlpha, None) => generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
+        (Integrator::GeneralizedAlpha, Some(IntegratorState::GeneralizedAlpha(s))) => {
+            generalized_alpha::integrate_from(&mut sys, &mut x, &mut v, opts, &mut rec, Some(s))
+        }
+        (Integrator::Verlet, None) => verlet::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
+        (Integrator::Verlet, Some(IntegratorState::Verlet(s))) => {
+            verlet::integrate_from(&mut sys, &mut x, &mut v, opts, &mut rec, Some(s))
+        }
+        _ => Err(DynamicError::Options("the checkpoint was written by another integrator".into())),
+    };
+    conclude(rec, result, &sys, model)
 }

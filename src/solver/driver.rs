@@ -56,9 +56,9 @@ pub trait TimeStepper {
 
     /// Take the next step toward `until` (not past it by more than the
     /// round-off of a step; outside the pause, `until` is `t_end`),
-    /// retrying rejected attempts until one is kept. Returns whether it ended on an output time (the pause and
-    /// `t_end` included); at an output step the energies are those of the
-    /// new state.
+    /// retrying rejected attempts until one is kept. Returns whether it
+    /// ended on an output time (the pause and `t_end` included); at an
+    /// output step the energies are those of the new state.
     fn advance(&mut self, until: f64) -> Result<bool, DynamicError>;
 
     /// The steps taken, as [`Observer::step`] reports them.

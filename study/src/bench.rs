@@ -1,4 +1,4 @@
-//! `lamina bench`: the performance table (issue 5; docs/PERFORMANCE.md is
+//! `lamina bench`: the performance table (docs/PERFORMANCE.md is
 //! its output). Everything is measured in one run on the machine at hand:
 //!
 //! - the elastic force of each formulation per element and per 25 x 25
@@ -15,7 +15,7 @@
 //! - the cost of the outputs: the default B1 run (VTK and plots on) as a
 //!   whole process against the same run with outputs off, and the bytes
 //!   per VTK step (`lamina bench --only outputs` measures this alone);
-//! - the targets of issues 5 and 10, met or missed by how much.
+//! - the speed targets, met or missed by how much.
 //!
 //! Times are medians of repeated measurements (element costs) or single
 //! wall times (whole runs). Runs use the shipped scenarios with VTK and
@@ -60,7 +60,7 @@ pub struct Report {
     pub outputs: OutputCost,
     /// The cost of bodies and joints in the explicit step.
     pub joints: JointCost,
-    /// The targets of issue 5.
+    /// The speed targets.
     pub targets: Vec<Target>,
 }
 
@@ -303,7 +303,7 @@ pub fn output_markdown(c: &OutputCost) -> String {
     )
 }
 
-/// One target of issues 5 and 10.
+/// One speed target.
 #[derive(Clone, Debug, Serialize)]
 pub struct Target {
     /// What is measured.
@@ -660,7 +660,7 @@ pub fn measure(
     Ok(report)
 }
 
-/// The targets of issue 5 against the report.
+/// The speed targets against the report.
 pub fn targets(r: &Report) -> Vec<Target> {
     let mut out = Vec::new();
     let mut push = |what: String, value: f64, limit: f64, at_most: bool| {
@@ -785,7 +785,7 @@ pub fn markdown(r: &Report) -> String {
         "Machine: {} ({} logical cores, {}). Whole runs: {} s of simulated time, {:.0} s wall-time budget each. Element costs are medians of 15 batches.\n\n",
         r.machine.cpu, r.machine.cores, r.machine.os, r.t_end, r.budget_s
     );
-    s += "## Targets (issues 5 and 10)\n\n| target | measured | limit | met |\n|---|---:|---:|---|\n";
+    s += "## Targets\n\n| target | measured | limit | met |\n|---|---:|---:|---|\n";
     for t in &r.targets {
         s += &format!(
             "| {} | {:.3} | {} {} | {} |\n",
@@ -843,9 +843,9 @@ pub fn markdown(r: &Report) -> String {
             c.n, c.threads, c.steps, c.ns_per_element_step, c.peak_mib
         );
     }
-    s += "\n## Output cost (issue 10)\n\n";
+    s += "\n## Output cost\n\n";
     s += &output_markdown(&r.outputs);
-    s += "\n## Bodies and joints in the explicit step (issue 12)\n\n";
+    s += "\n## Bodies and joints in the explicit step\n\n";
     s += &joint_markdown(&r.joints);
     s += READING;
     s
