@@ -240,10 +240,7 @@ fn a_safety_factor_that_is_not_a_positive_number_is_refused() {
         let opts = DynamicOptions { t_end: 0.01, dt: None, safety, ..Default::default() };
         let mut obs = TipAndEnergy { model: &model, sensors: &s.sensors, rows: Vec::new() };
         let err = verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut obs).expect_err("refused").to_string();
-        assert!(
-            err.contains("safety factor must be a positive fraction") && err.contains(&format!("got {safety}")),
-            "{err}"
-        );
+        assert!(err.contains("must be a positive number") && err.contains(&format!("got {safety}")), "{err}");
         assert!(obs.rows.is_empty(), "nothing is output before the refusal");
     }
 }

@@ -194,7 +194,7 @@ impl<'a> System<'a> {
 
     /// Number of unknowns ([`model::System::n`]).
     pub fn n(&self) -> usize {
-        self.model.n_system()
+        self.system.n()
     }
 
     /// The free force `r(t, x, v)` into `out`, with the elastic energy at
@@ -252,12 +252,6 @@ impl<'a> System<'a> {
             }
         }
         info
-    }
-
-    /// The absolute coordinates `reference + x` of the system's `x` (with
-    /// bodies, joints or springs; else `x` itself).
-    pub fn absolute(&self, x: &[f64]) -> Vec<f64> {
-        self.system.absolute(x)
     }
 
     /// Replace the full velocity `self.v` by its deformation part

@@ -63,8 +63,9 @@
 //! falls below the tolerance (1e-8), or it is at its round-off floor and
 //! below [`ROUND_OFF_RESIDUAL`]: at the floor either a correction of the
 //! positions is at round-off level ([`ROUND_OFF_CORRECTION`]), or two
-//! corrections in a row made with a tangent of this step — which near the
-//! solution cut the residual quadratically — did not cut it by
+//! corrections in a row made with a tangent of this step (a halved one of
+//! the line search counts) — which near the solution cut the residual
+//! quadratically — did not cut it by
 //! [`REFRESH_RATIO`] (the residual has stalled; one such correction alone
 //! is often a pause of a hard iteration, and the next one goes on with
 //! the same factorization to tell which). The floor of a stiff membrane's residual,
@@ -458,9 +459,9 @@ impl Stepper<'_, '_> {
             false => Matrix::Unset,
         };
         self.skip_carry = self.skip_carry.saturating_sub(1);
-        // The relative force residual and the merit before the last
-        // correction (the merit after it, with the saddle point's scale
-        // of that correction).
+        // The relative force residual and the merit at the iterate before
+        // the last correction (the merit weighed with that correction's
+        // saddle-point scale).
         let (mut last, mut last_merit) = (f64::INFINITY, f64::INFINITY);
         let mut tiny = false;
         // Whether the last correction was made with the exact iteration

@@ -19,9 +19,11 @@
 //! The zero block makes the matrix indefinite, so it is factorized by sparse
 //! LU with partial pivoting ([`EntryLu`]), whose symbolic analysis is kept
 //! while the pattern stays. Pivoting needs comparable entries, and the
-//! blocks differ in scale by many orders ([`Scaling`]). A problem without
-//! constraints never comes here: its `K` takes the Cholesky or `L B L^T`
-//! path of [`crate::solver::linear::SparseSolver`].
+//! blocks differ in scale by many orders ([`Scaling`]). A plate alone never
+//! comes here: its `K` takes the Cholesky or `L B L^T` path of
+//! [`crate::solver::linear::SparseSolver`]. (Statics with springs between
+//! plates and no body does, with no constraint rows: the springs' entries
+//! leave the pattern of the plates' tangent.)
 
 use super::linear::{EntryLu, LinearError};
 
@@ -38,7 +40,8 @@ pub enum Scaling {
     /// The constraint rows and columns times `s`, the largest `|K_ij|`
     /// (1 if `K` is zero); the multipliers come back as `s dl`. For Newton
     /// corrections (statics, generalized-alpha), which correct the
-    /// round-off of one solve in the next iteration.
+    /// round-off of one solve in the next iteration, and for the modal
+    /// projection onto the joints' motions (`K = I`).
     Rows,
     /// Jacobi: the unknowns by `D = |diag K|^-1/2` (ANCF slopes and
     /// positions differ in scale by powers of the element size) and each
@@ -61,11 +64,12 @@ pub struct Saddle {
     nc: usize,
     /// The scaled matrix (for refinement and regularization).
     entries: Vec<Entry>,
-    /// The scaling of the unknowns (1 with [`Scaling::Rows`]).
+    /// The scaling of the unknowns (empty with [`Scaling::Rows`]: none).
     d: Vec<f64>,
     /// The scaling of each constraint row.
     rows: Vec<f64>,
-    /// The largest `|K_ij|` (1 if `K` is zero).
+    /// The largest `|K_ij|` over the entries given (repeated positions
+    /// not summed; 1 if all are zero).
     s: f64,
     lu: EntryLu,
     /// Right side, solution, residual and product of a solve.
@@ -100,7 +104,6 @@ impl Saddle {
         match self.scaling {
             Scaling::Rows => {
                 self.d.clear();
-                self.d.resize(n, 1.0);
                 self.rows.clear();
                 self.rows.resize(rows.len(), self.s);
                 border(n, rows.iter().map(|row| (self.s, row)), |_| 1.0, &mut k);
@@ -135,19 +138,24 @@ impl Saddle {
         self.lu.factor(n + self.nc, &self.entries)
     }
 
-    /// Add `eps s` to the diagonal of the `K` block and factorize again: a
+    /// Add `eps s` to the diagonal of the `K` block of the last
+    /// [`Saddle::factor`] and factorize again (each call adds once more): a
     /// mechanism that may turn freely at equilibrium (a pendulum's spin
     /// about its arm) leaves the matrix singular, and a tiny diagonal makes
     /// it regular. It changes the Newton steps, not the solution a Newton
     /// iteration converges to (its residual is exact).
     pub fn regularize(&mut self, eps: f64) -> Result<(), LinearError> {
+        if self.entries.is_empty() {
+            return Err(LinearError::Factorization("no saddle point assembled to regularize".into()));
+        }
         let shift = eps * self.s;
         self.entries.extend((0..self.n).map(|i| (i, i, shift)));
         self.lu.factor(self.n + self.nc, &self.entries)
     }
 
-    /// The largest `|K_ij|` of the last factorization (1 if `K` is zero):
-    /// the weight of the constraint residuals against the force residual.
+    /// The largest `|K_ij|` of the last factorization (over the entries
+    /// given; 1 if all are zero): the weight of the constraint residuals
+    /// against the force residual.
     pub fn scale(&self) -> f64 {
         self.s
     }
@@ -158,6 +166,7 @@ impl Saddle {
     /// constraint) receives the multipliers.
     pub fn solve(&mut self, b: &mut [f64], g: Option<&[f64]>, c: f64, dl: &mut [f64]) -> Result<(), LinearError> {
         let (n, size) = (self.n, self.n + self.nc);
+        debug_assert!(b.len() == n && dl.len() == self.nc && g.is_none_or(|g| g.len() == self.nc));
         let [rhs, x, r, ax] = &mut self.work;
         for v in [&mut *rhs, &mut *x, &mut *r, &mut *ax] {
             v.clear();
@@ -192,6 +201,23 @@ impl Saddle {
         }
         for ((o, rk), xk) in dl.iter_mut().zip(&self.rows).zip(&x[n..]) {
             *o = rk * xk;
+        }
+        Ok(())
+    }
+
+    /// [`Saddle::solve`] for each column of `cols` (`n` rows), with the
+    /// constraint rows' right side zero; the multipliers are dropped.
+    pub fn solve_columns(&mut self, cols: &mut faer::Mat<f64>) -> Result<(), LinearError> {
+        let mut col = vec![0.0; self.n];
+        let mut nu = vec![0.0; self.nc];
+        for j in 0..cols.ncols() {
+            for (i, c) in col.iter_mut().enumerate() {
+                *c = cols[(i, j)];
+            }
+            self.solve(&mut col, None, 1.0, &mut nu)?;
+            for (i, c) in col.iter().enumerate() {
+                cols[(i, j)] = *c;
+            }
         }
         Ok(())
     }

@@ -308,7 +308,7 @@ pub fn integrate_from(
 ) -> Result<DynamicStats, DynamicError> {
     if opts.dt.is_none() && !(opts.safety > 0.0 && opts.safety.is_finite()) {
         return Err(DynamicError::Options(format!(
-            "dt = auto: the safety factor must be a positive fraction of the stability limit 2 / omega_max, got {}",
+            "dt = auto: the safety factor (the step as a multiple of the stability limit 2 / omega_max) must be a positive number, got {}",
             opts.safety
         )));
     }

@@ -277,18 +277,7 @@ impl ShiftedSolve for Constrained<'_> {
     }
 
     fn solve(&mut self, rhs: &mut Mat<f64>) -> Result<(), ModalError> {
-        let mut col = vec![0.0; self.n];
-        let mut nu = vec![0.0; self.rows.len()];
-        for j in 0..rhs.ncols() {
-            for (i, c) in col.iter_mut().enumerate() {
-                *c = rhs[(i, j)];
-            }
-            self.saddle.solve(&mut col, None, 1.0, &mut nu)?;
-            for (i, c) in col.iter().enumerate() {
-                rhs[(i, j)] = *c;
-            }
-        }
-        Ok(())
+        Ok(self.saddle.solve_columns(rhs)?)
     }
 
     fn constrained(&self) -> bool {

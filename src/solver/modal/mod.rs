@@ -525,18 +525,7 @@ fn project_on_null_space(rows: &[Vec<(usize, f64)>], cols: &mut Mat<f64>) -> Res
     let err = |e: LinearError| ModalError::Numerical(format!("the projection onto the joints' motions: {e}"));
     let mut saddle = Saddle::new(Scaling::Rows);
     saddle.factor(n, (0..n).map(|i| (i, i, 1.0)).collect(), rows).map_err(err)?;
-    let mut col = vec![0.0; n];
-    let mut nu = vec![0.0; rows.len()];
-    for j in 0..cols.ncols() {
-        for (i, c) in col.iter_mut().enumerate() {
-            *c = cols[(i, j)];
-        }
-        saddle.solve(&mut col, None, 1.0, &mut nu).map_err(err)?;
-        for (i, c) in col.iter().enumerate() {
-            cols[(i, j)] = *c;
-        }
-    }
-    Ok(())
+    saddle.solve_columns(cols).map_err(err)
 }
 
 /// Eigenpairs of `K phi = lambda M phi` (1) for sparse `k` and `m` of the
