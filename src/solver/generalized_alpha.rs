@@ -430,8 +430,9 @@ impl Stepper<'_, '_> {
     /// Without constraints the system is `S d acc = -r`. Convergence, the
     /// round-off floor and stalls follow the module documentation, on the
     /// relative force residual `|r| / F`; the line search halves a
-    /// correction that makes the merit `|r| + s |g| / c` grow (`s` the
-    /// saddle point's [`Saddle::scale`]; `|r|` alone without constraints). The corrections are solved as the system asks:
+    /// correction that makes the merit grow: `|r| / F` for plates alone,
+    /// `|r| + s |g| / c` with constraints (`s` the saddle point's
+    /// [`Saddle::scale`]). The corrections are solved as the system asks:
     /// the plates' `S` with the reuse of the module documentation, or the
     /// saddle point assembled at every iterate ([`Stepper::saddle_correction`]).
     /// With the Hessians, Newton converges quadratically where the
@@ -487,9 +488,12 @@ impl Stepper<'_, '_> {
             let (g, rows) = self.sys.constraints.linearize(x1);
             let (rn, scale) = residual(self.sys.force_scale, (ma, r), (&rows, &lambda), res);
             let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            // The line search's merit: force residual and constraint rows
-            // in one measure, as the saddle point weighs them.
-            let merit_of = |s: f64| rn + s * gmax / bp;
+            // The line search's merit: for plates alone the relative force
+            // residual, as convergence measures it; with constraints the
+            // force residual and the constraint rows in one measure, as the
+            // saddle point weighs them.
+            let per = if constrained { 1.0 } else { scale.max(1e-300) };
+            let merit_of = |s: f64| (rn + s * gmax / bp) / per;
             let merit = merit_of(self.saddle.scale());
             let rn = rn / scale.max(1e-300);
             if !rn.is_finite() || !gmax.is_finite() {
