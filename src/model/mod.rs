@@ -4,9 +4,11 @@
 
 pub mod assembly;
 pub mod body;
+pub mod forces;
 pub mod joint;
 pub mod loads;
 pub mod mass;
+pub mod multibody;
 pub mod range;
 pub mod spring;
 pub mod supports;
@@ -14,7 +16,9 @@ pub mod system;
 pub mod table;
 
 pub use assembly::SparseTangent;
+pub use forces::ForceProducer;
 pub use loads::{Load, LoadSet};
+pub use multibody::Multibody;
 pub use supports::{DofMap, Slot, Support};
 pub use system::System;
 
@@ -157,6 +161,9 @@ pub struct Model {
     pub q_ref: Vec<f64>,
     /// Rigid bodies and joints (none for a plate alone).
     pub multibody: Multibody,
+    /// The forces added to the plates' and the multibody system's
+    /// ([`Model::add_force`]; none from a scenario file).
+    pub forces: Vec<Box<dyn ForceProducer>>,
 }
 
 /// A point of the system, as a spring's end or a sensor names it
@@ -169,222 +176,6 @@ pub enum Anchor {
     PlatePoint(usize, f64, f64),
     /// A ground point [m].
     Ground(crate::math::Vec3),
-}
-
-/// Rigid bodies and the joints between them, the plate and the ground
-/// (MULTIBODY.md). Their coordinates follow the plate's free ones in the
-/// solvers' vectors, 12 per body ([`body`]).
-#[derive(Clone, Debug, Default)]
-pub struct Multibody {
-    /// The bodies.
-    pub bodies: Vec<body::RigidBody>,
-    /// The joints.
-    pub joints: Vec<joint::Joint>,
-    /// The linear spring-dampers.
-    pub springs: Vec<spring::LinearSpring>,
-    /// Forces and torques on bodies.
-    pub body_loads: Vec<body::BodyLoad>,
-    /// Gravity acting on the bodies [m/s^2].
-    pub gravity: crate::math::Vec3,
-}
-
-impl Multibody {
-    /// `true` if there is nothing but the plate.
-    pub fn is_empty(&self) -> bool {
-        self.bodies.is_empty() && self.joints.is_empty() && self.springs.is_empty()
-    }
-
-    /// Add to `out` the generalized forces at time `t` [s] of the torsion
-    /// springs and dampers ([`joint::TorsionSpring`]), the linear
-    /// spring-dampers ([`spring`]) and `factor` times the body loads
-    /// ([`body::BodyLoad`]), at the absolute coordinates `z` and their rates
-    /// `zdot` (the bodies' from index `nf`); `grad` is work space. Returns
-    /// the power the dampers dissipate and the power of the body loads [W].
-    #[allow(clippy::too_many_arguments)]
-    pub fn add_forces(
-        &self,
-        nf: usize,
-        t: f64,
-        factor: f64,
-        z: &[f64],
-        zdot: &[f64],
-        out: &mut [f64],
-        grad: &mut Vec<(usize, f64)>,
-    ) -> (f64, f64) {
-        let mut dissipated = 0.0;
-        for j in self.joints.iter().filter(|j| j.spec.spring.is_some()) {
-            let tau = j.spring_moment(z, zdot);
-            grad.clear();
-            if j.angle_gradient(z, grad).is_some() {
-                for &(i, g) in grad.iter() {
-                    out[i] += tau * g;
-                }
-                let sp = j.spec.spring.expect("filtered");
-                let rate = j.angle(z, zdot).map_or(0.0, |a| a.1);
-                dissipated += sp.damping * rate * rate;
-            }
-        }
-        for s in &self.springs {
-            dissipated += s.add_force(z, zdot, out);
-        }
-        let mut load_power = 0.0;
-        for l in &self.body_loads {
-            let r = nf + body::BODY_COORDS * l.body..nf + body::BODY_COORDS * (l.body + 1);
-            let mut f = [0.0; body::BODY_COORDS];
-            l.add_force(t, &z[r.clone()], &mut f);
-            for ((o, fi), vi) in out[r.clone()].iter_mut().zip(&f).zip(&zdot[r.clone()]) {
-                *o += factor * fi;
-                load_power += factor * fi * vi;
-            }
-        }
-        (dissipated, load_power)
-    }
-
-    /// The springs' potential at the absolute coordinates `z` [J] (torsion
-    /// and linear).
-    pub fn spring_potential(&self, z: &[f64]) -> f64 {
-        let zero = vec![0.0; z.len()];
-        let torsion: f64 = self
-            .joints
-            .iter()
-            .filter_map(|j| {
-                let sp = j.spec.spring?;
-                let (theta, _) = j.angle(z, &zero)?;
-                Some(0.5 * sp.stiffness * sp.deflection(theta).powi(2))
-            })
-            .sum();
-        torsion + self.springs.iter().map(|s| s.potential(z)).sum::<f64>()
-    }
-
-    /// Set the bodies' centre-of-mass entries of `out` to `factor` times
-    /// their weights (the bodies' from index `nf`; their axes' entries are
-    /// cleared).
-    pub fn set_weights(&self, nf: usize, factor: f64, out: &mut [f64]) {
-        for (b, body) in self.bodies.iter().enumerate() {
-            let o = &mut out[nf + body::BODY_COORDS * b..nf + body::BODY_COORDS * (b + 1)];
-            o.fill(0.0);
-            for c in 0..3 {
-                o[c] = factor * body.mass * self.gravity[c];
-            }
-        }
-    }
-
-    /// The system coordinates the forces of [`Multibody::add_forces`] act
-    /// on and depend on, sorted (the bodies' from index `nf`).
-    pub fn force_coordinates(&self, nf: usize) -> Vec<usize> {
-        let mut out: Vec<usize> = Vec::new();
-        for j in self.joints.iter().filter(|j| j.spec.spring.is_some()) {
-            for a in &j.angle_vectors {
-                for v in [&a.u, &a.p, &a.n] {
-                    out.extend(v.iter().flat_map(|c| c.coordinates()));
-                }
-            }
-        }
-        for s in &self.springs {
-            out.extend(s.coordinates());
-        }
-        for l in &self.body_loads {
-            out.extend(nf + body::BODY_COORDS * l.body..nf + body::BODY_COORDS * (l.body + 1));
-        }
-        out.sort_unstable();
-        out.dedup();
-        out
-    }
-
-    /// The bodies' constant mass matrices ([`body::RigidBody::mul_mass`]) as
-    /// `(row, column, value)` entries of the system's matrix, whose first
-    /// `nf` coordinates are the plates'; zeros left out.
-    pub fn mass_entries(&self, nf: usize) -> Vec<(usize, usize, f64)> {
-        let mut out = Vec::new();
-        for (k, b) in self.bodies.iter().enumerate() {
-            let base = nf + body::BODY_COORDS * k;
-            let (mut e, mut col) = ([0.0; body::BODY_COORDS], [0.0; body::BODY_COORDS]);
-            for j in 0..body::BODY_COORDS {
-                e.fill(0.0);
-                e[j] = 1.0;
-                b.mul_mass(&e, &mut col);
-                out.extend(col.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, v)| (base + i, base + j, *v)));
-            }
-        }
-        out
-    }
-
-    /// The tangent `-d F / dz` of the forces of [`Multibody::add_forces`]
-    /// (at rest, time `t` [s], load factor `factor`) at the absolute coordinates `z`, by
-    /// forward differences over [`Multibody::force_coordinates`]: entries
-    /// `(row, column, value)`, zeros left out. The springs' and body
-    /// torques' share of a static or modal tangent.
-    pub fn tangent_entries(&self, nf: usize, t: f64, factor: f64, z: &[f64]) -> Vec<(usize, usize, f64)> {
-        if !self.has_forces() {
-            return Vec::new();
-        }
-        let touched = self.force_coordinates(nf);
-        let still = vec![0.0; z.len()];
-        let mut grad = Vec::new();
-        let force = |z: &[f64], out: &mut Vec<f64>, grad: &mut Vec<(usize, f64)>| {
-            out.clear();
-            out.resize(z.len(), 0.0);
-            self.add_forces(nf, t, factor, z, &still, out, grad);
-        };
-        let (mut f0, mut fp) = (Vec::new(), Vec::new());
-        force(z, &mut f0, &mut grad);
-        let mut zp = z.to_vec();
-        let mut out = Vec::new();
-        for &j in &touched {
-            let eps = 1e-7 * z[j].abs().max(1.0);
-            zp[j] = z[j] + eps;
-            force(&zp, &mut fp, &mut grad);
-            zp[j] = z[j];
-            for &i in &touched {
-                let kij = -(fp[i] - f0[i]) / eps;
-                if kij != 0.0 {
-                    out.push((i, j, kij));
-                }
-            }
-        }
-        out
-    }
-
-    /// The dampers' `-d F / d zdot` at `z` (torsion dampers on revolutes and
-    /// hinges, and the linear ones): `c g g^T` for each, with `g` the
-    /// gradient of its angle or length; entries `(row, column, value)`,
-    /// positions repeated. The damping share of an implicit iteration
-    /// matrix (times `gamma h`).
-    pub fn damping_entries(&self, z: &[f64]) -> Vec<(usize, usize, f64)> {
-        let mut out = Vec::new();
-        let mut grad = Vec::new();
-        let mut add = |c: f64, grad: &mut Vec<(usize, f64)>| {
-            grad.sort_unstable_by_key(|g| g.0);
-            let mut merged: Vec<(usize, f64)> = Vec::with_capacity(grad.len());
-            for &(i, v) in grad.iter() {
-                match merged.last_mut() {
-                    Some(last) if last.0 == i => last.1 += v,
-                    _ => merged.push((i, v)),
-                }
-            }
-            for &(i, gi) in &merged {
-                out.extend(merged.iter().map(|&(j, gj)| (i, j, c * gi * gj)));
-            }
-        };
-        for j in &self.joints {
-            let Some(sp) = j.spec.spring.filter(|sp| sp.damping > 0.0) else { continue };
-            grad.clear();
-            if j.angle_gradient(z, &mut grad).is_some() {
-                add(sp.damping, &mut grad);
-            }
-        }
-        for s in self.springs.iter().filter(|s| s.spec.damping > 0.0) {
-            grad.clear();
-            s.length_gradient(z, &mut grad);
-            add(s.spec.damping, &mut grad);
-        }
-        out
-    }
-
-    /// `true` if [`Multibody::add_forces`] adds anything.
-    pub fn has_forces(&self) -> bool {
-        !self.springs.is_empty() || !self.body_loads.is_empty() || self.joints.iter().any(|j| j.spec.spring.is_some())
-    }
 }
 
 impl Model {
@@ -411,7 +202,21 @@ impl Model {
             q_ref.extend(p.mesh.reference_coordinates());
         }
         let dofs = DofMap::concat(plates.iter().map(|p| &p.dofs));
-        Self { plates, dofs, q_ref, multibody: Multibody::default() }
+        Self { plates, dofs, q_ref, multibody: Multibody::default(), forces: Vec::new() }
+    }
+
+    /// Add a force on the system's unknowns ([`forces`]): the solvers
+    /// evaluate it beside the plates' and the multibody system's forces,
+    /// and the model takes their general path (the saddle point, with or
+    /// without constraint rows).
+    pub fn add_force(&mut self, producer: Box<dyn ForceProducer>) {
+        self.forces.push(producer);
+    }
+
+    /// `true` if the plates' own structured path is the whole system: no
+    /// body, joint or spring and no added force ([`Model::add_force`]).
+    pub fn plates_alone(&self) -> bool {
+        self.multibody.is_empty() && self.forces.is_empty()
     }
 
     /// The plate named `name`, by index.

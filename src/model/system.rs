@@ -1,9 +1,11 @@
 //! The system the solvers see: the model's unknowns and their layout, the
-//! reference they are measured from, the forces and tangent entries of the
-//! bodies and springs beside the plates' own, and the constraint set of the
+//! reference they are measured from, the forces and tangent entries beside
+//! the plates' own (every [`ForceProducer`]: the bodies' springs, dampers and
+//! loads, and the forces added to the model), and the constraint set of the
 //! bodies and joints. Statics, the time integrators and modal analysis all
 //! start from one [`System`]; a model without bodies and joints has an
-//! empty constraint set and an empty reference, an ordinary case.
+//! empty constraint set, no producer and an empty reference, an ordinary
+//! case.
 //!
 //! # Coordinate spaces
 //!
@@ -18,6 +20,7 @@
 //! maps `x` (its plate part) to `u`; [`Reference`] maps `x` to `z`.
 
 use super::body::BODY_COORDS;
+use super::forces::{At, Entry, ForceProducer, Power};
 use super::joint::{Equation, Reference};
 use super::Model;
 use std::ops::Range;
@@ -35,14 +38,19 @@ pub struct System<'a> {
     equations: Vec<Equation>,
     /// The range of each joint's equations in `equations`.
     joint_ranges: Vec<Range<usize>>,
+    /// The multibody system's springs, dampers and body loads (if it has
+    /// any), then the model's added forces.
+    producers: Vec<&'a dyn ForceProducer>,
 }
 
 impl<'a> System<'a> {
     /// The system of `model`.
     pub fn new(model: &'a Model) -> Self {
-        let reference = if model.multibody.is_empty() { Reference::default() } else { model.reference() };
+        let reference = if model.plates_alone() { Reference::default() } else { model.reference() };
         let (equations, joint_ranges) = model.constraint_equations();
-        Self { model, reference, equations, joint_ranges }
+        let multibody = model.multibody.has_forces().then_some(&model.multibody as &dyn ForceProducer);
+        let producers = multibody.into_iter().chain(model.forces.iter().map(|p| p.as_ref())).collect();
+        Self { model, reference, equations, joint_ranges, producers }
     }
 
     /// Number of unknowns: the plates' free coordinates, then
@@ -99,15 +107,20 @@ impl<'a> System<'a> {
         names.into_iter().collect::<Vec<_>>().join(", ")
     }
 
-    /// The bodies' and springs' forces at time `t` [s] into `out` (over the
-    /// unknowns): the bodies' centre entries set to `factor` times their
-    /// weights (their axes' cleared), then the springs and dampers at `x`
-    /// and the velocities `v` and `factor` times the body loads added.
-    /// `z` and `grad` are work space. Returns the power the dampers
-    /// dissipate and the power of the body loads [W], or `None` if the model
-    /// has neither springs nor body loads (only the weights were set).
+    /// The forces beside the plates' own ([`super::forces`]), each evaluated
+    /// at the same point.
+    pub fn producers(&self) -> &[&'a dyn ForceProducer] {
+        &self.producers
+    }
+
+    /// The forces beside the plates' own at time `t` [s] into `out` (over
+    /// the unknowns): the bodies' centre entries set to `factor` times their
+    /// weights (their axes' cleared), then every producer's force at `x`
+    /// and the velocities `v` added (its applied loads times `factor`). `z`
+    /// and `work` are work space. Returns the producers' powers summed, or
+    /// `None` if there is no producer (only the weights were set).
     #[allow(clippy::too_many_arguments)]
-    pub fn multibody_forces(
+    pub fn forces(
         &self,
         t: f64,
         factor: f64,
@@ -115,47 +128,54 @@ impl<'a> System<'a> {
         v: &[f64],
         out: &mut [f64],
         z: &mut Vec<f64>,
-        grad: &mut Vec<(usize, f64)>,
-    ) -> Option<(f64, f64)> {
-        let mb = &self.model.multibody;
+        work: &mut Vec<(usize, f64)>,
+    ) -> Option<Power> {
         let nf = self.n_plates();
-        mb.set_weights(nf, factor, out);
-        if !mb.has_forces() {
+        self.model.multibody.set_weights(nf, factor, out);
+        if self.producers.is_empty() {
             return None;
         }
         self.reference.absolute_into(x, z);
-        Some(mb.add_forces(nf, t, factor, z, v, out, grad))
+        let at = At { nf, t, factor, z, zdot: v };
+        let mut power = Power::default();
+        for p in &self.producers {
+            let pp = p.add_force(&at, out, work);
+            power.dissipated += pp.dissipated;
+            power.applied += pp.applied;
+        }
+        Some(power)
     }
 
-    /// The springs' and body torques' stiffness at `x` and time `t` [s]
-    /// (body loads times `factor`), as `(row, column, value)` entries over
-    /// the unknowns ([`crate::model::Multibody::tangent_entries`]); none
-    /// without springs and body loads.
-    pub fn multibody_tangent_entries(&self, t: f64, factor: f64, x: &[f64]) -> Vec<(usize, usize, f64)> {
-        let mb = &self.model.multibody;
-        if !mb.has_forces() {
+    /// The producers' stiffness `-d f / d x` at rest at `x` and time `t`
+    /// [s] (applied loads times `factor`), as entries over the unknowns
+    /// ([`ForceProducer::stiffness_entries`]); none without producers.
+    pub fn stiffness_entries(&self, t: f64, factor: f64, x: &[f64]) -> Vec<Entry> {
+        if self.producers.is_empty() {
             return Vec::new();
         }
-        mb.tangent_entries(self.n_plates(), t, factor, &self.absolute(x))
+        let z = self.absolute(x);
+        let still = vec![0.0; z.len()];
+        let at = At { nf: self.n_plates(), t, factor, z: &z, zdot: &still };
+        self.producers.iter().flat_map(|p| p.stiffness_entries(&at)).collect()
     }
 
-    /// The dampers' entries `d f / d v` at `x` ([`crate::model::Multibody::damping_entries`]);
-    /// none without springs.
-    pub fn multibody_damping_entries(&self, x: &[f64]) -> Vec<(usize, usize, f64)> {
-        let mb = &self.model.multibody;
-        if !mb.has_forces() {
+    /// The producers' damping `-d f / d v` at `x`
+    /// ([`ForceProducer::damping_entries`]); none without producers.
+    pub fn damping_entries(&self, x: &[f64]) -> Vec<Entry> {
+        if self.producers.is_empty() {
             return Vec::new();
         }
-        mb.damping_entries(&self.absolute(x))
+        let z = self.absolute(x);
+        self.producers.iter().flat_map(|p| p.damping_entries(&z)).collect()
     }
 
-    /// The springs' potential at `x` [J] (torsion and linear); `z` is work
-    /// space.
-    pub fn spring_potential(&self, x: &[f64], z: &mut Vec<f64>) -> f64 {
+    /// The producers' potential at `x` [J] (the springs', torsion and
+    /// linear); `z` is work space.
+    pub fn potential(&self, x: &[f64], z: &mut Vec<f64>) -> f64 {
         if self.reference.is_empty() {
             return 0.0;
         }
         self.reference.absolute_into(x, z);
-        self.model.multibody.spring_potential(z)
+        self.producers.iter().map(|p| p.potential(z)).sum()
     }
 }

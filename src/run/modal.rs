@@ -46,7 +46,7 @@ pub(super) fn modal_run(
     if !all_finite(&summary.sensors) {
         return Err("the static state holds non-finite values".to_string());
     }
-    let sol = if model.multibody.is_empty() {
+    let sol = if model.plates_alone() {
         crate::solver::modal::solve(model, &u, factor, mopts)
     } else {
         let mu = if mu.is_empty() { vec![0.0; model.constraint_equations().0.len()] } else { mu };

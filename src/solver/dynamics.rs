@@ -204,9 +204,9 @@ impl<'a> System<'a> {
         self.time = t;
         let mut info = self.plate_force(x, v, out);
         let (z, grad) = (&mut self.z, &mut self.grad);
-        if let Some((dissipated, load_power)) = self.system.multibody_forces(t, 1.0, x, v, out, z, grad) {
-            info.damping_power += dissipated;
-            info.load_power += load_power;
+        if let Some(power) = self.system.forces(t, 1.0, x, v, out, z, grad) {
+            info.damping_power += power.dissipated;
+            info.load_power += power.applied;
         }
         info
     }
@@ -411,7 +411,7 @@ impl<'a> System<'a> {
                 -b.mass * crate::math::dot(&m.multibody.gravity, &c)
             })
             .sum();
-        self.model.dead_potential(&self.u) + bodies + self.system.spring_potential(x, &mut self.z)
+        self.model.dead_potential(&self.u) + bodies + self.system.potential(x, &mut self.z)
     }
 
     /// RATTLE's position projection (see [`crate::solver::constraints`]):

@@ -254,8 +254,11 @@ enum Matrix {
     Krylov,
     /// The factorization of the exact iteration matrix of this step.
     Direct,
-    /// The saddle point of the exact iteration matrix and the constraints,
-    /// assembled and factorized at every iterate.
+    /// The saddle point of the exact iteration matrix (with the stiffness
+    /// and damping of the forces beside the plates') and the constraints,
+    /// assembled and factorized at every iterate: every system that is not
+    /// the plates alone ([`crate::model::Model::plates_alone`]), constraint
+    /// rows or none.
     Saddle,
 }
 
@@ -425,9 +428,10 @@ impl Stepper<'_, '_> {
     /// ```
     ///
     /// with `S` the iteration matrix (the plates' and the bodies' masses)
-    /// and `H` the constraints' Hessian `lambda . g''` and the springs' and
-    /// body torques' stiffness ([`crate::model::Multibody::tangent_entries`]).
-    /// Without constraints the system is `S d acc = -r`. Convergence, the
+    /// and `H` the constraints' Hessian `lambda . g''` and the stiffness of
+    /// the forces beside the plates' ([`crate::model::System::stiffness_entries`];
+    /// their damping enters `S`). For plates alone the system is
+    /// `S d acc = -r`. Convergence, the
     /// round-off floor and stalls follow the module documentation, on the
     /// relative force residual `|r| / F`; the line search halves a
     /// correction that makes the merit grow: `|r| / F` for plates alone,
@@ -453,11 +457,14 @@ impl Stepper<'_, '_> {
         let constrained = !self.sys.constraints.is_empty();
         let length = self.sys.model.length_scale();
         let usable = self.factor.as_ref().is_some_and(|(_, hf)| (hf - h).abs() <= 1e-12 * h);
-        // Try the factorization of an earlier step unless that failed lately.
-        let mut mode = match constrained {
-            true => Matrix::Saddle,
-            false if usable && self.skip_carry == 0 => Matrix::Carried,
-            false => Matrix::Unset,
+        // The saddle point unless the plates are the whole system; for them
+        // the factorization of an earlier step unless that failed lately.
+        let mut mode = if !self.sys.model.plates_alone() {
+            Matrix::Saddle
+        } else if usable && self.skip_carry == 0 {
+            Matrix::Carried
+        } else {
+            Matrix::Unset
         };
         self.skip_carry = self.skip_carry.saturating_sub(1);
         // The relative force residual and the merit at the iterate before
@@ -610,9 +617,9 @@ impl Stepper<'_, '_> {
         entries.extend(self.body_mass.iter().copied());
         self.sys.constraints.hessian_entries(lambda, bp, &mut entries);
         let system = &self.sys.system;
-        let stiffness = system.multibody_tangent_entries(self.time + h, 1.0, x1);
+        let stiffness = system.stiffness_entries(self.time + h, 1.0, x1);
         entries.extend(stiffness.into_iter().map(|(i, j, k)| (i, j, bp * k)));
-        entries.extend(system.multibody_damping_entries(x1).into_iter().map(|(i, j, k)| (i, j, gp * k)));
+        entries.extend(system.damping_entries(x1).into_iter().map(|(i, j, k)| (i, j, gp * k)));
         let saddle = &mut self.saddle;
         saddle
             .factor(n, entries, rows)

@@ -268,7 +268,7 @@ impl<'a> Context<'a> {
     fn multibody_force(&self, x: &[f64], factor: f64, out: &mut [f64], grad: &mut Vec<(usize, f64)>) {
         out.fill(0.0);
         let still = vec![0.0; x.len()];
-        self.system.multibody_forces(0.0, factor, x, &still, out, &mut Vec::new(), grad);
+        self.system.forces(0.0, factor, x, &still, out, &mut Vec::new(), grad);
     }
 
     /// The Newton iteration of one load level (see the module docs): `x`
@@ -370,7 +370,7 @@ impl<'a> Context<'a> {
         dmu: &mut [f64],
     ) -> Result<(), String> {
         let model = self.model;
-        if model.multibody.is_empty() {
+        if model.plates_alone() {
             return self.solver.solve(&self.tangent, !model.has_followers(), r).map_err(|e| e.to_string());
         }
         let n = x.len();
@@ -379,7 +379,7 @@ impl<'a> Context<'a> {
         entries.extend(t.entries());
         self.constraints.hessian_entries(mu, 1.0, &mut entries);
         // The springs' and body torques' tangent, by finite differences.
-        entries.extend(self.system.multibody_tangent_entries(0.0, factor, x));
+        entries.extend(self.system.stiffness_entries(0.0, factor, x));
         let saddle = &mut self.saddle;
         let solved = saddle.factor(n, entries, rows).and_then(|()| saddle.solve(r, Some(g), 1.0, dmu));
         solved

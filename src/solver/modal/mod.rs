@@ -370,8 +370,8 @@ pub fn solve(model: &Model, u: &[f64], factor: f64, opts: &ModalOptions) -> Resu
 ///
 /// with `K` the plates' tangent ([`stiffness_about`]), `mu . g''` the
 /// constraints' Hessian weighted by the multipliers (the prestress of the
-/// joints: a pendulum's `m g / d`), `K_mb` the springs' and body torques'
-/// tangent ([`crate::model::Multibody::tangent_entries`]) and `M` the plates'
+/// joints: a pendulum's `m g / d`), `K_mb` the stiffness of the forces
+/// beside the plates' ([`crate::model::System::stiffness_entries`]) and `M` the plates'
 /// and the bodies' constant mass (`K` is symmetrized, as in [`eigen`]; its
 /// asymmetry is reported as the plates' tangent's). The two methods:
 ///
@@ -411,7 +411,7 @@ pub fn solve_system(
     for (e, l) in equations.iter().zip(mu) {
         e.hessian_entries(&z, *l, &mut k);
     }
-    for (i, j, kij) in system.multibody_tangent_entries(0.0, factor, x) {
+    for (i, j, kij) in system.stiffness_entries(0.0, factor, x) {
         k.push((i, j, 0.5 * kij));
         k.push((j, i, 0.5 * kij));
     }

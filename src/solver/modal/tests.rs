@@ -129,7 +129,7 @@ modes = 8
     m.extend(model.multibody.mass_entries(nf));
     let m = Symmetric::from_entries(n, &m);
     let mut k: Vec<_> = stiffness_about(&model, &vec![0.0; model.n_coords()], 0.0).entries().collect();
-    k.extend(model.multibody.tangent_entries(nf, 0.0, 0.0, &z));
+    k.extend(crate::model::System::new(&model).stiffness_entries(0.0, 0.0, &vec![0.0; n]));
     let k = Symmetric::from_entries(n, &k);
     let (mut mphi, mut kphi) = (vec![0.0; n], vec![0.0; n]);
     for (i, phi) in s.shapes.iter().enumerate() {
