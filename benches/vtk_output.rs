@@ -78,7 +78,7 @@ fn main() {
     let mut sys = System::new(&model, Damping::default()).expect("the B1 system");
     let (mut x, mut v) = (vec![0.0; model.n_free()], vec![0.0; model.n_free()]);
     let opts = DynamicOptions { t_end: 1.0, every: scenario.output.every, ..Default::default() };
-    verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut m).expect("B1 runs");
+    verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut m, None).expect("B1 runs");
     std::fs::remove_dir_all(&dir).ok();
     let n = m.steps as f64;
     let w = m.variants[0].writer.n_points();

@@ -144,8 +144,8 @@ fn verlet_run(scenario: &Scenario, t_end: f64, dt: Option<f64>, safety: f64) -> 
     let (mut x, mut v) = (vec![0.0; n], vec![0.0; n]);
     let opts = DynamicOptions { t_end, dt, every: scenario.output.every, safety, ..Default::default() };
     let mut obs = TipAndEnergy { model: &model, sensors: &scenario.sensors, rows: Vec::new() };
-    let stats =
-        verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut obs).unwrap_or_else(|e: DynamicError| panic!("{e}"));
+    let stats = verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut obs, None)
+        .unwrap_or_else(|e: DynamicError| panic!("{e}"));
     (stats, obs.rows)
 }
 
@@ -239,7 +239,7 @@ fn a_safety_factor_that_is_not_a_positive_number_is_refused() {
         let (mut x, mut v) = (vec![0.0; n], vec![0.0; n]);
         let opts = DynamicOptions { t_end: 0.01, dt: None, safety, ..Default::default() };
         let mut obs = TipAndEnergy { model: &model, sensors: &s.sensors, rows: Vec::new() };
-        let err = verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut obs).expect_err("refused").to_string();
+        let err = verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut obs, None).expect_err("refused").to_string();
         assert!(err.contains("must be a positive number") && err.contains(&format!("got {safety}")), "{err}");
         assert!(obs.rows.is_empty(), "nothing is output before the refusal");
     }

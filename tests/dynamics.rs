@@ -84,8 +84,8 @@ impl Case {
         let opts = DynamicOptions { t_end, ..opts };
         let mut rec = Recorder { model: &model, sensors: &s.sensors, trace: Trace::default() };
         let stats = match integrator {
-            "verlet" => verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut rec),
-            _ => generalized_alpha::integrate(&mut sys, &mut x, &mut v, &opts, &mut rec),
+            "verlet" => verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut rec, None),
+            _ => generalized_alpha::integrate(&mut sys, &mut x, &mut v, &opts, &mut rec, None),
         }
         .unwrap();
         (stats, rec.trace)
@@ -491,7 +491,7 @@ fn b1_formulations_differ_because_the_strains_are_large() {
     let (mut x, mut v) = (vec![0.0; n], vec![0.0; n]);
     let opts = DynamicOptions { t_end: 0.3, every: Some(0.3), ..Default::default() };
     let mut rec = Recorder { model: &model, sensors: &case.scenario.sensors, trace: Trace::default() };
-    verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut rec).unwrap();
+    verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut rec, None).unwrap();
     let q = model.positions(&model.expand(&x));
     let mut max_strain = 0.0f64;
     for i in 0..=30 {

@@ -53,49 +53,17 @@ impl ForceProducer for CoordinateSpring {
     }
 }
 
-/// S1's plate (1 m square, 10 mm steel, hinged edges, 8 x 8 elements) with
-/// `analysis` and `extra` tables; `load` is the `[[load]]` table.
+/// S1 (examples/s1.toml: 1 m square, 10 mm steel, hinged edges, 8 x 8
+/// elements) with `load` in place of its pressure, `analysis` in place of
+/// its static analysis, and the tables `extra`.
 fn s1(load: &str, analysis: &str, extra: &str) -> Model {
-    let src = format!(
-        r#"
-[plate]
-size = [1.0, 1.0]
-thickness = 0.01
-elements = [8, 8]
-
-[material]
-youngs_modulus = 2.0e11
-poisson_ratio = 0.3
-density = 7850.0
-
-[model]
-formulation = "continuum"
-
-[[support]]
-kind = "hinged"
-edge = "x0"
-
-[[support]]
-kind = "hinged"
-edge = "x1"
-
-[[support]]
-kind = "hinged"
-edge = "y0"
-
-[[support]]
-kind = "hinged"
-edge = "y1"
-
-[[load]]
-{load}
-
-[analysis]
-{analysis}
-
-{extra}
-"#
-    );
+    let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/s1.toml")).unwrap();
+    let replaced = [("kind = \"pressure\"\nvalue = 10.0", load), ("kind = \"static\"\nload_steps = 1", analysis)];
+    let src = replaced.iter().fold(src, |s, (from, to)| {
+        assert!(s.contains(from), "examples/s1.toml has no `{from}`");
+        s.replace(from, to)
+    }) + "\n"
+        + extra;
     Scenario::parse(&src, "s1-spring.toml").unwrap_or_else(|e| panic!("{e}")).build_model()
 }
 
@@ -184,9 +152,9 @@ fn vibrate(model: &Model, explicit: bool) -> Trace {
     let mut trace = Trace { i: centre_z(model), ..Default::default() };
     let opts = DynamicOptions { t_end: 0.02, dt: (!explicit).then_some(1e-4), every: Some(1e-3), ..Default::default() };
     if explicit {
-        verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut trace)
+        verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut trace, None)
     } else {
-        generalized_alpha::integrate(&mut sys, &mut x, &mut v, &opts, &mut trace)
+        generalized_alpha::integrate(&mut sys, &mut x, &mut v, &opts, &mut trace, None)
     }
     .unwrap_or_else(|e| panic!("{e}"));
     trace

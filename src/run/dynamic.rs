@@ -690,13 +690,15 @@ fn dynamic(
         last_v: Vec::new(),
     };
     let result = match (integrator, state) {
-        (Integrator::GeneralizedAlpha, None) => generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
-        (Integrator::GeneralizedAlpha, Some(IntegratorState::GeneralizedAlpha(s))) => {
-            generalized_alpha::integrate_from(&mut sys, &mut x, &mut v, opts, &mut rec, Some(s))
+        (Integrator::GeneralizedAlpha, None) => {
+            generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec, None)
         }
-        (Integrator::Verlet, None) => verlet::integrate(&mut sys, &mut x, &mut v, opts, &mut rec),
+        (Integrator::GeneralizedAlpha, Some(IntegratorState::GeneralizedAlpha(s))) => {
+            generalized_alpha::integrate(&mut sys, &mut x, &mut v, opts, &mut rec, Some(s))
+        }
+        (Integrator::Verlet, None) => verlet::integrate(&mut sys, &mut x, &mut v, opts, &mut rec, None),
         (Integrator::Verlet, Some(IntegratorState::Verlet(s))) => {
-            verlet::integrate_from(&mut sys, &mut x, &mut v, opts, &mut rec, Some(s))
+            verlet::integrate(&mut sys, &mut x, &mut v, opts, &mut rec, Some(s))
         }
         _ => Err(DynamicError::Options("the checkpoint was written by another integrator".into())),
     };

@@ -697,22 +697,11 @@ fn residual(
     (rn, scale)
 }
 
-/// Integrate from `(x, v)` at `t = 0` to `opts.t_end` with step `opts.dt`.
+/// Integrate with generalized-alpha to `opts.t_end`, from `(x, v)` at `t = 0`
+/// (`resume = None`) or from a state saved at an output step (`x` and `v`
+/// then receive it; the run takes the steps and gives the bits of the run
+/// that saved it, [`drive`]).
 pub fn integrate(
-    sys: &mut System,
-    x: &mut [f64],
-    v: &mut [f64],
-    opts: &DynamicOptions,
-    obs: &mut dyn Observer<State>,
-) -> Result<DynamicStats, DynamicError> {
-    integrate_from(sys, x, v, opts, obs, None)
-}
-
-/// Integrate to `opts.t_end` from `(x, v)` at `t = 0`, or from a state
-/// saved at an output step (`resume`; `x` and `v` then receive it). The
-/// resumed run takes the same steps and gives the same bits as the run that
-/// saved the state ([`drive`]).
-pub fn integrate_from(
     sys: &mut System,
     x: &mut [f64],
     v: &mut [f64],

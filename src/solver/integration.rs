@@ -162,7 +162,7 @@ pub struct DynamicOptions {
     /// Pause at this time [s] before `t_end`: the integration returns there
     /// (an output step; a step across it is shortened to land on it) and
     /// hands its state to [`Observer::paused`], from which
-    /// `integrate_from` goes on. The steps and outputs are those of the run
+    /// `integrate` goes on. The steps and outputs are those of the run
     /// to `t_end` (the schedule is `t_end`'s), so a run paused at output
     /// times gives the bits of one never paused. `None`: run to `t_end`.
     pub stop: Option<f64>,

@@ -178,7 +178,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// The integrator's state after a step: with it,
-/// [`integrate_from`] goes on exactly as the run would have.
+/// [`integrate`] goes on exactly as the run would have.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct State {
     /// Time [s].
@@ -283,22 +283,11 @@ impl Kept {
     }
 }
 
-/// Integrate from `(x, v)` at `t = 0` to `opts.t_end`.
+/// Integrate with velocity Verlet to `opts.t_end`, from `(x, v)` at `t = 0`
+/// (`resume = None`) or from a state saved at an output step (`x` and `v`
+/// then receive it; the run takes the steps and gives the bits of the run
+/// that saved it, [`drive`]). With `dt = auto` the safety factor must be a positive number.
 pub fn integrate(
-    sys: &mut System,
-    x: &mut [f64],
-    v: &mut [f64],
-    opts: &DynamicOptions,
-    obs: &mut dyn Observer<State>,
-) -> Result<DynamicStats, DynamicError> {
-    integrate_from(sys, x, v, opts, obs, None)
-}
-
-/// Integrate to `opts.t_end` from `(x, v)` at `t = 0`, or from a state
-/// saved at an output step (`resume`; `x` and `v` then receive it). The
-/// resumed run takes the same steps and gives the same bits as the run that
-/// saved the state ([`drive`]).
-pub fn integrate_from(
     sys: &mut System,
     x: &mut [f64],
     v: &mut [f64],

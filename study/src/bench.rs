@@ -545,7 +545,7 @@ pub fn scaling_case(n: usize, threads: usize) -> Result<ScalingCase, String> {
         let t_end = steps as f64 * dt;
         let opts = DynamicOptions { t_end, dt: Some(dt), every: Some(t_end), ..Default::default() };
         let clock = Instant::now();
-        let stats = lamina::solver::verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut Quiet)
+        let stats = lamina::solver::verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut Quiet, None)
             .map_err(|e| e.to_string())?;
         let wall = clock.elapsed().as_secs_f64();
         Ok(ScalingCase {

@@ -115,7 +115,7 @@ pub struct Controller {
 }
 
 /// The integrator's state after a step: with it,
-/// [`integrate_from`](super::integrate_from) goes on exactly as the run
+/// [`integrate`](super::integrate) goes on exactly as the run
 /// would have (the factorization in use is redone from the state it was
 /// made at).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

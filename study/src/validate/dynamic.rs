@@ -176,9 +176,9 @@ impl Dynamic {
         model.dofs.restrict(&s.initial.model_coordinates(&model), &mut v);
         let mut track = Track { first: None, drift: 0.0, exchanged: 0.0, last_x: Vec::new() };
         let stats = if implicit {
-            generalized_alpha::integrate(&mut sys, &mut x, &mut v, &opts, &mut track)
+            generalized_alpha::integrate(&mut sys, &mut x, &mut v, &opts, &mut track, None)
         } else {
-            verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut track)
+            verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut track, None)
         }
         .map_err(|e| e.to_string())?;
         let corner = read_sensors(&model, &s.sensors, &model.expand(&track.last_x), &[])
