@@ -185,6 +185,77 @@ impl Basis {
         self.v.col_mut(j).copy_from(mv.col(0));
         Ok(1)
     }
+
+    /// The start block, columns `0..b`: random, `M`-orthonormal, with their
+    /// images; the solves spent.
+    fn start(
+        &mut self,
+        b: usize,
+        rng: &mut Rng,
+        m: &Symmetric,
+        op: &mut dyn ShiftedSolve,
+    ) -> Result<usize, ModalError> {
+        let mut solves = 0;
+        for j in 0..b {
+            let mut tries = 0;
+            loop {
+                solves += self.random(j, rng, m, op)?;
+                if self.orthonormalize(j, m) {
+                    break;
+                }
+                tries += 1;
+                if tries > 10 {
+                    return Err(ModalError::Numerical("could not build an M-orthonormal start block".to_string()));
+                }
+            }
+        }
+        self.images(op, 0, b)?;
+        Ok(solves + b)
+    }
+
+    /// Grow the block Krylov basis from its first block (of `b` columns) up
+    /// to `kmax` columns: each new block is the `M`-orthonormalized image of
+    /// the previous one. Returns the columns filled and the solves spent.
+    fn grow(
+        &mut self,
+        b: usize,
+        kmax: usize,
+        rng: &mut Rng,
+        m: &Symmetric,
+        op: &mut dyn ShiftedSolve,
+    ) -> Result<(usize, usize), ModalError> {
+        let (mut filled, mut solves) = (b, 0);
+        while filled < kmax {
+            let blk = b.min(kmax - filled);
+            let src = filled - b;
+            let mut added = 0;
+            for t in 0..blk {
+                let col = filled + added;
+                let image = self.w.col(src + t).to_owned();
+                self.v.col_mut(col).copy_from(&image);
+                let mut tries = 0;
+                while !self.orthonormalize(col, m) {
+                    // A dependent image (an invariant subspace was found):
+                    // replace it by a fresh random direction.
+                    tries += 1;
+                    if tries > 10 {
+                        break;
+                    }
+                    solves += self.random(col, rng, m, op)?;
+                }
+                if tries <= 10 {
+                    added += 1;
+                }
+            }
+            if added == 0 {
+                break;
+            }
+            self.images(op, filled, added)?;
+            solves += added;
+            filled += added;
+        }
+        Ok((filled, solves))
+    }
 }
 
 /// The linear solve of the shift-invert iteration, `y <- A_sigma^-1 y`: with
@@ -310,58 +381,13 @@ pub(super) fn shift_invert(
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
     let mut solves = 0;
     let mut basis = Basis::new(n, kmax);
-    // The start block: random, M-orthonormal.
-    for j in 0..b {
-        let mut tries = 0;
-        loop {
-            solves += basis.random(j, &mut rng, m, op)?;
-            if basis.orthonormalize(j, m) {
-                break;
-            }
-            tries += 1;
-            if tries > 10 {
-                return Err(ModalError::Numerical("could not build an M-orthonormal start block".to_string()));
-            }
-        }
-    }
-    basis.images(op, 0, b)?;
-    solves += b;
+    solves += basis.start(b, &mut rng, m, op)?;
     let mut last_residual = f64::INFINITY;
     let mut last_converged = 0;
     let mut mx = vec![0.0; n];
     for cycle in 1..=opts.max_cycles {
-        let mut filled = b;
-        // Grow the block Krylov basis: each new block is the M-orthonormalized
-        // image of the previous one.
-        while filled < kmax {
-            let blk = b.min(kmax - filled);
-            let src = filled - b;
-            let mut added = 0;
-            for t in 0..blk {
-                let col = filled + added;
-                let image = basis.w.col(src + t).to_owned();
-                basis.v.col_mut(col).copy_from(&image);
-                let mut tries = 0;
-                while !basis.orthonormalize(col, m) {
-                    // A dependent image (an invariant subspace was found):
-                    // replace it by a fresh random direction.
-                    tries += 1;
-                    if tries > 10 {
-                        break;
-                    }
-                    solves += basis.random(col, &mut rng, m, op)?;
-                }
-                if tries <= 10 {
-                    added += 1;
-                }
-            }
-            if added == 0 {
-                break;
-            }
-            basis.images(op, filled, added)?;
-            solves += added;
-            filled += added;
-        }
+        let (filled, spent) = basis.grow(b, kmax, &mut rng, m, op)?;
+        solves += spent;
         let v = basis.v.subcols(0, filled);
         let mv = basis.mv.subcols(0, filled);
         let w = basis.w.subcols(0, filled);
