@@ -1,4 +1,4 @@
-//! A force added to a model through the library (`Model::add_force`, a
+//! A force added to a model through the library (`Model::add_producer`, a
 //! `ForceProducer`) reaches statics, both integrators and modal analysis
 //! as the scenario's own forces do: a spring-damper on the centre node of
 //! S1 (simply supported square plate) written as a producer acts as the
@@ -9,7 +9,7 @@
 use lamina::model::forces::{At, Entry, ForceProducer, Power};
 use lamina::model::Model;
 use lamina::scenario::Scenario;
-use lamina::solver::dynamics::{Damping, DynamicOptions, Energies, Observer, System};
+use lamina::solver::dynamics::{Damping, DynamicOptions, DynamicStats, Energies, Observer, System};
 use lamina::solver::modal::{self, ModalOptions};
 use lamina::solver::statics::{self, StaticOptions};
 use lamina::solver::{generalized_alpha, verlet};
@@ -89,10 +89,16 @@ fn centre_z(model: &Model) -> usize {
 }
 
 /// `model` with the producer spring-damper on the centre.
-fn with_producer(mut model: Model) -> Model {
+fn with_producer(model: Model) -> Model {
+    with_spring(model, K)
+}
+
+/// `model` with a producer spring of stiffness `k` [N/m] (and the damper
+/// `C`) on the centre.
+fn with_spring(mut model: Model, k: f64) -> Model {
     let i = centre_z(&model);
     let z0 = model.reference().0[i];
-    model.add_force(Box::new(CoordinateSpring { i, z0, k: K, c: C }));
+    model.add_producer(Box::new(CoordinateSpring { i, z0, k, c: C }));
     model
 }
 
@@ -122,8 +128,8 @@ fn a_producer_spring_stiffens_a_static_plate_as_a_spring_in_parallel() {
     assert!(off < 1e-5, "sprung {sprung} against {expected}");
     assert!((sprung / scenario - 1.0).abs() < 1e-8, "producer {sprung} against the scenario spring {scenario}");
     // The producer's stiffness is in the Newton tangent: the linear problem
-    // converges in a few corrections (without it, each would cut the error
-    // by only k / (k + k_plate) = 0.4).
+    // converges in a few corrections (on the plate's tangent alone each
+    // would multiply the error by -k / k_plate = -0.63).
     assert!(iterations <= 4, "{iterations} Newton iterations");
 }
 
@@ -145,19 +151,19 @@ impl<S> Observer<S> for Trace {
 
 /// A 20 ms run from rest under a suddenly applied pressure of 10 Pa with
 /// `verlet` (`dt = auto`) or generalized-alpha (`dt = 0.1 ms`).
-fn vibrate(model: &Model, explicit: bool) -> Trace {
+fn vibrate(model: &Model, explicit: bool) -> (Trace, DynamicStats) {
     let mut sys = System::new(model, Damping::default()).unwrap_or_else(|e| panic!("{e}"));
     let n = model.n_system();
     let (mut x, mut v) = (vec![0.0; n], vec![0.0; n]);
     let mut trace = Trace { i: centre_z(model), ..Default::default() };
     let opts = DynamicOptions { t_end: 0.02, dt: (!explicit).then_some(1e-4), every: Some(1e-3), ..Default::default() };
-    if explicit {
+    let stats = if explicit {
         verlet::integrate(&mut sys, &mut x, &mut v, &opts, &mut trace, None)
     } else {
         generalized_alpha::integrate(&mut sys, &mut x, &mut v, &opts, &mut trace, None)
     }
     .unwrap_or_else(|e| panic!("{e}"));
-    trace
+    (trace, stats)
 }
 
 #[test]
@@ -167,7 +173,7 @@ fn a_producer_spring_damper_acts_in_both_integrators_as_the_scenario_spring() {
     let producer = with_producer(s1(pressure, dynamic, ""));
     let scenario = s1(pressure, dynamic, &scenario_spring());
     for explicit in [true, false] {
-        let (a, b) = (vibrate(&producer, explicit), vibrate(&scenario, explicit));
+        let ((a, _), (b, _)) = (vibrate(&producer, explicit), vibrate(&scenario, explicit));
         assert_eq!(a.w.len(), b.w.len());
         let size = b.w.iter().fold(0.0f64, |m, w| m.max(w.abs()));
         let off = a.w.iter().zip(&b.w).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
@@ -189,6 +195,26 @@ fn a_producer_spring_damper_acts_in_both_integrators_as_the_scenario_spring() {
             "{damped} J against {reference} J"
         );
     }
+}
+
+#[test]
+fn a_stiff_producer_spring_is_in_the_implicit_iteration_matrix() {
+    // 1e10 N/m, some 50 times the centre's share of the iteration matrix
+    // M / (beta h^2) at h = 0.1 ms: Newton on a matrix without the spring
+    // would multiply the error by about -50 a correction and diverge.
+    let pressure = "kind = \"pressure\"\nvalue = 10.0";
+    let dynamic = "kind = \"dynamic\"\nt_end = 0.02";
+    let (free, _) = vibrate(&s1(pressure, dynamic, ""), false);
+    let (held, stats) = vibrate(&with_spring(s1(pressure, dynamic, ""), 1.0e10), false);
+    let per_step = stats.newton_iterations as f64 / stats.steps as f64;
+    let (moved, bare) = [&held, &free].map(|t| t.w.iter().fold(0.0f64, |m, w| m.max(w.abs()))).into();
+    println!(
+        "stiff spring: {per_step:.2} Newton iterations a step; the centre moves {moved:.3e} m, {bare:.3e} m without it"
+    );
+    assert!(per_step <= 3.0, "{per_step} Newton iterations a step");
+    // The spring all but holds the centre: its share of the plate's
+    // stiffness there, k_plate / k = 1.6e-4, bounds what is left.
+    assert!(moved < 1e-3 * bare, "{moved} m against {bare} m");
 }
 
 #[test]

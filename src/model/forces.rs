@@ -1,5 +1,5 @@
-//! Forces beside the plates' own: the one interface through which every
-//! other force reaches the solvers.
+//! Forces beside the plates' own and the bodies' weights: the one interface
+//! through which every other force reaches the solvers.
 //!
 //! The plates' elastic forces and their applied loads keep a structured
 //! path of their own (element batches, the Kronecker mass, the sparse
@@ -7,7 +7,7 @@
 //! [`super::Model::elastic_tangent`], [`super::Model::external_force`]).
 //! Every other force on the unknowns is a [`ForceProducer`]: the springs,
 //! dampers and body loads of the multibody system ([`super::Multibody`]),
-//! and any producer added to the model with [`super::Model::add_force`].
+//! and any producer added to the model with [`super::Model::add_producer`].
 //! The solvers meet all of them through [`super::System`] alone, in the same
 //! four terms:
 //!
@@ -23,9 +23,12 @@
 //! producer whose force has a potential gives it
 //! ([`ForceProducer::potential`]), which the energy balance counts; one
 //! whose force has none reports the power it dissipates or puts in
-//! ([`Power`]). A model with a producer takes the solvers' general path (the
-//! saddle point with or without constraint rows) in place of the plates'
-//! structured one.
+//! ([`Power`]). The bodies' weights (constant) are set by
+//! [`super::System::forces`] itself. A model with a producer added takes the
+//! solvers' general path (the saddle point, with or without constraint rows)
+//! in place of the plates' structured one; only generalized-alpha's steps on
+//! plates with springs and no constraint row keep the plates' factorization
+//! and leave the springs' stiffness out of it (a modified Newton).
 
 use std::fmt::Debug;
 

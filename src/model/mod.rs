@@ -162,8 +162,8 @@ pub struct Model {
     /// Rigid bodies and joints (none for a plate alone).
     pub multibody: Multibody,
     /// The forces added to the plates' and the multibody system's
-    /// ([`Model::add_force`]; none from a scenario file).
-    pub forces: Vec<Box<dyn ForceProducer>>,
+    /// ([`Model::add_producer`]; none from a scenario file).
+    pub producers: Vec<Box<dyn ForceProducer>>,
 }
 
 /// A point of the system, as a spring's end or a sensor names it
@@ -202,21 +202,21 @@ impl Model {
             q_ref.extend(p.mesh.reference_coordinates());
         }
         let dofs = DofMap::concat(plates.iter().map(|p| &p.dofs));
-        Self { plates, dofs, q_ref, multibody: Multibody::default(), forces: Vec::new() }
+        Self { plates, dofs, q_ref, multibody: Multibody::default(), producers: Vec::new() }
     }
 
     /// Add a force on the system's unknowns ([`forces`]): the solvers
     /// evaluate it beside the plates' and the multibody system's forces,
     /// and the model takes their general path (the saddle point, with or
     /// without constraint rows).
-    pub fn add_force(&mut self, producer: Box<dyn ForceProducer>) {
-        self.forces.push(producer);
+    pub fn add_producer(&mut self, producer: Box<dyn ForceProducer>) {
+        self.producers.push(producer);
     }
 
     /// `true` if the plates' own structured path is the whole system: no
-    /// body, joint or spring and no added force ([`Model::add_force`]).
+    /// body, joint or spring and no added force ([`Model::add_producer`]).
     pub fn plates_alone(&self) -> bool {
-        self.multibody.is_empty() && self.forces.is_empty()
+        self.multibody.is_empty() && self.producers.is_empty()
     }
 
     /// The plate named `name`, by index.

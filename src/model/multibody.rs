@@ -1,12 +1,12 @@
-//! Rigid bodies, joints, springs and body loads (MULTIBODY.md): the
+//! Rigid bodies, joints, springs and body loads (the scenario's `[[body]]`,
+//! `[[joint]]`, `[[spring]]` and body loads): the
 //! multibody part of a model, and its springs', dampers' and body loads'
 //! force as a [`ForceProducer`].
 
 use super::forces::{At, Entry, ForceProducer, Power};
 use super::{body, joint, spring};
 
-/// Rigid bodies and the joints between them, the plate and the ground
-/// (MULTIBODY.md). Their coordinates follow the plate's free ones in the
+/// Rigid bodies and the joints between them, the plate and the ground. Their coordinates follow the plate's free ones in the
 /// solvers' vectors, 12 per body ([`body`]).
 #[derive(Clone, Debug, Default)]
 pub struct Multibody {

@@ -49,7 +49,7 @@ impl<'a> System<'a> {
         let reference = if model.plates_alone() { Reference::default() } else { model.reference() };
         let (equations, joint_ranges) = model.constraint_equations();
         let multibody = model.multibody.has_forces().then_some(&model.multibody as &dyn ForceProducer);
-        let producers = multibody.into_iter().chain(model.forces.iter().map(|p| p.as_ref())).collect();
+        let producers = multibody.into_iter().chain(model.producers.iter().map(|p| p.as_ref())).collect();
         Self { model, reference, equations, joint_ranges, producers }
     }
 
@@ -105,12 +105,6 @@ impl<'a> System<'a> {
             .map(|j| joints[j].spec.name.as_str())
             .collect();
         names.into_iter().collect::<Vec<_>>().join(", ")
-    }
-
-    /// The forces beside the plates' own ([`super::forces`]), each evaluated
-    /// at the same point.
-    pub fn producers(&self) -> &[&'a dyn ForceProducer] {
-        &self.producers
     }
 
     /// The forces beside the plates' own at time `t` [s] into `out` (over
@@ -169,8 +163,8 @@ impl<'a> System<'a> {
         self.producers.iter().flat_map(|p| p.damping_entries(&z)).collect()
     }
 
-    /// The producers' potential at `x` [J] (the springs', torsion and
-    /// linear); `z` is work space.
+    /// The producers' potential at `x` [J] (0 for plates alone); `z` is
+    /// work space.
     pub fn potential(&self, x: &[f64], z: &mut Vec<f64>) -> f64 {
         if self.reference.is_empty() {
             return 0.0;

@@ -233,8 +233,8 @@ struct Stepper<'s, 'm> {
     /// system's (constant; part of the saddle-point matrix of
     /// [`Stepper::saddle_correction`]).
     body_mass: Vec<Entry>,
-    /// The saddle point of the corrections with constraints, its symbolic
-    /// analysis kept while its pattern stays.
+    /// The saddle point of the corrections ([`Matrix::Saddle`]), its
+    /// symbolic analysis kept while its pattern stays.
     saddle: Saddle,
     /// The time of the state a step starts from [s] (the drives' clock),
     /// set by the callers of [`Stepper::attempt`].
@@ -256,9 +256,11 @@ enum Matrix {
     Direct,
     /// The saddle point of the exact iteration matrix (with the stiffness
     /// and damping of the forces beside the plates') and the constraints,
-    /// assembled and factorized at every iterate: every system that is not
-    /// the plates alone ([`crate::model::Model::plates_alone`]), constraint
-    /// rows or none.
+    /// assembled and factorized at every iterate: a system with constraint
+    /// rows or with forces added to the model
+    /// ([`crate::model::Model::add_producer`]). Springs between plates with
+    /// no constraint row keep the plates' factorization, which leaves their
+    /// stiffness out (a modified Newton, converged on the whole residual).
     Saddle,
 }
 
@@ -430,12 +432,12 @@ impl Stepper<'_, '_> {
     /// with `S` the iteration matrix (the plates' and the bodies' masses)
     /// and `H` the constraints' Hessian `lambda . g''` and the stiffness of
     /// the forces beside the plates' ([`crate::model::System::stiffness_entries`];
-    /// their damping enters `S`). For plates alone the system is
+    /// their damping enters `S`). Without constraint rows the system is
     /// `S d acc = -r`. Convergence, the
     /// round-off floor and stalls follow the module documentation, on the
     /// relative force residual `|r| / F`; the line search halves a
-    /// correction that makes the merit grow: `|r| / F` for plates alone,
-    /// `|r| + s |g| / c` with constraints (`s` the saddle point's
+    /// correction that makes the merit grow: `|r| / F` without constraints,
+    /// `|r| + s |g| / c` with them (`s` the saddle point's
     /// [`Saddle::scale`]). The corrections are solved as the system asks:
     /// the plates' `S` with the reuse of the module documentation, or the
     /// saddle point assembled at every iterate ([`Stepper::saddle_correction`]).
@@ -457,9 +459,10 @@ impl Stepper<'_, '_> {
         let constrained = !self.sys.constraints.is_empty();
         let length = self.sys.model.length_scale();
         let usable = self.factor.as_ref().is_some_and(|(_, hf)| (hf - h).abs() <= 1e-12 * h);
-        // The saddle point unless the plates are the whole system; for them
-        // the factorization of an earlier step unless that failed lately.
-        let mut mode = if !self.sys.model.plates_alone() {
+        // The saddle point with constraints or added forces; otherwise the
+        // plates' factorization, that of an earlier step unless that failed
+        // lately.
+        let mut mode = if constrained || !self.sys.model.producers.is_empty() {
             Matrix::Saddle
         } else if usable && self.skip_carry == 0 {
             Matrix::Carried
@@ -495,8 +498,8 @@ impl Stepper<'_, '_> {
             let (g, rows) = self.sys.constraints.linearize(x1);
             let (rn, scale) = residual(self.sys.force_scale, (ma, r), (&rows, &lambda), res);
             let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            // The line search's merit: for plates alone the relative force
-            // residual, as convergence measures it; with constraints the
+            // The line search's merit: without constraints the relative force
+            // residual, as convergence measures it; with them the
             // force residual and the constraint rows in one measure, as the
             // saddle point weighs them.
             let per = if constrained { 1.0 } else { scale.max(1e-300) };
@@ -589,9 +592,10 @@ impl Stepper<'_, '_> {
         Err(format!("no convergence in {} Newton iterations{what}", self.opts.max_iterations))
     }
 
-    /// The Newton correction at the iterate `x1` of a step with constraints
-    /// ([`Stepper::iterate`]): the saddle point of the iteration matrix, the
-    /// bodies' masses, `c H` and the springs' and dampers' tangents,
+    /// The Newton correction at the iterate `x1` of a step on the saddle
+    /// point ([`Matrix::Saddle`], [`Stepper::iterate`]): the iteration
+    /// matrix, the bodies' masses, `c H` and the stiffness and damping of
+    /// the forces beside the plates' ([`crate::model::System::stiffness_entries`]),
     /// assembled at `x1` with the multipliers `lambda` and solved by
     /// [`Saddle`] ([`Scaling::Rows`]). `b` holds the negated residual and
     /// receives `d acc`; `dl` receives the multipliers' correction.

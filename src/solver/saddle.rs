@@ -21,9 +21,10 @@
 //! while the pattern stays. Pivoting needs comparable entries, and the
 //! blocks differ in scale by many orders ([`Scaling`]). A plate alone never
 //! comes here: its `K` takes the Cholesky or `L B L^T` path of
-//! [`crate::solver::linear::SparseSolver`]. (Statics with springs between
-//! plates and no body does, with no constraint rows: the springs' entries
-//! leave the pattern of the plates' tangent.)
+//! [`crate::solver::linear::SparseSolver`]. A model of plates with springs
+//! (statics) or added forces ([`crate::model::Model::add_producer`]) and no
+//! body comes with no constraint rows: their entries leave the pattern of
+//! the plates' tangent.
 
 use super::linear::{EntryLu, LinearError};
 

@@ -237,8 +237,8 @@ struct Context<'a> {
     system: System<'a>,
     /// The bodies' and joints' equations (none without them).
     constraints: Constraints,
-    /// The saddle point of the Newton corrections with bodies, joints or
-    /// springs.
+    /// The saddle point of the Newton corrections of a model that is not
+    /// the plates alone.
     saddle: Saddle,
 }
 
@@ -263,9 +263,10 @@ impl<'a> Context<'a> {
         }
     }
 
-    /// The springs' forces and `factor` times the bodies' weights and loads
+    /// The forces beside the plates' own ([`System::forces`]: `factor` times
+    /// the bodies' weights and the producers' applied loads, their springs)
     /// at `x` (system), into `out` (cleared first).
-    fn multibody_force(&self, x: &[f64], factor: f64, out: &mut [f64], grad: &mut Vec<(usize, f64)>) {
+    fn producer_force(&self, x: &[f64], factor: f64, out: &mut [f64], grad: &mut Vec<(usize, f64)>) {
         out.fill(0.0);
         let still = vec![0.0; x.len()];
         self.system.forces(0.0, factor, x, &still, out, &mut Vec::new(), grad);
@@ -280,7 +281,7 @@ impl<'a> Context<'a> {
         let n = x.len();
         let ncoords = model.n_coords();
         let (mut fint, mut fext) = (vec![0.0; ncoords], vec![0.0; ncoords]);
-        let mut fmb = vec![0.0; n];
+        let mut fpr = vec![0.0; n];
         let mut grad = Vec::new();
         let mut r = vec![0.0; n];
         let mut dmu = vec![0.0; mu.len()];
@@ -291,19 +292,19 @@ impl<'a> Context<'a> {
             let q = model.expand_at(&x[..nf], factor);
             model.elastic_tangent(&q, &mut fint, &mut self.tangent);
             model.external_force(&q, &mut fext);
-            self.multibody_force(x, factor, &mut fmb, &mut grad);
+            self.producer_force(x, factor, &mut fpr, &mut grad);
             let mut scale = 0.0f64;
             for (a, b) in fint.iter().zip(&fext) {
                 scale = scale.max((factor * b).abs()).max(a.abs());
             }
-            for v in &fmb {
+            for v in &fpr {
                 scale = scale.max(v.abs());
             }
             let scale = scale.max(1e-300);
             for (ri, &d) in r.iter_mut().zip(&model.dofs.free) {
                 *ri = fint[d] - factor * fext[d];
             }
-            for (i, f) in fmb.iter().enumerate() {
+            for (i, f) in fpr.iter().enumerate() {
                 if i >= nf {
                     r[i] = 0.0;
                 }
@@ -356,9 +357,9 @@ impl<'a> Context<'a> {
     /// The Newton correction at `x`: `r` holds the negated residual and
     /// receives `dx`, `dmu` the multipliers' correction. A plate alone
     /// solves its tangent by the sparse symmetric (or, with follower loads,
-    /// unsymmetric) solver; with bodies, joints or springs the saddle point
-    /// of the tangent, the constraints' Hessian and the springs' and body
-    /// torques' tangent is solved ([`Saddle`], regularized where a
+    /// unsymmetric) solver; any other model the saddle point of the
+    /// tangent, the constraints' Hessian and the producers' stiffness
+    /// ([`System::stiffness_entries`]) ([`Saddle`], regularized where a
     /// mechanism leaves it singular).
     fn correction(
         &mut self,

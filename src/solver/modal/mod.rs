@@ -279,6 +279,9 @@ pub enum ModalError {
         /// Motions left.
         n: usize,
     },
+    /// [`solve`] on a model that is not the plates alone.
+    #[error("the model has bodies, joints, springs or added forces: its modes come from modal::solve_system")]
+    NotPlatesAlone,
     /// The dense method on a model too large for it.
     #[error("the dense method handles at most {DENSE_MAX} free coordinates, this model has {0}; use method = \"shift-invert\"")]
     TooLargeForDense(usize),
@@ -345,8 +348,12 @@ pub fn static_state(model: &Model, opts: &StaticOptions) -> Result<statics::Load
 }
 
 /// Eigenpairs of (1) for `model` linearized about full displacement `u` at
-/// load factor `factor` (see [`stiffness_about`]).
+/// load factor `factor` (see [`stiffness_about`]): the plates alone
+/// ([`Model::plates_alone`]); any other model takes [`solve_system`].
 pub fn solve(model: &Model, u: &[f64], factor: f64, opts: &ModalOptions) -> Result<ModalSolution, ModalError> {
+    if !model.plates_alone() {
+        return Err(ModalError::NotPlatesAlone);
+    }
     if model.n_free() == 0 {
         return Err(ModalError::NothingFree);
     }
@@ -355,8 +362,8 @@ pub fn solve(model: &Model, u: &[f64], factor: f64, opts: &ModalOptions) -> Resu
     eigen(&k, &m, opts)
 }
 
-/// Eigenpairs of a model with bodies, joints or springs (MULTIBODY.md)
-/// linearized about the system displacements `x` (the plates' free
+/// Eigenpairs of a model with bodies, joints, springs or added forces
+/// ([`crate::model::Model::add_producer`]) linearized about the system displacements `x` (the plates' free
 /// coordinates, then the bodies') with the multipliers `mu` at load factor
 /// `factor` (`x = 0`, `mu = 0`, `factor = 0` at the reference; a static
 /// solution's at a static equilibrium).
