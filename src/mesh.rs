@@ -45,7 +45,7 @@ impl Edge {
 /// Where the flat reference rectangle sits in space.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Placement {
-    /// Position of material point `(0, 0)` [m].
+    /// Position of material point `(0, 0)` \[m\].
     pub origin: Vec3,
     /// Unit direction of material X.
     pub e1: Vec3,
@@ -86,9 +86,9 @@ impl Placement {
 /// A structured mesh of equal 48-coordinate Hermite rectangles.
 #[derive(Clone, Debug)]
 pub struct Mesh {
-    /// Material size `Lx` [m].
+    /// Material size `Lx` \[m\].
     pub lx: f64,
-    /// Material size `Ly` [m].
+    /// Material size `Ly` \[m\].
     pub ly: f64,
     /// Elements along X.
     pub nx: usize,

@@ -53,7 +53,7 @@ pub trait PlateElement: Send + Sync + std::fmt::Debug {
     fn nodes(&self) -> usize;
     /// Scalar shape functions (nodal vectors) per node.
     fn basis_per_node(&self) -> usize;
-    /// Element side lengths `(a, b)` [m].
+    /// Element side lengths `(a, b)` \[m\].
     fn size(&self) -> (f64, f64);
     /// Shape functions and derivatives at local `(x, y)`.
     fn shape(&self, x: f64, y: f64) -> ShapeDerivatives;

@@ -21,9 +21,9 @@ pub const SLOTS: [(usize, usize); 4] = [(0, 0), (1, 0), (0, 1), (1, 1)];
 /// The bicubic Hermite rectangle of side lengths `a x b`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Plate48 {
-    /// Side along local x [m].
+    /// Side along local x \[m\].
     pub a: f64,
-    /// Side along local y [m].
+    /// Side along local y \[m\].
     pub b: f64,
 }
 

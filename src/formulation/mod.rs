@@ -23,13 +23,13 @@ pub use local_frame::LocalFrame;
 /// Elastic constants and thickness of a homogeneous isotropic plate.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Material {
-    /// Young's modulus `E` [Pa].
+    /// Young's modulus `E` \[Pa\].
     pub youngs_modulus: f64,
     /// Poisson's ratio `nu` (in `(-1, 0.5)`).
     pub poisson_ratio: f64,
     /// Density `rho` [kg/m^3].
     pub density: f64,
-    /// Thickness `h` [m].
+    /// Thickness `h` \[m\].
     pub thickness: f64,
 }
 
@@ -148,7 +148,7 @@ pub const BLOCK: usize = 64;
 pub trait Formulation: Send + Sync + std::fmt::Debug {
     /// Which model this is.
     fn kind(&self) -> FormulationKind;
-    /// Strain energy `U` [J].
+    /// Strain energy `U` \[J\].
     fn energy(&self, ue: &[f64; NE]) -> f64;
     /// Writes `dU/dqe` into `f` and returns `U`.
     fn force(&self, ue: &[f64; NE], f: &mut [f64; NE]) -> f64;
@@ -157,7 +157,7 @@ pub trait Formulation: Send + Sync + std::fmt::Debug {
     /// The Kelvin–Voigt rate force at displacement `ue` moving at `ve`:
     /// `(d s/dqe)^T D (d s/dqe) ve`, with `s` the strains and curvatures
     /// of the model and `D` its elasticity (`h C`, `h^3/12 C`). Times the
-    /// damping coefficient `beta` [s] it is the damping force of strain and
+    /// damping coefficient `beta` \[s\] it is the damping force of strain and
     /// curvature rates; it vanishes for every rigid velocity field.
     fn rate_force(&self, ue: &[f64; NE], ve: &[f64; NE], f: &mut [f64; NE]);
     /// Forces `fe[k] = dU/dqe` of a block of at most [`BLOCK`] elements at

@@ -51,7 +51,7 @@ pub type Mat3 = [[f64; 3]; 3];
 pub struct RigidBody {
     /// Its name in the scenario.
     pub name: String,
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass: f64,
     /// Inertia tensor about the centre of mass, body axes [kg m^2].
     pub inertia: Mat3,
@@ -61,7 +61,7 @@ pub struct RigidBody {
     j_inv: Mat3,
     /// Coordinates at `t = 0`: centre of mass, then the body axes.
     pub q0: [f64; BODY_COORDS],
-    /// Box drawn in VTK [m] (body axes), if given.
+    /// Box drawn in VTK \[m\] (body axes), if given.
     pub box_size: Option<Vec3>,
 }
 
@@ -78,7 +78,7 @@ pub struct RigidBody {
 pub struct BodyLoad {
     /// The body's index.
     pub body: usize,
-    /// Force [N].
+    /// Force \[N\].
     pub force: Vec3,
     /// Torque [N m].
     pub torque: Vec3,
@@ -87,7 +87,7 @@ pub struct BodyLoad {
 }
 
 impl BodyLoad {
-    /// Force and torque at time `t` [s].
+    /// Force and torque at time `t` \[s\].
     pub fn at(&self, t: f64) -> (Vec3, Vec3) {
         let factor = |c: usize| self.table.as_ref().map_or(1.0, |tab| tab.at(t, c).0);
         (std::array::from_fn(|c| self.force[c] * factor(c)), std::array::from_fn(|c| self.torque[c] * factor(3 + c)))
@@ -216,7 +216,7 @@ impl RigidBody {
         }
     }
 
-    /// Kinetic energy `1/2 v^T M v` [J].
+    /// Kinetic energy `1/2 v^T M v` \[J\].
     pub fn kinetic(&self, v: &[f64]) -> f64 {
         let mut mv = [0.0; BODY_COORDS];
         self.mul_mass(v, &mut mv);

@@ -42,7 +42,7 @@ pub struct At<'s> {
     /// Number of the plates' free coordinates: the bodies' unknowns start
     /// there ([`super::System::body`]).
     pub nf: usize,
-    /// Time [s] (0 in statics and modal analysis).
+    /// Time \[s\] (0 in statics and modal analysis).
     pub t: f64,
     /// The load factor of statics (1 in dynamics); a producer scales the
     /// loads it applies by it, not its springs.
@@ -53,7 +53,7 @@ pub struct At<'s> {
     pub zdot: &'s [f64],
 }
 
-/// The powers of a producer's force [W]: what its dampers take out and what
+/// The powers of a producer's force \[W\]: what its dampers take out and what
 /// its applied loads put in.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Power {
@@ -87,7 +87,7 @@ pub trait ForceProducer: Debug + Send + Sync {
         Vec::new()
     }
 
-    /// The potential of the force at `z` [J], if it has one (0 by default:
+    /// The potential of the force at `z` \[J\], if it has one (0 by default:
     /// a force without one reports its work as [`Power`]).
     fn potential(&self, z: &[f64]) -> f64 {
         let _ = z;

@@ -24,19 +24,19 @@ use crate::mesh::{Edge, Mesh};
 pub enum Load {
     /// Body acceleration `g` [m/s^2] acting on the mass `rho h dA`.
     Gravity(Vec3),
-    /// Uniform pressure `p` [Pa] along the reference normal (dead) or the
+    /// Uniform pressure `p` \[Pa\] along the reference normal (dead) or the
     /// current normal (follower).
     Pressure {
-        /// Pressure [Pa].
+        /// Pressure \[Pa\].
         value: f64,
         /// Follow the current normal.
         follower: bool,
     },
-    /// Force [N] at material point `(X, Y)`.
+    /// Force \[N\] at material point `(X, Y)`.
     Point {
         /// Material point.
         at: (f64, f64),
-        /// Force in global components [N].
+        /// Force in global components \[N\].
         force: Vec3,
     },
     /// Dead line force [N/m] along an edge.
@@ -175,13 +175,13 @@ impl LoadSet {
         !self.followers.is_empty()
     }
 
-    /// Potential energy of gravity at displacement `u`, `-u . f_g` [J]
+    /// Potential energy of gravity at displacement `u`, `-u . f_g` \[J\]
     /// (zero in the reference configuration).
     pub fn gravity_potential(&self, u: &[f64]) -> f64 {
         -u.iter().zip(&self.gravity).map(|(a, b)| a * b).sum::<f64>()
     }
 
-    /// Work potential of all dead loads at displacement `u`, `-u . f_dead` [J].
+    /// Work potential of all dead loads at displacement `u`, `-u . f_dead` \[J\].
     pub fn dead_potential(&self, u: &[f64]) -> f64 {
         -u.iter().zip(&self.constant).map(|(a, b)| a * b).sum::<f64>()
     }

@@ -170,11 +170,11 @@ pub struct Model {
 /// (MULTIBODY.md).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Anchor {
-    /// Body `index`'s point with body coordinates `point` [m].
+    /// Body `index`'s point with body coordinates `point` \[m\].
     Body(usize, crate::math::Vec3),
-    /// Plate `index`'s material point `(X, Y)` [m].
+    /// Plate `index`'s material point `(X, Y)` \[m\].
     PlatePoint(usize, f64, f64),
-    /// A ground point [m].
+    /// A ground point \[m\].
     Ground(crate::math::Vec3),
 }
 
@@ -245,7 +245,7 @@ impl Model {
         self.q_ref.len()
     }
 
-    /// The longest side of any plate [m]: the model's length scale.
+    /// The longest side of any plate \[m\]: the model's length scale.
     pub fn length_scale(&self) -> f64 {
         self.plates.iter().map(|p| p.mesh.lx.max(p.mesh.ly)).fold(0.0, f64::max)
     }
@@ -255,13 +255,13 @@ impl Model {
         self.plates.iter().any(|p| p.loads.has_followers())
     }
 
-    /// Work potential of all plates' dead loads at full displacement `u` [J].
+    /// Work potential of all plates' dead loads at full displacement `u` \[J\].
     pub fn dead_potential(&self, u: &[f64]) -> f64 {
         self.plates.iter().map(|p| p.loads.dead_potential(p.part(u))).sum()
     }
 
     /// Power of the follower loads, `v . (f_ext - f_dead)` over the free
-    /// coordinates [W], for the full external force `f_ext` and the free
+    /// coordinates \[W\], for the full external force `f_ext` and the free
     /// velocities `v`.
     pub fn follower_power(&self, f_ext: &[f64], v: &[f64]) -> f64 {
         let plates = self.plates.iter().filter(|p| p.loads.has_followers());
@@ -349,7 +349,7 @@ impl Model {
         self.plates.iter().flat_map(|p| (0..p.mesh.n_elements()).map(move |e| (p, e)))
     }
 
-    /// Total elastic energy [J] at full displacement `q`.
+    /// Total elastic energy \[J\] at full displacement `q`.
     pub fn elastic_energy(&self, q: &[f64]) -> f64 {
         let mut qe = [0.0; NE];
         self.elements()

@@ -148,7 +148,7 @@ pub struct StrainProbe {
 }
 
 impl StrainProbe {
-    /// The probe of `mesh`, for plates of `thickness` [m].
+    /// The probe of `mesh`, for plates of `thickness` \[m\].
     pub fn new(mesh: &Mesh, thickness: f64) -> Self {
         let element = mesh.element();
         let shapes = element.gauss_points(3).iter().map(|&(x, y, _)| element.shape(x, y)).collect();

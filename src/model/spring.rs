@@ -32,7 +32,7 @@ pub struct SpringSpec {
     pub stiffness: f64,
     /// `c` [N s/m].
     pub damping: f64,
-    /// Unstressed length `l0` [m]; `None`: the distance at t = 0.
+    /// Unstressed length `l0` \[m\]; `None`: the distance at t = 0.
     pub length: Option<f64>,
 }
 
@@ -44,9 +44,9 @@ pub enum SpringError {
     OffPlate {
         /// `"a"` or `"b"`.
         end: &'static str,
-        /// `X` [m]
+        /// `X` \[m\]
         x: f64,
-        /// `Y` [m]
+        /// `Y` \[m\]
         y: f64,
     },
     /// The ends coincide at t = 0.
@@ -59,7 +59,7 @@ pub enum SpringError {
 pub struct LinearSpring {
     /// As given.
     pub spec: SpringSpec,
-    /// The unstressed length `l0` [m].
+    /// The unstressed length `l0` \[m\].
     pub length: f64,
     a: AffineVec,
     b: AffineVec,
@@ -68,11 +68,11 @@ pub struct LinearSpring {
 /// A spring's state at one instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpringState {
-    /// Length `l` [m].
+    /// Length `l` \[m\].
     pub length: f64,
     /// Rate `l'` [m/s].
     pub rate: f64,
-    /// Tension `T` [N].
+    /// Tension `T` \[N\].
     pub tension: f64,
 }
 
@@ -122,7 +122,7 @@ impl LinearSpring {
     }
 
     /// Add the generalized force `-T dl/dz` at `(z, zdot)` to `out`;
-    /// returns the power the damper dissipates, `c l'^2` [W].
+    /// returns the power the damper dissipates, `c l'^2` \[W\].
     pub fn add_force(&self, z: &[f64], zdot: &[f64], out: &mut [f64]) -> f64 {
         let geometry = self.geometry(z, zdot);
         let (_, ldot, e) = geometry;
@@ -157,7 +157,7 @@ impl LinearSpring {
         self.a.iter().chain(&self.b).flat_map(|c| c.terms.iter().map(|t| t.0))
     }
 
-    /// The potential `k (l - l0)^2 / 2` at `z` [J].
+    /// The potential `k (l - l0)^2 / 2` at `z` \[J\].
     pub fn potential(&self, z: &[f64]) -> f64 {
         let l = norm(&sub(&value(&self.a, z), &value(&self.b, z)));
         0.5 * self.spec.stiffness * (l - self.length).powi(2)

@@ -107,7 +107,7 @@ impl<'a> System<'a> {
         names.into_iter().collect::<Vec<_>>().join(", ")
     }
 
-    /// The forces beside the plates' own at time `t` [s] into `out` (over
+    /// The forces beside the plates' own at time `t` \[s\] into `out` (over
     /// the unknowns): the bodies' centre entries set to `factor` times their
     /// weights (their axes' cleared), then every producer's force at `x`
     /// and the velocities `v` added (its applied loads times `factor`). `z`
@@ -141,7 +141,7 @@ impl<'a> System<'a> {
     }
 
     /// The producers' stiffness `-d f / d x` at rest at `x` and time `t`
-    /// [s] (applied loads times `factor`), as entries over the unknowns
+    /// \[s\] (applied loads times `factor`), as entries over the unknowns
     /// ([`ForceProducer::stiffness_entries`]); none without producers.
     pub fn stiffness_entries(&self, t: f64, factor: f64, x: &[f64]) -> Vec<Entry> {
         if self.producers.is_empty() {
@@ -163,7 +163,7 @@ impl<'a> System<'a> {
         self.producers.iter().flat_map(|p| p.damping_entries(&z)).collect()
     }
 
-    /// The producers' potential at `x` [J] (0 for plates alone); `z` is
+    /// The producers' potential at `x` \[J\] (0 for plates alone); `z` is
     /// work space.
     pub fn potential(&self, x: &[f64], z: &mut Vec<f64>) -> f64 {
         if self.reference.is_empty() {

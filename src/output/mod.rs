@@ -19,9 +19,9 @@ use std::path::Path;
 /// Position and displacement of one sensor.
 #[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq)]
 pub struct SensorValue {
-    /// `[x, y, z]` [m]
+    /// `[x, y, z]` \[m\]
     pub position: [f64; 3],
-    /// `[ux, uy, uz]` [m]
+    /// `[ux, uy, uz]` \[m\]
     pub displacement: [f64; 3],
 }
 
@@ -65,7 +65,7 @@ pub struct Summary {
     /// coordinates, by name.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub plates: Option<std::collections::BTreeMap<String, PlateSummary>>,
-    /// Wall time of the solve [s].
+    /// Wall time of the solve \[s\].
     pub wall_time_s: f64,
     /// `"ok"` or the error.
     pub status: String,
@@ -77,13 +77,13 @@ pub struct Summary {
     /// Dynamic: the steps taken.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub steps: Option<usize>,
-    /// Dynamic: the time step [s].
+    /// Dynamic: the time step \[s\].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dt: Option<f64>,
-    /// Dynamic, `dt = auto`: the smallest step taken and kept [s].
+    /// Dynamic, `dt = auto`: the smallest step taken and kept \[s\].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dt_min: Option<f64>,
-    /// Dynamic, `dt = auto`: the largest step taken and kept [s].
+    /// Dynamic, `dt = auto`: the largest step taken and kept \[s\].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dt_max: Option<f64>,
     /// Dynamic, `dt = auto`: steps discarded (explicit: by a rollback;
@@ -91,7 +91,7 @@ pub struct Summary {
     /// `steps`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rejected_steps: Option<usize>,
-    /// Dynamic: the time reached [s].
+    /// Dynamic: the time reached \[s\].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub t: Option<f64>,
     /// Dynamic: the integrator.
@@ -113,7 +113,7 @@ pub struct Summary {
     /// Dynamic: the energy balance.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub energy: Option<EnergySummary>,
-    /// Modal: the natural frequencies [Hz], ascending (rigid-body modes ~0).
+    /// Modal: the natural frequencies \[Hz\], ascending (rigid-body modes ~0).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub frequencies_hz: Option<Vec<f64>>,
     /// Modal: how they were computed.
@@ -158,7 +158,7 @@ pub struct Summary {
 /// projections, `solver::constraints`).
 #[derive(Clone, Copy, Debug, Serialize, PartialEq)]
 pub struct ConstraintSummary {
-    /// Points that should coincide [m].
+    /// Points that should coincide \[m\].
     pub max_position_violation: f64,
     /// Directions that should be orthonormal, perpendicular or equal [-].
     pub max_orientation_violation: f64,
@@ -187,7 +187,7 @@ pub struct ModalSummary {
     pub about: String,
     /// `"dense"` or `"shift-invert"` (what `"auto"` chose).
     pub method: String,
-    /// The shift, as a frequency `sign(sigma) sqrt(|sigma|) / (2 pi)` [Hz].
+    /// The shift, as a frequency `sign(sigma) sqrt(|sigma|) / (2 pi)` \[Hz\].
     pub shift_hz: f64,
     /// `omega^2` of every mode [rad^2/s^2], ascending.
     pub eigenvalues: Vec<f64>,
@@ -201,7 +201,7 @@ pub struct ModalSummary {
     pub stiffness_asymmetry: f64,
 }
 
-/// The energy balance of a dynamic run [J].
+/// The energy balance of a dynamic run \[J\].
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct EnergySummary {
     /// Total at `t = 0`.

@@ -21,7 +21,7 @@ use std::ops::Range;
 /// A body at an output step (`summary.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BodySummary {
-    /// Centre of mass [m].
+    /// Centre of mass \[m\].
     pub position: [f64; 3],
     /// Orientation quaternion `(w, x, y, z)`.
     pub rotation: [f64; 4],
@@ -34,7 +34,7 @@ pub struct BodySummary {
 /// A joint's reaction at an output step (`summary.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct JointSummary {
-    /// Force of side b on side a [N].
+    /// Force of side b on side a \[N\].
     pub force: [f64; 3],
     /// Its moment about the joint point [N m].
     pub moment: [f64; 3],

@@ -107,9 +107,9 @@ impl Precision {
 /// The arrays of one step on the sample grid, three components per point.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Fields {
-    /// Positions [m].
+    /// Positions \[m\].
     pub points: Vec<f64>,
-    /// Displacements from the reference surface [m].
+    /// Displacements from the reference surface \[m\].
     pub displacement: Vec<f64>,
     /// Velocities [m/s].
     pub velocity: Vec<f64>,

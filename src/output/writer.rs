@@ -23,7 +23,7 @@ use std::thread::JoinHandle;
 /// Instants of the snapshots drawn in `plate.png`.
 pub const SNAPSHOTS: usize = 6;
 
-/// Memory the queued output steps may take [bytes]; the channel holds as
+/// Memory the queued output steps may take \[bytes\]; the channel holds as
 /// many steps as fit (at least 2, at most [`MAX_QUEUED`]).
 pub const QUEUE_BYTES: usize = 64 << 20;
 
@@ -33,7 +33,7 @@ pub const MAX_QUEUED: usize = 32;
 /// One output step, as the writer needs it.
 #[derive(Clone, Debug)]
 pub struct OutputStep {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
     /// Absolute coordinates, full.
     pub q: Vec<f64>,
@@ -64,7 +64,7 @@ pub struct Written {
     pub bodies_vtk_series: Vec<(f64, String)>,
     /// Each plate's largest strains of the steps written.
     pub extremes: Vec<StrainExtremes>,
-    /// Time of the last step written [s].
+    /// Time of the last step written \[s\].
     pub last_t: f64,
     /// Its sensor readings.
     pub last_sensors: SensorReadings,
@@ -85,7 +85,7 @@ enum Job {
 pub struct PlateFiles {
     /// Its mesh.
     pub mesh: Mesh,
-    /// Its thickness [m] (for the strain range).
+    /// Its thickness \[m\] (for the strain range).
     pub thickness: f64,
     /// Its coordinates in the model's full vectors.
     pub coords: std::ops::Range<usize>,
@@ -129,7 +129,7 @@ pub struct OutputFiles {
     pub plate: bool,
     /// The output directory.
     pub dir: PathBuf,
-    /// End time of the run [s] (spaces the snapshots).
+    /// End time of the run \[s\] (spaces the snapshots).
     pub t_end: f64,
     /// What an earlier run wrote (resuming), else the default.
     pub written: Written,

@@ -46,7 +46,7 @@ pub enum IntegratorState {
 }
 
 impl IntegratorState {
-    /// The time of the state [s].
+    /// The time of the state \[s\].
     pub fn t(&self) -> f64 {
         match self {
             Self::Verlet(s) => s.t,
@@ -62,7 +62,7 @@ impl IntegratorState {
         }
     }
 
-    /// Count `dw` [J] as work of the loads done at the state: what a load
+    /// Count `dw` \[J\] as work of the loads done at the state: what a load
     /// changed between two pieces of a run adds to the potential energy at
     /// once, so that the energy balance and the step controller's account
     /// of it stay continuous.
@@ -106,7 +106,7 @@ pub struct RecorderState {
     pub shapes: Vec<(f64, Vec<Vec<[f64; 3]>>)>,
     /// Last sensor readings and their time.
     pub last: SensorReadings,
-    /// Time of the last output [s].
+    /// Time of the last output \[s\].
     pub last_t: f64,
     /// Energy balance at the first output.
     pub first_balance: Option<f64>,
@@ -123,7 +123,7 @@ pub struct RecorderState {
     /// The bodies' VTK steps written.
     #[serde(default)]
     pub bodies_vtk_series: Vec<(f64, String)>,
-    /// Time of the next checkpoint [s].
+    /// Time of the next checkpoint \[s\].
     pub next_checkpoint: f64,
     /// Each plate's largest strains of the output steps so far.
     #[serde(default)]
@@ -137,11 +137,11 @@ pub struct RecorderState {
 /// What the recorder keeps of bodies and joints between output steps.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MultibodyTrack {
-    /// Each joint's last angle [rad] (`None` for joints without one).
+    /// Each joint's last angle \[rad\] (`None` for joints without one).
     pub angles: Vec<Option<f64>>,
     /// The momentum at the first output.
     pub initial: Option<Momentum>,
-    /// Largest linear and angular momentum drifts (see [`MomentumSummary`]).
+    /// Largest linear and angular momentum drifts (see [`crate::output::MomentumSummary`]).
     pub drift: (f64, f64),
     /// The last output step's bodies, joints and momentum.
     pub last: Option<Snapshot>,

@@ -35,7 +35,7 @@ pub use modal::{mode_displacement, MODE_AMPLITUDE};
 
 /// Progress of a long run, for a progress bar or periodic lines.
 pub trait Progress: Send {
-    /// The run starts; it will end at simulated time `t_end` [s].
+    /// The run starts; it will end at simulated time `t_end` \[s\].
     fn start(&mut self, _t_end: f64) {}
     /// Simulated time `t` reached after `steps` steps; return `false` to
     /// stop the run there (it then ends with [`RunError::Interrupted`] and
@@ -74,9 +74,9 @@ pub enum RunError {
     /// checkpoint at `t` lets [`resume`] go on from there.
     #[error("stopped at t = {t:.6} s, outputs complete up to t = {last_output:.6} s; go on with `lamina run --resume {}`", dir.display())]
     Interrupted {
-        /// Time of the step the run stopped after [s].
+        /// Time of the step the run stopped after \[s\].
         t: f64,
-        /// Time of the last output step written [s].
+        /// Time of the last output step written \[s\].
         last_output: f64,
         /// The output directory (holding the checkpoint).
         dir: PathBuf,

@@ -109,7 +109,7 @@ pub const MODE_AMPLITUDE: f64 = 0.1;
 
 /// The full displacement drawn for mode shape `phi` (free coordinates) about
 /// the state `u`: `u + s phi`, with `s` such that the largest nodal
-/// displacement `|s phi_R|` is `amplitude` [m] (`phi` itself if it moves no node).
+/// displacement `|s phi_R|` is `amplitude` \[m\] (`phi` itself if it moves no node).
 pub fn mode_displacement(model: &Model, u: &[f64], phi: &[f64], amplitude: f64) -> Vec<f64> {
     let full = model.expand_velocity(phi);
     let largest = (0..model.n_coords() / 12)

@@ -56,7 +56,7 @@ impl Simulation {
         &self.model
     }
 
-    /// The end time of the run [s].
+    /// The end time of the run \[s\].
     pub fn t_end(&self) -> f64 {
         match self.scenario.analysis {
             Analysis::Dynamic { t_end, .. } => t_end,
@@ -64,7 +64,7 @@ impl Simulation {
         }
     }
 
-    /// Time reached [s].
+    /// Time reached \[s\].
     pub fn t(&self) -> f64 {
         self.standing.t
     }
@@ -74,7 +74,7 @@ impl Simulation {
         self.standing.steps
     }
 
-    /// Integrate to time `t` [s] exactly (`t <= t_end`; a time already
+    /// Integrate to time `t` \[s\] exactly (`t <= t_end`; a time already
     /// passed does nothing). `progress` may stop it early: the error is then
     /// [`RunError::Interrupted`], and the simulation holds the state of the
     /// step it stopped after, from which the next advance goes on. After a
@@ -146,7 +146,7 @@ impl Simulation {
         }
     }
 
-    /// The position of material point `(x, y)` [m] of `plate` (`None`: the
+    /// The position of material point `(x, y)` \[m\] of `plate` (`None`: the
     /// only plate) now; `Ok(None)` off the plate.
     pub fn position(&self, plate: Option<&str>, x: f64, y: f64) -> Result<Option<[f64; 3]>, String> {
         let p = self.plate(plate, "position")?;
@@ -158,8 +158,8 @@ impl Simulation {
         self.standing.energies
     }
 
-    /// Replace the point force at material point `at` [m] of `plate`
-    /// (`None`: the only plate) by `force` [N] (global axes), or add one
+    /// Replace the point force at material point `at` \[m\] of `plate`
+    /// (`None`: the only plate) by `force` \[N\] (global axes), or add one
     /// there; it acts from the next advance on.
     pub fn set_point_force(&mut self, plate: Option<&str>, at: (f64, f64), force: [f64; 3]) -> Result<(), String> {
         let p = self.plate(plate, "set_point_force")?;

@@ -19,14 +19,14 @@ pub enum Analysis {
     Dynamic {
         /// The integrator (default verlet).
         integrator: Integrator,
-        /// End time [s].
+        /// End time \[s\].
         t_end: f64,
-        /// Time step [s], `None` for `"auto"`.
+        /// Time step \[s\], `None` for `"auto"`.
         dt: Option<f64>,
         /// Generalized-alpha spectral radius.
         rho_inf: f64,
         /// Generalized-alpha with `dt = "auto"`: the local position error
-        /// a step may make [m] (`None`: the default,
+        /// a step may make \[m\] (`None`: the default,
         /// [`crate::solver::dynamics::DEFAULT_ERROR_TOLERANCE`]).
         tolerance: Option<f64>,
     },
@@ -38,7 +38,7 @@ pub enum Analysis {
         about: About,
         /// Dense, shift-invert, or chosen by size.
         method: Method,
-        /// Shift [Hz]: the modes with `omega^2` nearest `sign(f) (2 pi f)^2`
+        /// Shift \[Hz\]: the modes with `omega^2` nearest `sign(f) (2 pi f)^2`
         /// are found; `None`: the lowest (a shift slightly below zero).
         shift_hz: Option<f64>,
         /// `about = "static"`: equal load increments of the static solve.

@@ -15,7 +15,7 @@ pub struct InitialVelocity {
     pub velocity: crate::math::Vec3,
     /// Rotation rate [rad/s].
     pub angular_velocity: crate::math::Vec3,
-    /// Centre of the rotation [m].
+    /// Centre of the rotation \[m\].
     pub center: crate::math::Vec3,
 }
 

@@ -56,7 +56,7 @@ pub struct Scenario {
     pub gravity: crate::math::Vec3,
     /// Mass-proportional damping `alpha` [1/s].
     pub damping_mass: f64,
-    /// Kelvin–Voigt damping `beta` [s].
+    /// Kelvin–Voigt damping `beta` \[s\].
     pub damping_stiffness: f64,
     /// Gauss points per direction of the continuum formulation.
     pub quadrature: usize,

@@ -15,7 +15,7 @@ use toml::Spanned;
 pub struct OutputSpec {
     /// Directory for the results, relative to the working directory.
     pub dir: PathBuf,
-    /// Output interval of a dynamic run [s] (`None`: every step).
+    /// Output interval of a dynamic run \[s\] (`None`: every step).
     pub every: Option<f64>,
     /// Write VTK files.
     pub vtk: bool,
@@ -35,7 +35,7 @@ pub struct Sensor {
     /// Name, unique within the scenario.
     pub name: String,
     /// Where: a plate's material point `(X, Y)` or a body point in body
-    /// axes [m] (never the ground).
+    /// axes \[m\] (never the ground).
     pub at: Anchor,
 }
 

@@ -13,9 +13,9 @@ pub struct Overrides {
     pub formulation: Option<String>,
     /// `plate.elements`
     pub elements: Option<(i64, i64)>,
-    /// `analysis.dt` [s]
+    /// `analysis.dt` \[s\]
     pub dt: Option<f64>,
-    /// `analysis.t_end` [s]
+    /// `analysis.t_end` \[s\]
     pub t_end: Option<f64>,
     /// `output.dir`
     pub out: Option<PathBuf>,

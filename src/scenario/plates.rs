@@ -14,7 +14,7 @@ use toml::Spanned;
 pub struct PlateDef {
     /// Its name (`"plate"` unless the file names it).
     pub name: String,
-    /// Material size `(Lx, Ly)` [m].
+    /// Material size `(Lx, Ly)` \[m\].
     pub size: (f64, f64),
     /// Elements `(nx, ny)`.
     pub elements: (usize, usize),

@@ -52,13 +52,13 @@ pub struct SpringTable {
     pub a: Spanned<PointSpec>,
     /// end b (left out: the ground point `at`)
     pub b: Option<Spanned<PointSpec>>,
-    /// the ground point of end b [m]
+    /// the ground point of end b \[m\]
     pub at: Option<Spanned<[f64; 3]>>,
     /// [N/m]
     pub stiffness: Spanned<f64>,
     /// [N s/m]
     pub damping: Option<Spanned<f64>>,
-    /// unstressed length [m] (default: the distance at t = 0)
+    /// unstressed length \[m\] (default: the distance at t = 0)
     pub length: Option<Spanned<f64>>,
 }
 
@@ -71,7 +71,7 @@ pub struct PointSpec {
     pub plate: Option<Spanned<String>>,
     /// body name
     pub body: Option<Spanned<String>>,
-    /// the point: [X, Y] on a plate, [x, y, z] in body axes [m]
+    /// the point: [X, Y] on a plate, [x, y, z] in body axes \[m\]
     pub point: Option<Spanned<Vec<f64>>>,
 }
 
@@ -81,20 +81,20 @@ pub struct PointSpec {
 pub struct BodySpec {
     /// unique name
     pub name: Spanned<String>,
-    /// [kg]
+    /// \[kg\]
     pub mass: Spanned<f64>,
     /// about the centre of mass, body axes [kg m^2]: 3 principal values or
     /// `[Ixx, Iyy, Izz, Ixy, Iyz, Ixz]`
     pub inertia: Spanned<Vec<f64>>,
-    /// centre of mass at t = 0 [m]
+    /// centre of mass at t = 0 \[m\]
     pub position: Spanned<[f64; 3]>,
-    /// body axes at t = 0, a rotation vector from the global axes [rad]
+    /// body axes at t = 0, a rotation vector from the global axes \[rad\]
     pub rotation: Option<Spanned<[f64; 3]>>,
     /// [m/s]
     pub velocity: Option<Spanned<[f64; 3]>>,
     /// global components [rad/s]
     pub angular_velocity: Option<Spanned<[f64; 3]>>,
-    /// drawn as this box [m]
+    /// drawn as this box \[m\]
     #[serde(rename = "box")]
     pub box_size: Option<Spanned<[f64; 3]>>,
 }
@@ -111,7 +111,7 @@ pub struct JointTable {
     pub a: Spanned<SideSpec>,
     /// side b (left out: the ground)
     pub b: Option<Spanned<SideSpec>>,
-    /// the joint point at t = 0 [m]
+    /// the joint point at t = 0 \[m\]
     pub at: Option<Spanned<[f64; 3]>>,
     /// revolute axis at t = 0
     pub axis: Option<Spanned<[f64; 3]>>,
@@ -119,7 +119,7 @@ pub struct JointTable {
     pub stiffness: Option<Spanned<f64>>,
     /// torsion damper [N m s / rad] (revolute, hinge)
     pub damping: Option<Spanned<f64>>,
-    /// unstressed angle [rad] (revolute, hinge)
+    /// unstressed angle \[rad\] (revolute, hinge)
     pub angle0: Option<Spanned<f64>>,
     /// a drive `{ law, ... }` (revolute)
     pub drive: Option<Spanned<toml::Value>>,
@@ -133,7 +133,7 @@ pub struct SideSpec {
     pub plate: Option<Spanned<String>>,
     /// plate edge
     pub edge: Option<Spanned<String>>,
-    /// plate material point [m]
+    /// plate material point \[m\]
     pub point: Option<Spanned<[f64; 2]>>,
     /// body name
     pub body: Option<Spanned<String>>,
@@ -149,7 +149,7 @@ pub struct InitialSpec {
     pub velocity: Option<Spanned<[f64; 3]>>,
     /// Rotation rate [rad/s].
     pub angular_velocity: Option<Spanned<[f64; 3]>>,
-    /// Point the rotation is about [m] (default: the placement origin).
+    /// Point the rotation is about \[m\] (default: the placement origin).
     pub center: Option<Spanned<[f64; 3]>>,
 }
 
@@ -211,13 +211,13 @@ pub struct PlateSpec {
     pub material: Option<MaterialSpec>,
     /// its own formulation (else `[model]`)
     pub formulation: Option<Spanned<String>>,
-    /// `[Lx, Ly]` [m]
+    /// `[Lx, Ly]` \[m\]
     pub size: Spanned<[f64; 2]>,
-    /// [m]
+    /// \[m\]
     pub thickness: Spanned<f64>,
     /// `[nx, ny]`
     pub elements: Spanned<[i64; 2]>,
-    /// [m]
+    /// \[m\]
     pub origin: Option<Spanned<[f64; 3]>>,
     /// direction of material X
     pub x_axis: Option<Spanned<[f64; 3]>>,
@@ -229,7 +229,7 @@ pub struct PlateSpec {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialSpec {
-    /// [Pa]
+    /// \[Pa\]
     pub youngs_modulus: Spanned<f64>,
     /// dimensionless
     pub poisson_ratio: Spanned<f64>,
@@ -237,7 +237,7 @@ pub struct MaterialSpec {
     pub density: Spanned<f64>,
     /// [1/s]
     pub damping_mass: Option<Spanned<f64>>,
-    /// [s]
+    /// \[s\]
     pub damping_stiffness: Option<Spanned<f64>>,
 }
 
@@ -287,13 +287,13 @@ pub struct LoadSpec {
     pub table: Option<Spanned<String>>,
     /// gravity [m/s^2]
     pub acceleration: Option<Spanned<[f64; 3]>>,
-    /// pressure [Pa]
+    /// pressure \[Pa\]
     pub value: Option<Spanned<f64>>,
     /// pressure follows the normal
     pub follower: Option<Spanned<bool>>,
     /// point load position (material)
     pub point: Option<Spanned<[f64; 2]>>,
-    /// point load [N]
+    /// point load \[N\]
     pub force: Option<Spanned<[f64; 3]>>,
     /// edge of an edge load
     pub edge: Option<Spanned<String>>,
@@ -306,7 +306,7 @@ pub struct LoadSpec {
 /// A time step: a number or `"auto"`.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Dt {
-    /// [s]
+    /// \[s\]
     Value(f64),
     /// `"auto"`
     Auto(String),
@@ -347,13 +347,13 @@ pub struct AnalysisSpec {
     pub kind: Spanned<String>,
     /// dynamic
     pub integrator: Option<Spanned<String>>,
-    /// dynamic [s]
+    /// dynamic \[s\]
     pub t_end: Option<Spanned<f64>>,
-    /// dynamic [s] or `"auto"`
+    /// dynamic \[s\] or `"auto"`
     pub dt: Option<Spanned<Dt>>,
     /// generalized-alpha
     pub rho_inf: Option<Spanned<f64>>,
-    /// generalized-alpha with `dt = "auto"`: local position error per step [m]
+    /// generalized-alpha with `dt = "auto"`: local position error per step \[m\]
     pub tolerance: Option<Spanned<f64>>,
     /// static
     pub load_steps: Option<Spanned<i64>>,
@@ -363,7 +363,7 @@ pub struct AnalysisSpec {
     pub about: Option<Spanned<String>>,
     /// modal: `"auto" | "dense" | "shift-invert"`
     pub method: Option<Spanned<String>>,
-    /// modal: shift [Hz]
+    /// modal: shift \[Hz\]
     pub shift: Option<Spanned<f64>>,
 }
 
@@ -373,7 +373,7 @@ pub struct AnalysisSpec {
 pub struct SensorSpec {
     /// unique name
     pub name: Spanned<String>,
-    /// material coordinates [X, Y] on a plate, or [x, y, z] in body axes [m]
+    /// material coordinates [X, Y] on a plate, or [x, y, z] in body axes \[m\]
     pub point: Spanned<Vec<f64>>,
     /// the plate (with one plate it may be left out)
     pub plate: Option<Spanned<String>>,
@@ -387,7 +387,7 @@ pub struct SensorSpec {
 pub struct OutputTable {
     /// results directory
     pub dir: Option<Spanned<String>>,
-    /// dynamic output interval [s]
+    /// dynamic output interval \[s\]
     pub every: Option<Spanned<f64>>,
     /// write VTK
     pub vtk: Option<bool>,

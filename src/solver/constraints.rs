@@ -147,7 +147,7 @@ pub struct Constraints {
     /// Multipliers of the last velocity projection, as `lambda` [N, N m...].
     pub multipliers: Vec<f64>,
     /// Largest residual of a length equation (coincident points) after a
-    /// projection so far [m].
+    /// projection so far \[m\].
     pub max_position_violation: f64,
     /// Largest residual of a direction equation (orthonormal axes,
     /// perpendicular or equal directions) after a projection so far.
@@ -230,7 +230,7 @@ impl Constraints {
         self
     }
 
-    /// Set the driven equations for time `t` [s].
+    /// Set the driven equations for time `t` \[s\].
     pub fn set_time(&mut self, t: f64) {
         if self.driven.is_empty() || (t == self.time && self.w.iter().all(|c| c.ready)) {
             self.time = t;
@@ -255,7 +255,7 @@ impl Constraints {
             .collect()
     }
 
-    /// The power the drives put in, `sum lambda_d g_t,d` [W], at `(x, v)`
+    /// The power the drives put in, `sum lambda_d g_t,d` \[W\], at `(x, v)`
     /// with the multipliers in [`Constraints::multipliers`].
     pub fn driver_power(&mut self, x: &[f64], v: &[f64]) -> f64 {
         if self.driven.is_empty() {
@@ -401,7 +401,7 @@ impl Constraints {
     /// first scaled to a unit diagonal (`A_ij / sqrt(A_ii A_jj)`), so that
     /// the test does not depend on how light a coordinate is (an ANCF twist
     /// has a mass some 1e-8 of a position's), then factorized in order
-    /// ([`independent_in_order`], tolerance [`RANK_TOLERANCE`]), as
+    /// (`independent_in_order`, tolerance [`RANK_TOLERANCE`]), as
     /// [`independent_rows`] does with `G G^T`.
     pub fn dependent(&mut self, x: &[f64], solve: &mut MassSolve) -> Result<Vec<usize>, ConstraintError> {
         self.set_z(x);

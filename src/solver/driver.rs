@@ -42,7 +42,7 @@ pub trait TimeStepper {
 
     /// Start at `t = 0` from the initial state: project it onto the joints,
     /// evaluate the first force and the multipliers, and set the energies
-    /// there. Returns the least energy scale of the balance [J] (the floor
+    /// there. Returns the least energy scale of the balance \[J\] (the floor
     /// of [`EnergyMonitor::new`]).
     fn start(&mut self) -> Result<f64, DynamicError>;
 
@@ -51,7 +51,7 @@ pub trait TimeStepper {
     /// with it.
     fn resume(&mut self, state: Self::State) -> Result<EnergyMonitor, DynamicError>;
 
-    /// The time of the current state [s].
+    /// The time of the current state \[s\].
     fn time(&self) -> f64;
 
     /// Take the next step toward `until` (not past it by more than the
@@ -153,9 +153,9 @@ pub fn output_time(opts: &DynamicOptions, k: usize) -> f64 {
 /// The next step from `t` toward `target` with steps not above `h`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Toward {
-    /// Its size [s].
+    /// Its size \[s\].
     pub h: f64,
-    /// The time it ends at [s]: `target` itself for the last one.
+    /// The time it ends at \[s\]: `target` itself for the last one.
     pub end: f64,
     /// Whether it is the last one, ending on `target`.
     pub lands: bool,

@@ -12,7 +12,7 @@
 //! ```
 //!
 //! with `alpha` the mass-proportional damping [1/s] and `beta` the
-//! Kelvin–Voigt coefficient [s] on the strain and curvature rates. Neither
+//! Kelvin–Voigt coefficient \[s\] on the strain and curvature rates. Neither
 //! damps a rigid motion: the Kelvin–Voigt force vanishes for rigid
 //! velocities, and the mass-proportional force acts on the velocity less
 //! its rigid part, `alpha M (v - P v)`, with `P` the `M`-orthogonal
@@ -103,11 +103,11 @@ struct PowerIteration {
 /// What one force evaluation returns besides the force.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ForceInfo {
-    /// Elastic energy [J].
+    /// Elastic energy \[J\].
     pub elastic: f64,
-    /// Power dissipated by damping, `v . f_damp` [W].
+    /// Power dissipated by damping, `v . f_damp` \[W\].
     pub damping_power: f64,
-    /// Power of the follower loads, `v . f_follower` [W].
+    /// Power of the follower loads, `v . f_follower` \[W\].
     pub load_power: f64,
 }
 
@@ -199,7 +199,7 @@ impl<'a> System<'a> {
 
     /// The free force `r(t, x, v)` into `out`, with the elastic energy at
     /// `x` and the powers of damping and of the follower loads (the body
-    /// loads' among them). Only body loads with a table depend on `t` [s].
+    /// loads' among them). Only body loads with a table depend on `t` \[s\].
     pub fn force(&mut self, t: f64, x: &[f64], v: &[f64], out: &mut [f64]) -> ForceInfo {
         self.time = t;
         let mut info = self.plate_force(x, v, out);
@@ -445,7 +445,7 @@ impl<'a> System<'a> {
         out
     }
 
-    /// The power the drives put in at `(x, v)` [W] (see
+    /// The power the drives put in at `(x, v)` \[W\] (see
     /// [`Constraints::driver_power`]); 0 without drives.
     pub fn driver_power(&mut self, x: &[f64], v: &[f64]) -> f64 {
         self.constraints.driver_power(x, v)
@@ -472,7 +472,7 @@ impl<'a> System<'a> {
         out
     }
 
-    /// The energy about to be exchanged from `(x, v)` at `t = 0` [J], the
+    /// The energy about to be exchanged from `(x, v)` at `t = 0` \[J\], the
     /// floor of the explicit step controller's energy scale
     /// (`solver::verlet`): the larger of the kinetic energy
     /// `tau^2 / 2 a . r` that the force at `t = tau` (an output interval)

@@ -84,7 +84,7 @@
 //!
 //! **`dt = auto`** ([`Controller`]). The local error of a converged step is
 //! estimated on the nodal positions as
-//! `e = h^2 |beta - 1/6| max_i |x''_{n+1,i} - x''_{n,i}|` [m]: the method
+//! `e = h^2 |beta - 1/6| max_i |x''_{n+1,i} - x''_{n,i}|` \[m\]: the method
 //! updates the displacement with `h^2 beta x''_{n+1}` where a third-order
 //! expansion has `h^2/6` (Zienkiewicz & Xie 1991 for Newmark), so `e` is
 //! `O(h^3)`. A step with `e` above `analysis.tolerance` is redone with

@@ -19,11 +19,11 @@ use serde::{Deserialize, Serialize};
 pub struct Damping {
     /// Mass-proportional `alpha` [1/s].
     pub mass: f64,
-    /// Kelvin–Voigt `beta` [s].
+    /// Kelvin–Voigt `beta` \[s\].
     pub stiffness: f64,
 }
 
-/// Energies at one instant [J].
+/// Energies at one instant \[J\].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Energies {
     /// `1/2 v^T M v`
@@ -134,19 +134,19 @@ pub trait Observer<S> {
     }
 }
 
-/// The default local error tolerance of implicit `dt = auto` [m]
+/// The default local error tolerance of implicit `dt = auto` \[m\]
 /// (`analysis.tolerance`; see `solver::generalized_alpha`).
 pub const DEFAULT_ERROR_TOLERANCE: f64 = 1e-5;
 
 /// Options of a time integration.
 #[derive(Clone, Debug)]
 pub struct DynamicOptions {
-    /// End time [s].
+    /// End time \[s\].
     pub t_end: f64,
-    /// Time step [s]; `None`: `dt = auto` (explicit: from the highest
+    /// Time step \[s\]; `None`: `dt = auto` (explicit: from the highest
     /// frequency; implicit: from the local error, `error_tolerance`).
     pub dt: Option<f64>,
-    /// Output interval [s]; `None`: every step.
+    /// Output interval \[s\]; `None`: every step.
     pub every: Option<f64>,
     /// Generalized-alpha spectral radius at infinite frequency, in `[0, 1]`.
     pub rho_inf: f64,
@@ -157,9 +157,9 @@ pub struct DynamicOptions {
     /// Relative residual tolerance of the implicit Newton iteration.
     pub tolerance: f64,
     /// Implicit `dt = auto`: the largest local error of the nodal positions
-    /// a step may make [m] (`analysis.tolerance`).
+    /// a step may make \[m\] (`analysis.tolerance`).
     pub error_tolerance: f64,
-    /// Pause at this time [s] before `t_end`: the integration returns there
+    /// Pause at this time \[s\] before `t_end`: the integration returns there
     /// (an output step; a step across it is shortened to land on it) and
     /// hands its state to [`Observer::paused`], from which
     /// `integrate` goes on. The steps and outputs are those of the run
@@ -197,13 +197,13 @@ pub struct DynamicStats {
     /// Steps taken (cut-back sub-steps counted; explicit: the accepted
     /// steps, see `rejected_steps`).
     pub steps: usize,
-    /// The nominal time step [s]: the step given, or with `dt = auto` the
+    /// The nominal time step \[s\]: the step given, or with `dt = auto` the
     /// step chosen at the start (it changes as the run goes, see `dt_min`,
     /// `dt_max`).
     pub dt: f64,
-    /// Smallest step taken and kept [s] (`dt = auto`).
+    /// Smallest step taken and kept \[s\] (`dt = auto`).
     pub dt_min: f64,
-    /// Largest step taken and kept [s] (`dt = auto`).
+    /// Largest step taken and kept \[s\] (`dt = auto`).
     pub dt_max: f64,
     /// Steps of `dt = auto` taken and then discarded, not counted in
     /// `steps`: explicit, by a rollback to the last good state
@@ -226,38 +226,38 @@ pub struct DynamicStats {
     /// were projected onto the joints [m/s] (bodies or joints only).
     #[serde(default)]
     pub initial_projection: f64,
-    /// Total energy at the start [J].
+    /// Total energy at the start \[J\].
     pub energy_initial: f64,
-    /// Total energy at the end [J].
+    /// Total energy at the end \[J\].
     pub energy_final: f64,
     /// Largest `|total + dissipated - follower work - initial|` over the
-    /// output steps [J].
+    /// output steps \[J\].
     pub max_abs_drift: f64,
-    /// Energy dissipated by damping [J].
+    /// Energy dissipated by damping \[J\].
     pub dissipated: f64,
-    /// Work of the follower loads [J].
+    /// Work of the follower loads \[J\].
     pub external_work: f64,
-    /// Work of the drives [J].
+    /// Work of the drives \[J\].
     #[serde(default)]
     pub driver_work: f64,
-    /// The drives' power at the last step [W] (for the trapezoidal rule).
+    /// The drives' power at the last step \[W\] (for the trapezoidal rule).
     #[serde(default)]
     pub driver_power: f64,
-    /// Time reached [s] (equals `t_end` unless stopped).
+    /// Time reached \[s\] (equals `t_end` unless stopped).
     pub t_reached: f64,
     /// Where the wall time of an implicit run went.
     pub timings: Timings,
 }
 
 impl DynamicStats {
-    /// Count a kept step of size `h` [s] in `dt_min` and `dt_max`.
+    /// Count a kept step of size `h` \[s\] in `dt_min` and `dt_max`.
     pub fn keep_step(&mut self, h: f64) {
         self.dt_min = if self.dt_min > 0.0 { self.dt_min.min(h) } else { h };
         self.dt_max = self.dt_max.max(h);
     }
 }
 
-/// Wall time [s] spent in the parts of an implicit step (measured with
+/// Wall time \[s\] spent in the parts of an implicit step (measured with
 /// `std::time::Instant` around each call): the profile that the benchmark
 /// table reports.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -281,7 +281,7 @@ pub enum DynamicError {
     /// The state or the energy became non-finite or blew up.
     #[error("the solution diverged at t = {t:.6} s: {why}")]
     Diverged {
-        /// Time of the failure [s].
+        /// Time of the failure \[s\].
         t: f64,
         /// What happened.
         why: String,
@@ -289,7 +289,7 @@ pub enum DynamicError {
     /// The implicit step could not be completed even after cut-backs.
     #[error("the implicit step at t = {t:.6} s did not converge, even with the step halved repeatedly ({cutbacks} cut-backs in the run): {why}")]
     NoConvergence {
-        /// Time of the failure [s].
+        /// Time of the failure \[s\].
         t: f64,
         /// Cut-backs spent on it.
         cutbacks: usize,
@@ -311,7 +311,7 @@ pub enum DynamicError {
 }
 
 impl DynamicError {
-    /// [`DynamicError::Diverged`] at `t` [s] for the reason `why`.
+    /// [`DynamicError::Diverged`] at `t` \[s\] for the reason `why`.
     pub fn diverged(t: f64, why: impl std::fmt::Display) -> Self {
         Self::Diverged { t, why: why.to_string() }
     }
@@ -343,7 +343,7 @@ pub struct EnergyMonitor {
 }
 
 impl EnergyMonitor {
-    /// Start from the energies at `t = 0`, with `floor` [J] the least
+    /// Start from the energies at `t = 0`, with `floor` \[J\] the least
     /// energy scale (the energy about to be exchanged, for a system at rest
     /// that a drive or a load sets moving; see
     /// [`crate::solver::dynamics::System::energy_ahead`]).

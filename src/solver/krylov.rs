@@ -1,5 +1,5 @@
 //! Newton corrections of the implicit step by preconditioned conjugate
-//! gradients (faer's [`conjugate_gradient`]) on the exact iteration matrix
+//! gradients ([`solve`]) on the exact iteration matrix
 //! `S` of the step, with an older factorization, turned by the best-fit
 //! rotation of the plate since it was made ([`super::rotation`]), as the
 //! preconditioner.

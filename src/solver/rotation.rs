@@ -75,7 +75,7 @@ pub fn best_fit_rotation(model: &Model, from: &[f64], to: &[f64]) -> Rotation {
     })
 }
 
-/// The angle of a rotation [rad].
+/// The angle of a rotation \[rad\].
 pub fn angle(r: &Rotation) -> f64 {
     (0.5 * (r[0][0] + r[1][1] + r[2][2] - 1.0)).clamp(-1.0, 1.0).acos()
 }

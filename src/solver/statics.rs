@@ -30,8 +30,8 @@
 //! which scales the constraint rows to it ([`super::saddle`],
 //! [`super::saddle::Scaling::Rows`]; sparse LU with partial pivoting).
 //! Where the matrix is singular because a mechanism moves freely at
-//! equilibrium, the solve is retried with a diagonal of [`REGULARIZATION`]
-//! `s` (it changes the steps, not the solution). Convergence needs, besides the two tolerances above, every
+//! equilibrium, the solve is retried with a diagonal of 1e-10 `s`
+//! (it changes the steps, not the solution). Convergence needs, besides the two tolerances above, every
 //! constraint residual below [`POSITION_TOLERANCE`]. The multipliers are the joints'
 //! reactions, as in the dynamic analyses.
 //!

@@ -111,7 +111,7 @@ pub const GROW_WAIT: usize = REFRESH_STEPS;
 pub const MAX_CUTS: i32 = 20;
 
 /// The stability limit of the central-difference (Verlet) step for the
-/// highest angular frequency `omega` with Kelvin–Voigt damping `beta` [s],
+/// highest angular frequency `omega` with Kelvin–Voigt damping `beta` \[s\],
 /// whose damping ratio at that frequency is `zeta = beta omega / 2`:
 /// `h = (2 / omega) (sqrt(1 + zeta^2) - zeta)` (Belytschko, Liu & Moran,
 /// Nonlinear Finite Elements, §6.2); `2 / omega` without damping. The
@@ -144,14 +144,14 @@ pub struct Control {
     pub grow_wait: usize,
     /// The last change of the step was a growth.
     pub grew: bool,
-    /// Kinetic energy carried from step to step [J].
+    /// Kinetic energy carried from step to step \[J\].
     pub kinetic: f64,
-    /// `v . r` at the current state [W].
+    /// `v . r` at the current state \[W\].
     pub v_dot_r: f64,
     /// `a . r` at the current state [W/s].
     pub a_dot_r: f64,
     /// Largest [`Energies::present`] so far, and at least the energy
-    /// about to be exchanged at the start ([`System::energy_ahead`]) [J].
+    /// about to be exchanged at the start ([`System::energy_ahead`]) \[J\].
     pub scale: f64,
 }
 
@@ -181,7 +181,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// [`integrate`] goes on exactly as the run would have.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct State {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
     /// Free displacements.
     pub x: Vec<f64>,
@@ -189,7 +189,7 @@ pub struct State {
     pub v: Vec<f64>,
     /// Accelerations `M^-1 r(x, v)`.
     pub a: Vec<f64>,
-    /// Current step [s].
+    /// Current step \[s\].
     pub h: f64,
     /// Index of the next output time.
     pub k_out: usize,
@@ -212,7 +212,7 @@ pub struct State {
 }
 
 impl State {
-    /// Count `dw` [J] as work of the loads done at the state: what a load
+    /// Count `dw` \[J\] as work of the loads done at the state: what a load
     /// changed between two pieces of a run adds to the potential energy at
     /// once, so that the balance and the step controller stay continuous.
     pub fn add_external_work(&mut self, dw: f64) {

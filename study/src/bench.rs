@@ -30,7 +30,7 @@ use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
 
-/// Time step of the implicit runs [s].
+/// Time step of the implicit runs \[s\].
 pub const IMPLICIT_DT: f64 = 1e-3;
 /// Meshes of the scaling study (elements per side).
 pub const SCALING: [usize; 4] = [25, 50, 100, 200];
@@ -42,9 +42,9 @@ pub const THREADS: [usize; 2] = [1, 2];
 pub struct Report {
     /// The machine.
     pub machine: Machine,
-    /// Simulated time of the whole runs [s].
+    /// Simulated time of the whole runs \[s\].
     pub t_end: f64,
-    /// Wall-time budget of each whole run [s].
+    /// Wall-time budget of each whole run \[s\].
     pub budget_s: f64,
     /// Element costs per formulation.
     pub element: Vec<ElementCost>,
@@ -80,24 +80,24 @@ pub struct Machine {
 pub struct ElementCost {
     /// Formulation.
     pub formulation: String,
-    /// Force per element, 1 thread [ns] (25 x 25 evaluation / 625).
+    /// Force per element, 1 thread \[ns\] (25 x 25 evaluation / 625).
     pub force_ns_per_element: f64,
-    /// One 25 x 25 force evaluation, 1 thread [us].
+    /// One 25 x 25 force evaluation, 1 thread \[us\].
     pub force_25_us_1_thread: f64,
-    /// One 25 x 25 force evaluation, 2 threads [us].
+    /// One 25 x 25 force evaluation, 2 threads \[us\].
     pub force_25_us_2_threads: f64,
-    /// Force and tangent per element, assembly included, 1 thread [us].
+    /// Force and tangent per element, assembly included, 1 thread \[us\].
     pub tangent_us_per_element: f64,
 }
 
 /// The mass solve `M^-1 b` on B1 (25 x 25).
 #[derive(Clone, Debug, Serialize)]
 pub struct MassCost {
-    /// O(N) Kronecker solve (hinged edge) [us].
+    /// O(N) Kronecker solve (hinged edge) \[us\].
     pub kronecker_us: f64,
-    /// Sparse Cholesky solve of the same matrix, for comparison [us].
+    /// Sparse Cholesky solve of the same matrix, for comparison \[us\].
     pub sparse_us: f64,
-    /// B1 local-cauchy explicit step with 2 threads [us] (wall / steps).
+    /// B1 local-cauchy explicit step with 2 threads \[us\] (wall / steps).
     pub explicit_step_us: f64,
     /// `kronecker_us / explicit_step_us`.
     pub fraction_of_step: f64,
@@ -116,13 +116,13 @@ pub struct RunCase {
     pub threads: usize,
     /// `"ok"`, or why the run stopped.
     pub status: String,
-    /// Wall time [s].
+    /// Wall time \[s\].
     pub wall_s: f64,
-    /// Time reached [s].
+    /// Time reached \[s\].
     pub t_reached: f64,
     /// Steps.
     pub steps: usize,
-    /// Time step [s].
+    /// Time step \[s\].
     pub dt: f64,
     /// Newton iterations (implicit).
     pub newton_iterations: usize,
@@ -134,7 +134,7 @@ pub struct RunCase {
     pub auto: bool,
     /// Steps rejected (`dt = auto`).
     pub rejected_steps: usize,
-    /// The `corner` sensor's position at the end [m].
+    /// The `corner` sensor's position at the end \[m\].
     pub corner: Option<[f64; 3]>,
     /// Where the time went (implicit).
     pub timings: Option<Timings>,
@@ -149,9 +149,9 @@ pub struct ScalingCase {
     pub threads: usize,
     /// Steps timed.
     pub steps: usize,
-    /// Wall time per element and step [ns].
+    /// Wall time per element and step \[ns\].
     pub ns_per_element_step: f64,
-    /// Peak resident memory of the process [MiB] (`VmHWM`).
+    /// Peak resident memory of the process \[MiB\] (`VmHWM`).
     pub peak_mib: f64,
 }
 
@@ -160,12 +160,12 @@ pub struct ScalingCase {
 /// in-process runs of [`JOINT_STEPS`] steps each, taken in turn.
 #[derive(Clone, Debug, Serialize)]
 pub struct JointCost {
-    /// Plain B1, per step [us].
+    /// Plain B1, per step \[us\].
     pub plain_us: f64,
-    /// B1 and a body on a revolute joint to ground, per step [us].
+    /// B1 and a body on a revolute joint to ground, per step \[us\].
     pub body_us: f64,
     /// B1 hinged at x0 to a body (a hinge joint in place of the support),
-    /// the body on a revolute joint to ground about the edge line, per step [us].
+    /// the body on a revolute joint to ground about the edge line, per step \[us\].
     pub hinged_us: f64,
     /// `body_us / plain_us`.
     pub body_ratio: f64,
@@ -235,15 +235,15 @@ pub fn joint_cost(scratch: &Path) -> Result<JointCost, String> {
 /// plots off: medians of [`OUTPUT_REPEATS`] runs each, taken in turn.
 #[derive(Clone, Debug, Serialize)]
 pub struct OutputCost {
-    /// Median wall time with outputs on [s].
+    /// Median wall time with outputs on \[s\].
     pub on_s: f64,
-    /// Median wall time with VTK and plots off [s].
+    /// Median wall time with VTK and plots off \[s\].
     pub off_s: f64,
     /// `on_s / off_s`.
     pub ratio: f64,
     /// VTK steps written by one run.
     pub vtk_steps: usize,
-    /// Mean size of a `.vtu` file [bytes].
+    /// Mean size of a `.vtu` file \[bytes\].
     pub bytes_per_vtk_step: f64,
 }
 
@@ -418,7 +418,7 @@ pub fn element_costs() -> Result<Vec<ElementCost>, String> {
     Ok(out)
 }
 
-/// The Kronecker and sparse mass solves on B1 (25 x 25) [us].
+/// The Kronecker and sparse mass solves on B1 (25 x 25) \[us\].
 pub fn mass_solves() -> Result<(f64, f64), String> {
     let s = scenario("b1", Overrides::default(), false)?;
     let model = s.build_model();
@@ -558,7 +558,7 @@ pub fn scaling_case(n: usize, threads: usize) -> Result<ScalingCase, String> {
     })
 }
 
-/// Peak resident memory of this process [MiB] (`VmHWM` of
+/// Peak resident memory of this process \[MiB\] (`VmHWM` of
 /// `/proc/self/status`; 0 where that is not available).
 pub fn peak_memory_mib() -> f64 {
     std::fs::read_to_string("/proc/self/status")

@@ -42,7 +42,7 @@ pub fn s5_tip(moment: f64, l: f64, ei: f64) -> (f64, f64) {
 }
 
 /// For the built-in linear benchmarks (S1, S1p, S2, S3 as shipped in
-/// `examples/`), the reference deflection [m] of their single sensor, from
+/// `examples/`), the reference deflection \[m\] of their single sensor, from
 /// the scenario's own size, material and load.
 pub fn linear_reference(name: &str, s: &lamina::scenario::Scenario) -> Option<f64> {
     use lamina::model::Load;
@@ -65,7 +65,7 @@ pub const M1_LAMBDA: [f64; 6] = [19.739, 49.348, 49.348, 78.957, 98.696, 98.696]
 /// M2 (all edges clamped): the six lowest `lambda`, as tabulated in BENCHMARKS.md.
 pub const M2_LAMBDA: [f64; 6] = [35.985, 73.394, 73.394, 108.217, 131.581, 132.205];
 
-/// The frequency [Hz] of a square plate of side `a` with dimensionless
+/// The frequency \[Hz\] of a square plate of side `a` with dimensionless
 /// frequency `lambda = omega a^2 sqrt(rho h / D)`:
 /// `f = lambda sqrt(D / (rho h)) / (2 pi a^2)`.
 pub fn plate_frequency_hz(lambda: f64, a: f64, m: &Material) -> f64 {
@@ -82,7 +82,7 @@ pub fn elliptic_k(k: f64) -> f64 {
     std::f64::consts::PI / (2.0 * a)
 }
 
-/// The period of a rigid pendulum released at rest from `theta0` [rad]:
+/// The period of a rigid pendulum released at rest from `theta0` \[rad\]:
 /// `4 sqrt(I_o / (m g d)) K(sin(theta0 / 2))`, with `I_o` its moment of
 /// inertia about the pivot and `d` the distance of its centre of mass
 /// (MB1, MB3 of MULTIBODY.md).

@@ -32,18 +32,18 @@ pub struct TorsionSpring {
     pub stiffness: f64,
     /// [N m s / rad]
     pub damping: f64,
-    /// Unstressed angle [rad]; `None`, the angle at t = 0 (which
+    /// Unstressed angle \[rad\]; `None`, the angle at t = 0 (which
     /// [`Joint::new`] puts in).
     pub angle0: Option<f64>,
 }
 
 impl TorsionSpring {
-    /// The unstressed angle [rad] (0 until [`Joint::new`] resolves it).
+    /// The unstressed angle \[rad\] (0 until [`Joint::new`] resolves it).
     pub fn rest(&self) -> f64 {
         self.angle0.unwrap_or(0.0)
     }
 
-    /// The spring's turn from rest at the angle `theta` [rad], taken within
+    /// The spring's turn from rest at the angle `theta` \[rad\], taken within
     /// `(-pi, pi]` (the angle itself jumps by a turn where it passes +-pi,
     /// as a hinge between plates folded onto each other can).
     pub fn deflection(&self, theta: f64) -> f64 {
@@ -87,7 +87,7 @@ pub struct AngleVectors {
 }
 
 impl Joint {
-    /// The angle of a revolute or hinge [rad] and its rate [rad/s] at
+    /// The angle of a revolute or hinge \[rad\] and its rate [rad/s] at
     /// `(z, z')`: with `u` fixed in a, `p` fixed in b and the axis `n`,
     /// `theta = atan2(n . (p x u), p . u)` in `(-pi, pi]` (right-handed
     /// about the axis, a relative to b), or for a hinge the weighted mean

@@ -11,7 +11,7 @@
 
 use super::{Equation, Joint};
 
-/// A drive's law: the revolute angle `theta_d(t)` [rad] (MULTIBODY.md).
+/// A drive's law: the revolute angle `theta_d(t)` \[rad\] (MULTIBODY.md).
 #[derive(Clone, Debug, PartialEq)]
 pub enum DriveLaw {
     /// `w t`.
@@ -24,14 +24,14 @@ pub enum DriveLaw {
     SpinUp {
         /// `w` [rad/s]
         rate: f64,
-        /// `T` [s]
+        /// `T` \[s\]
         ramp: f64,
     },
     /// `A sin(2 pi f t)`.
     Harmonic {
-        /// `A` [rad]
+        /// `A` \[rad\]
         amplitude: f64,
-        /// `f` [Hz]
+        /// `f` \[Hz\]
         frequency: f64,
     },
     /// Linear between the rows `(t, angle)`, the last value held.

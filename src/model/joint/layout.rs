@@ -15,7 +15,7 @@ use crate::model::supports::DofMap;
 use crate::model::Plate;
 
 /// The system's absolute coordinates at the reference, `z0`
-/// ([`reference`]), and the one map from the solvers' unknowns (the
+/// ([`fn@reference`]), and the one map from the solvers' unknowns (the
 /// plates' free displacements, then the bodies' coordinates from their
 /// start) to absolute coordinates: `z = z0 + x`.
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -124,7 +124,7 @@ pub struct JointSpec {
     pub a: Side,
     /// Side b (`Side::Ground` when left out).
     pub b: Side,
-    /// The joint point at t = 0 [m] (spherical, revolute, fixed with a body
+    /// The joint point at t = 0 \[m\] (spherical, revolute, fixed with a body
     /// or ground side).
     pub at: Option<Vec3>,
     /// The revolute axis at t = 0.
@@ -174,11 +174,11 @@ pub enum JointError {
          {length_b} m with {nodes_b} nodes"
     )]
     EdgesDiffer {
-        /// Side a's edge length [m].
+        /// Side a's edge length \[m\].
         length_a: f64,
         /// Side a's edge node count.
         nodes_a: usize,
-        /// Side b's edge length [m].
+        /// Side b's edge length \[m\].
         length_b: f64,
         /// Side b's edge node count.
         nodes_b: usize,
@@ -186,7 +186,7 @@ pub enum JointError {
     /// The edges' nodes do not coincide at t = 0, in either order.
     #[error("the edges do not meet at t = 0: their nodes are {gap:.3e} m apart, matched by position")]
     EdgesApart {
-        /// The largest distance between matched nodes [m], the better order.
+        /// The largest distance between matched nodes \[m\], the better order.
         gap: f64,
     },
     /// A ground side without `at`.
@@ -198,9 +198,9 @@ pub enum JointError {
     /// A plate point outside its plate.
     #[error("the point [{x}, {y}] is off the plate")]
     OffPlate {
-        /// `X` [m]
+        /// `X` \[m\]
         x: f64,
-        /// `Y` [m]
+        /// `Y` \[m\]
         y: f64,
     },
     /// A plate edge as a side of a point kind (spherical, revolute, fixed).
@@ -212,7 +212,7 @@ pub enum JointError {
     /// The two sides' points are apart at t = 0.
     #[error("the sides of the joint do not meet at t = 0: they are {gap:.3e} m apart")]
     SidesApart {
-        /// Their distance [m].
+        /// Their distance \[m\].
         gap: f64,
     },
     /// A revolute without `axis`.

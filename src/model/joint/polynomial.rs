@@ -37,7 +37,7 @@ pub struct Equation {
     pub higher: Vec<(Vec<usize>, f64)>,
     /// The constant.
     pub constant: f64,
-    /// `true` if `g` is a length [m] (points that coincide), `false` if
+    /// `true` if `g` is a length \[m\] (points that coincide), `false` if
     /// dimensionless (directions).
     pub length: bool,
 }

@@ -101,14 +101,14 @@ impl Stepper<'_, '_> {
 /// The step controller of `dt = auto` (saved in checkpoints).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Controller {
-    /// The next step to try [s].
+    /// The next step to try \[s\].
     pub h: f64,
     /// The largest step allowed: the output interval, or a tenth of the
-    /// run [s].
+    /// run \[s\].
     pub h_max: f64,
     /// Outputs written after `t = 0`.
     pub outputs: usize,
-    /// No step above this is tried [s]: lowered by a Newton failure.
+    /// No step above this is tried \[s\]: lowered by a Newton failure.
     pub ceiling: f64,
     /// Steps kept since the ceiling last moved.
     pub calm: usize,
@@ -120,7 +120,7 @@ pub struct Controller {
 /// made at).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct State {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
     /// Steps of the schedule done.
     pub step: usize,
@@ -132,11 +132,11 @@ pub struct State {
     pub acc: Vec<f64>,
     /// The method's acceleration-like variable.
     pub a: Vec<f64>,
-    /// Damping power at the last step [W].
+    /// Damping power at the last step \[W\].
     pub power: f64,
-    /// Follower-load power at the last step [W].
+    /// Follower-load power at the last step \[W\].
     pub load_power: f64,
-    /// Elastic energy at the last step [J].
+    /// Elastic energy at the last step \[J\].
     pub elastic: f64,
     /// Where and for which step the factorization in use was made.
     pub factor_at: Option<(Vec<f64>, f64)>,
@@ -148,7 +148,7 @@ pub struct State {
     /// The constraints' multipliers (bodies and joints).
     #[serde(default)]
     pub lambda: Vec<f64>,
-    /// The scheduled end of a step cut short by a pause [s] (0 otherwise).
+    /// The scheduled end of a step cut short by a pause \[s\] (0 otherwise).
     #[serde(default)]
     pub cut_end: f64,
     /// Statistics so far.

@@ -24,7 +24,7 @@
 //!   `(K + K^T)/2`, and [`ModalSolution::stiffness_asymmetry`] reports how far
 //!   from symmetric `K` was.
 //!
-//! Frequencies are `f = sign(lambda) sqrt(|lambda|) / (2 pi)` [Hz] for the
+//! Frequencies are `f = sign(lambda) sqrt(|lambda|) / (2 pi)` \[Hz\] for the
 //! eigenvalue `lambda = omega^2`, ascending. Rigid-body modes of an unsupported
 //! plate come out as `|f| ~ 0`: their `lambda` is zero up to round-off, of
 //! either sign (measured on a free plate, 6 x 6: `|lambda| < 2e-10` of the first
@@ -45,7 +45,7 @@
 //!   shift `sigma` are the largest `|theta|` of the operator
 //!   `A = (K - sigma M)^-1 M`, `theta = 1 / (lambda - sigma)`, self-adjoint in the `M`
 //!   inner product. `K - sigma M` is factorized once with the sparse solver
-//!   ([`SparseSolver`]: Cholesky, sparse LU when the shifted matrix is indefinite).
+//!   ([`crate::solver::linear::SparseSolver`]: Cholesky, sparse LU when the shifted matrix is indefinite).
 //!   A restarted block Krylov (block Lanczos) iteration with full
 //!   `M`-reorthogonalization builds the `M`-orthonormal basis
 //!   `V = [X, A X, A^2 X, A^3 X]` of a block `X` of `b = modes + max(modes/2, 6)`
@@ -61,7 +61,7 @@
 //!
 //! With bodies and joints ([`solve_system`]) both methods solve the constrained
 //! eigenproblem: dense on a basis of the joints' null space, shift-invert on
-//! the sparse saddle-point matrix `[K - sigma M, G^T; G, 0]` ([`Constrained`]).
+//! the sparse saddle-point matrix `[K - sigma M, G^T; G, 0]` ([`super::saddle`]).
 //!
 //! The default shift starts at `sigma = -1e-9 max_i(|K_ii| / M_ii)`: slightly
 //! below zero relative to the largest eigenvalue scale, so that rigid-body modes
@@ -233,7 +233,7 @@ impl Default for ModalOptions {
 pub struct ModalSolution {
     /// `lambda_i = omega_i^2` [rad^2/s^2], ascending.
     pub eigenvalues: Vec<f64>,
-    /// `sign(lambda) sqrt(|lambda|) / (2 pi)` [Hz], ascending.
+    /// `sign(lambda) sqrt(|lambda|) / (2 pi)` \[Hz\], ascending.
     pub frequencies_hz: Vec<f64>,
     /// Mode shapes over the free coordinates, `M`-orthonormal
     /// (`phi_i^T M phi_j = delta_ij`), each with its largest entry positive.
@@ -314,12 +314,12 @@ impl From<LinearError> for ModalError {
     }
 }
 
-/// `f = sign(lambda) sqrt(|lambda|) / (2 pi)` [Hz] of an eigenvalue `lambda = omega^2`.
+/// `f = sign(lambda) sqrt(|lambda|) / (2 pi)` \[Hz\] of an eigenvalue `lambda = omega^2`.
 pub fn frequency_hz(lambda: f64) -> f64 {
     lambda.signum() * lambda.abs().sqrt() / (2.0 * std::f64::consts::PI)
 }
 
-/// The shift `sigma = sign(f) (2 pi f)^2` [rad^2/s^2] of a frequency `f` [Hz]
+/// The shift `sigma = sign(f) (2 pi f)^2` [rad^2/s^2] of a frequency `f` \[Hz\]
 /// (the inverse of [`frequency_hz`]).
 pub fn shift_of_frequency(f: f64) -> f64 {
     let w = 2.0 * std::f64::consts::PI * f;
@@ -387,7 +387,7 @@ pub fn solve(model: &Model, u: &[f64], factor: f64, opts: &ModalOptions) -> Resu
 ///   1e-10 of the largest), `N^T K N y = lambda N^T M N y`, `phi = N y`; for
 ///   at most [`DENSE_MAX`] system coordinates;
 /// - shift-invert: the block Krylov iteration of [`eigen`] on the constrained
-///   inverse ([`Constrained`]), the sparse saddle-point matrix
+///   inverse ([`crate::solver::saddle`]), the sparse saddle-point matrix
 ///   `[K - sigma M, G^T; G, 0]` factorized by sparse LU; it never forms a dense
 ///   matrix of the system's size, and its start vectors are mapped into the
 ///   joints' motions, so that every basis vector keeps `G v = 0`.

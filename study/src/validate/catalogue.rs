@@ -138,9 +138,9 @@ pub enum Tolerance {
     Below(f64),
     /// The value within `[lo, hi)`.
     Range(f64, f64),
-    /// A length [m] whose magnitude is below this.
+    /// A length \[m\] whose magnitude is below this.
     Length(f64),
-    /// An angle [deg] whose magnitude is below this.
+    /// An angle \[deg\] whose magnitude is below this.
     Degrees(f64),
 }
 
@@ -217,17 +217,17 @@ impl Case {
 
 /// B1 and B2 are run on this mesh.
 pub const DYNAMIC_MESH: usize = 6;
-/// Simulated time of the B1 checks [s] (as tests/dynamics.rs).
+/// Simulated time of the B1 checks \[s\] (as tests/dynamics.rs).
 pub const B1_T_END: f64 = 0.5;
-/// Simulated time of the B2 checks [s] (BENCHMARKS.md: `t in [0, 0.3] s`).
+/// Simulated time of the B2 checks \[s\] (BENCHMARKS.md: `t in [0, 0.3] s`).
 pub const B2_T_END: f64 = 0.3;
-/// Output interval of the dynamic runs [s]: the energy balance is sampled there.
+/// Output interval of the dynamic runs \[s\]: the energy balance is sampled there.
 pub const EVERY: f64 = 0.005;
 /// Meshes of the B1 mesh study.
 pub const B1_MESHES: [usize; 3] = [4, 8, 16];
 /// The check of the order in dt (as tests/dynamics.rs): 4 x 4 elements, 0.1 s.
 pub const TIME_ORDER_MESH: usize = 4;
-/// Its simulated time [s].
+/// Its simulated time \[s\].
 pub const TIME_ORDER_T_END: f64 = 0.1;
 
 /// Every case of the study; with `quick`, the subset that CI runs: each
