@@ -77,15 +77,14 @@ fn scenario_spring() -> String {
     )
 }
 
-/// The unknown that is the centre node's `z`.
+/// The unknown that is the centre node's `z` (node (4, 4) of the 8 x 8
+/// mesh).
 fn centre_z(model: &Model) -> usize {
-    let node = (0..model.n_coords() / 12)
-        .find(|n| {
-            let r = &model.q_ref[12 * n..12 * n + 3];
-            (r[0] - 0.5).abs() < 1e-12 && (r[1] - 0.5).abs() < 1e-12
-        })
-        .expect("a node at the centre");
-    model.dofs.free.iter().position(|&d| d == 12 * node + 2).expect("the centre is free")
+    let system = lamina::model::System::new(model);
+    let node = system.node(0, model.plates[0].mesh.node(4, 4));
+    let r = &model.q_ref[node.start..node.start + 3];
+    assert!((r[0] - 0.5).abs() < 1e-12 && (r[1] - 0.5).abs() < 1e-12, "node (4, 4) at {r:?}");
+    system.unknown(node.start + 2).expect("the centre is free")
 }
 
 /// `model` with the producer spring-damper on the centre.

@@ -11,9 +11,9 @@
 //!
 //! | name | what | length |
 //! |---|---|---|
-//! | `q` | the plates' nodal coordinates, all of them: [`crate::mesh::COORDS_PER_NODE`] a node (`R, R_X, R_Y, R_XY`) | [`Model::n_coords`] |
+//! | `q` | the plates' nodal coordinates, all of them: [`COORDS_PER_NODE`] a node (`R, R_X, R_Y, R_XY`; [`System::node`]), plate after plate | [`Model::n_coords`] |
 //! | `u` | the displacement `q - q_ref` of every plate coordinate (a support's is its prescribed offset) | [`Model::n_coords`] |
-//! | `x` | the unknowns: the plates' free displacements, plate after plate, then [`BODY_COORDS`] a body (centre of mass and axes `e_1, e_2, e_3`, from their start) | [`System::n`] |
+//! | `x` | the unknowns: the plates' free displacements, plate after plate, then [`BODY_COORDS`] a body (centre of mass and axes `e_1, e_2, e_3`, from their start; [`System::body`]); [`System::unknown`] finds a plate coordinate's | [`System::n`] |
 //! | `z` | the absolute coordinates `z0 + x` of the unknowns, in which the joints' equations and the springs are written ([`System::absolute`]) | [`System::n`] |
 //!
 //! Velocities and accelerations live in the space of `x`. [`Model::expand`]
@@ -23,6 +23,7 @@ use super::body::BODY_COORDS;
 use super::forces::{At, Entry, ForceProducer, Power};
 use super::joint::{Equation, Reference};
 use super::Model;
+use crate::mesh::COORDS_PER_NODE;
 use std::ops::Range;
 
 /// The model's unknowns, reference and constraint set (see the module
@@ -62,6 +63,21 @@ impl<'a> System<'a> {
     /// Number of the plates' free coordinates (the first unknowns).
     pub fn n_plates(&self) -> usize {
         self.model.n_free()
+    }
+
+    /// The coordinates (space `q`) of node `k` of plate `p`
+    /// ([`crate::mesh::Mesh::node`] numbers a plate's nodes):
+    /// [`COORDS_PER_NODE`] of them, `R, R_X, R_Y, R_XY` with three
+    /// components each.
+    pub fn node(&self, p: usize, k: usize) -> Range<usize> {
+        let start = self.model.plates[p].coords.start + COORDS_PER_NODE * k;
+        start..start + COORDS_PER_NODE
+    }
+
+    /// The unknown (space `x`) of the plates' coordinate `i` (space `q`), or
+    /// `None` where a support prescribes it.
+    pub fn unknown(&self, i: usize) -> Option<usize> {
+        self.model.dofs.full_to_free[i]
     }
 
     /// The unknowns of body `k`.
