@@ -1,5 +1,6 @@
-//! The command line as a user meets it: the default run, `check` on every
-//! shipped example, and a failing run that says so in `summary.json`.
+//! The command line as a user meets it: the default run, `check` and a
+//! short run of every shipped example, and a failing run that says so in
+//! `summary.json`.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -64,6 +65,41 @@ fn every_example_passes_check() {
         }
     }
     assert!(n >= 6);
+}
+
+#[test]
+fn every_example_runs() {
+    // Each shipped scenario as a user runs it, dynamic ones shortened to
+    // 5 ms of simulated time, without VTK and plots (their writers have
+    // tests of their own): it ends with status ok.
+    let examples = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples");
+    let dir = temp_dir("examples");
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(examples).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let name = path.file_stem().unwrap().to_string_lossy().to_string();
+        let src = std::fs::read_to_string(&path).unwrap();
+        let scenario = lamina::scenario::Scenario::parse(&src, &name).unwrap_or_else(|e| panic!("{e}"));
+        let mut cmd = lamina();
+        cmd.arg("run").arg(&path).arg("--out").arg(dir.join(&name));
+        cmd.args(["--set", "output.vtk=false", "--set", "output.plots=false"]);
+        if matches!(scenario.analysis, lamina::scenario::Analysis::Dynamic { .. }) {
+            cmd.args(["--t-end", "0.005"]);
+        }
+        let out = cmd.current_dir(&dir).output().unwrap();
+        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        let text = std::fs::read_to_string(dir.join(&name).join("summary.json")).unwrap();
+        let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(summary["status"], "ok", "{name}: {summary}");
+        names.push(name);
+    }
+    names.sort();
+    println!("ran {}", names.join(", "));
+    assert!(names.len() >= 17, "{names:?}");
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

@@ -285,30 +285,35 @@ def test_sweep_serial_process_pool_and_dask_are_identical(b1_small, tmp_path):
 
 
 def test_ctrl_c_interrupts_cleanly(root, tmp_path):
+    # B1 for 5 s of simulated time (some 10 s of computing), interrupted
+    # after 1 s: the interrupt lands well inside the run on any machine.
     sc = lamina.Scenario.load(str(root / "examples" / "b1.toml"))
     sc["output.vtk"] = False
     sc["output.plots"] = False
+    sc["analysis.t_end"] = 5.0
     out = tmp_path / "b1"
     timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
     start = time.monotonic()
     with pytest.raises(KeyboardInterrupt):
-        lamina.run(sc, out=out)
+        r = lamina.run(sc, out=out)
+        pytest.fail(f"the run ended without the interrupt: {r.status} after {time.monotonic() - start:.2f} s")
     assert time.monotonic() - start < 30
     summary = (out / "summary.json").read_text()
     assert '"status": "interrupted"' in summary
     header, table = read_csv(out / "sensors.csv")
-    assert 0 < table.shape[0] < 101 and (out / "checkpoint.json").exists()
+    assert 0 < table.shape[0] < 501 and (out / "checkpoint.json").exists()
     # A simulation keeps its state and goes on.
     sim = lamina.Simulation(sc)
     timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
     with pytest.raises(KeyboardInterrupt):
-        sim.advance_to(1.0)
+        sim.advance_to(5.0)
+        pytest.fail(f"the simulation reached t = {sim.t} without the interrupt")
     t = sim.t
-    assert 0 < t < 1.0
+    assert 0 < t < 5.0
     assert sim.result().status == "interrupted"
-    sim.advance_to(min(1.0, t + 0.01))
+    sim.advance_to(t + 0.01)
     assert sim.t > t
 
 
