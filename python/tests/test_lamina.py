@@ -284,7 +284,17 @@ def test_sweep_serial_process_pool_and_dask_are_identical(b1_small, tmp_path):
     assert sorted(os.listdir(out)) == ["0", "1"] and (out / "1" / "sensors.csv").exists()
 
 
-def test_ctrl_c_interrupts_cleanly(root, tmp_path):
+@pytest.fixture
+def ctrl_c():
+    # Python's own Ctrl-C handler, as in an interactive session: a process
+    # started in the background by a non-interactive shell inherits SIGINT
+    # ignored, and Python then installs no handler.
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
+def test_ctrl_c_interrupts_cleanly(root, tmp_path, ctrl_c):
     # B1 for 5 s of simulated time (some 10 s of computing), interrupted
     # after 1 s: the interrupt lands well inside the run on any machine.
     sc = lamina.Scenario.load(str(root / "examples" / "b1.toml"))
