@@ -286,7 +286,7 @@ def test_sweep_serial_process_pool_and_dask_are_identical(b1_small, tmp_path):
 
 @pytest.fixture
 def ctrl_c():
-    # Python's own Ctrl-C handler, as in an interactive session: a process
+    # Python's own Ctrl-C handler, as in an interactive shell: a process
     # started in the background by a non-interactive shell inherits SIGINT
     # ignored, and Python then installs no handler.
     before = signal.signal(signal.SIGINT, signal.default_int_handler)

@@ -18,7 +18,7 @@
 //! | implicit (generalized-alpha) | the same force, and the iteration matrix `M' + gamma' (C + sum_p C_p) + beta' (K + sum_p K_p)` |
 //! | modal | the symmetric part of `K_plates + sum_p K_p` |
 //!
-//! with `K_p = -d f_p / d z` at rest ([`ForceProducer::stiffness_entries`])
+//! with `K_p = -d f_p / d z` at rest, `zdot = 0` ([`ForceProducer::stiffness_entries`])
 //! and `C_p = -d f_p / d zdot` ([`ForceProducer::damping_entries`]). A
 //! producer whose force has a potential gives it
 //! ([`ForceProducer::potential`]), which the energy balance counts; one
@@ -73,8 +73,8 @@ pub trait ForceProducer: Debug + Send + Sync {
     /// repeats.
     fn coordinates(&self, nf: usize) -> Vec<usize>;
 
-    /// The stiffness `K = -d f / d z` at rest (`zdot = 0`; `at.zdot` is not
-    /// read), as entries. By default forward differences of
+    /// The stiffness `K = -d f / d z` at `at` (the solvers ask for it at
+    /// rest, `zdot = 0`), as entries. By default forward differences of
     /// [`ForceProducer::add_force`] over [`ForceProducer::coordinates`]
     /// ([`forward_differences`]).
     fn stiffness_entries(&self, at: &At) -> Vec<Entry> {
@@ -95,17 +95,16 @@ pub trait ForceProducer: Debug + Send + Sync {
     }
 }
 
-/// `K = -d f / d z` of `producer` at rest, by forward differences with the
+/// `K = -d f / d z` of `producer` at `at`, by forward differences with the
 /// step `1e-7 max(|z_j|, 1)` over its coordinates: entries, zeros left out,
 /// column after column.
 pub fn forward_differences<P: ForceProducer + ?Sized>(producer: &P, at: &At) -> Vec<Entry> {
     let touched = producer.coordinates(at.nf);
-    let still = vec![0.0; at.z.len()];
     let mut grad = Vec::new();
     let force = |z: &[f64], out: &mut Vec<f64>, grad: &mut Vec<(usize, f64)>| {
         out.clear();
         out.resize(z.len(), 0.0);
-        producer.add_force(&At { z, zdot: &still, ..*at }, out, grad);
+        producer.add_force(&At { z, ..*at }, out, grad);
     };
     let (mut f0, mut fp) = (Vec::new(), Vec::new());
     force(at.z, &mut f0, &mut grad);
